@@ -1,0 +1,162 @@
+"""Body specs -> plain NumPy arrays (:class:`BodyArrays`); one module per body type.
+
+Builders are registered by the scene ``type`` they handle, so adding a body type touches
+nothing else.  Nothing here imports Taichi.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Dict
+
+import numpy as np
+
+from ..scene import SceneError, SceneSpec
+
+#: spring kinds, recorded per spring for reports
+SPRING_KINDS = ("structural", "shear", "bend", "user")
+
+
+@dataclass
+class BodyArrays:
+    """One body's nodes, springs and output cells (float64, converted once in the model).
+
+    Attributes
+    ----------
+    name : str
+    node_x, node_v : (n, 3) float64 positions (m) and velocities (m/s)
+    node_m : (n,) float64 masses (kg)
+    node_pinned : (n,) bool, pinned nodes never move
+    spring_ij : (s, 2) int64 node indices (local to the body)
+    spring_k, spring_c, spring_rest : (s,) float64 stiffness (N/m), damping (N s/m), rest length (m)
+    spring_kind : (s,) int8 index into :data:`SPRING_KINDS`
+    cells : dict meshio cell type -> (c, nv) int64 connectivity, for output
+    radius : float contact thickness (m)
+    """
+
+    name: str
+    node_x: np.ndarray
+    node_v: np.ndarray
+    node_m: np.ndarray
+    node_pinned: np.ndarray
+    spring_ij: np.ndarray
+    spring_k: np.ndarray
+    spring_c: np.ndarray
+    spring_rest: np.ndarray
+    spring_kind: np.ndarray
+    cells: Dict[str, np.ndarray] = field(default_factory=dict)
+    radius: float = 0.0
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_x)
+
+    @property
+    def n_springs(self) -> int:
+        return len(self.spring_ij)
+
+
+@dataclass
+class Springs:
+    """Springs under construction: pairs plus per-spring k, c and kind."""
+
+    ij: list = field(default_factory=list)
+    k: list = field(default_factory=list)
+    c: list = field(default_factory=list)
+    kind: list = field(default_factory=list)
+    rest: list = field(default_factory=list)  # None entries: rest = initial length
+
+    def add(self, pairs: np.ndarray, k: float, c: float, kind: str) -> None:
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        self.ij.append(pairs)
+        self.k.append(np.full(len(pairs), k))
+        self.c.append(np.full(len(pairs), c))
+        self.kind.append(np.full(len(pairs), SPRING_KINDS.index(kind), dtype=np.int8))
+        self.rest.append(np.full(len(pairs), np.nan))
+
+    def arrays(self):
+        if not self.ij:
+            e = np.zeros(0)
+            return np.zeros((0, 2), np.int64), e, e, e, np.zeros(0, np.int8)
+        return (np.concatenate(self.ij), np.concatenate(self.k), np.concatenate(self.c),
+                np.concatenate(self.rest), np.concatenate(self.kind))
+
+
+#: named pins a builder understands: name -> function(spec) -> node indices
+PinNames = Dict[str, Callable[[object], np.ndarray]]
+
+#: body type -> builder(spec) -> (positions, springs, cells, named pins, per-node masses or None,
+#: per-node velocities or None)
+BUILDERS: Dict[str, Callable] = {}
+
+
+def register(kind: str):
+    def deco(fn):
+        BUILDERS[kind] = fn
+        return fn
+    return deco
+
+
+def build_body(scene: SceneSpec, index: int) -> BodyArrays:
+    """Build body ``index`` of ``scene`` into arrays, checking pins, masses and springs."""
+    spec = scene.body[index]
+    where = f"body[{index}]"
+    out = BUILDERS[spec.type](spec, scene, where)
+    x = np.asarray(out["x"], dtype=np.float64).reshape(-1, 3)
+    n = len(x)
+    if not np.isfinite(x).all():
+        raise scene.error(where, "node positions must be finite numbers")
+
+    ij, k, c, rest, kind = out["springs"].arrays()
+    if len(ij):
+        bad = np.flatnonzero((ij < 0).any(1) | (ij >= n).any(1))
+        if len(bad):
+            raise scene.error(f"{where}.springs[{bad[0]}]", f"node index out of range 0..{n - 1}: {ij[bad[0]].tolist()}")
+        same = np.flatnonzero(ij[:, 0] == ij[:, 1])
+        if len(same):
+            raise scene.error(f"{where}.springs[{same[0]}]", f"joins node {ij[same[0], 0]} to itself")
+        length = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1)
+        rest = np.where(np.isnan(rest), length, rest)
+        zero = np.flatnonzero(rest <= 1e-12)
+        if len(zero):
+            i, j = ij[zero[0]]
+            raise scene.error(f"{where}.springs[{zero[0]}]", f"zero-length spring: nodes {i} and {j} coincide; "
+                              "move them apart or give a rest length > 0 m")
+
+    masses = out.get("masses")
+    if masses is not None:
+        if len(masses) != n:
+            raise scene.error(f"{where}.masses", f"needs one mass per node ({n}), got {len(masses)}")
+        m = np.asarray(masses, dtype=np.float64)
+    elif spec.node_mass is not None:
+        m = np.full(n, spec.node_mass)
+    else:
+        m = np.full(n, (spec.mass if spec.mass is not None else 1.0) / n)
+
+    v = np.tile(np.asarray(spec.velocity, dtype=np.float64), (n, 1))
+    velocities = out.get("velocities")
+    if velocities is not None:
+        if len(velocities) != n:
+            raise scene.error(f"{where}.velocities", f"needs one velocity per node ({n}), got {len(velocities)}")
+        v = np.asarray(velocities, dtype=np.float64).reshape(n, 3)
+
+    pinned = np.zeros(n, dtype=bool)
+    names: PinNames = out.get("pins", {})
+    for p, entry in enumerate(spec.pin):
+        if isinstance(entry, str):
+            if entry not in names:
+                allowed = ", ".join(names) if names else "none for this body type (give node indices)"
+                raise scene.error(f"{where}.pin[{p}]", f"unknown pin name {entry!r}; allowed: {allowed}")
+            pinned[names[entry]] = True
+        elif entry >= n:
+            raise scene.error(f"{where}.pin[{p}]", f"node index {entry} out of range 0..{n - 1}")
+        else:
+            pinned[entry] = True
+    v[pinned] = 0.0
+
+    return BodyArrays(name=spec.name, node_x=x, node_v=v, node_m=m, node_pinned=pinned, spring_ij=ij,
+                      spring_k=k, spring_c=c, spring_rest=rest, spring_kind=kind,
+                      cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out["cells"].items() if len(cv)},
+                      radius=float(spec.radius))
+
+
+from . import block, cloth, points, rope  # noqa: E402,F401  (register the builders)

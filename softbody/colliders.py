@@ -1,0 +1,161 @@
+"""Rigid colliders as plain arrays: pose over time and surface geometry for output.
+
+A collider is stored in its own local frame: centre ``c0``, rotation ``R0`` and shape
+parameters.  Its pose at time t is ``c(t) = c0 + v t`` and ``R(t) = Rot(w t) R0`` (a constant
+angular velocity ``w`` about its centre).  Local frames:
+
+- plane: the plane y = 0 through the centre (the scene's ``point``), normal +y
+- sphere: radius ``p[0]``
+- box: half extents ``p[0:3]``
+- capsule: the segment y in [-p[1], p[1]] swept by radius ``p[0]``
+
+Signed distances are evaluated in the Taichi kernels (``kernels/contact.py``); this module
+only prepares the arrays and the surface meshes that are written next to the bodies.
+Nothing here imports Taichi.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PLANE, SPHERE, BOX, CAPSULE = 0, 1, 2, 3
+KINDS = {"plane": PLANE, "sphere": SPHERE, "box": BOX, "capsule": CAPSULE}
+
+
+@dataclass
+class ColliderArrays:
+    """One collider: kind, local frame, motion and contact parameters (float64)."""
+
+    name: str
+    kind: int
+    c0: np.ndarray  # (3,) centre at t = 0 (m)
+    R0: np.ndarray  # (3, 3) local-to-world rotation at t = 0
+    p: np.ndarray  # (4,) shape parameters (m), see module docstring
+    v: np.ndarray  # (3,) linear velocity (m/s)
+    w: np.ndarray  # (3,) angular velocity about the centre (rad/s)
+    k: float  # penalty stiffness (N/m)
+    c: float  # penalty damping (N s/m)
+    mu: float  # Coulomb friction coefficient
+
+    @property
+    def moving(self) -> bool:
+        return bool(np.any(self.v) or np.any(self.w))
+
+    def pose(self, t: float):
+        """World centre and rotation at time ``t``."""
+        return self.c0 + self.v * t, rotation_vector(self.w * t) @ self.R0
+
+    def signed_distance(self, x: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Signed distance (m) of world points ``x`` (n, 3) at time ``t`` (NumPy reference)."""
+        c, R = self.pose(t)
+        q = (np.atleast_2d(x) - c) @ R  # world -> local: R^T (x - c)
+        if self.kind == PLANE:
+            return q[:, 1]
+        if self.kind == SPHERE:
+            return np.linalg.norm(q, axis=1) - self.p[0]
+        if self.kind == BOX:
+            d = np.abs(q) - self.p[:3]
+            return np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)
+        seg = np.zeros_like(q)
+        seg[:, 1] = np.clip(q[:, 1], -self.p[1], self.p[1])
+        return np.linalg.norm(q - seg, axis=1) - self.p[0]
+
+
+def rotation_vector(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix of rotation vector ``r`` (axis * angle, rad), by Rodrigues' formula."""
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-15:
+        return np.eye(3)
+    k = np.asarray(r) / angle
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def euler_xyz(degrees) -> np.ndarray:
+    """Rotation about x, then y, then z (angles in degrees)."""
+    rx, ry, rz = (rotation_vector(np.eye(3)[a] * np.radians(d)) for a, d in enumerate(degrees))
+    return rz @ ry @ rx
+
+
+def _frame_from_y(axis) -> np.ndarray:
+    """A rotation taking local +y onto ``axis``."""
+    y = np.asarray(axis, dtype=np.float64)
+    y = y / np.linalg.norm(y)
+    helper = np.array([1.0, 0, 0]) if abs(y[0]) < 0.9 else np.array([0, 0, 1.0])
+    x = np.cross(y, helper)
+    x /= np.linalg.norm(x)
+    z = np.cross(x, y)
+    return np.stack([x, y, z], axis=1)
+
+
+def collider_arrays(spec) -> ColliderArrays:
+    """Convert a collider spec from the scene into :class:`ColliderArrays`."""
+    p = np.zeros(4)
+    if spec.shape == "plane":
+        c0, R0 = np.asarray(spec.point, float), _frame_from_y(spec.normal)
+    elif spec.shape == "sphere":
+        c0, R0 = np.asarray(spec.center, float), np.eye(3)
+        p[0] = spec.radius
+    elif spec.shape == "box":
+        c0, R0 = np.asarray(spec.center, float), euler_xyz(spec.rotation)
+        p[:3] = spec.half_extents
+    else:
+        a, b = np.asarray(spec.a, float), np.asarray(spec.b, float)
+        c0, R0 = 0.5 * (a + b), _frame_from_y(b - a)
+        p[0], p[1] = spec.radius, 0.5 * np.linalg.norm(b - a)
+    return ColliderArrays(name=spec.name, kind=KINDS[spec.shape], c0=c0, R0=R0, p=p,
+                          v=np.asarray(spec.velocity, float), w=np.asarray(spec.angular_velocity, float),
+                          k=spec.stiffness, c=spec.damping, mu=spec.friction)
+
+
+# ----------------------------------------------------------------------------- surfaces
+
+def _uv_sphere(n_lat: int = 12, n_lon: int = 24, stretch: float = 0.0):
+    """Unit sphere triangles; with ``stretch`` > 0 the halves move apart along y (a capsule)."""
+    lat = np.linspace(0, np.pi, n_lat + 1)
+    lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    if stretch:  # duplicate the equator ring so the two halves can separate
+        lat = np.concatenate([lat[: n_lat // 2 + 1], lat[n_lat // 2:]])
+    rows = []
+    for r, th in enumerate(lat):
+        ring = np.stack([np.sin(th) * np.cos(lon), np.cos(th) * np.ones_like(lon), np.sin(th) * np.sin(lon)], 1)
+        if stretch:
+            ring[:, 1] += stretch if r <= n_lat // 2 else -stretch
+        rows.append(ring)
+    pts = np.concatenate(rows)
+    m = len(lon)
+    tris = []
+    for r in range(len(lat) - 1):
+        a = r * m + np.arange(m)
+        b = r * m + (np.arange(m) + 1) % m
+        tris += [np.stack([a, a + m, b], 1), np.stack([b, a + m, b + m], 1)]
+    return pts, np.concatenate(tris)
+
+
+def surface(col: ColliderArrays, extent: float):
+    """Local-frame surface of a collider: (points (n, 3), triangles (t, 3)).
+
+    ``extent`` is the half size of the square drawn for an (infinite) plane.
+    """
+    if col.kind == PLANE:
+        e = extent
+        pts = np.array([[-e, 0, -e], [e, 0, -e], [e, 0, e], [-e, 0, e]], float)
+        return pts, np.array([[0, 2, 1], [0, 3, 2]])
+    if col.kind == SPHERE:
+        pts, tris = _uv_sphere()
+        return pts * col.p[0], tris
+    if col.kind == BOX:
+        corners = np.array([[x, y, z] for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)], float)
+        quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+        tris = np.array([[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads])
+        return corners * col.p[:3], tris
+    pts, tris = _uv_sphere(stretch=col.p[1] / col.p[0])
+    return pts * col.p[0], tris
+
+
+def world_surface(col: ColliderArrays, extent: float, t: float):
+    """Surface of ``col`` posed at time ``t`` in world coordinates."""
+    pts, tris = surface(col, extent)
+    c, R = col.pose(t)
+    return pts @ R.T + c, tris

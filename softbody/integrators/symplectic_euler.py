@@ -1,0 +1,41 @@
+"""Symplectic (semi-implicit) Euler: v first, then x with the new v.
+
+v' = v + h f(x, v) / m;  x' = x + h v'.  First order; for the undamped oscillator it keeps
+E_h = 1/2 (v^2 + w^2 x^2 - w^2 h v x) constant and is stable for w h < 2; with damping ratio
+zeta the limit is w h < 2 (sqrt(1 + zeta^2) - zeta)  (1.81 at zeta 0.1, 1.24 at 0.5).
+"""
+import numpy as np
+import taichi as ti
+
+from ..kernels.forces import make_node_force
+from . import register
+from .base import Integrator
+
+
+@register
+class SymplecticEuler(Integrator):
+    name = "symplectic_euler"
+
+    @staticmethod
+    def omega_h_limit(zeta):
+        zeta = np.asarray(zeta, dtype=np.float64)
+        return 2.0 * (np.sqrt(1.0 + zeta * zeta) - zeta)
+
+    def make_update(self, fields, model):
+        node_force = make_node_force(fields, model)
+        X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
+        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+
+        @ti.func
+        def update(i, src, dst, t, h):
+            x, v = X[src, i], V[src, i]
+            if inv_m[i] > 0:
+                force, power, pen = node_force(i, x, v, src, t, h)
+                v += h * inv_m[i] * force
+                x += h * v
+                dissipated[i] += h * power
+                pen_max[i] = ti.max(pen_max[i], pen)
+            X[dst, i] = x
+            V[dst, i] = v
+
+        return update

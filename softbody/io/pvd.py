@@ -1,0 +1,46 @@
+"""VTK time series: one ``.vtu`` per body (and moving collider) per frame, indexed by a ``.pvd``.
+
+Layout under the output folder::
+
+    <scene>.pvd                    the collection ParaView and ``pyvista.read`` open
+    frames/<body>_<frame>.vtu      points, cells (springs as lines, cloth as triangles,
+                                   blocks as hexahedra), point data ``velocity``
+    frames/<collider>[_<frame>].vtu  collider surfaces (static ones written once)
+
+Every file is written to a temporary name and renamed, and the ``.pvd`` is rewritten after
+each complete frame, so it only ever lists frames whose files are all on disk.
+"""
+from pathlib import Path
+from typing import Dict, List, Tuple
+from xml.sax.saxutils import quoteattr
+
+import meshio
+import numpy as np
+
+from .atomic import write_atomic
+
+
+def write_vtu(path: Path, points: np.ndarray, cells: Dict[str, np.ndarray], point_data=None) -> None:
+    mesh = meshio.Mesh(np.asarray(points, dtype=np.float64), [(t, c) for t, c in cells.items()],
+                       point_data=point_data or {})
+    write_atomic(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=None))
+
+
+class PvdSeries:
+    """A growing ``.pvd`` collection; ``add`` registers one dataset (a part) at a time."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.entries: List[Tuple[float, int, str, str]] = []
+
+    def add(self, t: float, part: int, file: str, name: str) -> None:
+        self.entries.append((t, part, file, name))
+
+    def write(self) -> None:
+        lines = ['<?xml version="1.0"?>',
+                 '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
+        for t, part, file, name in self.entries:
+            lines.append(f'    <DataSet timestep="{t:.9g}" group="" part="{part}" file={quoteattr(file)} '
+                         f"name={quoteattr(name)}/>")
+        lines += ["  </Collection>", "</VTKFile>", ""]
+        write_atomic(self.path, "\n".join(lines))

@@ -1,0 +1,70 @@
+"""Everything one run writes into its output folder.
+
+``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`), ``probes.csv``
+(t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic, contact,
+dissipated; J) and ``summary.json``.
+"""
+from pathlib import Path
+
+import numpy as np
+
+from ..colliders import world_surface
+from ..model import Model
+from .pvd import PvdSeries, write_vtu
+from .tables import CsvTable, write_json
+
+ENERGY_COLUMNS = ("kinetic", "gravity", "elastic", "contact", "dissipated")
+
+
+class RunWriter:
+    def __init__(self, out_dir: Path, scene_name: str, model: Model):
+        self.out = Path(out_dir)
+        self.model = model
+        frames = self.out / "frames"
+        frames.mkdir(parents=True, exist_ok=True)
+        for old in frames.glob("*.vtu"):  # a previous run's frames would be listed by nobody
+            old.unlink()
+        self.pvd = PvdSeries(self.out / f"{scene_name}.pvd")
+        self.probes = CsvTable(self.out / "probes.csv", ("t", "probe", "x", "y", "z", "vx", "vy", "vz"))
+        self.energy = CsvTable(self.out / "energy.csv", ("t",) + ENERGY_COLUMNS)
+        span = np.ptp(model.node_x, axis=0).max() if model.n_nodes else 1.0
+        self.plane_extent = max(2.0 * float(span), 1.0)
+        self.static_files = {}
+        for c in model.colliders:
+            if not c.moving:
+                name = f"frames/{c.name}.vtu"
+                pts, tris = world_surface(c, self.plane_extent, 0.0)
+                write_vtu(self.out / name, pts, {"triangle": tris})
+                self.static_files[c.name] = name
+
+    def frame(self, index: int, t: float, x: np.ndarray, v: np.ndarray, energy: np.ndarray) -> None:
+        """Write one complete frame, then list it in the .pvd."""
+        parts = []
+        for b, body in enumerate(self.model.bodies):
+            sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
+            name = f"frames/{body.name}_{index:05d}.vtu"
+            write_vtu(self.out / name, x[sl], body.cells, {"velocity": v[sl]})
+            parts.append((name, body.name))
+        for c in self.model.colliders:
+            if c.moving:
+                name = f"frames/{c.name}_{index:05d}.vtu"
+                pts, tris = world_surface(c, self.plane_extent, t)
+                write_vtu(self.out / name, pts, {"triangle": tris})
+            else:
+                name = self.static_files[c.name]
+            parts.append((name, c.name))
+        for part, (name, label) in enumerate(parts):
+            self.pvd.add(t, part, name, label)
+        self.energy.rows([[f"{t:.9g}"] + [f"{e:.9g}" for e in energy]])
+        self.energy.flush()
+        self.probes.flush()
+        self.pvd.write()
+
+    def probe_rows(self, rows) -> None:
+        """Rows (t, probe name, state[6])."""
+        self.probes.rows([[f"{t:.17g}", name] + [f"{q:.17g}" for q in s] for t, name, s in rows])
+
+    def close(self, summary: dict) -> None:
+        self.probes.close()
+        self.energy.close()
+        write_json(self.out / "summary.json", summary)

@@ -1,0 +1,125 @@
+"""Penalty contact between nodes and rigid colliders.
+
+For each collider (unrolled at compile time, so a scene only compiles the shapes it has):
+penetration d = radius - phi(x), normal force f_n = max(0, k d + c d') with d' = -(v - v_c) . n
+(it never pulls), and Coulomb friction |f_t| <= mu f_n against the slip velocity relative to
+the collider surface (its own velocity v + w x r included).  Friction is regularised near zero
+slip: it is capped at the force that would stop the slip within this step, given every other
+force on the node, so a resting node sticks instead of creeping or chattering.
+"""
+import taichi as ti
+
+from ..colliders import BOX, CAPSULE, PLANE, SPHERE
+from ..runtime import real
+
+
+def make_contact(fields, colliders):
+    """ti.funcs for contact with ``colliders`` (a list of ColliderArrays; kinds and motion are static).
+
+    Returns ``(contact_force, contact_energy)``:
+    - ``contact_force(i, x, v, f, inv_m, h, t) -> (f', power, pen)``: adds contact and friction
+      forces to the force ``f`` already acting on node i, with the damper/friction power and the
+      largest penetration;
+    - ``contact_energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders.
+    """
+    f = real()
+    kinds = [c.kind for c in colliders]
+    moving = [c.moving for c in colliders]
+    friction = [c.mu > 0 for c in colliders]
+    damped = [c.c > 0 for c in colliders]
+    C0, R0, P, CV, CW = fields.col_c0, fields.col_R0, fields.col_p, fields.col_v, fields.col_w
+    K, CC, MU = fields.col_k, fields.col_c, fields.col_mu
+    radius = fields.node_radius
+
+    @ti.func
+    def rotation(r):
+        angle = r.norm()
+        R = ti.Matrix.identity(f, 3)
+        if angle > 1e-15:
+            a = r / angle
+            S = ti.Matrix([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dt=f)
+            R += ti.sin(angle) * S + (1.0 - ti.cos(angle)) * (S @ S)
+        return R
+
+    @ti.func
+    def geometry(ci: ti.template(), x, t):
+        """World signed distance, outward normal and centre of collider ci at time t."""
+        c = C0[ci]
+        R = R0[ci]
+        if ti.static(moving[ci]):
+            c += CV[ci] * t
+            R = rotation(CW[ci] * t) @ R
+        q = R.transpose() @ (x - c)
+        p = P[ci]
+        phi = ti.cast(0.0, f)
+        n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+        if ti.static(kinds[ci] == PLANE):
+            phi = q[1]
+        elif ti.static(kinds[ci] == SPHERE):
+            r = q.norm()
+            phi = r - p[0]
+            if r > 1e-12:
+                n = q / r
+        elif ti.static(kinds[ci] == BOX):
+            d = ti.abs(q) - ti.Vector([p[0], p[1], p[2]])
+            s = ti.Vector([1.0 if q[a] >= 0 else -1.0 for a in ti.static(range(3))], dt=f)
+            if d.max() > 0:  # outside: distance to the nearest point of the box
+                dd = ti.max(d, 0.0)
+                phi = dd.norm()
+                n = dd * s / phi
+            else:  # inside: leave through the nearest face
+                phi = d.max()
+                a = 0 if (d[0] >= d[1] and d[0] >= d[2]) else (1 if d[1] >= d[2] else 2)
+                n = ti.Vector([s[0] if a == 0 else 0.0, s[1] if a == 1 else 0.0, s[2] if a == 2 else 0.0], dt=f)
+        elif ti.static(kinds[ci] == CAPSULE):
+            r = q - ti.Vector([0.0, ti.min(ti.max(q[1], -p[1]), p[1]), 0.0], dt=f)
+            length = r.norm()
+            phi = length - p[0]
+            n = ti.Vector([1.0, 0.0, 0.0], dt=f)
+            if length > 1e-12:
+                n = r / length
+        return phi, R @ n, c
+
+    @ti.func
+    def contact_force(i, x, v, force, inv_m, h, t):
+        power = ti.cast(0.0, f)
+        pen_max = ti.cast(0.0, f)
+        for ci in ti.static(range(len(colliders))):
+            phi, n, c = geometry(ci, x, t)
+            pen = radius[i] - phi
+            if pen > 0:
+                pen_max = ti.max(pen_max, pen)
+                vc = ti.Vector.zero(f, 3)
+                if ti.static(moving[ci]):
+                    vc = CV[ci] + CW[ci].cross(x - c)
+                vrel = v - vc
+                vn = vrel.dot(n)
+                fn = K[ci] * pen
+                if ti.static(damped[ci]):
+                    fn -= CC[ci] * vn
+                if fn > 0:
+                    force += fn * n
+                    if ti.static(damped[ci]):
+                        power += CC[ci] * vn * vn
+                    if ti.static(friction[ci]):
+                        slip = vrel - vn * n
+                        trial = v + h * inv_m * force - vc  # relative velocity after this step without friction
+                        trial_t = trial - trial.dot(n) * n
+                        speed = trial_t.norm()
+                        if speed > 0:
+                            ft = ti.min(MU[ci] * fn, speed / (h * inv_m))
+                            force -= ft / speed * trial_t
+                            power += ft * slip.norm()
+        return force, power, pen_max
+
+    @ti.func
+    def contact_energy(x, r, t):
+        e = ti.cast(0.0, f)
+        for ci in ti.static(range(len(colliders))):
+            phi, n, c = geometry(ci, x, t)
+            pen = r - phi
+            if pen > 0:
+                e += 0.5 * K[ci] * pen * pen
+        return e
+
+    return contact_force, contact_energy

@@ -1,0 +1,46 @@
+"""Energy terms of the current state, for energy.csv (serial loops: deterministic sums)."""
+import taichi as ti
+
+from ..runtime import real
+from .contact import make_contact
+
+
+def make_energy_kernel(fields, model):
+    """Kernel ``energy(buf, t)`` filling ``out[0:5]`` = kinetic, gravity, elastic, contact, dissipated (J).
+
+    Pinned nodes carry no kinetic or gravitational energy (they never move).
+    """
+    f = real()
+    out = ti.field(ti.f64, shape=5)
+    X, V, inv_m, r = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_radius
+    ij, k, rest, diss = fields.spring_ij, fields.spring_k, fields.spring_rest, fields.node_dissipated
+    n, s = model.n_nodes, model.n_springs
+    g = ti.Vector(list(model.gravity), dt=ti.f64)
+    has_contact = bool(model.colliders)
+    contact_energy = make_contact(fields, model.colliders)[1] if has_contact else None
+
+    @ti.kernel
+    def energy(buf: ti.i32, t: f):
+        for q in range(5):
+            out[q] = 0.0
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            out[4] += ti.cast(diss[i], ti.f64)
+            if inv_m[i] > 0:
+                m = 1.0 / ti.cast(inv_m[i], ti.f64)
+                x = ti.cast(X[buf, i], ti.f64)
+                out[0] += 0.5 * m * ti.cast(V[buf, i], ti.f64).norm_sqr()
+                out[1] -= m * g.dot(x)
+                if ti.static(has_contact):
+                    out[3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
+        ti.loop_config(serialize=True)
+        for e in range(s):
+            a, b = ij[e][0], ij[e][1]
+            stretch = ti.cast((X[buf, a] - X[buf, b]).norm() - rest[e], ti.f64)
+            out[2] += 0.5 * ti.cast(k[e], ti.f64) * stretch * stretch
+
+    def evaluate(buf: int, t: float):
+        energy(buf, t)
+        return out.to_numpy()
+
+    return evaluate

@@ -1,0 +1,84 @@
+"""Taichi fields for a model: static data (``Fields``) and the double-buffered state.
+
+Arrays follow the naming ``<element>_<quantity>``.  State ``node_x`` and ``node_v`` have shape
+(2, n): a substep reads buffer ``src`` and writes buffer ``1 - src``.
+"""
+import numpy as np
+import taichi as ti
+
+from ..model import Model
+from ..runtime import np_real, real
+
+
+class Fields:
+    """Device copy of a :class:`Model` plus the simulation state.
+
+    Attributes (n nodes, s springs, e = 2 s adjacency entries, c colliders, p probes)
+    ----------
+    node_x, node_v : Vector(3) (2, n)  state, double buffered (m, m/s)
+    node_inv_m : (n,) inverse mass (0 for pinned nodes); node_radius : (n,) (m)
+    adj_offset : (n + 1,) i32; adj_node, adj_k, adj_c, adj_rest : (e,) CSR adjacency
+    spring_ij : Vector(2, i32) (s,); spring_k, spring_rest : (s,)  for energies
+    col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu
+    node_pen_max : (n,) largest penetration seen by each node (m)
+    node_dissipated : (n,) energy dissipated by each node's dampers and friction (J)
+    probe_slot : (n,) i32, recording slot of a probed node or -1; probe_buf : Vector(6) (steps, slots)
+    """
+
+    def __init__(self, model: Model, probe_steps: int):
+        f = real()
+        n, s, e, c = model.n_nodes, model.n_springs, len(model.adj_node), len(model.colliders)
+        self.n_nodes = n
+        vec = lambda shape: ti.Vector.field(3, dtype=f, shape=shape)  # noqa: E731
+        self.node_x, self.node_v = vec((2, n)), vec((2, n))
+        self.node_inv_m = ti.field(f, shape=n)
+        self.node_radius = ti.field(f, shape=n)
+        self.node_pen_max = ti.field(f, shape=n)
+        self.node_dissipated = ti.field(f, shape=n)
+        self.adj_offset = ti.field(ti.i32, shape=n + 1)
+        self.adj_node = ti.field(ti.i32, shape=max(e, 1))
+        self.adj_k, self.adj_c, self.adj_rest = (ti.field(f, shape=max(e, 1)) for _ in range(3))
+        self.spring_ij = ti.Vector.field(2, dtype=ti.i32, shape=max(s, 1))
+        self.spring_k, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(2))
+        cs = max(c, 1)
+        self.col_c0, self.col_v, self.col_w = vec(cs), vec(cs), vec(cs)
+        self.col_R0 = ti.Matrix.field(3, 3, dtype=f, shape=cs)
+        self.col_p = ti.Vector.field(4, dtype=f, shape=cs)
+        self.col_k, self.col_c, self.col_mu = (ti.field(f, shape=cs) for _ in range(3))
+        # one recording slot per distinct probed node; probe p reads slot probe_slot_of[p]
+        probed, self.probe_slot_of = np.unique(model.probe_node, return_inverse=True)
+        self.n_probes = len(model.probe_node)
+        self.probe_slot = ti.field(ti.i32, shape=n)
+        self.probe_buf = ti.Vector.field(6, dtype=f, shape=(max(probe_steps, 1), max(len(probed), 1)))
+
+        fr = np_real()
+        inv_m = np.where(model.node_pinned, 0.0, 1.0 / model.node_m)
+        self.node_inv_m.from_numpy(inv_m.astype(fr))
+        self.node_radius.from_numpy(model.node_radius.astype(fr))
+        self.adj_offset.from_numpy(model.adj_offset.astype(np.int32))
+        if e:
+            self.adj_node.from_numpy(model.adj_node.astype(np.int32))
+            for fld, arr in ((self.adj_k, model.spring_k), (self.adj_c, model.spring_c), (self.adj_rest, model.spring_rest)):
+                fld.from_numpy(arr[model.adj_spring].astype(fr))
+            self.spring_ij.from_numpy(model.spring_ij.astype(np.int32))
+            self.spring_k.from_numpy(model.spring_k.astype(fr))
+            self.spring_rest.from_numpy(model.spring_rest.astype(fr))
+        if c:
+            cols = model.colliders
+            for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),
+                              (self.col_p, "p"), (self.col_k, "k"), (self.col_c, "c"), (self.col_mu, "mu")):
+                fld.from_numpy(np.array([getattr(col, attr) for col in cols], dtype=fr))
+        slot = np.full(n, -1, dtype=np.int32)
+        slot[probed] = np.arange(len(probed))
+        self.probe_slot.from_numpy(slot)
+        self.set_state(model.node_x, model.node_v, 0)
+
+    def set_state(self, x: np.ndarray, v: np.ndarray, buf: int) -> None:
+        xs, vs = self.node_x.to_numpy(), self.node_v.to_numpy()
+        xs[buf], vs[buf] = x, v  # cast to the field's precision here
+        self.node_x.from_numpy(xs)
+        self.node_v.from_numpy(vs)
+
+    def state(self, buf: int):
+        """(x, v) of buffer ``buf`` as float64 NumPy arrays."""
+        return (self.node_x.to_numpy()[buf].astype(np.float64), self.node_v.to_numpy()[buf].astype(np.float64))

@@ -1,0 +1,110 @@
+"""Model: every body, collider and probe of a scene as one struct of NumPy arrays.
+
+Static data only (masses, springs, adjacency, colliders); the dynamic state (x, v) lives in
+Taichi fields owned by the simulation.  Springs are stored twice: as a list (for energies
+and output) and as per-node CSR adjacency (for the gather-based force pass: node i reads
+its neighbours, writes only itself, so no float atomics and bit-for-bit determinism).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import List
+
+import numpy as np
+
+from .build import BodyArrays, build_body
+from .colliders import ColliderArrays, collider_arrays
+from .scene import SceneSpec
+
+
+@dataclass
+class Model:
+    """All bodies of a scene concatenated; node and spring indices are global.
+
+    Attributes
+    ----------
+    bodies : list of BodyArrays, in scene order
+    body_offset : (b + 1,) int64, nodes of body b are body_offset[b]:body_offset[b + 1]
+    node_x, node_v : (n, 3) float64 initial positions and velocities
+    node_m : (n,) float64 masses; node_pinned : (n,) bool; node_radius : (n,) float64
+    spring_ij : (s, 2) int64; spring_k, spring_c, spring_rest : (s,) float64
+    adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s,) int64
+    colliders : list of ColliderArrays
+    probe_node : (p,) int64 global node of each probe; probe_names : list of str
+    gravity : (3,) float64
+    """
+
+    bodies: List[BodyArrays]
+    body_offset: np.ndarray
+    node_x: np.ndarray
+    node_v: np.ndarray
+    node_m: np.ndarray
+    node_pinned: np.ndarray
+    node_radius: np.ndarray
+    spring_ij: np.ndarray
+    spring_k: np.ndarray
+    spring_c: np.ndarray
+    spring_rest: np.ndarray
+    adj_offset: np.ndarray
+    adj_node: np.ndarray
+    adj_spring: np.ndarray
+    colliders: List[ColliderArrays]
+    probe_node: np.ndarray
+    probe_names: List[str]
+    gravity: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_x)
+
+    @property
+    def n_springs(self) -> int:
+        return len(self.spring_ij)
+
+    @property
+    def spring_damped(self) -> bool:
+        return bool(np.any(self.spring_c > 0))
+
+    def locate(self, node: int):
+        """(body name, local node index) of global node ``node``."""
+        b = int(np.searchsorted(self.body_offset, node, side="right") - 1)
+        return self.bodies[b].name, int(node - self.body_offset[b])
+
+    @classmethod
+    def from_scene(cls, scene: SceneSpec) -> "Model":
+        bodies = [build_body(scene, i) for i in range(len(scene.body))]
+        offset = np.cumsum([0] + [b.n_nodes for b in bodies])
+        cat = lambda attr: np.concatenate([getattr(b, attr) for b in bodies])  # noqa: E731
+        ij = np.concatenate([b.spring_ij + o for b, o in zip(bodies, offset)]).reshape(-1, 2)
+        n = int(offset[-1])
+        adj_offset, adj_node, adj_spring = csr_adjacency(ij, n)
+        names = [b.name for b in bodies]
+        probe_node = np.array([offset[names.index(p.body)] + p.node for p in scene.probe], dtype=np.int64)
+        for k, p in enumerate(scene.probe):
+            size = bodies[names.index(p.body)].n_nodes
+            if p.node >= size:
+                raise scene.error(f"probe[{k}].node", f"node {p.node} out of range 0..{size - 1} of body {p.body!r}")
+        return cls(bodies=bodies, body_offset=offset, node_x=cat("node_x"), node_v=cat("node_v"),
+                   node_m=cat("node_m"), node_pinned=cat("node_pinned"),
+                   node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in bodies]),
+                   spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
+                   spring_rest=cat("spring_rest"), adj_offset=adj_offset, adj_node=adj_node,
+                   adj_spring=adj_spring, colliders=[collider_arrays(c) for c in scene.collider],
+                   probe_node=probe_node, probe_names=[p.name for p in scene.probe],
+                   gravity=np.asarray(scene.simulation.gravity, dtype=np.float64))
+
+
+def csr_adjacency(ij: np.ndarray, n: int):
+    """Per-node adjacency of undirected springs ``ij``: (offset (n+1,), neighbour, spring index).
+
+    Each spring appears once in the row of each of its two nodes; rows are sorted by
+    neighbour so the summation order (and so the result) is fixed.
+    """
+    s = len(ij)
+    rows = np.concatenate([ij[:, 0], ij[:, 1]])
+    cols = np.concatenate([ij[:, 1], ij[:, 0]])
+    spring = np.concatenate([np.arange(s), np.arange(s)])
+    order = np.lexsort((cols, rows))
+    offset = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(offset, rows + 1, 1)
+    return np.cumsum(offset), cols[order].astype(np.int64), spring[order].astype(np.int64)

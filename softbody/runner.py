@@ -1,0 +1,115 @@
+"""Run a scene end to end: load, simulate, write the output folder, report.
+
+Used by ``softbody run`` and by scripts (``softbody.run``).  SIGINT/SIGTERM stop the run after
+the current frame, leaving every written frame listed in a valid ``.pvd`` (exit 130).
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Iterable, Optional, Union
+
+from .scene import SceneSpec, load_scene
+
+EXIT = {"ok": 0, "diverged": 3, "interrupted": 130}
+
+
+class Progress:
+    """A one-line progress bar on stderr: simulated time, ETA and node-steps/s.
+
+    Shown only for runs that last longer than ``after`` seconds of wall time.
+    """
+
+    def __init__(self, stream=sys.stderr, after: float = 1.0):
+        self.stream, self.after = stream, after
+        self.start = time.perf_counter()
+        self.last = 0.0
+        self.shown = False
+        self.tty = getattr(stream, "isatty", lambda: False)()
+
+    def __call__(self, t: float, duration: float, node_steps: int) -> None:
+        now = time.perf_counter()
+        elapsed = now - self.start
+        done = min(t / duration, 1.0) if duration > 0 else 1.0
+        if elapsed < self.after or (now - self.last < (0.2 if self.tty else 5.0) and done < 1.0):
+            return
+        self.last = now
+        eta = elapsed * (1 - done) / done if done > 0 else float("inf")
+        bar = "#" * int(30 * done)
+        line = (f"[{bar:<30}] t = {t:.3f}/{duration:g} s  ETA {eta:5.1f} s  "
+                f"{node_steps / elapsed:.3g} node-steps/s")
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown and self.tty:
+            self.stream.write("\n")
+
+
+class _StopFlag:
+    """Turns SIGINT/SIGTERM into a flag polled between frames."""
+
+    def __init__(self):
+        self.signal: Optional[int] = None
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: signals stay as they are
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        self.signal = signum
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def default_out_dir(scene: SceneSpec) -> Path:
+    return Path("out") / scene.name
+
+
+def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = None, overrides: Iterable[str] = (),
+        quiet: bool = True, arch: str = "cpu"):
+    """Run a scene and write its output folder; returns the :class:`~softbody.simulation.RunResult`.
+
+    ``scene`` is a path to a TOML file or a loaded :class:`SceneSpec`; ``out`` defaults to
+    ``out/<scene>``.  ``result.summary["out_dir"]`` and ``["pvd"]`` give the paths written.
+
+    Examples
+    --------
+    >>> import softbody
+    >>> result = softbody.run("examples/hanging_rope.toml", out="out/rope")
+    >>> result.summary["status"]
+    'ok'
+    """
+    from .io.writer import RunWriter
+    from .simulation import Simulation
+
+    spec = scene if isinstance(scene, SceneSpec) else load_scene(scene, overrides)
+    out_dir = Path(out) if out is not None else default_out_dir(spec)
+    sim = Simulation(spec, arch=arch)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        writer = RunWriter(out_dir, spec.name, sim.model)
+    except OSError as e:
+        from .scene import SceneError
+        raise SceneError(f"{out_dir}: cannot write the output folder ({e.strerror or e})") from None
+    progress = None if quiet else Progress()
+    with _StopFlag() as stop:
+        result = sim.run(observer=writer, progress=progress, should_stop=stop)
+    if progress is not None:
+        progress.close()
+    result.summary.update(out_dir=str(out_dir), pvd=str(writer.pvd.path))
+    writer.close(result.summary)
+    return result

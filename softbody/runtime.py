@@ -1,0 +1,39 @@
+"""Taichi runtime set-up: initialised once per process for a given precision and arch."""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+
+os.environ.setdefault("TI_LOG_LEVEL", "warn")  # no info lines from Taichi's logger
+with contextlib.redirect_stdout(io.StringIO()):  # taichi prints a banner on import
+    import taichi as ti
+
+ARCHS = ("cpu", "cuda", "vulkan")
+_current = None
+
+
+def ensure(precision: str = "f32", arch: str = "cpu") -> None:
+    """Initialise Taichi for ``precision`` ("f32" | "f64") and ``arch``, re-initialising on change.
+
+    Re-initialising frees every field made before, so run one simulation at a time per process.
+    """
+    global _current
+    if _current == (precision, arch):
+        return
+    fp = ti.f64 if precision == "f64" else ti.f32
+    with contextlib.redirect_stdout(io.StringIO()):
+        ti.init(arch=getattr(ti, arch), default_fp=fp, default_ip=ti.i32,
+                offline_cache=True, random_seed=0)
+    _current = (precision, arch)
+
+
+def real():
+    """The float type of the current runtime."""
+    return ti.f64 if _current and _current[0] == "f64" else ti.f32
+
+
+def np_real():
+    """The NumPy float type matching :func:`real`."""
+    import numpy as np
+    return np.float64 if _current and _current[0] == "f64" else np.float32

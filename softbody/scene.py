@@ -1,0 +1,490 @@
+"""Scene files (TOML) -> a frozen, validated :class:`SceneSpec`.
+
+The schema is strict: an unknown key, a wrong type or a value out of range is a
+:class:`SceneError` whose one-line message names the file, the key path
+(``body[2].stiffness``), what is allowed and what was given.  Nothing here imports
+Taichi.  The format is documented in ``docs/scene-format.md``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import typing
+from pathlib import Path
+from typing import Any, List, Literal, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from typing_extensions import Annotated
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.9/3.10 only
+    import tomli as tomllib
+
+INTEGRATORS = ("symplectic_euler",)
+CLOTH_PINS = ("corners", "edge_top", "edge_bottom", "edge_left", "edge_right",
+              "corner_bottom_left", "corner_bottom_right", "corner_top_left", "corner_top_right")
+ROPE_PINS = ("start", "end")
+
+
+class SceneError(ValueError):
+    """Bad input: the message is one line naming file, key path and what is allowed."""
+
+
+def _unit(unit: str, **kw):
+    return Field(json_schema_extra={"unit": unit}, **kw)
+
+
+Vec3 = Annotated[List[float], Field(min_length=3, max_length=3)]
+Vec2 = Annotated[List[float], Field(min_length=2, max_length=2)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class SimulationSpec(_Strict):
+    duration: float = _unit("s", gt=0)
+    dt: Any = "auto"
+    dt_safety: float = _unit("fraction of the stability limit", default=0.5, gt=0, le=1)
+    integrator: Literal[INTEGRATORS] = "symplectic_euler"  # type: ignore[valid-type]
+    gravity: Vec3 = _unit("m/s^2", default=[0.0, -9.81, 0.0])
+    frame_rate: float = _unit("frames per simulated second", default=30.0, gt=0)
+    precision: Literal["f32", "f64"] = "f32"
+    probe_rate: Any = None
+    execution: Literal["auto", "serial", "parallel"] = "auto"
+
+    @field_validator("dt")
+    @classmethod
+    def _dt(cls, v):
+        if v == "auto" or (_is_number(v) and v > 0):
+            return v
+        raise ValueError(f'must be a positive time step in s or "auto", got {v!r}')
+
+    @field_validator("probe_rate")
+    @classmethod
+    def _probe_rate(cls, v):
+        if v is None or v == "step" or (_is_number(v) and v > 0):
+            return v
+        raise ValueError(f'must be a positive rate in Hz or "step", got {v!r}')
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+class SpringSetSpec(_Strict):
+    stiffness: float = _unit("N/m", gt=0)
+    damping: float = _unit("N s/m", default=0.0, ge=0)
+
+
+class _BodyBase(_Strict):
+    name: Optional[str] = None
+    mass: Optional[float] = _unit("kg (total)", default=None, gt=0)
+    node_mass: Optional[float] = _unit("kg", default=None, gt=0)
+    stiffness: float = _unit("N/m", default=1000.0, gt=0)
+    damping: float = _unit("N s/m", default=0.0, ge=0)
+    radius: float = _unit("m", default=0.0, ge=0)
+    pin: List[Union[Annotated[int, Field(ge=0)], str]] = []
+    velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
+
+    @model_validator(mode="after")
+    def _one_mass(self):
+        if self.mass is not None and self.node_mass is not None:
+            raise ValueError("give either mass (total, kg) or node_mass (kg per node), not both")
+        return self
+
+
+class PointsSpec(_BodyBase):
+    type: Literal["points"]
+    positions: Annotated[List[Vec3], Field(min_length=1)]
+    masses: Optional[List[Annotated[float, Field(gt=0)]]] = None
+    velocities: Optional[List[Vec3]] = None
+    springs: List[List[Union[int, float]]] = []
+
+    @field_validator("springs")
+    @classmethod
+    def _springs(cls, springs):
+        for n, s in enumerate(springs):
+            if len(s) not in (2, 5) or not all(isinstance(i, int) and not isinstance(i, bool) for i in s[:2]):
+                raise ValueError(f"springs[{n}] must be [i, j] or [i, j, k, c, rest] with integer node "
+                                 f"indices, got {s!r}")
+            if len(s) == 5 and not (s[2] > 0 and s[3] >= 0 and s[4] > 0):
+                raise ValueError(f"springs[{n}] needs k > 0 N/m, c >= 0 N s/m, rest > 0 m, got {s!r}")
+        return springs
+
+
+class RopeSpec(_BodyBase):
+    type: Literal["rope"]
+    start: Vec3 = _unit("m")
+    end: Vec3 = _unit("m")
+    nodes: int = Field(ge=2)
+
+
+class ClothSpec(_BodyBase):
+    type: Literal["cloth"]
+    origin: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
+    size: Vec2 = _unit("m")
+    resolution: Annotated[List[Annotated[int, Field(ge=2)]], Field(min_length=2, max_length=2)]
+    plane: Literal["xy", "yx", "xz", "zx", "yz", "zy"] = "xz"
+    shear: Optional[SpringSetSpec] = None
+    bend: Optional[SpringSetSpec] = None
+
+    @field_validator("size")
+    @classmethod
+    def _size(cls, v):
+        if min(v) <= 0:
+            raise ValueError(f"both sides must be > 0 m, got {v!r}")
+        return v
+
+
+class BlockSpec(_BodyBase):
+    type: Literal["block"]
+    origin: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
+    size: Vec3 = _unit("m")
+    resolution: Annotated[List[Annotated[int, Field(ge=2)]], Field(min_length=3, max_length=3)]
+
+    @field_validator("size")
+    @classmethod
+    def _size(cls, v):
+        if min(v) <= 0:
+            raise ValueError(f"all sides must be > 0 m, got {v!r}")
+        return v
+
+
+BodySpec = Annotated[Union[PointsSpec, RopeSpec, ClothSpec, BlockSpec], Field(discriminator="type")]
+
+
+class _ColliderBase(_Strict):
+    name: Optional[str] = None
+    stiffness: float = _unit("N/m", default=1.0e4, gt=0)
+    damping: float = _unit("N s/m", default=0.0, ge=0)
+    friction: float = _unit("Coulomb mu", default=0.0, ge=0)
+    velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
+    angular_velocity: Vec3 = _unit("rad/s", default=[0.0, 0.0, 0.0])
+
+    @property
+    def moving(self) -> bool:
+        return any(self.velocity) or any(self.angular_velocity)
+
+
+class PlaneSpec(_ColliderBase):
+    shape: Literal["plane"]
+    point: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
+    normal: Vec3 = [0.0, 1.0, 0.0]
+
+    @field_validator("normal")
+    @classmethod
+    def _normal(cls, v):
+        if math.sqrt(sum(c * c for c in v)) < 1e-12:
+            raise ValueError(f"must be a non-zero vector, got {v!r}")
+        return v
+
+
+class SphereSpec(_ColliderBase):
+    shape: Literal["sphere"]
+    center: Vec3 = _unit("m")
+    radius: float = _unit("m", gt=0)
+
+
+class BoxSpec(_ColliderBase):
+    shape: Literal["box"]
+    center: Vec3 = _unit("m")
+    half_extents: Vec3 = _unit("m")
+    rotation: Vec3 = _unit("degrees, x then y then z", default=[0.0, 0.0, 0.0])
+
+    @field_validator("half_extents")
+    @classmethod
+    def _he(cls, v):
+        if min(v) <= 0:
+            raise ValueError(f"all half extents must be > 0 m, got {v!r}")
+        return v
+
+
+class CapsuleSpec(_ColliderBase):
+    shape: Literal["capsule"]
+    a: Vec3 = _unit("m")
+    b: Vec3 = _unit("m")
+    radius: float = _unit("m", gt=0)
+
+    @model_validator(mode="after")
+    def _axis(self):
+        if math.dist(self.a, self.b) < 1e-12:
+            raise ValueError("a and b must differ (use a sphere for a zero-length capsule)")
+        return self
+
+
+ColliderSpec = Annotated[Union[PlaneSpec, SphereSpec, BoxSpec, CapsuleSpec], Field(discriminator="shape")]
+
+
+class ProbeSpec(_Strict):
+    name: Optional[str] = None
+    body: str
+    node: int = Field(ge=0)
+
+
+class SceneSpec(_Strict):
+    """A whole scene: simulation settings, bodies, colliders and probes."""
+
+    description: str = ""
+    simulation: SimulationSpec
+    body: Annotated[List[BodySpec], Field(min_length=1)]
+    collider: List[ColliderSpec] = []
+    probe: List[ProbeSpec] = []
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_names(cls, data):
+        if isinstance(data, dict):
+            for key, kind in (("body", "type"), ("collider", "shape"), ("probe", "body")):
+                items = data.get(key)
+                if isinstance(items, list):
+                    for n, item in enumerate(items):
+                        if isinstance(item, dict) and "name" not in item:
+                            item["name"] = f"{item.get(kind, key)}{n}"
+        return data
+
+    @model_validator(mode="after")
+    def _cross_refs(self):
+        for key in ("body", "collider", "probe"):
+            seen = set()
+            for n, item in enumerate(getattr(self, key)):
+                if item.name in seen:
+                    raise _LocatedError(f"{key}[{n}].name", f"duplicate name {item.name!r}; names must be unique")
+                seen.add(item.name)
+        names = [b.name for b in self.body]
+        for n, p in enumerate(self.probe):
+            if p.body not in names:
+                raise _LocatedError(f"probe[{n}].body", f"no body named {p.body!r}; bodies: {', '.join(names)}")
+        return self
+
+    _name: str = PrivateAttr("scene")
+    _base_dir: Path = PrivateAttr(Path("."))
+    _source: str = PrivateAttr("<scene>")
+
+    @property
+    def name(self) -> str:
+        """The scene's name (the file's stem), used for output names."""
+        return self._name
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder that relative paths in the scene are resolved against."""
+        return self._base_dir
+
+    @property
+    def source(self) -> str:
+        """Where the scene came from (file path), for error messages."""
+        return self._source
+
+    def error(self, path: str, message: str) -> SceneError:
+        """A :class:`SceneError` located at ``path`` in this scene's file."""
+        return SceneError(f"{self._source}: {path}: {message}")
+
+
+class _LocatedError(ValueError):
+    def __init__(self, path: str, message: str):
+        super().__init__(message)
+        self.path, self.message = path, message
+
+
+# ----------------------------------------------------------------------------- loading
+
+def read_toml(path: Union[str, Path]) -> dict:
+    """Parse a TOML file into a dict; a missing or malformed file is a :class:`SceneError`."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise SceneError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise SceneError(f"{path}: is a directory, expected a .toml scene file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"{path}: cannot read scene file ({e})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: malformed TOML: {e}") from None
+
+
+def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "--set") -> dict:
+    """Apply ``key.path=value`` overrides to raw scene data (before validation).
+
+    ``simulation.dt=2e-4`` sets a table key; ``body.sheet.stiffness=500`` addresses the body
+    named ``sheet`` (``body.0.stiffness`` addresses it by index).  The value is read as a TOML
+    value, falling back to a plain string (``simulation.dt=auto``).
+    """
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise SceneError(f"{source} {item!r}: expected key.path=value")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        parts = key.split(".")
+        node: Any = data
+        for n, part in enumerate(parts[:-1]):
+            if isinstance(node, list):
+                node = _find_item(node, part, ".".join(parts[: n + 1]), source, item)
+            else:
+                node = node.setdefault(part, {})
+                if not isinstance(node, (dict, list)):
+                    raise SceneError(f"{source} {item!r}: {'.'.join(parts[: n + 1])} is not a table")
+        if isinstance(node, list):
+            raise SceneError(f"{source} {item!r}: name which item of {'.'.join(parts[:-1])} to set")
+        node[parts[-1]] = value
+    return data
+
+
+def _find_item(items: list, part: str, where: str, source: str, item: str) -> dict:
+    for entry in items:
+        if isinstance(entry, dict) and entry.get("name") == part:
+            return entry
+    if part.isdigit() and int(part) < len(items):
+        return items[int(part)]
+    names = [e.get("name") for e in items if isinstance(e, dict) and "name" in e]
+    raise SceneError(f"{source} {item!r}: no item {part!r} in {where.rsplit('.', 1)[0]}"
+                     f" (names: {', '.join(map(str, names)) or 'none'}; or give an index)")
+
+
+def parse_scene(data: dict, source: str = "<scene>") -> SceneSpec:
+    """Validate raw scene data; errors are :class:`SceneError` naming ``source`` and the key path."""
+    try:
+        spec = SceneSpec.model_validate(data)
+    except ValidationError as e:
+        errors = sorted(e.errors(), key=lambda err: err["type"] != "extra_forbidden")
+        raise SceneError(f"{source}: {_format_error(errors[0], data)}") from None
+    except _LocatedError as e:  # pragma: no cover - pydantic wraps these, kept for safety
+        raise SceneError(f"{source}: {e.path}: {e.message}") from None
+    spec._source = source
+    return spec
+
+
+def load_scene(path: Union[str, Path], overrides: typing.Iterable[str] = ()) -> SceneSpec:
+    """Read, override and validate a scene file.
+
+    Examples
+    --------
+    >>> from softbody.scene import load_scene
+    >>> spec = load_scene("examples/hanging_rope.toml", ["simulation.duration=0.5"])
+    >>> spec.simulation.duration
+    0.5
+    """
+    path = Path(path)
+    data = apply_overrides(read_toml(path), overrides)
+    spec = parse_scene(data, str(path))
+    spec._name = path.stem
+    spec._base_dir = path.parent
+    return spec
+
+
+# ----------------------------------------------------------------------------- error text
+
+def _format_error(err: dict, data: dict) -> str:
+    loc = list(err["loc"])
+    ctx = err.get("ctx") or {}
+    inner = ctx.get("error")
+    if isinstance(inner, _LocatedError):
+        return f"{inner.path}: {inner.message}"
+    field, owner, path = _walk(loc, data)
+    where = path or "scene"
+    unit = ((field.json_schema_extra or {}).get("unit") if field is not None else None)
+    unit_txt = f" ({unit})" if unit else ""
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        allowed = ", ".join(owner.model_fields) if owner is not None else "see docs/scene-format.md"
+        return f"{where}: unknown key; allowed here: {allowed}"
+    if kind == "missing":
+        return f"{where}: missing required key{unit_txt}"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        exp = ctx.get("expected_tags", "")
+        tag = ctx.get("discriminator", "type").strip("'")
+        return f"{where}.{tag}: must be one of {exp}" + (f", got {err['input'].get(tag)!r}"
+                                                         if isinstance(err.get("input"), dict) and tag in err["input"] else "")
+    if kind in ("too_short", "too_long"):
+        lo, hi = _length_bounds(field)
+        allowed = f"exactly {lo}" if lo == hi else f"{lo} to {hi}" if hi else f"at least {lo}"
+        return f"{where}: must have {allowed} items{unit_txt}, got {err.get('input')!r}"
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+        return f"{where}: {msg}"
+    msg = msg.replace("Input should be", "must be")
+    got = err.get("input")
+    return f"{where}: {msg}{unit_txt}, got {got!r}"
+
+
+def _walk(loc: list, data: Any):
+    """Follow a pydantic error location through the schema; returns (field, owner, path)."""
+    cls: Any = SceneSpec
+    field = None
+    owner = None
+    path = ""
+    raw = data
+    i = 0
+    while i < len(loc):
+        part = loc[i]
+        if isinstance(part, int):
+            path += f"[{part}]"
+            raw = raw[part] if isinstance(raw, list) and part < len(raw) else None
+            cls = _item_type(cls)
+            if _is_union(cls) and isinstance(raw, dict):  # discriminated: next loc part is the tag
+                if i + 1 < len(loc) and isinstance(loc[i + 1], str):
+                    cls = _member(cls, loc[i + 1]) or cls
+                    i += 1
+        else:
+            if isinstance(cls, type) and issubclass(cls, BaseModel):
+                owner = cls
+                field = cls.model_fields.get(part)
+                cls = _strip(field.annotation) if field is not None else None
+            else:
+                cls = None
+            path += ("." if path else "") + str(part)
+            raw = raw.get(part) if isinstance(raw, dict) else None
+        i += 1
+    if loc and isinstance(loc[-1], str) and field is not None and loc[-1] not in (owner.model_fields if owner else {}):
+        field = None
+    return field, owner, path
+
+
+def _length_bounds(field):
+    lo = hi = None
+    for meta in (field.metadata if field is not None else []):
+        lo = getattr(meta, "min_length", lo)
+        hi = getattr(meta, "max_length", hi)
+    return lo, hi
+
+
+def _strip(tp):
+    while True:
+        origin = typing.get_origin(tp)
+        if origin is Annotated:
+            tp = typing.get_args(tp)[0]
+        elif origin is Union and type(None) in typing.get_args(tp):
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            tp = args[0] if len(args) == 1 else Union[tuple(args)]
+        else:
+            return tp
+
+
+def _item_type(tp):
+    tp = _strip(tp)
+    if typing.get_origin(tp) in (list, List):
+        return _strip(typing.get_args(tp)[0])
+    return tp
+
+
+def _is_union(tp) -> bool:
+    return typing.get_origin(tp) is Union
+
+
+def _member(tp, tag: str):
+    for m in typing.get_args(tp):
+        m = _strip(m)
+        if isinstance(m, type) and issubclass(m, BaseModel):
+            for key in ("type", "shape"):
+                f = m.model_fields.get(key)
+                if f is not None and tag in typing.get_args(f.annotation):
+                    return m
+    return None

@@ -1,0 +1,249 @@
+"""The frame loop: substeps, probes, energies, the divergence watchdog and observers.
+
+A :class:`Simulation` owns the Taichi state of one scene.  ``run`` advances frame by frame
+(one kernel launch per frame for small scenes), hands every frame to an observer (the output
+writer, a test, a sweep) and stops early on divergence or when asked to.  Physics never
+imports ``io``: output is an observer passed in from outside.
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable, Dict, Optional
+
+import numpy as np
+
+from . import runtime
+from .model import Model
+from .scene import SceneSpec
+from .stability import StabilityEstimate, estimate
+
+#: below this many nodes a frame runs as one serialized kernel; above, one parallel launch per
+#: substep.  Measured on the 2-core machines here (softbody bench, README "Performance").
+SERIAL_MAX_NODES = 4096
+
+
+class StabilityWarning(UserWarning):
+    pass
+
+
+@dataclass
+class Timing:
+    """How the scene is stepped: dt, substeps per frame, total steps, probe interval (steps)."""
+
+    dt: float
+    steps_per_frame: int
+    total_steps: int
+    probe_every: int
+
+    @property
+    def n_frames(self) -> int:
+        """Frames written, the initial state included."""
+        return 1 + math.ceil(self.total_steps / self.steps_per_frame)
+
+
+def plan_timing(scene: SceneSpec, limit: StabilityEstimate) -> Timing:
+    """Resolve ``dt`` ("auto" or given), substeps per frame and the probe interval.
+
+    dt = "auto" takes ``dt_safety`` of the stability limit, rounded down so a frame holds a
+    whole number of steps.  A given dt is kept; frames fall on the nearest whole step.
+    """
+    sim = scene.simulation
+    frame_dt = 1.0 / sim.frame_rate
+    if sim.dt == "auto":
+        target = sim.dt_safety * limit.dt_limit if math.isfinite(limit.dt_limit) else frame_dt
+        spf = max(1, math.ceil(frame_dt / target - 1e-9))
+        dt = frame_dt / spf
+    else:
+        dt = float(sim.dt)
+        spf = max(1, round(frame_dt / dt))
+        if dt > limit.dt_limit:
+            warnings.warn(f"{scene.source}: simulation.dt = {dt:.4g} s is above the stability limit "
+                          f"{limit.dt_limit:.4g} s of {sim.integrator} (omega_max = {limit.omega_max:.4g} rad/s, "
+                          f"body {limit.limiting_body!r} node {limit.limiting_node}); the run will likely diverge: "
+                          f'use dt <= {limit.dt_limit:.3g} or dt = "auto"', StabilityWarning, stacklevel=2)
+    total = max(1, round(sim.duration / dt))
+    rate = sim.probe_rate
+    probe_every = 1 if rate == "step" else spf if rate is None else max(1, round(1.0 / (rate * dt)))
+    return Timing(dt=dt, steps_per_frame=spf, total_steps=total, probe_every=probe_every)
+
+
+@dataclass
+class RunResult:
+    """What a run produced: status ("ok" | "diverged" | "interrupted"), message, summary, probes."""
+
+    status: str
+    message: str
+    summary: Dict
+    #: probe name -> (samples, 7) array of t, x, y, z, vx, vy, vz
+    probes: Dict[str, np.ndarray] = field(default_factory=dict)
+
+
+class Diverged(Exception):
+    pass
+
+
+class Watchdog:
+    """Stops a run whose state is NaN/Inf or whose nodes move faster than the scene can explain.
+
+    The speed bound is 100 times the fastest speed the scene can plausibly reach: initial and
+    collider speeds, free fall across the scene's extent, and the release of all initial
+    elastic energy into the lightest node.
+    """
+
+    def __init__(self, scene: SceneSpec, model: Model, stability: StabilityEstimate, timing: Timing):
+        self.scene, self.model, self.stability, self.timing = scene, model, stability, timing
+        pts = [model.node_x] + [c.c0[None] for c in model.colliders]
+        extent = float(np.ptp(np.concatenate(pts), axis=0).max()) if model.n_nodes else 1.0
+        g = float(np.linalg.norm(model.gravity))
+        speeds = [float(np.abs(model.node_v).max(initial=0.0)), math.sqrt(2 * g * max(extent, 1.0))]
+        for c in model.colliders:
+            speeds.append(float(np.linalg.norm(c.v) + np.linalg.norm(c.w) * max(extent, 1.0)))
+        l = np.linalg.norm(model.node_x[model.spring_ij[:, 0]] - model.node_x[model.spring_ij[:, 1]], axis=1)
+        elastic = float(np.sum(0.5 * model.spring_k * (l - model.spring_rest) ** 2))
+        free = ~model.node_pinned
+        if free.any():
+            speeds.append(math.sqrt(2 * elastic / model.node_m[free].min()))
+        self.speed_bound = 100.0 * max(max(speeds), 1.0)
+
+    def check(self, x: np.ndarray, v: np.ndarray, t: float, step: int) -> None:
+        bad = ~(np.isfinite(x).all(1) & np.isfinite(v).all(1))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            self._fail(t, step, i, "position or velocity is NaN/Inf")
+        speed = np.linalg.norm(v, axis=1)
+        i = int(np.argmax(speed)) if len(speed) else 0
+        if len(speed) and speed[i] > self.speed_bound:
+            self._fail(t, step, i, f"speed {speed[i]:.3g} m/s exceeds the bound {self.speed_bound:.3g} m/s")
+
+    def _fail(self, t: float, step: int, node: int, what: str):
+        body, local = self.model.locate(node)
+        s = self.stability
+        dt = self.timing.dt
+        if dt > s.dt_limit:
+            cause = (f"dt = {dt:.4g} s is above the stability limit {s.dt_limit:.4g} s "
+                     f"(omega_max = {s.omega_max:.4g} rad/s); use dt <= {s.dt_limit:.3g} s or dt = \"auto\"")
+        else:
+            cause = (f"dt = {dt:.4g} s is within the small-motion limit {s.dt_limit:.4g} s, so large stretches or "
+                     "impacts drove it unstable: halve dt, lower dt_safety, or soften/damp the stiffest springs "
+                     "and colliders")
+        raise Diverged(f"diverged at t = {t:.6g} s (step {step}): body {body!r} node {local}: {what}; "
+                       f"likely cause: {cause}")
+
+
+class Simulation:
+    """One scene, ready to run.
+
+    Parameters
+    ----------
+    scene : SceneSpec
+        A validated scene (:func:`softbody.load_scene`).
+    arch : str
+        Taichi back end, "cpu" (default and tested), "cuda" or "vulkan".
+
+    Examples
+    --------
+    >>> import softbody
+    >>> sim = softbody.Simulation(softbody.load_scene("examples/hanging_rope.toml"))
+    >>> result = sim.run()
+    >>> result.status
+    'ok'
+    """
+
+    def __init__(self, scene: SceneSpec, arch: str = "cpu"):
+        t0 = time.perf_counter()
+        self.scene = scene
+        self.model = Model.from_scene(scene)
+        from . import integrators  # Taichi is imported only once a simulation is made
+
+        sim = scene.simulation
+        cls = integrators.get(sim.integrator)
+        self.stability = estimate(self.model, cls.omega_h_limit)
+        self.timing = plan_timing(scene, self.stability)
+        runtime.ensure(sim.precision, arch)
+        from .kernels.energy import make_energy_kernel
+        from .kernels.fields import Fields
+
+        self.fields = Fields(self.model, self.timing.steps_per_frame)
+        mode = sim.execution
+        self.serial = mode == "serial" or (mode == "auto" and self.model.n_nodes <= SERIAL_MAX_NODES)
+        self.integrator = cls(self.fields, self.model, self.serial)
+        self.energy = make_energy_kernel(self.fields, self.model)
+        self.integrator.warmup()
+        self.energy(0, 0.0)
+        self.setup_s = time.perf_counter() - t0
+
+    def summary_base(self) -> dict:
+        sim, tm = self.scene.simulation, self.timing
+        return {"scene": self.scene.name, "integrator": sim.integrator, "dt": tm.dt, "steps": 0,
+                "steps_per_frame": tm.steps_per_frame, "frames": 0, "nodes": self.model.n_nodes,
+                "springs": self.model.n_springs, "precision": sim.precision,
+                "execution": "serial" if self.serial else "parallel", "setup_s": self.setup_s,
+                "sim_wall_s": 0.0, "node_steps_per_s": 0.0, "max_penetration": 0.0,
+                "stability": self.stability.as_dict(), "status": "ok", "message": ""}
+
+    def run(self, observer=None, progress: Optional[Callable[[float, float, int], None]] = None,
+            should_stop: Optional[Callable[[], bool]] = None) -> RunResult:
+        """Run the whole scene.
+
+        ``observer`` (optional) gets ``frame(index, t, x, v, energy)`` for every frame (the
+        initial state is frame 0) and ``probe_rows(rows)`` with (t, name, state) samples.
+        ``progress(t, duration, node_steps)`` is called after each frame; ``should_stop()``
+        is polled between frames (an interrupt).
+        """
+        tm, model, fields = self.timing, self.model, self.fields
+        watchdog = Watchdog(self.scene, model, self.stability, tm)
+        names = model.probe_names
+        samples: Dict[str, list] = {n: [] for n in names}
+        slot_of = fields.probe_slot_of
+
+        def emit_probes(rows):
+            for t, name, s in rows:
+                samples[name].append((t, *s))
+            if observer is not None and rows:
+                observer.probe_rows(rows)
+
+        x, v = fields.state(self.integrator.src)
+        emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
+                     for p, n in enumerate(names)])
+        if observer is not None:
+            observer.frame(0, 0.0, x, v, self.energy(self.integrator.src, 0.0))
+        summary = self.summary_base()
+        status, message = "ok", ""
+        step, frame = 0, 0
+        wall = 0.0
+        while step < tm.total_steps:
+            if should_stop is not None and should_stop():
+                status, message = "interrupted", f"interrupted at t = {step * tm.dt:.6g} s (step {step})"
+                break
+            n = min(tm.steps_per_frame, tm.total_steps - step)
+            start = time.perf_counter()
+            self.integrator.advance(n, step, tm.dt)
+            x, v = fields.state(self.integrator.src)  # the download waits for the kernels
+            wall += time.perf_counter() - start
+            if names:
+                buf = fields.probe_buf.to_numpy()
+                rows = [((step + s + 1) * tm.dt, name, buf[s, slot_of[p]])
+                        for s in range(n) if (step + s + 1) % tm.probe_every == 0
+                        for p, name in enumerate(names)]
+                emit_probes(rows)
+            step += n
+            frame += 1
+            t = step * tm.dt
+            try:
+                watchdog.check(x, v, t, step)
+            except Diverged as e:
+                status, message = "diverged", str(e)
+                break
+            if observer is not None:
+                observer.frame(frame, t, x, v, self.energy(self.integrator.src, t))
+            if progress is not None:
+                progress(t, self.scene.simulation.duration, step * model.n_nodes)
+        pen = fields.node_pen_max.to_numpy()
+        summary.update(steps=step, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
+                       node_steps_per_s=step * model.n_nodes / wall if wall > 0 else 0.0,
+                       max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)
+        probes = {n: np.array(rows, dtype=np.float64).reshape(-1, 7) for n, rows in samples.items()}
+        return RunResult(status=status, message=message, summary=summary, probes=probes)

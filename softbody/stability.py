@@ -1,0 +1,65 @@
+"""Explicit stability estimate from the Gershgorin bound (VALIDATION.md section 5).
+
+For node i: K_i = 2 sum_j k_ij + k_contact and C_i = 2 sum_j c_ij + c_contact, so the highest
+frequency of the mesh is bounded by omega_max^2 <= max_i K_i / m_i.  k_contact is the stiffest
+collider (a node is assumed to touch one collider at a time).  Each integrator maps the damping
+ratio zeta_i = C_i / (2 sqrt(K_i m_i)) to its stable omega h; the dt limit is the smallest
+omega_h_limit(zeta_i) / omega_i over all free nodes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Callable, Dict
+
+import numpy as np
+
+from .model import Model
+
+
+@dataclass
+class StabilityEstimate:
+    omega_max: float  #: rad/s, largest Gershgorin frequency bound over free nodes
+    zeta: float  #: damping ratio at the node that sets the dt limit
+    dt_limit: float  #: s, largest stable step of the chosen integrator (inf: unconditionally stable)
+    limiting_body: str
+    limiting_node: int
+    body_omega_max: Dict[str, float]
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["dt_limit"] = d["dt_limit"] if math.isfinite(d["dt_limit"]) else None
+        return d
+
+
+def node_bounds(model: Model):
+    """Per-node (K_i, C_i): Gershgorin row sums of the stiffness and damping matrices."""
+    n = model.n_nodes
+    K = np.zeros(n)
+    C = np.zeros(n)
+    for end in (0, 1):
+        np.add.at(K, model.spring_ij[:, end], 2 * model.spring_k)
+        np.add.at(C, model.spring_ij[:, end], 2 * model.spring_c)
+    if model.colliders:
+        K += max(c.k for c in model.colliders)
+        C += max(c.c for c in model.colliders)
+    return K, C
+
+
+def estimate(model: Model, omega_h_limit: Callable[[np.ndarray], np.ndarray]) -> StabilityEstimate:
+    """Stability estimate for ``model`` under an integrator whose stable omega h is ``omega_h_limit(zeta)``."""
+    K, C = node_bounds(model)
+    free = ~model.node_pinned & (K > 0)
+    omega = np.sqrt(K / model.node_m)
+    zeta = np.divide(C, 2 * np.sqrt(K * model.node_m), out=np.zeros_like(C), where=K > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = np.where(free, omega_h_limit(zeta) / omega, np.inf)
+    body_omega = {}
+    for b, body in enumerate(model.bodies):
+        sl = slice(model.body_offset[b], model.body_offset[b + 1])
+        body_omega[body.name] = float(np.max(omega[sl][free[sl]], initial=0.0))
+    i = int(np.argmin(dt)) if len(dt) else 0
+    name, local = model.locate(i)
+    return StabilityEstimate(omega_max=float(np.max(omega[free], initial=0.0)), zeta=float(zeta[i]) if len(zeta) else 0.0,
+                             dt_limit=float(dt[i]) if len(dt) else math.inf, limiting_body=name,
+                             limiting_node=local, body_omega_max=body_omega)
