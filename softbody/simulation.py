@@ -15,7 +15,6 @@ from typing import Callable, Dict, Optional
 
 import numpy as np
 
-from . import runtime
 from .model import Model
 from .scene import SceneSpec
 from .stability import StabilityEstimate, estimate
@@ -156,6 +155,7 @@ class Simulation:
         t0 = time.perf_counter()
         self.scene = scene
         self.model = Model.from_scene(scene)
+        from . import runtime  # noqa: I001  (first: it imports Taichi quietly)
         from . import integrators  # Taichi is imported only once a simulation is made
 
         sim = scene.simulation

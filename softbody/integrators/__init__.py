@@ -6,6 +6,8 @@ one means adding a module and importing it below; nothing else changes.
 """
 from typing import Dict, Type
 
+from .. import runtime  # noqa: F401  (imports Taichi without its banner)
+
 from .base import Integrator
 
 REGISTRY: Dict[str, Type[Integrator]] = {}

@@ -55,8 +55,9 @@ class Integrator:
                     record(i, 1 - src, s)
 
         @ti.kernel
-        def run_step(count: ti.i32, s: ti.i32, src: ti.i32, t: f, h: f):
+        def run_step(count: ti.i32, s: ti.i32, src: ti.i32, t0: f, h: f):
             for i in range(count):
+                t = t0 + s * h  # the same expression as the serial kernel's, for identical bits
                 update(i, src, 1 - src, t, h)
                 record(i, 1 - src, s)
 
@@ -71,7 +72,7 @@ class Integrator:
             self._run_serial(steps, self.src, step0 * h, h)
         else:
             for s in range(steps):
-                self._run_step(self.model.n_nodes, s, (self.src + s) % 2, (step0 + s) * h, h)
+                self._run_step(self.model.n_nodes, s, (self.src + s) % 2, step0 * h, h)
         self.src = (self.src + steps) % 2
 
     def warmup(self) -> None:

@@ -1,0 +1,106 @@
+"""Engine properties: pins, determinism, collider geometry, the stability estimate."""
+import math
+
+import numpy as np
+import pytest
+from conftest import simulate
+
+from softbody.scene import parse_scene
+
+
+class Frames:
+    def __init__(self):
+        self.x, self.v, self.energy = [], [], []
+
+    def frame(self, index, t, x, v, energy):
+        self.x.append(x.copy())
+        self.v.append(v.copy())
+        self.energy.append(energy.copy())
+
+    def probe_rows(self, rows):
+        pass
+
+
+def cloth_scene(execution="auto", precision="f32"):
+    return {"simulation": {"duration": 0.3, "dt": "auto", "precision": precision, "execution": execution},
+            "body": [{"type": "cloth", "name": "c", "origin": [-0.5, 0.5, -0.5], "size": [1, 1],
+                      "resolution": [12, 12], "mass": 0.2, "stiffness": 300.0, "damping": 0.01,
+                      "radius": 0.01, "shear": {"stiffness": 50.0}, "bend": {"stiffness": 2.0},
+                      "pin": ["corner_top_left", 5]}],
+            "collider": [{"shape": "sphere", "center": [0, 0.2, 0], "radius": 0.25, "stiffness": 500.0,
+                          "damping": 0.05, "friction": 0.3, "velocity": [0.2, 0, 0], "angular_velocity": [0, 1, 0]}]}
+
+
+def run_frames(data):
+    from softbody.simulation import Simulation
+
+    frames = Frames()
+    sim = Simulation(parse_scene(data))
+    result = sim.run(observer=frames)
+    assert result.status == "ok", result.message
+    return sim, frames
+
+
+def test_pins_hold_exactly():
+    sim, frames = run_frames(cloth_scene())
+    pinned = np.flatnonzero(sim.model.node_pinned)
+    assert len(pinned) == 2
+    for x in frames.x:
+        assert np.array_equal(x[pinned], frames.x[0][pinned])
+    assert np.abs(frames.x[-1][~sim.model.node_pinned] - frames.x[0][~sim.model.node_pinned]).max() > 0.05
+
+
+def test_serial_and_parallel_are_bit_identical():
+    _, serial = run_frames(cloth_scene("serial"))
+    _, parallel = run_frames(cloth_scene("parallel"))
+    _, again = run_frames(cloth_scene("serial"))
+    for a, b, c in zip(serial.x, parallel.x, again.x):
+        assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_collider_geometry_matches_numpy_reference():
+    """Contact energy 1/2 k d^2 from the kernels against NumPy signed distances, every shape."""
+    from softbody.model import Model
+
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-1.5, 1.5, size=(400, 3))
+    data = {"simulation": {"duration": 0.01, "precision": "f64", "gravity": [0, 0, 0]},
+            "body": [{"type": "points", "name": "cloud", "positions": pts.tolist(), "radius": 0.1}],
+            "collider": [
+                {"shape": "plane", "point": [0, -0.3, 0], "normal": [0.3, 1, -0.2], "stiffness": 1.0},
+                {"shape": "sphere", "center": [0.5, 0.2, 0], "radius": 0.6, "stiffness": 2.0},
+                {"shape": "box", "center": [-0.4, 0.3, 0.2], "half_extents": [0.5, 0.3, 0.7],
+                 "rotation": [20, 35, -10], "stiffness": 3.0},
+                {"shape": "capsule", "a": [-1, 0.5, -0.5], "b": [0.8, 1.0, 0.6], "radius": 0.3, "stiffness": 4.0}]}
+    _, frames = run_frames(data)
+    model = Model.from_scene(parse_scene(data))
+    pen = [np.maximum(0.0, 0.1 - c.signed_distance(pts)) for c in model.colliders]
+    assert all(p.max() > 0 and (p == 0).sum() > 10 for p in pen)  # every shape is touched and missed
+    expected = sum(0.5 * c.k * np.sum(p ** 2) for c, p in zip(model.colliders, pen))
+    assert frames.energy[0][3] == pytest.approx(expected, rel=1e-9)
+
+
+def test_box_signed_distance_reference():
+    from softbody.colliders import collider_arrays
+    from softbody.scene import BoxSpec
+
+    box = collider_arrays(BoxSpec(shape="box", center=[1, 0, 0], half_extents=[1, 2, 3], name="b"))
+    pts = np.array([[1, 0, 0], [2.5, 0, 0], [1, -2.5, 0], [3, 3, 0], [1.2, 0, 2.9]])
+    np.testing.assert_allclose(box.signed_distance(pts), [-1, 0.5, 0.5, math.sqrt(2), -0.1], atol=1e-12)
+
+
+def test_stability_estimate_for_a_uniform_chain():
+    from softbody.model import Model
+    from softbody.simulation import plan_timing
+    from softbody.stability import estimate
+
+    k, m = 400.0, 0.01
+    data = {"simulation": {"duration": 1.0, "dt": "auto", "frame_rate": 10},
+            "body": [{"type": "rope", "name": "r", "start": [0, 0, 0], "end": [1, 0, 0], "nodes": 20,
+                      "node_mass": m, "stiffness": k}]}
+    scene = parse_scene(data)
+    est = estimate(Model.from_scene(scene), lambda zeta: 2.0 + 0 * zeta)
+    assert est.omega_max == pytest.approx(2 * math.sqrt(k / m))  # interior nodes: 4 k / m
+    assert est.dt_limit == pytest.approx(math.sqrt(m / k))  # explicit dt < sqrt(m / k)
+    timing = plan_timing(scene, est)
+    assert timing.dt <= 0.5 * est.dt_limit and timing.steps_per_frame * timing.dt == pytest.approx(0.1)
