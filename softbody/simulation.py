@@ -20,7 +20,8 @@ from .scene import SceneSpec
 from .stability import StabilityEstimate, estimate
 
 #: below this many nodes a frame runs as one serialized kernel; above, one parallel launch per
-#: substep.  Measured on the 2-core machines here (softbody bench, README "Performance").
+#: substep.  Measured here on the benchmark cloth (16 substeps a frame), serial vs parallel ms/frame:
+#: 1024 nodes 1.97 vs 3.11, 4096 nodes 7.14 vs 7.62, 9216 nodes 15.7 vs 13.3.
 SERIAL_MAX_NODES = 4096
 
 
