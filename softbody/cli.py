@@ -1,4 +1,5 @@
-"""Command line: ``softbody run SCENE [--out DIR] [--set key.path=value ...] [--quiet]``.
+"""Command line: ``softbody run SCENE [--out DIR] [--set key.path=value ...] [--quiet] [--render]``,
+``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...`` and ``softbody info MESH``.
 
 Exit codes: 0 ok, 2 bad input (one line naming file, key path and what is allowed),
 3 diverged (names time, body, node and the likely cause), 130 interrupted.
@@ -20,22 +21,57 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a scene key, e.g. simulation.dt=2e-4 or body.sheet.stiffness=500 (repeatable)")
     r.add_argument("--quiet", action="store_true", help="no progress bar or report")
     r.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
+    r.add_argument("--render", action="store_true", help="render the run afterwards: OUT/png/*.png and OUT/<scene>.mp4")
+    _render_options(r)
+
+    v = sub.add_parser("render", help="render a written run (.pvd) to PNG frames and/or a movie")
+    v.add_argument("pvd", help="the <scene>.pvd a run wrote")
+    v.add_argument("--png", metavar="DIR", help="folder for PNG frames (default: png/ next to the .pvd, "
+                                                 "unless only --movie is given)")
+    v.add_argument("--movie", metavar="FILE", help="movie file, .mp4 or .gif")
+    _render_options(v)
     return p
 
 
+def _render_options(p) -> None:
+    from .render import CAMERAS, COLORS
+
+    p.add_argument("--camera", default="iso", help=f"{', '.join(CAMERAS)} or a direction x,y,z towards the camera "
+                                                   "(default iso; +y is up)")
+    p.add_argument("--color", choices=tuple(COLORS), default="speed", help="colour soft bodies by (default speed)")
+    p.add_argument("--size", default="1280x720", help="picture size WxH in pixels (default 1280x720)")
 
 
+def _render_args(args):
+    """RenderOptions from the command line; a bad value is a RenderError."""
+    from .render import RenderOptions, parse_camera, parse_size
 
-
+    return RenderOptions(camera=parse_camera(args.camera), color=args.color, size=parse_size(args.size))
 def main(argv=None) -> int:
     parser = _parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
-    if args.command == "run":
-        return _run(args)
-    return 2  # pragma: no cover
+    return {"run": _run, "render": _render}[args.command](args)
+
+
+def _render(args) -> int:
+    from pathlib import Path
+
+    from .render import RenderError, render
+
+    try:
+        options = _render_args(args)
+        png = args.png if args.png is not None or args.movie is not None else Path(args.pvd).parent / "png"
+        result = render(args.pvd, png_dir=png, movie=args.movie, options=options, progress=True)
+    except RenderError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    written = [str(Path(png) / "*.png")] if png is not None else []
+    written += [str(result.movie)] if result.movie is not None else []
+    print(f"rendered {result.frames} frames in {result.seconds:.1f} s -> {', '.join(written)}", file=sys.stderr)
+    return 0
 
 
 def _run(args) -> int:
@@ -45,10 +81,14 @@ def _run(args) -> int:
         print(f"warning: {message}", file=sys.stderr)
 
     warnings.showwarning = show_warning
+    from .render import RenderError
+
     try:
+        options = _render_args(args) if args.render else None
         from .runner import run
-        result = run(args.scene, out=args.out, overrides=args.overrides, quiet=args.quiet, arch=args.arch)
-    except SceneError as e:
+        result = run(args.scene, out=args.out, overrides=args.overrides, quiet=args.quiet, arch=args.arch,
+                     render=options)
+    except (SceneError, RenderError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     s = result.summary

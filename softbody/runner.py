@@ -19,7 +19,8 @@ EXIT = {"ok": 0, "diverged": 3, "interrupted": 130}
 class Progress:
     """A one-line progress bar on stderr: simulated time, ETA and node-steps/s.
 
-    Shown only for runs that last longer than ``after`` seconds of wall time.
+    Shown only for runs that last longer than ``after`` seconds of wall time.  ``show`` draws
+    any task's bar (used by the renderer); calling the object reports a simulation's.
     """
 
     def __init__(self, stream=sys.stderr, after: float = 1.0):
@@ -30,16 +31,19 @@ class Progress:
         self.tty = getattr(stream, "isatty", lambda: False)()
 
     def __call__(self, t: float, duration: float, node_steps: int) -> None:
+        done = min(t / duration, 1.0) if duration > 0 else 1.0
+        self.show(done, f"t = {t:.3f}/{duration:g} s", node_steps, "node-steps")
+
+    def show(self, done: float, what: str, count: float, unit: str) -> None:
+        """Draw the bar at fraction ``done`` with the text ``what`` and the rate ``count`` ``unit``/s."""
         now = time.perf_counter()
         elapsed = now - self.start
-        done = min(t / duration, 1.0) if duration > 0 else 1.0
         if elapsed < self.after or (now - self.last < (0.2 if self.tty else 5.0) and done < 1.0):
             return
         self.last = now
         eta = elapsed * (1 - done) / done if done > 0 else float("inf")
         bar = "#" * int(30 * done)
-        line = (f"[{bar:<30}] t = {t:.3f}/{duration:g} s  ETA {eta:5.1f} s  "
-                f"{node_steps / elapsed:.3g} node-steps/s")
+        line = f"[{bar:<30}] {what}  ETA {eta:5.1f} s  {count / elapsed:.3g} {unit}/s"
         self.stream.write(("\r" + line) if self.tty else line + "\n")
         self.stream.flush()
         self.shown = True
@@ -80,11 +84,13 @@ def default_out_dir(scene: SceneSpec) -> Path:
 
 
 def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = None, overrides: Iterable[str] = (),
-        quiet: bool = True, arch: str = "cpu"):
+        quiet: bool = True, arch: str = "cpu", render=None):
     """Run a scene and write its output folder; returns the :class:`~softbody.simulation.RunResult`.
 
     ``scene`` is a path to a TOML file or a loaded :class:`SceneSpec`; ``out`` defaults to
     ``out/<scene>``.  ``result.summary["out_dir"]`` and ``["pvd"]`` give the paths written.
+    ``render`` (a :class:`~softbody.render.RenderOptions`) renders the frames written afterwards,
+    whatever the run's status: ``OUT/png/<scene>_<frame>.png`` and ``OUT/<scene>.mp4``.
 
     Examples
     --------
@@ -112,4 +118,8 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
         progress.close()
     result.summary.update(out_dir=str(out_dir), pvd=str(writer.pvd.path))
     writer.close(result.summary)
+    if render is not None and writer.pvd.entries:
+        from .render import render as render_frames
+        render_frames(writer.pvd.path, png_dir=out_dir / "png", movie=out_dir / f"{spec.name}.mp4", options=render,
+                      progress=not quiet)
     return result

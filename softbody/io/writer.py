@@ -1,6 +1,7 @@
 """Everything one run writes into its output folder.
 
-``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`), ``probes.csv``
+``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`; point data ``velocity`` and
+``stretch``, the mean strain l / l0 - 1 of the springs at each node), ``probes.csv``
 (t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic, contact,
 dissipated; J) and ``summary.json``.
 """
@@ -29,6 +30,7 @@ class RunWriter:
         self.energy = CsvTable(self.out / "energy.csv", ("t",) + ENERGY_COLUMNS)
         span = np.ptp(model.node_x, axis=0).max() if model.n_nodes else 1.0
         self.plane_extent = max(2.0 * float(span), 1.0)
+        self.node_springs = np.bincount(model.spring_ij.ravel(), minlength=model.n_nodes)
         self.static_files = {}
         for c in model.colliders:
             if not c.moving:
@@ -40,10 +42,11 @@ class RunWriter:
     def frame(self, index: int, t: float, x: np.ndarray, v: np.ndarray, energy: np.ndarray) -> None:
         """Write one complete frame, then list it in the .pvd."""
         parts = []
+        stretch = self.stretch(x)
         for b, body in enumerate(self.model.bodies):
             sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
             name = f"frames/{body.name}_{index:05d}.vtu"
-            write_vtu(self.out / name, x[sl], body.cells, {"velocity": v[sl]})
+            write_vtu(self.out / name, x[sl], body.cells, {"velocity": v[sl], "stretch": stretch[sl]})
             parts.append((name, body.name))
         for c in self.model.colliders:
             if c.moving:
@@ -59,6 +62,13 @@ class RunWriter:
         self.energy.flush()
         self.probes.flush()
         self.pvd.write()
+
+    def stretch(self, x: np.ndarray) -> np.ndarray:
+        """Per node, the mean strain l / l0 - 1 of its springs (0 for a node without springs)."""
+        ij = self.model.spring_ij
+        strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / self.model.spring_rest - 1.0
+        total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=self.model.n_nodes)
+        return total / np.maximum(self.node_springs, 1)
 
     def probe_rows(self, rows) -> None:
         """Rows (t, probe name, state[6])."""

@@ -1,0 +1,281 @@
+"""Pictures of a written run: PNG frames and an MP4 or GIF movie from a ``.pvd`` series.
+
+The renderer reads only the files a run wrote (``<scene>.pvd`` and ``frames/*.vtu``); the
+physics never imports it.  Rendering is off-screen pyvista (EGL where no display is set).
+Datasets with point data ``velocity`` are soft bodies, coloured by speed (|velocity|, m/s) or
+by ``stretch`` (the mean spring strain l / l0 - 1 at each node) with a scalar bar; the others
+are colliders, drawn grey.  One camera serves every frame: it looks at the bounds of the whole
+animation (bodies and colliders over all frames, flat shapes such as floor planes left out of
+the fit), with +y up, as scenes are y-up.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from .runner import Progress
+
+if not os.environ.get("DISPLAY"):  # off-screen through EGL, without probing for an X server
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+#: camera name -> (direction from the scene's centre to the camera, view-up)
+CAMERAS = {"iso": ((1.0, 0.8, 1.4), (0.0, 1.0, 0.0)), "front": ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+           "side": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "top": ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0))}
+#: colour mode -> (point array, colour map, scalar bar title)
+COLORS = {"speed": ("speed", "viridis", "speed (m/s)"), "stretch": ("stretch", "coolwarm", "stretch (l/l0 - 1)"),
+          "none": (None, None, None)}
+MOVIE_SUFFIXES = (".mp4", ".gif")
+BACKGROUND = "white"
+BODY_COLOR = "sandybrown"
+COLLIDER_COLOR = "#8f9aa8"  # blue-grey: apart from the white middle of the stretch map
+VIEW_ANGLE = 30.0  # degrees, vertical
+
+
+class RenderError(ValueError):
+    """Bad render input (missing or unreadable series, bad option): one line, exit 2."""
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to draw: ``camera`` (a name of :data:`CAMERAS` or a direction (x, y, z) towards the
+    camera), ``color`` (a key of :data:`COLORS`) and ``size`` (width, height) in pixels."""
+
+    camera: object = "iso"
+    color: str = "speed"
+    size: Tuple[int, int] = (1280, 720)
+
+
+@dataclass
+class Frame:
+    """One time step of a series: time (s) and its datasets as (file, name)."""
+
+    t: float
+    parts: List[Tuple[Path, str]] = field(default_factory=list)
+
+
+@dataclass
+class RenderResult:
+    """What :func:`render` wrote: PNG paths, the movie (or None), frames and wall seconds."""
+
+    pngs: List[Path]
+    movie: Optional[Path]
+    frames: int
+    seconds: float
+
+
+def parse_size(text: str) -> Tuple[int, int]:
+    """``"WxH"`` -> (W, H), each 16..8192 pixels; anything else is a :class:`RenderError`."""
+    w, sep, h = text.lower().partition("x")
+    if not (sep and w.isdigit() and h.isdigit() and 16 <= int(w) <= 8192 and 16 <= int(h) <= 8192):
+        raise RenderError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, 16 to 8192 each, e.g. 1280x720")
+    return int(w), int(h)
+
+
+def parse_camera(text: str):
+    """A camera name of :data:`CAMERAS`, or ``"x,y,z"``: a direction from the scene to the camera."""
+    if text in CAMERAS:
+        return text
+    try:
+        d = tuple(float(c) for c in text.split(","))
+    except ValueError:
+        d = ()
+    if len(d) != 3 or not all(map(math.isfinite, d)) or math.hypot(*d) == 0:
+        raise RenderError(f"--camera {text!r}: expected one of {', '.join(CAMERAS)} or a non-zero direction x,y,z")
+    return d
+
+
+def read_series(pvd) -> List[Frame]:
+    """The frames a ``.pvd`` collection lists, in time order, with paths resolved."""
+    pvd = Path(pvd)
+    try:
+        root = ET.parse(pvd).getroot()
+    except FileNotFoundError:
+        raise RenderError(f"{pvd}: file not found") from None
+    except (OSError, ET.ParseError) as e:
+        raise RenderError(f"{pvd}: not a readable .pvd collection ({e})") from None
+    frames: Dict[float, Frame] = {}
+    for ds in root.iter("DataSet"):
+        try:
+            t = float(ds.get("timestep", 0))
+            file = pvd.parent / ds.attrib["file"]
+        except (KeyError, ValueError):
+            raise RenderError(f"{pvd}: DataSet entries need a file and a numeric timestep") from None
+        frames.setdefault(t, Frame(t)).parts.append((file, ds.get("name", file.stem)))
+    if not frames:
+        raise RenderError(f"{pvd}: lists no datasets")
+    return [frames[t] for t in sorted(frames)]
+
+
+def _read(file: Path, color: Optional[str]):
+    import pyvista as pv
+
+    if not file.is_file():
+        raise RenderError(f"{file}: frame file not found")
+    try:
+        mesh = pv.read(file)
+    except Exception as e:  # a damaged frame names itself; VTK raises many kinds
+        raise RenderError(f"{file}: cannot read frame ({e})") from None
+    if "velocity" in mesh.point_data:
+        mesh.point_data["speed"] = np.linalg.norm(mesh.point_data["velocity"], axis=1)
+        if color == "stretch" and "stretch" not in mesh.point_data:
+            raise RenderError(f"{file}: no point data 'stretch' (written by softbody 0.1 runs and later); "
+                              "use --color speed or none")
+    return mesh
+
+
+def _is_body(mesh) -> bool:
+    return "velocity" in mesh.point_data
+
+
+def _is_flat(mesh) -> bool:
+    extent = np.ptp(np.asarray(mesh.points), axis=0) if mesh.n_points else np.zeros(3)
+    return extent.min() <= 1e-9 * max(extent.max(), 1e-300)
+
+
+def scan(frames: List[Frame], color: Optional[str]):
+    """Bounds (2, 3) of everything drawn and fitted over all frames, and the colour range."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    vmin, vmax = np.inf, -np.inf
+    seen = set()
+    for frame in frames:
+        for file, _ in frame.parts:
+            if file in seen:  # a static collider is listed in every frame
+                continue
+            seen.add(file)
+            mesh = _read(file, color)
+            if mesh.n_points and (_is_body(mesh) or not _is_flat(mesh)):
+                pts = np.asarray(mesh.points)
+                lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
+            if _is_body(mesh) and color is not None and mesh.n_points:
+                values = mesh.point_data[color]
+                vmin, vmax = min(vmin, float(values.min())), max(vmax, float(values.max()))
+    if not np.isfinite(lo).all():
+        lo, hi = -np.ones(3), np.ones(3)
+    if color == "stretch":
+        m = max(abs(vmin), abs(vmax), 1e-6)
+        vmin, vmax = -m, m
+    elif color == "speed":
+        vmin, vmax = 0.0, max(vmax, 1e-6)
+    return np.stack([lo, hi]), (vmin, vmax)
+
+
+def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int]):
+    """(position, focal point, view-up) showing the box ``bounds`` whole from ``camera``."""
+    direction, up = CAMERAS[camera] if isinstance(camera, str) else (camera, (0.0, 1.0, 0.0))
+    d = np.asarray(direction, dtype=np.float64)
+    d /= np.linalg.norm(d)
+    if abs(d @ np.asarray(up)) > 0.99:  # looking along y: screen-up is -z
+        up = (0.0, 0.0, -1.0) if d[1] > 0 else (0.0, 0.0, 1.0)
+    centre = bounds.mean(axis=0)
+    radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-6)
+    half = math.radians(VIEW_ANGLE / 2)
+    half = min(half, math.atan(math.tan(half) * size[0] / size[1]))  # narrow pictures: the width limits
+    distance = 1.05 * radius / math.sin(half)
+    return tuple(centre + distance * d), tuple(centre), tuple(up)
+
+
+def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions(),
+           progress: bool = False) -> RenderResult:
+    """Render every frame of a ``.pvd`` series to PNGs in ``png_dir`` and/or a ``movie``.
+
+    Parameters
+    ----------
+    pvd : path of the ``<scene>.pvd`` a run wrote
+    png_dir : folder for ``<scene>_<frame>.png`` (created), or None
+    movie : ``.mp4`` (imageio-ffmpeg, H.264) or ``.gif`` (imageio) path, or None
+    options : camera, colouring and picture size
+    progress : show a progress bar on stderr (for renders longer than a second)
+
+    Examples
+    --------
+    >>> import softbody
+    >>> from softbody.render import render
+    >>> result = softbody.run("examples/hanging_rope.toml", out="out/rope")
+    >>> render("out/rope/hanging_rope.pvd", png_dir="out/rope/png").frames
+    61
+    """
+    import imageio.v2 as imageio
+    import pyvista as pv
+
+    start = time.perf_counter()
+    pvd = Path(pvd)
+    if options.color not in COLORS:
+        raise RenderError(f"--color {options.color!r}: expected one of {', '.join(COLORS)}")
+    if movie is not None and Path(movie).suffix.lower() not in MOVIE_SUFFIXES:
+        raise RenderError(f"--movie {movie}: expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
+    frames = read_series(pvd)
+    array, cmap, title = COLORS[options.color]
+    bounds, clim = scan(frames, array)
+
+    plotter = pv.Plotter(off_screen=True, window_size=list(options.size))
+    plotter.set_background(BACKGROUND)
+    plotter.camera.view_angle = VIEW_ANGLE
+    plotter.camera_position = fit_camera(bounds, options.camera, options.size)
+    shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
+
+    pngs: List[Path] = []
+    writer = None
+    if png_dir is not None:
+        png_dir = Path(png_dir)
+        png_dir.mkdir(parents=True, exist_ok=True)
+    if movie is not None:
+        movie = Path(movie)
+        movie.parent.mkdir(parents=True, exist_ok=True)
+        fps = _frame_rate(frames)
+        writer = (imageio.get_writer(movie, fps=fps, macro_block_size=2) if movie.suffix.lower() == ".mp4"
+                  else imageio.get_writer(movie, mode="I", duration=1000.0 / fps, loop=0))
+    stem = pvd.stem
+    bar = Progress() if progress else None
+    try:
+        for n, frame in enumerate(frames):
+            for file, name in frame.parts:
+                mesh = _read(file, array)
+                if name in shown:
+                    shown[name].copy_from(mesh)
+                else:
+                    shown[name] = mesh
+                    _add(plotter, mesh, array, cmap, title, clim)
+            plotter.renderer.reset_camera_clipping_range()
+            plotter.render()
+            image = plotter.screenshot(return_img=True)
+            if png_dir is not None:
+                path = png_dir / f"{stem}_{n:05d}.png"
+                imageio.imwrite(path, image)
+                pngs.append(path)
+            if writer is not None:
+                writer.append_data(image)
+            if bar is not None:
+                bar.show((n + 1) / len(frames), f"frame {n + 1}/{len(frames)}", n + 1, "frames")
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+        plotter.close()
+    return RenderResult(pngs=pngs, movie=movie, frames=len(frames), seconds=time.perf_counter() - start)
+
+
+def _add(plotter, mesh, array, cmap, title, clim) -> None:
+    if not _is_body(mesh):
+        plotter.add_mesh(mesh, color=COLLIDER_COLOR)
+    elif array is None:
+        plotter.add_mesh(mesh, color=BODY_COLOR, line_width=4, point_size=10, render_points_as_spheres=True)
+    else:
+        plotter.add_mesh(mesh, scalars=array, cmap=cmap, clim=clim, line_width=4, point_size=10,
+                         render_points_as_spheres=True,
+                         scalar_bar_args={"title": title, "color": "black", "vertical": False, "position_x": 0.3,
+                                          "position_y": 0.02, "width": 0.4, "height": 0.08, "fmt": "%.3g", "n_labels": 3})
+
+
+def _frame_rate(frames: List[Frame]) -> float:
+    """Frames per second of the movie: one frame per simulated frame interval, in real time."""
+    if len(frames) < 2:
+        return 30.0
+    return float(1.0 / np.median(np.diff([f.t for f in frames])))
