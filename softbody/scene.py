@@ -21,7 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.9/3.10 only
     import tomli as tomllib
 
-INTEGRATORS = ("symplectic_euler",)
+INTEGRATORS = ("explicit_euler", "symplectic_euler", "verlet", "rk4", "implicit_euler")
 CLOTH_PINS = ("corners", "edge_top", "edge_bottom", "edge_left", "edge_right",
               "corner_bottom_left", "corner_bottom_right", "corner_top_left", "corner_top_right")
 ROPE_PINS = ("start", "end")
@@ -53,6 +53,8 @@ class SimulationSpec(_Strict):
     precision: Literal["f32", "f64"] = "f32"
     probe_rate: Any = None
     execution: Literal["auto", "serial", "parallel"] = "auto"
+    cg_tolerance: float = _unit("relative residual (implicit_euler)", default=1e-6, gt=0, lt=1)
+    cg_max_iterations: int = Field(default=200, ge=1)
 
     @field_validator("dt")
     @classmethod
@@ -152,7 +154,32 @@ class BlockSpec(_BodyBase):
         return v
 
 
-BodySpec = Annotated[Union[PointsSpec, RopeSpec, ClothSpec, BlockSpec], Field(discriminator="type")]
+class MeshSpec(_BodyBase):
+    type: Literal["mesh"]
+    file: str = Field(min_length=1)
+    scale: Union[float, Vec3] = 1.0
+    translate: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
+    rotate: Vec3 = _unit("degrees, x then y then z", default=[0.0, 0.0, 0.0])
+    bend_stiffness: Optional[float] = _unit("N/m", default=None, gt=0)
+    bend_damping: float = _unit("N s/m", default=0.0, ge=0)
+    fill: Optional[Literal["lattice"]] = None
+    resolution: Optional[int] = Field(default=None, ge=2, json_schema_extra={"unit": "lattice nodes along the longest side"})
+
+    @field_validator("scale")
+    @classmethod
+    def _scale(cls, v):
+        if min(v if isinstance(v, list) else [v]) <= 0:
+            raise ValueError(f"must be > 0 (one factor, or [sx, sy, sz]), got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _fill(self):
+        if (self.fill is None) != (self.resolution is None):
+            raise ValueError('fill = "lattice" and resolution (lattice nodes along the longest side) go together')
+        return self
+
+
+BodySpec = Annotated[Union[PointsSpec, RopeSpec, ClothSpec, BlockSpec, MeshSpec], Field(discriminator="type")]
 
 
 class _ColliderBase(_Strict):

@@ -53,7 +53,12 @@ def plan_timing(scene: SceneSpec, limit: StabilityEstimate) -> Timing:
     sim = scene.simulation
     frame_dt = 1.0 / sim.frame_rate
     if sim.dt == "auto":
-        target = sim.dt_safety * limit.dt_limit if math.isfinite(limit.dt_limit) else frame_dt
+        if limit.dt_limit == 0:
+            raise scene.error("simulation.dt", f'"auto" has no stable step: {sim.integrator} is unstable at every dt '
+                              f"for the lightly damped springs of body {limit.limiting_body!r} (VALIDATION.md section 5); "
+                              "choose symplectic_euler, verlet, rk4 or implicit_euler, or give dt in s")
+        # unconditionally stable methods: the frame interval, but no more than 10 ms
+        target = sim.dt_safety * limit.dt_limit if math.isfinite(limit.dt_limit) else min(frame_dt, 0.01)
         spf = max(1, math.ceil(frame_dt / target - 1e-9))
         dt = frame_dt / spf
     else:
@@ -167,10 +172,11 @@ class Simulation:
         from .kernels.energy import make_energy_kernel
         from .kernels.fields import Fields
 
-        self.fields = Fields(self.model, self.timing.steps_per_frame)
+        self.fields = Fields(self.model, self.timing.steps_per_frame, cls.slots, cls.scratch)
         mode = sim.execution
         self.serial = mode == "serial" or (mode == "auto" and self.model.n_nodes <= SERIAL_MAX_NODES)
-        self.integrator = cls(self.fields, self.model, self.serial)
+        self.integrator = cls(self.fields, self.model, self.serial, sim)
+        self.serial = self.integrator.serial
         self.energy = make_energy_kernel(self.fields, self.model)
         self.integrator.warmup()
         self.energy(0, 0.0)
@@ -243,6 +249,7 @@ class Simulation:
             if progress is not None:
                 progress(t, self.scene.simulation.duration, step * model.n_nodes)
         pen = fields.node_pen_max.to_numpy()
+        summary.update(self.integrator.stats())
         summary.update(steps=step, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
                        node_steps_per_s=step * model.n_nodes / wall if wall > 0 else 0.0,
                        max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)

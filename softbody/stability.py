@@ -59,6 +59,8 @@ def estimate(model: Model, omega_h_limit: Callable[[np.ndarray], np.ndarray]) ->
         sl = slice(model.body_offset[b], model.body_offset[b + 1])
         body_omega[body.name] = float(np.max(omega[sl][free[sl]], initial=0.0))
     i = int(np.argmin(dt)) if len(dt) else 0
+    if len(dt) and not np.isfinite(dt[i]):  # unconditionally stable: report the fastest node
+        i = int(np.argmax(np.where(free, omega, -1.0)))
     name, local = model.locate(i)
     return StabilityEstimate(omega_max=float(np.max(omega[free], initial=0.0)), zeta=float(zeta[i]) if len(zeta) else 0.0,
                              dt_limit=float(dt[i]) if len(dt) else math.inf, limiting_body=name,

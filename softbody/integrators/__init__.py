@@ -22,4 +22,4 @@ def get(name: str) -> Type[Integrator]:
     return REGISTRY[name]
 
 
-from . import symplectic_euler  # noqa: E402,F401
+from . import explicit_euler, implicit_euler, rk4, symplectic_euler, verlet  # noqa: E402,F401

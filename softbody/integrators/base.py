@@ -1,15 +1,21 @@
-"""What every integrator shares: kernel launch strategy, double buffering and probe recording.
+"""What every integrator shares: launch strategy, double buffering, probes, the stability limit.
 
-A one-pass integrator supplies ``make_update(fields, model)``: a ti.func ``update(i, src, dst, t, h)``
-that reads node i's state from buffer ``src`` (and its neighbours') and writes buffer ``dst``.
-The base class wraps it in two launch strategies:
+An integrator is a list of node passes.  Each pass is a ti.func ``pass_(i, src, dst, t, h)``
+run for every node i; a pass may read any node written by an earlier pass of the same step
+(state slot ``src`` holds the step's start, ``dst`` receives its end, slots 2 and up hold
+stage states).  The base class runs the passes in one of two ways:
 
-- serial: one kernel launch advances a whole frame of substeps in a serialized loop (cheap
+- serial: one kernel launch advances up to a frame of steps in a serialized loop (cheap
   launches, best for small scenes: ~0.03 ms a launch here against ~0.3 ms for a parallel one);
-- parallel: one parallel-for launch per substep (best for large scenes).
+- parallel: one launch per step, each pass a parallel loop over nodes (best for large scenes).
 
-Both are deterministic bit for bit, and equal to each other, because forces are gathered.
+Forces are gathered, so both give the same bits.  The stability limit of a method comes from
+its step on the linear test oscillator (``oscillator_step``, NumPy): the largest omega h whose
+amplification matrix has spectral radius <= 1.
 """
+import math
+from functools import lru_cache
+
 import numpy as np
 import taichi as ti
 
@@ -18,31 +24,68 @@ from ..runtime import real
 
 class Integrator:
     name = "base"
+    #: state slots needed (2 = just the double buffer)
+    slots = 2
+    #: names of per-node vector fields the integrator keeps between passes or steps
+    scratch = ()
+    #: True when no omega h is unstable (then the dt limit is infinite)
+    unconditionally_stable = False
 
+    # ------------------------------------------------------------------ theory (NumPy)
     @staticmethod
-    def omega_h_limit(zeta: np.ndarray) -> np.ndarray:
-        """Largest stable omega h of the damped oscillator with damping ratio ``zeta``."""
+    def oscillator_step(state: np.ndarray, a: float, zeta: float) -> np.ndarray:
+        """One step of the method on x' = y, y' = -x - 2 zeta y (time in units of 1/omega).
+
+        ``state`` holds (x, y, extra...) with y = v / omega; ``a`` = omega h.
+        """
         raise NotImplementedError
 
-    def make_update(self, fields, model):
+    state_size = 2
+
+    @classmethod
+    def amplification(cls, a: float, zeta: float) -> np.ndarray:
+        """Matrix of one step on the test oscillator (columns: the step applied to unit states)."""
+        eye = np.eye(cls.state_size)
+        return np.stack([cls.oscillator_step(eye[:, k], a, zeta) for k in range(cls.state_size)], axis=1)
+
+    @classmethod
+    def spectral_radius(cls, a: float, zeta: float) -> float:
+        return float(np.max(np.abs(np.linalg.eigvals(cls.amplification(a, zeta)))))
+
+    @classmethod
+    def omega_h_limit(cls, zeta) -> np.ndarray:
+        """Largest stable omega h for each damping ratio in ``zeta`` (0 if none, inf if all)."""
+        zeta = np.asarray(zeta, dtype=np.float64)
+        if cls.unconditionally_stable:
+            return np.full(zeta.shape, np.inf)
+        keys = np.round(zeta, 6)
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        return np.array([_limit(cls, float(z)) for z in uniq])[inverse].reshape(zeta.shape)
+
+    # ------------------------------------------------------------------ kernels
+    def make_passes(self, fields, model):
+        """The node passes of one step: a list of ti.func ``(i, src, dst, t, h)``."""
         raise NotImplementedError
 
-    def __init__(self, fields, model, serial: bool):
+    def make_prime(self, fields, model):
+        """Optional ti.func ``(i, src, t, h)`` run once before the first step (e.g. initial acceleration)."""
+        return None
+
+    def __init__(self, fields, model, serial: bool, settings=None):
+        """``settings`` is the scene's ``[simulation]`` table, for method-specific keys."""
         self.fields, self.model, self.serial = fields, model, serial
-        self.src = 0  # buffer holding the current state
+        self.src = 0  # slot holding the current state
+        self.primed = False  # set again whenever the state is replaced from outside
+        self._build(fields, model)
+
+    def _build(self, fields, model):
         f = real()
         n = model.n_nodes
-        update = self.make_update(fields, model)
-        has_probes = fields.n_probes > 0
-        X, V, slot, buf = fields.node_x, fields.node_v, fields.probe_slot, fields.probe_buf
-
-        @ti.func
-        def record(i, dst, s):
-            if ti.static(has_probes):
-                p = slot[i]
-                if p >= 0:
-                    x, v = X[dst, i], V[dst, i]
-                    buf[s, p] = ti.Vector([x[0], x[1], x[2], v[0], v[1], v[2]])
+        passes = self.make_passes(fields, model)
+        prime = self.make_prime(fields, model)
+        last = len(passes) - 1
+        has_prime = prime is not None
+        record = make_recorder(fields)
 
         @ti.kernel
         def run_serial(steps: ti.i32, src0: ti.i32, t0: f, h: f):
@@ -50,30 +93,47 @@ class Integrator:
             for s in range(steps):
                 src = (src0 + s) % 2
                 t = t0 + s * h
-                for i in range(n):
-                    update(i, src, 1 - src, t, h)
-                    record(i, 1 - src, s)
+                for p in ti.static(range(len(passes))):
+                    for i in range(n):
+                        passes[p](i, src, 1 - src, t, h)
+                        if ti.static(p == last):
+                            record(i, 1 - src, s)
 
         @ti.kernel
         def run_step(count: ti.i32, s: ti.i32, src: ti.i32, t0: f, h: f):
-            for i in range(count):
-                t = t0 + s * h  # the same expression as the serial kernel's, for identical bits
-                update(i, src, 1 - src, t, h)
-                record(i, 1 - src, s)
+            for p in ti.static(range(len(passes))):
+                for i in range(count):
+                    t = t0 + s * h  # the same expression as the serial kernel's, for identical bits
+                    passes[p](i, src, 1 - src, t, h)
+                    if ti.static(p == last):
+                        record(i, 1 - src, s)
 
-        self._run_serial, self._run_step = run_serial, run_step
+        @ti.kernel
+        def run_prime(src: ti.i32, t: f, h: f):
+            if ti.static(has_prime):
+                for i in range(n):
+                    prime(i, src, t, h)
+
+        self._run_serial, self._run_step, self._run_prime = run_serial, run_step, run_prime
 
     def advance(self, steps: int, step0: int, h: float) -> None:
-        """Advance ``steps`` substeps of size ``h`` starting at step number ``step0``.
+        """Advance ``steps`` steps of size ``h`` starting at step number ``step0``.
 
-        Probe samples of substep s (0-based within this call) land in ``fields.probe_buf[s]``.
+        Probe samples of step s (0-based within this call) land in ``fields.probe_buf[s]``.
         """
+        if not self.primed:
+            self._run_prime(self.src, step0 * h, h)
+            self.primed = True
         if self.serial:
             self._run_serial(steps, self.src, step0 * h, h)
         else:
             for s in range(steps):
                 self._run_step(self.model.n_nodes, s, (self.src + s) % 2, step0 * h, h)
         self.src = (self.src + steps) % 2
+
+    def stats(self) -> dict:
+        """Solver figures for summary.json (none for explicit methods)."""
+        return {}
 
     def warmup(self) -> None:
         """Compile the kernels without advancing (so set-up time and run time stay apart)."""
@@ -82,3 +142,37 @@ class Integrator:
         else:
             self._run_step(0, 0, self.src, 0.0, 1.0)
         ti.sync()
+
+
+def make_recorder(fields):
+    """ti.func ``(i, slot, s)`` copying a probed node's state into ``probe_buf[s]``."""
+    has_probes = fields.n_probes > 0
+    X, V, slot_of, buf = fields.node_x, fields.node_v, fields.probe_slot, fields.probe_buf
+
+    @ti.func
+    def record(i, slot, s):
+        if ti.static(has_probes):
+            p = slot_of[i]
+            if p >= 0:
+                x, v = X[slot, i], V[slot, i]
+                buf[s, p] = ti.Vector([x[0], x[1], x[2], v[0], v[1], v[2]])
+
+    return record
+
+
+@lru_cache(maxsize=None)
+def _limit(cls, zeta: float) -> float:
+    """Largest a with spectral radius <= 1: scan up, then bisect the first crossing."""
+    tol = 1e-9
+    grid = np.linspace(1e-4, 12.0, 1200)
+    stable = [cls.spectral_radius(a, zeta) <= 1 + tol for a in grid]
+    if not stable[0]:
+        return 0.0
+    if all(stable):
+        return math.inf
+    k = stable.index(False)
+    lo, hi = grid[k - 1], grid[k]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if cls.spectral_radius(mid, zeta) <= 1 + tol else (lo, mid)
+    return lo

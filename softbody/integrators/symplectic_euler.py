@@ -17,20 +17,21 @@ class SymplecticEuler(Integrator):
     name = "symplectic_euler"
 
     @staticmethod
-    def omega_h_limit(zeta):
-        zeta = np.asarray(zeta, dtype=np.float64)
-        return 2.0 * (np.sqrt(1.0 + zeta * zeta) - zeta)
+    def oscillator_step(state, a, zeta):
+        x, y = state
+        y = y + a * (-x - 2 * zeta * y)
+        return np.array([x + a * y, y])
 
-    def make_update(self, fields, model):
+    def make_passes(self, fields, model):
         node_force = make_node_force(fields, model)
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
 
         @ti.func
-        def update(i, src, dst, t, h):
+        def step(i, src, dst, t, h):
             x, v = X[src, i], V[src, i]
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, x, v, src, t, h)
+                force, power, pen = node_force(i, x, v, src, src, t, h)
                 v += h * inv_m[i] * force
                 x += h * v
                 dissipated[i] += h * power
@@ -38,4 +39,4 @@ class SymplecticEuler(Integrator):
             X[dst, i] = x
             V[dst, i] = v
 
-        return update
+        return [step]

@@ -16,11 +16,13 @@ from ..runtime import real
 def make_contact(fields, colliders):
     """ti.funcs for contact with ``colliders`` (a list of ColliderArrays; kinds and motion are static).
 
-    Returns ``(contact_force, contact_energy)``:
+    Returns ``(contact_force, contact_energy, contact_jacobian)``:
     - ``contact_force(i, x, v, f, inv_m, h, t) -> (f', power, pen)``: adds contact and friction
       forces to the force ``f`` already acting on node i, with the damper/friction power and the
       largest penetration;
-    - ``contact_energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders.
+    - ``contact_energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders;
+    - ``contact_jacobian(i, x, v, t) -> (S, D)``: -df/dx and -df/dv of the active normal forces,
+      sum of k n n^T and c n n^T (friction is left explicit), for implicit integrators.
     """
     f = real()
     kinds = [c.kind for c in colliders]
@@ -122,4 +124,22 @@ def make_contact(fields, colliders):
                 e += 0.5 * K[ci] * pen * pen
         return e
 
-    return contact_force, contact_energy
+    @ti.func
+    def contact_jacobian(i, x, v, t):
+        S = ti.Matrix.zero(f, 3, 3)
+        D = ti.Matrix.zero(f, 3, 3)
+        for ci in ti.static(range(len(colliders))):
+            phi, n, c = geometry(ci, x, t)
+            pen = radius[i] - phi
+            if pen > 0:
+                vc = ti.Vector.zero(f, 3)
+                if ti.static(moving[ci]):
+                    vc = CV[ci] + CW[ci].cross(x - c)
+                vn = (v - vc).dot(n)
+                if K[ci] * pen - CC[ci] * vn > 0:
+                    nn = n.outer_product(n)
+                    S += K[ci] * nn
+                    D += CC[ci] * nn
+        return S, D
+
+    return contact_force, contact_energy, contact_jacobian

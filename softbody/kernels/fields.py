@@ -1,7 +1,8 @@
 """Taichi fields for a model: static data (``Fields``) and the double-buffered state.
 
 Arrays follow the naming ``<element>_<quantity>``.  State ``node_x`` and ``node_v`` have shape
-(2, n): a substep reads buffer ``src`` and writes buffer ``1 - src``.
+(slots, n): a substep reads slot ``src`` and writes slot ``1 - src``; multi-stage integrators
+keep their stage states in slots 2 and up.
 """
 import numpy as np
 import taichi as ti
@@ -15,7 +16,8 @@ class Fields:
 
     Attributes (n nodes, s springs, e = 2 s adjacency entries, c colliders, p probes)
     ----------
-    node_x, node_v : Vector(3) (2, n)  state, double buffered (m, m/s)
+    node_x, node_v : Vector(3) (slots, n)  state, double buffered in slots 0 and 1 (m, m/s);
+        further slots hold an integrator's stage states
     node_inv_m : (n,) inverse mass (0 for pinned nodes); node_radius : (n,) (m)
     adj_offset : (n + 1,) i32; adj_node, adj_k, adj_c, adj_rest : (e,) CSR adjacency
     spring_ij : Vector(2, i32) (s,); spring_k, spring_rest : (s,)  for energies
@@ -25,12 +27,14 @@ class Fields:
     probe_slot : (n,) i32, recording slot of a probed node or -1; probe_buf : Vector(6) (steps, slots)
     """
 
-    def __init__(self, model: Model, probe_steps: int):
+    def __init__(self, model: Model, probe_steps: int, slots: int = 2, scratch=()):
         f = real()
         n, s, e, c = model.n_nodes, model.n_springs, len(model.adj_node), len(model.colliders)
         self.n_nodes = n
         vec = lambda shape: ti.Vector.field(3, dtype=f, shape=shape)  # noqa: E731
-        self.node_x, self.node_v = vec((2, n)), vec((2, n))
+        self.node_x, self.node_v = vec((slots, n)), vec((slots, n))
+        #: per-node vector fields an integrator asked for (e.g. Verlet's acceleration)
+        self.scratch = {name: vec(n) for name in scratch}
         self.node_inv_m = ti.field(f, shape=n)
         self.node_radius = ti.field(f, shape=n)
         self.node_pen_max = ti.field(f, shape=n)

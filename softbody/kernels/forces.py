@@ -7,7 +7,9 @@ from .springs import make_spring_force
 
 
 def make_node_force(fields, model):
-    """ti.func ``(i, x, v, src, t, h) -> (force, power, pen)`` for free node i at state buffer ``src``.
+    """ti.func ``(i, x, v, xs, vs, t, h) -> (force, power, pen)`` on free node i at (x, v).
+
+    Neighbours are read from state slots ``xs`` (positions) and ``vs`` (velocities).
 
     ``power`` is the rate of energy loss in node i's share of dampers and friction, ``pen`` its
     largest collider penetration.  Contact code is compiled only when the scene has colliders.
@@ -20,8 +22,8 @@ def make_node_force(fields, model):
     inv_m = fields.node_inv_m
 
     @ti.func
-    def node_force(i, x, v, src, t, h):
-        sp = spring_force(i, x, v, src)
+    def node_force(i, x, v, xs, vs, t, h):
+        sp = spring_force(i, x, v, xs, vs)
         force = ti.Vector([sp[0], sp[1], sp[2]]) + g / inv_m[i]
         power = sp[3]
         pen = ti.cast(0.0, f)

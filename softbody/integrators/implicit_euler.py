@@ -1,0 +1,165 @@
+"""Linearly implicit (backward) Euler after Baraff & Witkin (1998).
+
+One linearised backward-Euler solve a step:
+
+    (M + h D + h^2 S) dv = h (f0 - h S v0),   v' = v0 + dv,   x' = x0 + h v'
+
+with S = -df/dx and D = -df/dv of the springs and the active contact normals (friction stays
+explicit).  A compressed spring's stiffness block k (u u^T + (1 - l0/l)(I - u u^T)) would be
+indefinite, so (1 - l0/l) is clamped at 0, keeping S positive semi-definite and CG applicable.
+The system is solved matrix-free by conjugate gradients (warm-started from the last step's
+dv), with pinned nodes filtered out (their dv is held at 0).  Stable at every step size; on the
+undamped oscillator each step scales the amplitude by 1/sqrt(1 + w^2 h^2).
+
+Every step runs inside one serialized kernel launch per frame (CG needs global dot products
+between passes); ``cg_tolerance`` (relative residual) and ``cg_max_iterations`` come from the
+scene, and the iteration counts go to summary.json.
+"""
+import numpy as np
+import taichi as ti
+
+from ..kernels.contact import make_contact
+from ..kernels.forces import make_node_force
+from ..runtime import real
+from . import register
+from .base import Integrator, make_recorder
+
+
+@register
+class ImplicitEuler(Integrator):
+    name = "implicit_euler"
+    unconditionally_stable = True
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        x, y = state
+        # y1 = y + a (-x1 - 2 zeta y1),  x1 = x + a y1
+        y1 = (y - a * x) / (1 + 2 * zeta * a + a * a)
+        return np.array([x + a * y1, y1])
+
+    def __init__(self, fields, model, serial: bool, settings=None):
+        self.tolerance = getattr(settings, "cg_tolerance", 1e-6)
+        self.max_iterations = getattr(settings, "cg_max_iterations", 200)
+        super().__init__(fields, model, serial=True)  # see the module docstring
+
+    def _build(self, fields, model):
+        f = real()
+        n = model.n_nodes
+        vec = lambda: ti.Vector.field(3, dtype=f, shape=n)  # noqa: E731
+        b, r, p, Ap, dv, pv = (vec() for _ in range(6))
+        Jc = ti.Matrix.field(3, 3, dtype=f, shape=n)
+        self.iterations = ti.field(ti.i64, shape=3)  # total, steps, max
+        iterations = self.iterations
+        X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
+        off, nb, k, c, rest = fields.adj_offset, fields.adj_node, fields.adj_k, fields.adj_c, fields.adj_rest
+        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+        node_force = make_node_force(fields, model)
+        has_contact = bool(model.colliders)
+        contact_jacobian = make_contact(fields, model.colliders)[2] if has_contact else None
+        damped = model.spring_damped
+        record = make_recorder(fields)
+
+        @ti.func
+        def spring_product(i, src, P: ti.template(), hc, hk):
+            """sum over node i's springs of (hc c u u^T + hk k S_e) (P_i - P_j), S_e with the PSD clamp."""
+            y = ti.Vector.zero(f, 3)
+            for e in range(off[i], off[i + 1]):
+                j = nb[e]
+                d = X[src, i] - X[src, j]
+                length = d.norm()
+                if length > 1e-12:
+                    u = d / length
+                    dp = P[i] - P[j]
+                    along = u.dot(dp)
+                    alpha = ti.max(0.0, 1.0 - rest[e] / length)
+                    s = hk * k[e] * (along * u + alpha * (dp - along * u))
+                    if ti.static(damped):
+                        s += hc * c[e] * along * u
+                    y += s
+            return y
+
+        @ti.func
+        def matvec(i, src, P: ti.template(), h):
+            y = ti.Vector.zero(f, 3)
+            if inv_m[i] > 0:
+                y = P[i] / inv_m[i] + Jc[i] @ P[i] + spring_product(i, src, P, h, h * h)
+            return y
+
+        @ti.kernel
+        def run(steps: ti.i32, src0: ti.i32, t0: f, h: f, tol: f, max_it: ti.i32):
+            ti.loop_config(serialize=True)
+            for s in range(steps):
+                src = (src0 + s) % 2
+                dst = 1 - src
+                t = t0 + s * h
+                for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
+                    x, v = X[src, i], V[src, i]
+                    pv[i] = ti.Vector.zero(f, 3)
+                    Jc[i] = ti.Matrix.zero(f, 3, 3)
+                    b[i] = ti.Vector.zero(f, 3)
+                    if inv_m[i] > 0:
+                        force, power, pen = node_force(i, x, v, src, src, t, h)
+                        pv[i] = v
+                        b[i] = h * force
+                        if ti.static(has_contact):
+                            S, D = contact_jacobian(i, x, v, t)
+                            Jc[i] = h * D + h * h * S
+                            b[i] -= h * h * (S @ v)
+                        dissipated[i] += h * power
+                        pen_max[i] = ti.max(pen_max[i], pen)
+                bb = 0.0
+                rr = 0.0
+                for i in range(n):
+                    if inv_m[i] > 0:
+                        b[i] -= spring_product(i, src, pv, 0.0, h * h)
+                    bb += b[i].dot(b[i])
+                for i in range(n):
+                    r[i] = b[i] - matvec(i, src, dv, h)
+                    if inv_m[i] == 0:
+                        r[i] = ti.Vector.zero(f, 3)
+                        dv[i] = ti.Vector.zero(f, 3)
+                    p[i] = r[i]
+                    rr += r[i].dot(r[i])
+                it = 0
+                while it < max_it and rr > tol * tol * bb:
+                    pAp = 0.0
+                    for i in range(n):
+                        Ap[i] = matvec(i, src, p, h)
+                        pAp += p[i].dot(Ap[i])
+                    alpha = rr / pAp
+                    rr_new = 0.0
+                    for i in range(n):
+                        dv[i] += alpha * p[i]
+                        r[i] -= alpha * Ap[i]
+                        rr_new += r[i].dot(r[i])
+                    beta = rr_new / rr
+                    for i in range(n):
+                        p[i] = r[i] + beta * p[i]
+                    rr = rr_new
+                    it += 1
+                iterations[0] += it
+                iterations[1] += 1
+                iterations[2] = ti.max(iterations[2], it)
+                for i in range(n):
+                    x, v = X[src, i], V[src, i]
+                    if inv_m[i] > 0:
+                        v += dv[i]
+                        x += h * v
+                    X[dst, i] = x
+                    V[dst, i] = v
+                    record(i, dst, s)
+
+        self._run = run
+
+    def advance(self, steps: int, step0: int, h: float) -> None:
+        self._run(steps, self.src, step0 * h, h, self.tolerance, self.max_iterations)
+        self.src = (self.src + steps) % 2
+
+    def warmup(self) -> None:
+        self._run(0, self.src, 0.0, 1.0, self.tolerance, self.max_iterations)
+        ti.sync()
+
+    def stats(self) -> dict:
+        total, steps, worst = (int(q) for q in self.iterations.to_numpy())
+        return {"cg_iterations": total, "cg_iterations_per_step": total / steps if steps else 0.0,
+                "cg_iterations_max": worst, "cg_tolerance": self.tolerance, "cg_max_iterations": self.max_iterations}

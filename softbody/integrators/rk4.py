@@ -1,0 +1,73 @@
+"""Classical fourth-order Runge-Kutta on (x, v).
+
+Four force evaluations a step; stable for w h <= 2 sqrt(2) = 2.83 undamped, with a slow
+energy loss below it.  Stage states alternate between slots 2 and 3 so no pass reads what
+it writes; node-local sums of the stage slopes accumulate in ``kx``, ``kv``.
+"""
+import numpy as np
+import taichi as ti
+
+from ..kernels.forces import make_node_force
+from . import register
+from .base import Integrator
+
+
+@register
+class RK4(Integrator):
+    name = "rk4"
+    slots = 4
+    scratch = ("kx", "kv")
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        def slope(s):
+            return np.array([s[1], -s[0] - 2 * zeta * s[1]])
+
+        k1 = slope(state)
+        k2 = slope(state + 0.5 * a * k1)
+        k3 = slope(state + 0.5 * a * k2)
+        k4 = slope(state + a * k3)
+        return state + a / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def make_passes(self, fields, model):
+        node_force = make_node_force(fields, model)
+        X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
+        KX, KV = fields.scratch["kx"], fields.scratch["kv"]
+        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+
+        def stage(read: int, write: int, dt_eval: float, dt_next: float, weight: float, first: bool, final: bool):
+            """Slope at the state in slot ``read`` (time t + dt_eval h); next state x0 + dt_next h k."""
+
+            @ti.func
+            def pass_(i, src, dst, t, h):
+                r = src
+                if ti.static(read >= 0):
+                    r = read
+                w = dst
+                if ti.static(not final):
+                    w = write
+                x0, v0 = X[src, i], V[src, i]
+                kx, kv = ti.Vector.zero(X.dtype, 3), ti.Vector.zero(X.dtype, 3)
+                if inv_m[i] > 0:
+                    force, power, pen = node_force(i, X[r, i], V[r, i], r, r, t + dt_eval * h, h)
+                    kx, kv = V[r, i], inv_m[i] * force
+                    dissipated[i] += h * weight / 6.0 * power
+                    pen_max[i] = ti.max(pen_max[i], pen)
+                if ti.static(first):
+                    KX[i], KV[i] = kx, kv
+                elif ti.static(not final):
+                    KX[i] += weight * kx
+                    KV[i] += weight * kv
+                if ti.static(final):
+                    X[w, i] = x0 + h / 6.0 * (KX[i] + kx)
+                    V[w, i] = v0 + h / 6.0 * (KV[i] + kv)
+                else:
+                    X[w, i] = x0 + dt_next * h * kx
+                    V[w, i] = v0 + dt_next * h * kv
+
+            return pass_
+
+        return [stage(-1, 2, 0.0, 0.5, 1.0, True, False),
+                stage(2, 3, 0.5, 0.5, 2.0, False, False),
+                stage(3, 2, 0.5, 1.0, 2.0, False, False),
+                stage(2, -1, 1.0, 0.0, 1.0, False, True)]

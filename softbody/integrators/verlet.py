@@ -1,0 +1,72 @@
+"""Velocity Verlet: x' = x + h v + h^2/2 a,  v' = v + h/2 (a + a').
+
+Second order, symplectic when forces depend on x only; stable for w h < 2 undamped.  With
+velocity-dependent forces (dampers, friction) a' is evaluated at the predicted velocity
+v + h a, which keeps second order.  a' is kept for the next step (one force evaluation a
+step; the first step's a is computed once before it).
+
+Passes: (1) node-local drift x' and prediction (slot 2 holds the predicted v);
+(2) forces at (x', v_pred), then the velocity update into ``dst``.
+"""
+import numpy as np
+import taichi as ti
+
+from ..kernels.forces import make_node_force
+from . import register
+from .base import Integrator
+
+PRED = 2  # slot of the predicted velocities
+
+
+@register
+class VelocityVerlet(Integrator):
+    name = "verlet"
+    slots = 3
+    scratch = ("acc",)
+    state_size = 3  # x, y and the stored acceleration
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        x, y, acc = state
+        x1 = x + a * y + 0.5 * a * a * acc
+        acc1 = -x1 - 2 * zeta * (y + a * acc)
+        return np.array([x1, y + 0.5 * a * (acc + acc1), acc1])
+
+    def make_passes(self, fields, model):
+        node_force = make_node_force(fields, model)
+        X, V, inv_m, acc = fields.node_x, fields.node_v, fields.node_inv_m, fields.scratch["acc"]
+        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+
+        @ti.func
+        def drift(i, src, dst, t, h):
+            x, v, a = X[src, i], V[src, i], acc[i]
+            X[dst, i] = x + h * v + 0.5 * h * h * a
+            V[PRED, i] = v + h * a
+
+        @ti.func
+        def kick(i, src, dst, t, h):
+            v = V[src, i]
+            if inv_m[i] > 0:
+                force, power, pen = node_force(i, X[dst, i], V[PRED, i], dst, PRED, t + h, h)
+                a1 = inv_m[i] * force
+                v += 0.5 * h * (acc[i] + a1)
+                acc[i] = a1
+                dissipated[i] += h * power
+                pen_max[i] = ti.max(pen_max[i], pen)
+            V[dst, i] = v
+
+        return [drift, kick]
+
+    def make_prime(self, fields, model):
+        node_force = make_node_force(fields, model)
+        X, V, inv_m, acc = fields.node_x, fields.node_v, fields.node_inv_m, fields.scratch["acc"]
+
+        @ti.func
+        def prime(i, src, t, h):
+            a = ti.Vector.zero(X.dtype, 3)
+            if inv_m[i] > 0:
+                force, power, pen = node_force(i, X[src, i], V[src, i], src, src, t, h)
+                a = inv_m[i] * force
+            acc[i] = a
+
+        return prime
