@@ -30,6 +30,14 @@ def _parser() -> argparse.ArgumentParser:
                                                  "unless only --movie is given)")
     v.add_argument("--movie", metavar="FILE", help="movie file, .mp4 or .gif")
     _render_options(v)
+
+    i = sub.add_parser("info", help="what a mesh file holds and what softbody would build from it")
+    i.add_argument("mesh", help="mesh file (OBJ, STL, PLY, OFF, VTK, VTU, MSH, ...)")
+    i.add_argument("--stiffness", type=float, default=1000.0, help="spring stiffness k for the dt estimate (N/m, default 1000)")
+    i.add_argument("--mass", type=float, default=1.0, help="total mass for the dt estimate (kg, default 1)")
+    i.add_argument("--bend-stiffness", type=float, help="add bend springs with this stiffness (N/m), as a shell would")
+    i.add_argument("--fill-resolution", type=int, metavar="N",
+                   help='build as fill = "lattice" with N lattice nodes along the longest side')
     return p
 
 
@@ -53,7 +61,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
-    return {"run": _run, "render": _render}[args.command](args)
+    return {"run": _run, "render": _render, "info": _info}[args.command](args)
 
 
 def _render(args) -> int:
@@ -71,6 +79,22 @@ def _render(args) -> int:
     written = [str(Path(png) / "*.png")] if png is not None else []
     written += [str(result.movie)] if result.movie is not None else []
     print(f"rendered {result.frames} frames in {result.seconds:.1f} s -> {', '.join(written)}", file=sys.stderr)
+    return 0
+
+
+def _info(args) -> int:
+    from pathlib import Path
+
+    from .info import mesh_info
+    from .scene import SceneError
+
+    try:
+        text = mesh_info(Path(args.mesh), stiffness=args.stiffness, mass=args.mass,
+                         bend_stiffness=args.bend_stiffness, fill_resolution=args.fill_resolution)
+    except SceneError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(text)
     return 0
 
 

@@ -173,11 +173,17 @@ def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int]):
     d /= np.linalg.norm(d)
     if abs(d @ np.asarray(up)) > 0.99:  # looking along y: screen-up is -z
         up = (0.0, 0.0, -1.0) if d[1] > 0 else (0.0, 0.0, 1.0)
+    right = np.cross(-d, up)
+    right /= np.linalg.norm(right)
+    screen_up = np.cross(right, -d)
     centre = bounds.mean(axis=0)
-    radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1e-6)
-    half = math.radians(VIEW_ANGLE / 2)
-    half = min(half, math.atan(math.tan(half) * size[0] / size[1]))  # narrow pictures: the width limits
-    distance = 1.05 * radius / math.sin(half)
+    corners = np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    rel = corners - centre
+    tan_v = math.tan(math.radians(VIEW_ANGLE / 2))
+    tan_h = tan_v * size[0] / size[1]
+    # every corner inside the view frustum: its distance along the view axis covers its offsets
+    need = rel @ d + np.maximum(np.abs(rel @ screen_up) / tan_v, np.abs(rel @ right) / tan_h)
+    distance = 1.08 * max(float(need.max()), 1e-6)
     return tuple(centre + distance * d), tuple(centre), tuple(up)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from ..scene import SceneError, SceneSpec
 
 #: spring kinds, recorded per spring for reports
-SPRING_KINDS = ("structural", "shear", "bend", "user")
+SPRING_KINDS = ("structural", "shear", "bend", "user", "attach")
 
 
 @dataclass
@@ -159,4 +159,4 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
                       radius=float(spec.radius))
 
 
-from . import block, cloth, points, rope  # noqa: E402,F401  (register the builders)
+from . import block, cloth, mesh, points, rope  # noqa: E402,F401  (register the builders)

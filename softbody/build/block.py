@@ -28,17 +28,28 @@ _DIAGONAL = [d for d in itertools.product((-1, 0, 1), repeat=3)
              if sum(map(abs, d)) >= 2 and next(c for c in d if c) > 0]
 
 
+def lattice_points(origin, size, res) -> np.ndarray:
+    """(nx ny nz, 3) node positions of a lattice spanning ``size`` from ``origin``."""
+    grids = [np.linspace(o, o + s, n) for o, s, n in zip(origin, size, res)]
+    # index (l * ny + j) * nx + i runs fastest along x: meshgrid in z, y, x order, then flip columns
+    gz, gy, gx = np.meshgrid(grids[2], grids[1], grids[0], indexing="ij")
+    return np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+
+
+def lattice_springs(res):
+    """(structural, diagonal) node pairs of a lattice: axis neighbours, and face and body diagonals."""
+    return (np.concatenate([lattice_pairs(res, d) for d in _STRUCTURAL]),
+            np.concatenate([lattice_pairs(res, d) for d in _DIAGONAL]))
+
+
 @register("block")
 def build_block(spec, scene, where):
     res = spec.resolution
-    grids = [np.linspace(o, o + s, n) for o, s, n in zip(spec.origin, spec.size, res)]
-    # index (l * ny + j) * nx + i runs fastest along x: meshgrid in z, y, x order, then flip columns
-    gz, gy, gx = np.meshgrid(grids[2], grids[1], grids[0], indexing="ij")
-    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-
+    x = lattice_points(spec.origin, spec.size, res)
+    structural, diagonal = lattice_springs(res)
     springs = Springs()
-    springs.add(np.concatenate([lattice_pairs(res, d) for d in _STRUCTURAL]), spec.stiffness, spec.damping, "structural")
-    springs.add(np.concatenate([lattice_pairs(res, d) for d in _DIAGONAL]), spec.stiffness, spec.damping, "shear")
+    springs.add(structural, spec.stiffness, spec.damping, "structural")
+    springs.add(diagonal, spec.stiffness, spec.damping, "shear")
 
     c = lattice_pairs(res, (1, 1, 1))[:, 0]  # lowest corner of every cell
     nx, ny = res[0], res[1]
