@@ -99,8 +99,8 @@ def load_mesh(path) -> Mesh:
                         f"{', '.join(SURFACE + VOLUME)} cells")
     kind = "solid" if any(t in cells for t in VOLUME) else "shell" if any(t in cells for t in SURFACE) else None
     if kind is None:
-        held = ", ".join(f"{t} ({len(c)})" for t, c in cells.items()) or "no cells"
-        raise MeshError(f"{path}: holds no {', '.join(SURFACE + VOLUME)} cells (only {held})")
+        held = ", ".join(f"{t} ({len(c)})" for t, c in cells.items())
+        raise MeshError(f"{path}: holds no {', '.join(SURFACE + VOLUME)} cells" + (f", only {held}" if held else ""))
     keep = VOLUME if kind == "solid" else SURFACE
     report.ignored = {t: len(c) for t, c in cells.items() if t not in keep}
     cells = {t: c for t, c in cells.items() if t in keep}
@@ -139,7 +139,8 @@ def read_cells(path: Path):
     if path.stat().st_size == 0:
         raise MeshError(f"{path}: empty file")
     try:
-        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):  # meshio chats on stdout
+        chatter = io.StringIO()  # meshio prints notes and errors itself; the one-line error is ours
+        with warnings.catch_warnings(), contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
             warnings.simplefilter("ignore")
             m = meshio.read(path)
         cells: Dict[str, list] = {}
@@ -149,9 +150,7 @@ def read_cells(path: Path):
         if points.shape[1] == 2:  # a planar mesh: z = 0
             points = np.pad(points, ((0, 0), (0, 1)))
         return points, {t: np.concatenate(c) for t, c in cells.items()}, "meshio"
-    except MeshError:
-        raise
-    except Exception as e:  # meshio raises many kinds on damaged files
+    except (Exception, SystemExit) as e:  # meshio raises many kinds on damaged files, and exits on some
         if path.suffix.lower() == ".vtk":
             return _read_pyvista(path)
         raise MeshError(f"{path}: cannot read mesh ({_one_line(e)})") from None
