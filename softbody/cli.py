@@ -1,5 +1,6 @@
 """Command line: ``softbody run SCENE [--out DIR] [--set key.path=value ...] [--quiet] [--render]``,
-``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...`` and ``softbody info MESH``.
+``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...``, ``softbody info MESH`` and
+``softbody validate [--out DIR] [--quick]``.
 
 Exit codes: 0 ok, 2 bad input (one line naming file, key path and what is allowed),
 3 diverged (names time, body, node and the likely cause), 130 interrupted.
@@ -38,6 +39,9 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--bend-stiffness", type=float, help="add bend springs with this stiffness (N/m), as a shell would")
     i.add_argument("--fill-resolution", type=int, metavar="N",
                    help='build as fill = "lattice" with N lattice nodes along the longest side')
+    va = sub.add_parser("validate", help="run the VALIDATION.md cases for every integrator, with charts")
+    va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
+    va.add_argument("--quick", action="store_true", help="fewer dt values (what the tests run)")
     return p
 
 
@@ -61,7 +65,15 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
-    return {"run": _run, "render": _render, "info": _info}[args.command](args)
+    return {"run": _run, "render": _render, "info": _info, "validate": _validate}[args.command](args)
+
+
+def _validate(args) -> int:
+    """Exit 0 when every row passes, 1 otherwise."""
+    from .validate import validate
+
+    rows = validate(args.out, quick=args.quick)
+    return 0 if all(r.passed for r in rows) else 1
 
 
 def _render(args) -> int:

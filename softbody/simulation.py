@@ -44,15 +44,17 @@ class Timing:
         return 1 + math.ceil(self.total_steps / self.steps_per_frame)
 
 
-def plan_timing(scene: SceneSpec, limit: StabilityEstimate) -> Timing:
-    """Resolve ``dt`` ("auto" or given), substeps per frame and the probe interval.
+def plan_timing(scene: SceneSpec, limit: StabilityEstimate, dt=None) -> Timing:
+    """Resolve ``dt`` ("auto" or given; ``dt`` overrides the scene's), steps per frame, probe interval.
 
     dt = "auto" takes ``dt_safety`` of the stability limit, rounded down so a frame holds a
     whole number of steps.  A given dt is kept; frames fall on the nearest whole step.
     """
     sim = scene.simulation
     frame_dt = 1.0 / sim.frame_rate
-    if sim.dt == "auto":
+    if dt is None:
+        dt = sim.dt
+    if dt == "auto":
         if limit.dt_limit == 0:
             raise scene.error("simulation.dt", f'"auto" has no stable step: {sim.integrator} is unstable at every dt '
                               f"for the lightly damped springs of body {limit.limiting_body!r} (VALIDATION.md section 5); "
@@ -62,7 +64,7 @@ def plan_timing(scene: SceneSpec, limit: StabilityEstimate) -> Timing:
         spf = max(1, math.ceil(frame_dt / target - 1e-9))
         dt = frame_dt / spf
     else:
-        dt = float(sim.dt)
+        dt = float(dt)
         spf = max(1, round(frame_dt / dt))
         if dt > limit.dt_limit:
             warnings.warn(f"{scene.source}: simulation.dt = {dt:.4g} s is above the stability limit "
@@ -172,7 +174,9 @@ class Simulation:
         from .kernels.energy import make_energy_kernel
         from .kernels.fields import Fields
 
-        self.fields = Fields(self.model, self.timing.steps_per_frame, cls.slots, cls.scratch)
+        #: probe samples one kernel launch can hold; longer frames take several launches
+        self.launch_steps = self.timing.steps_per_frame
+        self.fields = Fields(self.model, self.launch_steps, cls.slots, cls.scratch)
         mode = sim.execution
         self.serial = mode == "serial" or (mode == "auto" and self.model.n_nodes <= SERIAL_MAX_NODES)
         self.integrator = cls(self.fields, self.model, self.serial, sim)
@@ -181,6 +185,19 @@ class Simulation:
         self.integrator.warmup()
         self.energy(0, 0.0)
         self.setup_s = time.perf_counter() - t0
+
+    def restart(self, dt=None) -> None:
+        """Return to the initial state, optionally with another time step (no recompilation)."""
+        import warnings as _w
+
+        with _w.catch_warnings():
+            _w.simplefilter("ignore", StabilityWarning)
+            self.timing = plan_timing(self.scene, self.stability, dt)
+        f = self.fields
+        f.set_state(self.model.node_x, self.model.node_v, 0)
+        f.node_pen_max.fill(0)
+        f.node_dissipated.fill(0)
+        self.integrator.reset()
 
     def summary_base(self) -> dict:
         sim, tm = self.scene.simulation, self.timing
@@ -192,16 +209,17 @@ class Simulation:
                 "stability": self.stability.as_dict(), "status": "ok", "message": ""}
 
     def run(self, observer=None, progress: Optional[Callable[[float, float, int], None]] = None,
-            should_stop: Optional[Callable[[], bool]] = None) -> RunResult:
+            should_stop: Optional[Callable[[], bool]] = None, watchdog: bool = True) -> RunResult:
         """Run the whole scene.
 
         ``observer`` (optional) gets ``frame(index, t, x, v, energy)`` for every frame (the
         initial state is frame 0) and ``probe_rows(rows)`` with (t, name, state) samples.
         ``progress(t, duration, node_steps)`` is called after each frame; ``should_stop()``
-        is polled between frames (an interrupt).
+        is polled between frames (an interrupt).  ``watchdog=False`` lets a run blow up (for
+        stability measurements only).
         """
         tm, model, fields = self.timing, self.model, self.fields
-        watchdog = Watchdog(self.scene, model, self.stability, tm)
+        guard = Watchdog(self.scene, model, self.stability, tm) if watchdog else None
         names = model.probe_names
         samples: Dict[str, list] = {n: [] for n in names}
         slot_of = fields.probe_slot_of
@@ -225,22 +243,26 @@ class Simulation:
             if should_stop is not None and should_stop():
                 status, message = "interrupted", f"interrupted at t = {step * tm.dt:.6g} s (step {step})"
                 break
-            n = min(tm.steps_per_frame, tm.total_steps - step)
+            end = min(step + tm.steps_per_frame, tm.total_steps)
+            while step < end:
+                n = min(self.launch_steps, end - step)
+                start = time.perf_counter()
+                self.integrator.advance(n, step, tm.dt)
+                if names:
+                    buf = fields.probe_buf.to_numpy()  # the download waits for the kernels
+                    emit_probes([((step + s + 1) * tm.dt, name, buf[s, slot_of[p]])
+                                 for s in range(n) if (step + s + 1) % tm.probe_every == 0
+                                 for p, name in enumerate(names)])
+                wall += time.perf_counter() - start
+                step += n
             start = time.perf_counter()
-            self.integrator.advance(n, step, tm.dt)
-            x, v = fields.state(self.integrator.src)  # the download waits for the kernels
+            x, v = fields.state(self.integrator.src)
             wall += time.perf_counter() - start
-            if names:
-                buf = fields.probe_buf.to_numpy()
-                rows = [((step + s + 1) * tm.dt, name, buf[s, slot_of[p]])
-                        for s in range(n) if (step + s + 1) % tm.probe_every == 0
-                        for p, name in enumerate(names)]
-                emit_probes(rows)
-            step += n
             frame += 1
             t = step * tm.dt
             try:
-                watchdog.check(x, v, t, step)
+                if guard is not None:
+                    guard.check(x, v, t, step)
             except Diverged as e:
                 status, message = "diverged", str(e)
                 break

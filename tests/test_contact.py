@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 from conftest import one_node, simulate
-from oracles import force_ends_restitution
+from softbody.validate.oracles import force_ends_restitution
 
 M, K, V0, G = 1.0, 1.0e4, 1.0, 9.81
 OMEGA = math.sqrt(K / M)

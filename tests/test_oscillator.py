@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 from conftest import simulate
-from oracles import damped_oscillator
+from softbody.validate.oracles import damped_oscillator
 
 M, K = 1.0, 100.0
 OMEGA = math.sqrt(K / M)

@@ -131,6 +131,11 @@ class Integrator:
                 self._run_step(self.model.n_nodes, s, (self.src + s) % 2, step0 * h, h)
         self.src = (self.src + steps) % 2
 
+    def reset(self) -> None:
+        """Forget everything carried between steps (the state was replaced from outside)."""
+        self.src = 0
+        self.primed = False
+
     def stats(self) -> dict:
         """Solver figures for summary.json (none for explicit methods)."""
         return {}

@@ -13,7 +13,8 @@ undamped oscillator each step scales the amplitude by 1/sqrt(1 + w^2 h^2).
 
 Every step runs inside one serialized kernel launch per frame (CG needs global dot products
 between passes); ``cg_tolerance`` (relative residual) and ``cg_max_iterations`` come from the
-scene, and the iteration counts go to summary.json.
+scene, and the iteration counts go to summary.json.  (A Jacobi preconditioner was tried on the
+stiff validation cloth: 25 % fewer iterations at dt = 1e-2, 15 % more at 1e-3; not kept.)
 """
 import numpy as np
 import taichi as ti
@@ -150,6 +151,12 @@ class ImplicitEuler(Integrator):
                     record(i, dst, s)
 
         self._run = run
+        self._fields_to_clear = (dv, iterations)
+
+    def reset(self) -> None:
+        super().reset()
+        for fld in self._fields_to_clear:  # warm start and counters
+            fld.fill(0)
 
     def advance(self, steps: int, step0: int, h: float) -> None:
         self._run(steps, self.src, step0 * h, h, self.tolerance, self.max_iterations)

@@ -1,4 +1,4 @@
-"""Known answers from VALIDATION.md, written once and used by the tests (and by validate)."""
+"""Known answers from VALIDATION.md, written once: used by ``softbody validate`` and the tests."""
 import math
 
 import numpy as np
@@ -26,3 +26,30 @@ def force_ends_restitution(zeta):
     else:
         phase = math.atan(2 * b * wd / (b * b - wd * wd))
     return math.exp(-(b / wd) * phase), phase / wd
+
+
+def overlap_ends_restitution(zeta):
+    """Restitution of a spring-dashpot allowed to pull until the overlap returns to zero."""
+    return math.exp(-math.pi * zeta / math.sqrt(1 - zeta * zeta))
+
+
+def peak_penetration(v, omega, zeta):
+    """Largest overlap of a linear spring-dashpot hit at speed v (force allowed to pull)."""
+    if zeta == 0:
+        return v / omega
+    return (v / omega) * math.exp(-zeta * math.acos(zeta) / math.sqrt(1 - zeta * zeta))
+
+
+def chain_mode(N, j=1):
+    """Angular frequency factor and shape of mode j of a fixed-free chain of N equal masses.
+
+    Returns (f, phi): omega_j = f sqrt(k / m), phi[n - 1] = sin(n (2j - 1) pi / (2N + 1)), n = 1..N.
+    """
+    n = np.arange(1, N + 1)
+    return 2 * math.sin((2 * j - 1) * math.pi / (2 * (2 * N + 1))), np.sin(n * (2 * j - 1) * math.pi / (2 * N + 1))
+
+
+def chain_equilibrium_extensions(N, m, g, k):
+    """Static extension of each spring i = 1..N of a hanging chain, counted from the top."""
+    i = np.arange(1, N + 1)
+    return (N - i + 1) * m * g / k
