@@ -142,6 +142,7 @@ class Integrator:
 
     def warmup(self) -> None:
         """Compile the kernels without advancing (so set-up time and run time stay apart)."""
+        self._run_prime(self.src, 0.0, 1.0)  # compiles it; advance primes again with the real state
         if self.serial:
             self._run_serial(0, self.src, 0.0, 1.0)
         else:

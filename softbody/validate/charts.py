@@ -53,22 +53,21 @@ def _work_at(curve, dt):
 
 def stability_map(points, path: Path) -> None:
     """Measured largest stable omega h per method against the theoretical limit."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig, ax = plt.subplots(figsize=(9, 4.4))
     labels = []
     for n, (method, zeta, theory, measured) in enumerate(points):
-        labels.append(f"{method}\nzeta {zeta}")
+        labels.append(f"{method.replace('_euler', '').replace('_', ' ')}\nzeta {zeta}")
         th = min(theory, 12.0)
         ax.bar(n - 0.18, th, 0.36, color="0.8", label="theory" if n == 0 else None)
         ax.bar(n + 0.18, min(measured, 12.0), 0.36, color=COLORS[method], label=None)
-        text = "inf" if math.isinf(theory) else f"{theory:.2f}"
-        ax.text(n - 0.18, th + 0.15, text, ha="center", fontsize=7)
-        ax.text(n + 0.18, min(measured, 12.0) + 0.15, ">=100" if method == "implicit_euler" else f"{measured:.2f}",
-                ha="center", fontsize=7)
+        text = ("inf /\n>= 100" if method == "implicit_euler"
+                else f"{theory:.2f} /\n{measured:.2f}")
+        ax.text(n, max(th, min(measured, 12.0)) + 0.2, text, ha="center", fontsize=7)
     ax.set_xticks(range(len(points)))
-    ax.set_xticklabels(labels, fontsize=7)
+    ax.set_xticklabels(labels, fontsize=8)
     ax.set_ylabel("largest stable omega h")
-    ax.set_ylim(0, 13)
-    ax.set_title("Stability: theory (grey) and measured (colour); implicit tried up to omega h = 100")
+    ax.set_ylim(0, 14)
+    ax.set_title("Largest stable omega h: theory (grey) / measured (colour); implicit tried up to 100", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -82,7 +81,7 @@ def energy(curves, h, path: Path) -> None:
         ax.plot(t[ok], rel[ok], color=COLORS[method], label=method)
     ax.set_yscale("symlog", linthresh=1e-4)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("(E(t) - E(0)) / |E(0)|")
+    ax.set_ylabel("(E(t) - E(0)) / (m g L)")
     ax.set_title(f"Undamped cloth, every method at dt = {h:.3g} s (half the symplectic limit)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
