@@ -8,19 +8,27 @@ angular velocity ``w`` about its centre).  Local frames:
 - sphere: radius ``p[0]``
 - box: half extents ``p[0:3]``
 - capsule: the segment y in [-p[1], p[1]] swept by radius ``p[0]``
+- mesh: the file's triangles (``mesh``, scaled, rotated and translated, less the centre of their
+  bounding box, which is ``c0``) with a distance grid ``sdf`` (see :mod:`softbody.mesh_sdf`) of
+  cell size ``p[0]`` whose grid point (0, 0, 0) is at ``p[1:4]``
 
 Signed distances are evaluated in the Taichi kernels (``kernels/contact.py``); this module
-only prepares the arrays and the surface meshes that are written next to the bodies.
+prepares the arrays and the surface meshes that are written next to the bodies, and gives a
+NumPy reference of the distances (:meth:`ColliderArrays.signed_distance`).
 Nothing here imports Taichi.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Tuple
 
 import numpy as np
 
-PLANE, SPHERE, BOX, CAPSULE = 0, 1, 2, 3
-KINDS = {"plane": PLANE, "sphere": SPHERE, "box": BOX, "capsule": CAPSULE}
+from .mesh_sdf import SdfGrid, build_grid, sample
+
+PLANE, SPHERE, BOX, CAPSULE, MESH = 0, 1, 2, 3, 4
+KINDS = {"plane": PLANE, "sphere": SPHERE, "box": BOX, "capsule": CAPSULE, "mesh": MESH}
 
 
 @dataclass
@@ -37,6 +45,8 @@ class ColliderArrays:
     k: float  # penalty stiffness (N/m)
     c: float  # penalty damping (N s/m)
     mu: float  # Coulomb friction coefficient
+    sdf: Optional[SdfGrid] = None  # mesh: distance grid in the local frame
+    mesh: Optional[Tuple[np.ndarray, np.ndarray]] = None  # mesh: local points (n, 3), triangles (t, 3)
 
     @property
     def moving(self) -> bool:
@@ -54,6 +64,8 @@ class ColliderArrays:
             return q[:, 1]
         if self.kind == SPHERE:
             return np.linalg.norm(q, axis=1) - self.p[0]
+        if self.kind == MESH:
+            return sample(self.sdf, q)
         if self.kind == BOX:
             d = np.abs(q) - self.p[:3]
             return np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)
@@ -89,9 +101,14 @@ def _frame_from_y(axis) -> np.ndarray:
     return np.stack([x, y, z], axis=1)
 
 
-def collider_arrays(spec) -> ColliderArrays:
-    """Convert a collider spec from the scene into :class:`ColliderArrays`."""
+def collider_arrays(spec, scene=None, where: str = "collider") -> ColliderArrays:
+    """Convert a collider spec from the scene into :class:`ColliderArrays`.
+
+    A mesh collider reads its file relative to ``scene.base_dir`` and sizes its default margin by
+    the scene's largest body radius; its problems are :class:`SceneError` at ``where``.
+    """
     p = np.zeros(4)
+    sdf = mesh = None
     if spec.shape == "plane":
         c0, R0 = np.asarray(spec.point, float), _frame_from_y(spec.normal)
     elif spec.shape == "sphere":
@@ -100,13 +117,51 @@ def collider_arrays(spec) -> ColliderArrays:
     elif spec.shape == "box":
         c0, R0 = np.asarray(spec.center, float), euler_xyz(spec.rotation)
         p[:3] = spec.half_extents
+    elif spec.shape == "mesh":
+        R0 = np.eye(3)
+        c0, sdf, mesh = _mesh_collider(spec, scene, where)
+        p[0], p[1:] = sdf.h, sdf.origin
     else:
         a, b = np.asarray(spec.a, float), np.asarray(spec.b, float)
         c0, R0 = 0.5 * (a + b), _frame_from_y(b - a)
         p[0], p[1] = spec.radius, 0.5 * np.linalg.norm(b - a)
     return ColliderArrays(name=spec.name, kind=KINDS[spec.shape], c0=c0, R0=R0, p=p,
                           v=np.asarray(spec.velocity, float), w=np.asarray(spec.angular_velocity, float),
-                          k=spec.stiffness, c=spec.damping, mu=spec.friction)
+                          k=spec.stiffness, c=spec.damping, mu=spec.friction, sdf=sdf, mesh=mesh)
+
+
+def _mesh_collider(spec, scene, where: str):
+    """(centre, distance grid, local (points, triangles)) of a mesh collider spec."""
+    from .build.mesh import transform
+    from .build.meshfile import MeshError, load_mesh
+
+    base = scene.base_dir if scene is not None else Path(".")
+    path = Path(spec.file) if Path(spec.file).is_absolute() else base / spec.file
+    try:
+        m = load_mesh(path)
+        if m.kind != "shell":
+            raise MeshError(f"{path}: holds a volume mesh (tetrahedra or hexahedra); a mesh collider needs "
+                            "a surface of triangles or quads")
+    except MeshError as e:
+        raise _error(scene, f"{where}.file", str(e)) from None
+    x = transform(m.points, spec.scale, spec.rotate, spec.translate)
+    c0 = 0.5 * (x.min(axis=0) + x.max(axis=0))
+    tris = m.triangles()
+    h = float(np.ptp(x, axis=0).max()) / spec.resolution
+    radius = max((b.radius for b in scene.body), default=0.0) if scene is not None else 0.0
+    margin = spec.margin if spec.margin is not None else 3 * h + radius
+    closed = not (m.report.boundary_edges or m.report.non_manifold_edges)
+    try:
+        sdf = build_grid(x - c0, tris, spec.resolution, margin, signed=closed)
+    except ValueError as e:
+        raise _error(scene, f"{where}.resolution", str(e)) from None
+    return c0, sdf, (x - c0, tris)
+
+
+def _error(scene, path: str, message: str):
+    from .scene import SceneError
+
+    return scene.error(path, message) if scene is not None else SceneError(f"{path}: {message}")
 
 
 # ----------------------------------------------------------------------------- surfaces
@@ -145,6 +200,8 @@ def surface(col: ColliderArrays, extent: float):
     if col.kind == SPHERE:
         pts, tris = _uv_sphere()
         return pts * col.p[0], tris
+    if col.kind == MESH:
+        return col.mesh
     if col.kind == BOX:
         corners = np.array([[x, y, z] for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)], float)
         quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]

@@ -89,7 +89,8 @@ class Model:
                    node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in bodies]),
                    spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
                    spring_rest=cat("spring_rest"), adj_offset=adj_offset, adj_node=adj_node,
-                   adj_spring=adj_spring, colliders=[collider_arrays(c) for c in scene.collider],
+                   adj_spring=adj_spring, colliders=[collider_arrays(c, scene, f"collider[{k}]")
+                                                  for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
                    gravity=np.asarray(scene.simulation.gravity, dtype=np.float64))
 

@@ -241,7 +241,20 @@ class CapsuleSpec(_ColliderBase):
         return self
 
 
-ColliderSpec = Annotated[Union[PlaneSpec, SphereSpec, BoxSpec, CapsuleSpec], Field(discriminator="shape")]
+class MeshColliderSpec(_ColliderBase):
+    shape: Literal["mesh"]
+    file: str = Field(min_length=1)
+    scale: Union[float, Vec3] = 1.0
+    translate: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
+    rotate: Vec3 = _unit("degrees, x then y then z", default=[0.0, 0.0, 0.0])
+    resolution: int = Field(default=64, ge=4, le=512, json_schema_extra={"unit": "grid cells along the longest side"})
+    margin: Optional[float] = _unit("m (default: 3 cells + the largest body radius)", default=None, gt=0)
+
+    _scale = field_validator("scale")(MeshSpec._scale.__func__)
+
+
+ColliderSpec = Annotated[Union[PlaneSpec, SphereSpec, BoxSpec, CapsuleSpec, MeshColliderSpec],
+                         Field(discriminator="shape")]
 
 
 class ProbeSpec(_Strict):

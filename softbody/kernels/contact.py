@@ -6,10 +6,13 @@ penetration d = radius - phi(x), normal force f_n = max(0, k d + c d') with d' =
 the collider surface (its own velocity v + w x r included).  Friction is regularised near zero
 slip: it is capped at the force that would stop the slip within this step, given every other
 force on the node, so a resting node sticks instead of creeping or chattering.
+
+A mesh collider's phi is the trilinear interpolant of its distance grid (one field per mesh
+collider, ``fields.col_sdf``) and its normal the normalised gradient of that cell's interpolant.
 """
 import taichi as ti
 
-from ..colliders import BOX, CAPSULE, PLANE, SPHERE
+from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 from ..runtime import real
 
 
@@ -32,6 +35,8 @@ def make_contact(fields, colliders):
     C0, R0, P, CV, CW = fields.col_c0, fields.col_R0, fields.col_p, fields.col_v, fields.col_w
     K, CC, MU = fields.col_k, fields.col_c, fields.col_mu
     radius = fields.node_radius
+    grids = fields.col_sdf
+    corners = [(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)]
 
     @ti.func
     def rotation(r):
@@ -42,6 +47,32 @@ def make_contact(fields, colliders):
             S = ti.Matrix([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dt=f)
             R += ti.sin(angle) * S + (1.0 - ti.cos(angle)) * (S @ S)
         return R
+
+    @ti.func
+    def grid_distance(grid: ti.template(), p, q):
+        """Trilinear distance and normalised gradient of a mesh collider's grid at local point q.
+
+        Beyond the grid: the value at the nearest grid point plus the distance to the grid box.
+        """
+        nx, ny, nz = ti.static(grid.shape)
+        u = (q - ti.Vector([p[1], p[2], p[3]])) / p[0]
+        uc = ti.min(ti.max(u, 0.0), ti.Vector([nx - 1, ny - 1, nz - 1], dt=f))
+        cell = ti.min(ti.cast(ti.floor(uc), ti.i32), ti.Vector([nx - 2, ny - 2, nz - 2]))
+        w = uc - ti.cast(cell, f)
+        phi = ti.cast(0.0, f)
+        g = ti.Vector.zero(f, 3)
+        for k in ti.static(range(8)):
+            d = ti.static(corners[k])
+            value = grid[cell[0] + d[0], cell[1] + d[1], cell[2] + d[2]]
+            wx = d[0] * w[0] + (1 - d[0]) * (1.0 - w[0])
+            wy = d[1] * w[1] + (1 - d[1]) * (1.0 - w[1])
+            wz = d[2] * w[2] + (1 - d[2]) * (1.0 - w[2])
+            phi += wx * wy * wz * value
+            g += ti.Vector([(2 * d[0] - 1) * wy * wz, (2 * d[1] - 1) * wx * wz, (2 * d[2] - 1) * wx * wy]) * value
+        n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+        if g.norm() > 1e-12:
+            n = g / g.norm()
+        return phi + (u - uc).norm() * p[0], n
 
     @ti.func
     def geometry(ci: ti.template(), x, t):
@@ -80,6 +111,8 @@ def make_contact(fields, colliders):
             n = ti.Vector([1.0, 0.0, 0.0], dt=f)
             if length > 1e-12:
                 n = r / length
+        elif ti.static(kinds[ci] == MESH):
+            phi, n = grid_distance(ti.static(grids[ci]), p, q)
         return phi, R @ n, c
 
     @ti.func

@@ -22,6 +22,7 @@ class Fields:
     adj_offset : (n + 1,) i32; adj_node, adj_k, adj_c, adj_rest : (e,) CSR adjacency
     spring_ij : Vector(2, i32) (s,); spring_k, spring_rest : (s,)  for energies
     col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu
+    col_sdf : list (c,) of a mesh collider's distance grid, a (nx, ny, nz) field, or None
     node_pen_max : (n,) largest penetration seen by each node (m)
     node_dissipated : (n,) energy dissipated by each node's dampers and friction (J)
     probe_slot : (n,) i32, recording slot of a probed node or -1; probe_buf : Vector(6) (steps, slots)
@@ -49,6 +50,7 @@ class Fields:
         self.col_R0 = ti.Matrix.field(3, 3, dtype=f, shape=cs)
         self.col_p = ti.Vector.field(4, dtype=f, shape=cs)
         self.col_k, self.col_c, self.col_mu = (ti.field(f, shape=cs) for _ in range(3))
+        self.col_sdf = [None if col.sdf is None else ti.field(f, shape=col.sdf.values.shape) for col in model.colliders]
         # one recording slot per distinct probed node; probe p reads slot probe_slot_of[p]
         probed, self.probe_slot_of = np.unique(model.probe_node, return_inverse=True)
         self.n_probes = len(model.probe_node)
@@ -72,6 +74,9 @@ class Fields:
             for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),
                               (self.col_p, "p"), (self.col_k, "k"), (self.col_c, "c"), (self.col_mu, "mu")):
                 fld.from_numpy(np.array([getattr(col, attr) for col in cols], dtype=fr))
+            for fld, col in zip(self.col_sdf, cols):
+                if fld is not None:
+                    fld.from_numpy(col.sdf.values.astype(fr))
         slot = np.full(n, -1, dtype=np.int32)
         slot[probed] = np.arange(len(probed))
         self.probe_slot.from_numpy(slot)
