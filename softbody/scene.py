@@ -257,6 +257,91 @@ ColliderSpec = Annotated[Union[PlaneSpec, SphereSpec, BoxSpec, CapsuleSpec, Mesh
                          Field(discriminator="shape")]
 
 
+Vec4 = Annotated[List[float], Field(min_length=4, max_length=4)]
+
+
+class _RigidBase(_Strict):
+    name: Optional[str] = None
+    mass: Optional[float] = _unit("kg", default=None, gt=0)
+    density: Optional[float] = _unit("kg/m^3", default=None, gt=0)
+    position: Vec3 = _unit("m")
+    orientation: Vec4 = _unit("quaternion w, x, y, z", default=[1.0, 0.0, 0.0, 0.0])
+    velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
+    angular_velocity: Vec3 = _unit("rad/s", default=[0.0, 0.0, 0.0])
+    restitution: float = _unit("coefficient e", default=0.0, ge=0, le=1)
+    friction: float = _unit("Coulomb mu", default=0.5, ge=0)
+    fixed: bool = False
+    stiffness: float = _unit("N/m (penalty against soft nodes)", default=1.0e4, gt=0)
+    damping: float = _unit("N s/m (penalty against soft nodes)", default=0.0, ge=0)
+
+    @field_validator("orientation")
+    @classmethod
+    def _orientation(cls, v):
+        if math.sqrt(sum(c * c for c in v)) < 1e-12:
+            raise ValueError(f"must be a non-zero quaternion [w, x, y, z] (it is normalised), got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _mass(self):
+        if self.mass is not None and self.density is not None:
+            raise ValueError("give either mass (kg) or density (kg/m^3), not both")
+        if self.fixed and (any(self.velocity) or any(self.angular_velocity)):
+            raise ValueError("a fixed body never moves: drop velocity and angular_velocity (or fixed)")
+        return self
+
+
+class RigidSphereSpec(_RigidBase):
+    shape: Literal["sphere"]
+    radius: float = _unit("m", gt=0)
+
+
+class RigidBoxSpec(_RigidBase):
+    shape: Literal["box"]
+    half_extents: Vec3 = _unit("m")
+
+    _he = field_validator("half_extents")(BoxSpec._he.__func__)
+
+
+class RigidCapsuleSpec(_RigidBase):
+    shape: Literal["capsule"]
+    radius: float = _unit("m", gt=0)
+    length: float = _unit("m (between the cap centres, along the local y axis)", gt=0)
+
+
+RigidSpec = Annotated[Union[RigidSphereSpec, RigidBoxSpec, RigidCapsuleSpec], Field(discriminator="shape")]
+
+
+class JointEndSpec(_Strict):
+    rigid: Optional[str] = None
+    point: Vec3 = _unit("m, in the rigid body's frame", default=[0.0, 0.0, 0.0])
+    body: Optional[str] = None
+    node: Optional[int] = Field(default=None, ge=0)
+
+    @model_validator(mode="after")
+    def _one_end(self):
+        if (self.rigid is None) == (self.body is None) or (self.body is None) != (self.node is None):
+            raise ValueError("give either rigid (a rigid body's name, with an optional point) or body and node "
+                             "(a soft node)")
+        return self
+
+
+class JointSpec(_Strict):
+    name: Optional[str] = None
+    type: Literal["distance"]
+    a: JointEndSpec
+    b: JointEndSpec
+    length: Optional[float] = _unit("m (default: the initial distance)", default=None, ge=0)
+
+
+class ImpulseSpec(_Strict):
+    iterations: int = Field(default=20, ge=1, le=10000)
+    beta: float = _unit("1/s (Baumgarte rate, below 1/dt)", default=20.0, ge=0)
+    slop: float = _unit("m", default=1.0e-3, ge=0)
+    correction: Literal["split", "velocity"] = "split"
+    restitution_threshold: float = _unit("m/s", default=0.2, ge=0)
+    margin: float = _unit("m", default=0.01, ge=0)
+
+
 class ProbeSpec(_Strict):
     name: Optional[str] = None
     body: str
@@ -268,15 +353,19 @@ class SceneSpec(_Strict):
 
     description: str = ""
     simulation: SimulationSpec
-    body: Annotated[List[BodySpec], Field(min_length=1)]
+    body: List[BodySpec] = []
     collider: List[ColliderSpec] = []
     probe: List[ProbeSpec] = []
+    rigid: List[RigidSpec] = []
+    joint: List[JointSpec] = []
+    impulse: ImpulseSpec = ImpulseSpec()
 
     @model_validator(mode="before")
     @classmethod
     def _default_names(cls, data):
         if isinstance(data, dict):
-            for key, kind in (("body", "type"), ("collider", "shape"), ("probe", "body")):
+            for key, kind in (("body", "type"), ("collider", "shape"), ("probe", "body"), ("rigid", "shape"),
+                              ("joint", "type")):
                 items = data.get(key)
                 if isinstance(items, list):
                     for n, item in enumerate(items):
@@ -286,7 +375,9 @@ class SceneSpec(_Strict):
 
     @model_validator(mode="after")
     def _cross_refs(self):
-        for key in ("body", "collider", "probe"):
+        if not self.body and not self.rigid:
+            raise _LocatedError("body", "a scene needs at least one [[body]] or [[rigid]]")
+        for key in ("body", "collider", "probe", "rigid", "joint"):
             seen = set()
             for n, item in enumerate(getattr(self, key)):
                 if item.name in seen:
@@ -296,6 +387,16 @@ class SceneSpec(_Strict):
         for n, p in enumerate(self.probe):
             if p.body not in names:
                 raise _LocatedError(f"probe[{n}].body", f"no body named {p.body!r}; bodies: {', '.join(names)}")
+        rigids = [r.name for r in self.rigid]
+        for n, j in enumerate(self.joint):
+            for end in ("a", "b"):
+                e = getattr(j, end)
+                if e.rigid is not None and e.rigid not in rigids:
+                    raise _LocatedError(f"joint[{n}].{end}.rigid", f"no rigid body named {e.rigid!r}; rigid bodies: "
+                                        f"{', '.join(rigids) or 'none'}")
+                if e.body is not None and e.body not in names:
+                    raise _LocatedError(f"joint[{n}].{end}.body", f"no body named {e.body!r}; bodies: "
+                                        f"{', '.join(names) or 'none'}")
         return self
 
     _name: str = PrivateAttr("scene")
