@@ -1,9 +1,10 @@
 """What every integrator shares: launch strategy, double buffering, probes, the stability limit.
 
-An integrator is a list of node passes.  Each pass is a ti.func ``pass_(i, src, dst, t, h)``
-run for every node i; a pass may read any node written by an earlier pass of the same step
-(state slot ``src`` holds the step's start, ``dst`` receives its end, slots 2 and up hold
-stage states).  The base class runs the passes in one of two ways:
+An integrator is a list of passes.  Each pass is a pair (ti.func ``pass_(i, src, dst, t, h)``,
+"nodes" | "springs") run for every node or every spring i; a pass may read anything written by
+an earlier pass of the same step (state slot ``src`` holds the step's start, ``dst`` receives its
+end, slots 2 and up hold stage states).  Every force evaluation is a spring pass followed by a
+node pass that calls ``forces.node_force``.  The base class runs the passes in one of two ways:
 
 - serial: one kernel launch advances up to a frame of steps in a serialized loop (cheap
   launches, best for small scenes: ~0.03 ms a launch here against ~0.3 ms for a parallel one);
@@ -63,13 +64,13 @@ class Integrator:
         return np.array([_limit(cls, float(z)) for z in uniq])[inverse].reshape(zeta.shape)
 
     # ------------------------------------------------------------------ kernels
-    def make_passes(self, fields, model):
-        """The node passes of one step: a list of ti.func ``(i, src, dst, t, h)``."""
+    def make_passes(self, fields, model, forces):
+        """The passes of one step: a list of (ti.func ``(i, src, dst, t, h)``, "nodes" | "springs")."""
         raise NotImplementedError
 
-    def make_prime(self, fields, model):
-        """Optional ti.func ``(i, src, t, h)`` run once before the first step (e.g. initial acceleration)."""
-        return None
+    def make_prime(self, fields, model, forces):
+        """Passes run once before the first step (e.g. the initial acceleration); none by default."""
+        return []
 
     def __init__(self, fields, model, serial: bool, settings=None):
         """``settings`` is the scene's ``[simulation]`` table, for method-specific keys."""
@@ -79,12 +80,16 @@ class Integrator:
         self._build(fields, model)
 
     def _build(self, fields, model):
+        from ..kernels.forces import Forces
+
         f = real()
-        n = model.n_nodes
-        passes = self.make_passes(fields, model)
-        prime = self.make_prime(fields, model)
-        last = len(passes) - 1
-        has_prime = prime is not None
+        forces = Forces(fields, model)
+        size = {"nodes": model.n_nodes, "springs": model.n_springs}
+        passes = [p for p in self.make_passes(fields, model, forces) if size[p[1]] > 0]
+        funcs, counts = [p[0] for p in passes], [size[p[1]] for p in passes]
+        prime = [p for p in self.make_prime(fields, model, forces) if size[p[1]] > 0]
+        prime_funcs, prime_counts = [p[0] for p in prime], [size[p[1]] for p in prime]
+        last = len(passes) - 1  # a node pass: probes are recorded there
         record = make_recorder(fields)
 
         @ti.kernel
@@ -93,26 +98,26 @@ class Integrator:
             for s in range(steps):
                 src = (src0 + s) % 2
                 t = t0 + s * h
-                for p in ti.static(range(len(passes))):
-                    for i in range(n):
-                        passes[p](i, src, 1 - src, t, h)
+                for p in ti.static(range(len(funcs))):
+                    for i in range(counts[p]):
+                        funcs[p](i, src, 1 - src, t, h)
                         if ti.static(p == last):
                             record(i, 1 - src, s)
 
         @ti.kernel
-        def run_step(count: ti.i32, s: ti.i32, src: ti.i32, t0: f, h: f):
-            for p in ti.static(range(len(passes))):
-                for i in range(count):
+        def run_step(active: ti.i32, s: ti.i32, src: ti.i32, t0: f, h: f):
+            for p in ti.static(range(len(funcs))):
+                for i in range(active * counts[p]):
                     t = t0 + s * h  # the same expression as the serial kernel's, for identical bits
-                    passes[p](i, src, 1 - src, t, h)
+                    funcs[p](i, src, 1 - src, t, h)
                     if ti.static(p == last):
                         record(i, 1 - src, s)
 
         @ti.kernel
         def run_prime(src: ti.i32, t: f, h: f):
-            if ti.static(has_prime):
-                for i in range(n):
-                    prime(i, src, t, h)
+            for p in ti.static(range(len(prime_funcs))):
+                for i in range(prime_counts[p]):
+                    prime_funcs[p](i, src, src, t, h)
 
         self._run_serial, self._run_step, self._run_prime = run_serial, run_step, run_prime
 
@@ -128,7 +133,7 @@ class Integrator:
             self._run_serial(steps, self.src, step0 * h, h)
         else:
             for s in range(steps):
-                self._run_step(self.model.n_nodes, s, (self.src + s) % 2, step0 * h, h)
+                self._run_step(1, s, (self.src + s) % 2, step0 * h, h)
         self.src = (self.src + steps) % 2
 
     def reset(self) -> None:

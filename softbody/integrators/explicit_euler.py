@@ -7,7 +7,6 @@ Kept for comparison; use symplectic Euler instead.
 import numpy as np
 import taichi as ti
 
-from ..kernels.forces import make_node_force
 from . import register
 from .base import Integrator
 
@@ -21,8 +20,8 @@ class ExplicitEuler(Integrator):
         x, y = state
         return np.array([x + a * y, y + a * (-x - 2 * zeta * y)])
 
-    def make_passes(self, fields, model):
-        node_force = make_node_force(fields, model)
+    def make_passes(self, fields, model, forces):
+        node_force = forces.node_force
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
 
@@ -30,7 +29,7 @@ class ExplicitEuler(Integrator):
         def step(i, src, dst, t, h):
             x, v = X[src, i], V[src, i]
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, x, v, src, src, t, h)
+                force, power, pen = node_force(i, x, v, t, h)
                 x += h * v
                 v += h * inv_m[i] * force
                 dissipated[i] += h * power
@@ -38,4 +37,4 @@ class ExplicitEuler(Integrator):
             X[dst, i] = x
             V[dst, i] = v
 
-        return [step]
+        return [(forces.spring_pass(), "springs"), (step, "nodes")]

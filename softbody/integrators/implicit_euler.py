@@ -20,7 +20,7 @@ import numpy as np
 import taichi as ti
 
 from ..kernels.contact import make_contact
-from ..kernels.forces import make_node_force
+from ..kernels.forces import Forces
 from ..runtime import real
 from . import register
 from .base import Integrator, make_recorder
@@ -52,9 +52,12 @@ class ImplicitEuler(Integrator):
         self.iterations = ti.field(ti.i64, shape=3)  # total, steps, max
         iterations = self.iterations
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
-        off, nb, k, c, rest = fields.adj_offset, fields.adj_node, fields.adj_k, fields.adj_c, fields.adj_rest
+        off, nb, sp = fields.adj_offset, fields.adj_node, fields.adj_spring
+        k, c, rest = fields.spring_k, fields.spring_c, fields.spring_rest
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
-        node_force = make_node_force(fields, model)
+        forces = Forces(fields, model)
+        node_force, spring_pass = forces.node_force, forces.spring_pass()
+        n_springs = model.n_springs
         has_contact = bool(model.colliders)
         contact_jacobian = make_contact(fields, model.colliders)[2] if has_contact else None
         damped = model.spring_damped
@@ -64,8 +67,8 @@ class ImplicitEuler(Integrator):
         def spring_product(i, src, P: ti.template(), hc, hk):
             """sum over node i's springs of (hc c u u^T + hk k S_e) (P_i - P_j), S_e with the PSD clamp."""
             y = ti.Vector.zero(f, 3)
-            for e in range(off[i], off[i + 1]):
-                j = nb[e]
+            for q in range(off[i], off[i + 1]):
+                j, e = nb[q], sp[q]
                 d = X[src, i] - X[src, j]
                 length = d.norm()
                 if length > 1e-12:
@@ -93,13 +96,15 @@ class ImplicitEuler(Integrator):
                 src = (src0 + s) % 2
                 dst = 1 - src
                 t = t0 + s * h
+                for e in range(n_springs):
+                    spring_pass(e, src, dst, t, h)
                 for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
                     x, v = X[src, i], V[src, i]
                     pv[i] = ti.Vector.zero(f, 3)
                     Jc[i] = ti.Matrix.zero(f, 3, 3)
                     b[i] = ti.Vector.zero(f, 3)
                     if inv_m[i] > 0:
-                        force, power, pen = node_force(i, x, v, src, src, t, h)
+                        force, power, pen = node_force(i, x, v, t, h)
                         pv[i] = v
                         b[i] = h * force
                         if ti.static(has_contact):

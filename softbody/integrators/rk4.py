@@ -7,7 +7,6 @@ it writes; node-local sums of the stage slopes accumulate in ``kx``, ``kv``.
 import numpy as np
 import taichi as ti
 
-from ..kernels.forces import make_node_force
 from . import register
 from .base import Integrator
 
@@ -29,8 +28,8 @@ class RK4(Integrator):
         k4 = slope(state + a * k3)
         return state + a / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
-    def make_passes(self, fields, model):
-        node_force = make_node_force(fields, model)
+    def make_passes(self, fields, model, forces):
+        node_force = forces.node_force
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         KX, KV = fields.scratch["kx"], fields.scratch["kv"]
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
@@ -49,7 +48,7 @@ class RK4(Integrator):
                 x0, v0 = X[src, i], V[src, i]
                 kx, kv = ti.Vector.zero(X.dtype, 3), ti.Vector.zero(X.dtype, 3)
                 if inv_m[i] > 0:
-                    force, power, pen = node_force(i, X[r, i], V[r, i], r, r, t + dt_eval * h, h)
+                    force, power, pen = node_force(i, X[r, i], V[r, i], t + dt_eval * h, h)
                     kx, kv = V[r, i], inv_m[i] * force
                     dissipated[i] += h * weight / 6.0 * power
                     pen_max[i] = ti.max(pen_max[i], pen)
@@ -67,7 +66,8 @@ class RK4(Integrator):
 
             return pass_
 
-        return [stage(-1, 2, 0.0, 0.5, 1.0, True, False),
-                stage(2, 3, 0.5, 0.5, 2.0, False, False),
-                stage(3, 2, 0.5, 1.0, 2.0, False, False),
-                stage(2, -1, 1.0, 0.0, 1.0, False, True)]
+        stages = [stage(-1, 2, 0.0, 0.5, 1.0, True, False), stage(2, 3, 0.5, 0.5, 2.0, False, False),
+                  stage(3, 2, 0.5, 1.0, 2.0, False, False), stage(2, -1, 1.0, 0.0, 1.0, False, True)]
+        reads = ["src", 2, 3, 2]  # the slot each stage's forces are evaluated at
+        return [p for read, st in zip(reads, stages)
+                for p in ((forces.spring_pass(read, read), "springs"), (st, "nodes"))]

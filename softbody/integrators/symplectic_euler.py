@@ -7,7 +7,6 @@ zeta the limit is w h < 2 (sqrt(1 + zeta^2) - zeta)  (1.81 at zeta 0.1, 1.24 at 
 import numpy as np
 import taichi as ti
 
-from ..kernels.forces import make_node_force
 from . import register
 from .base import Integrator
 
@@ -22,8 +21,8 @@ class SymplecticEuler(Integrator):
         y = y + a * (-x - 2 * zeta * y)
         return np.array([x + a * y, y])
 
-    def make_passes(self, fields, model):
-        node_force = make_node_force(fields, model)
+    def make_passes(self, fields, model, forces):
+        node_force = forces.node_force
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
 
@@ -31,7 +30,7 @@ class SymplecticEuler(Integrator):
         def step(i, src, dst, t, h):
             x, v = X[src, i], V[src, i]
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, x, v, src, src, t, h)
+                force, power, pen = node_force(i, x, v, t, h)
                 v += h * inv_m[i] * force
                 x += h * v
                 dissipated[i] += h * power
@@ -39,4 +38,4 @@ class SymplecticEuler(Integrator):
             X[dst, i] = x
             V[dst, i] = v
 
-        return [step]
+        return [(forces.spring_pass(), "springs"), (step, "nodes")]

@@ -5,13 +5,12 @@ velocity-dependent forces (dampers, friction) a' is evaluated at the predicted v
 v + h a, which keeps second order.  a' is kept for the next step (one force evaluation a
 step; the first step's a is computed once before it).
 
-Passes: (1) node-local drift x' and prediction (slot 2 holds the predicted v);
-(2) forces at (x', v_pred), then the velocity update into ``dst``.
+Passes: (1) node-local drift x' and prediction (slot 2 holds the predicted v); (2) springs at
+(x', v_pred); (3) forces on each node, then the velocity update into ``dst``.
 """
 import numpy as np
 import taichi as ti
 
-from ..kernels.forces import make_node_force
 from . import register
 from .base import Integrator
 
@@ -32,8 +31,8 @@ class VelocityVerlet(Integrator):
         acc1 = -x1 - 2 * zeta * (y + a * acc)
         return np.array([x1, y + 0.5 * a * (acc + acc1), acc1])
 
-    def make_passes(self, fields, model):
-        node_force = make_node_force(fields, model)
+    def make_passes(self, fields, model, forces):
+        node_force = forces.node_force
         X, V, inv_m, acc = fields.node_x, fields.node_v, fields.node_inv_m, fields.scratch["acc"]
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
 
@@ -47,7 +46,7 @@ class VelocityVerlet(Integrator):
         def kick(i, src, dst, t, h):
             v = V[src, i]
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, X[dst, i], V[PRED, i], dst, PRED, t + h, h)
+                force, power, pen = node_force(i, X[dst, i], V[PRED, i], t + h, h)
                 a1 = inv_m[i] * force
                 v += 0.5 * h * (acc[i] + a1)
                 acc[i] = a1
@@ -55,18 +54,18 @@ class VelocityVerlet(Integrator):
                 pen_max[i] = ti.max(pen_max[i], pen)
             V[dst, i] = v
 
-        return [drift, kick]
+        return [(drift, "nodes"), (forces.spring_pass("dst", PRED), "springs"), (kick, "nodes")]
 
-    def make_prime(self, fields, model):
-        node_force = make_node_force(fields, model)
+    def make_prime(self, fields, model, forces):
+        node_force = forces.node_force
         X, V, inv_m, acc = fields.node_x, fields.node_v, fields.node_inv_m, fields.scratch["acc"]
 
         @ti.func
-        def prime(i, src, t, h):
+        def prime(i, src, dst, t, h):
             a = ti.Vector.zero(X.dtype, 3)
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, X[src, i], V[src, i], src, src, t, h)
+                force, power, pen = node_force(i, X[src, i], V[src, i], t, h)
                 a = inv_m[i] * force
             acc[i] = a
 
-        return prime
+        return [(forces.spring_pass(), "springs"), (prime, "nodes")]

@@ -19,8 +19,11 @@ class Fields:
     node_x, node_v : Vector(3) (slots, n)  state, double buffered in slots 0 and 1 (m, m/s);
         further slots hold an integrator's stage states
     node_inv_m : (n,) inverse mass (0 for pinned nodes); node_radius : (n,) (m)
-    adj_offset : (n + 1,) i32; adj_node, adj_k, adj_c, adj_rest : (e,) CSR adjacency
-    spring_ij : Vector(2, i32) (s,); spring_k, spring_rest : (s,)  for energies
+    adj_offset : (n + 1,) i32; adj_node, adj_spring : (e,) i32 CSR adjacency (neighbour, spring);
+        adj_sign : (e,) +1 where the node is the spring's first end, -1 where it is the second
+    spring_ij : Vector(2, i32) (s,); spring_k, spring_c, spring_rest : (s,)
+    spring_f : Vector(4) (s,)  force on each spring's first end (xyz) and damper power (w), from
+        the latest spring pass
     col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu
     col_sdf : list (c,) of a mesh collider's distance grid, a (nx, ny, nz) field, or None
     node_pen_max : (n,) largest penetration seen by each node (m)
@@ -42,9 +45,11 @@ class Fields:
         self.node_dissipated = ti.field(f, shape=n)
         self.adj_offset = ti.field(ti.i32, shape=n + 1)
         self.adj_node = ti.field(ti.i32, shape=max(e, 1))
-        self.adj_k, self.adj_c, self.adj_rest = (ti.field(f, shape=max(e, 1)) for _ in range(3))
+        self.adj_spring = ti.field(ti.i32, shape=max(e, 1))
+        self.adj_sign = ti.field(f, shape=max(e, 1))
         self.spring_ij = ti.Vector.field(2, dtype=ti.i32, shape=max(s, 1))
-        self.spring_k, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(2))
+        self.spring_k, self.spring_c, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(3))
+        self.spring_f = ti.Vector.field(4, dtype=f, shape=max(s, 1))
         cs = max(c, 1)
         self.col_c0, self.col_v, self.col_w = vec(cs), vec(cs), vec(cs)
         self.col_R0 = ti.Matrix.field(3, 3, dtype=f, shape=cs)
@@ -64,11 +69,13 @@ class Fields:
         self.adj_offset.from_numpy(model.adj_offset.astype(np.int32))
         if e:
             self.adj_node.from_numpy(model.adj_node.astype(np.int32))
-            for fld, arr in ((self.adj_k, model.spring_k), (self.adj_c, model.spring_c), (self.adj_rest, model.spring_rest)):
-                fld.from_numpy(arr[model.adj_spring].astype(fr))
+            self.adj_spring.from_numpy(model.adj_spring.astype(np.int32))
+            row = np.repeat(np.arange(n), np.diff(model.adj_offset))
+            self.adj_sign.from_numpy(np.where(model.spring_ij[model.adj_spring, 0] == row, 1.0, -1.0).astype(fr))
             self.spring_ij.from_numpy(model.spring_ij.astype(np.int32))
-            self.spring_k.from_numpy(model.spring_k.astype(fr))
-            self.spring_rest.from_numpy(model.spring_rest.astype(fr))
+            for fld, arr in ((self.spring_k, model.spring_k), (self.spring_c, model.spring_c),
+                             (self.spring_rest, model.spring_rest)):
+                fld.from_numpy(arr.astype(fr))
         if c:
             cols = model.colliders
             for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),
