@@ -4,7 +4,8 @@ The public face:
 
 - :func:`load_scene` reads and validates a TOML scene (no Taichi needed);
 - :class:`Simulation` builds the model and kernels and runs it;
-- :func:`run` does both and writes the output folder (``.pvd`` series, CSVs, summary.json).
+- :func:`run` does both and writes the output folder (``.pvd`` series, CSVs, summary.json);
+- :func:`sweep` runs a sweep file's runs, one process each, into a pandas DataFrame.
 """
 from .scene import SceneError, SceneSpec, load_scene
 
@@ -18,7 +19,10 @@ def __getattr__(name):  # Taichi loads only when a simulation is asked for
     if name == "run":
         from .runner import run
         return run
+    if name == "sweep":
+        from .sweep import sweep
+        return sweep
     raise AttributeError(name)
 
 
-__all__ = ["SceneError", "SceneSpec", "Simulation", "load_scene", "run"]
+__all__ = ["SceneError", "SceneSpec", "Simulation", "load_scene", "run", "sweep"]

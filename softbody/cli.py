@@ -1,6 +1,7 @@
 """Command line: ``softbody run SCENE [--out DIR] [--set key.path=value ...] [--quiet] [--render]``,
-``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...``, ``softbody info MESH`` and
-``softbody validate [--out DIR] [--quick]``.
+``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...``, ``softbody info MESH``,
+``softbody validate [--out DIR] [--quick]`` and ``softbody sweep SWEEP [--out DIR] [--workers N]
+[--scheduler ADDRESS] [--resume] [--plot x=...,y=...,hue=...]``.
 
 Exit codes: 0 ok, 2 bad input (one line naming file, key path and what is allowed),
 3 diverged (names time, body, node and the likely cause), 130 interrupted.
@@ -42,6 +43,15 @@ def _parser() -> argparse.ArgumentParser:
     va = sub.add_parser("validate", help="run the VALIDATION.md cases for every integrator, with charts")
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
     va.add_argument("--quick", action="store_true", help="fewer dt values (what the tests run)")
+
+    sw = sub.add_parser("sweep", help="run a parameter sweep (docs/sweeps.md): results.csv/.parquet, charts")
+    sw.add_argument("sweep", help="sweep file (.toml)")
+    sw.add_argument("--out", help="output folder (default out/<sweep>)")
+    sw.add_argument("--workers", type=int, help="local run processes at a time (default: the number of cores)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://host:8786")
+    sw.add_argument("--resume", action="store_true", help="keep the runs already complete in --out")
+    sw.add_argument("--plot", action="append", default=[], metavar="x=COL,y=COL[,hue=COL]",
+                    help="draw a chart afterwards (repeatable; also log=auto|x|y|xy|none, file=PNG, title=TEXT)")
     return p
 
 
@@ -65,7 +75,26 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
-    return {"run": _run, "render": _render, "info": _info, "validate": _validate}[args.command](args)
+    return {"run": _run, "render": _render, "info": _info, "validate": _validate, "sweep": _sweep}[args.command](args)
+
+
+def _sweep(args) -> int:
+    """Exit 0 when the sweep finished (its rows hold each run's status), 2 on a bad sweep file, 130 if stopped."""
+    from .sweep import SweepError, sweep
+
+    try:
+        df = sweep(args.sweep, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                   plots=args.plot, progress=True)
+    except SweepError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("stopped: the table holds the runs that finished; --resume runs the rest", file=sys.stderr)
+        return 130
+    counts = ", ".join(f"{n} {status}" for status, n in df["status"].value_counts().items())
+    print(f"{len(df)} runs ({counts}; {df.attrs['skipped']} kept from before) in {df.attrs['wall_s']:.1f} s "
+          f"-> {df.attrs['out']}/results.csv", file=sys.stderr)
+    return 0
 
 
 def _validate(args) -> int:

@@ -1,0 +1,164 @@
+"""Parameter sweeps: one TOML file, one command, every result kept in a table.
+
+:func:`sweep` expands a sweep file (see ``docs/sweeps.md``) into runs, runs each in its own
+process (its own Taichi runtime) on local processes or a Dask cluster, and writes
+``OUT/results.csv`` and ``OUT/results.parquet``: one row per run with its parameters, status,
+message, wall time and metrics.  A run that fails, diverges or gets a bad parameter is a row;
+it never stops the sweep.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+import types
+from pathlib import Path
+from typing import Iterable, Optional, Union
+
+from .spec import Run, SweepError, SweepSpec, load_sweep, toml_value
+
+__all__ = ["Run", "SweepError", "SweepSpec", "load_sweep", "sweep", "toml_value"]
+
+
+def sweep(path: Union[str, Path], out: Optional[Union[str, Path]] = None, workers: Optional[int] = None,
+          scheduler: Optional[str] = None, resume: bool = False, plots: Iterable[str] = (),
+          progress: bool = False):
+    """Run every run of a sweep file and return the results table.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file (TOML).
+    out : str or Path, optional
+        Output folder (default ``out/<sweep>``): ``results.csv``, ``results.parquet``, the
+        charts and ``runs/<id>/`` for each run.
+    workers : int, optional
+        Local processes at a time (default: the number of cores).  Ignored with ``scheduler``.
+    scheduler : str, optional
+        A Dask scheduler address (``tcp://host:8786``): run on that cluster instead.  Its
+        workers must see ``out`` at the same path.
+    resume : bool
+        Keep the runs already complete in ``out`` (same parameters) and run only the others.
+    plots : iterable of str
+        Charts to draw afterwards, each ``x=COL,y=COL[,hue=COL][,log=auto|x|y|xy|none][,file=PNG]``.
+    progress : bool
+        Show a progress bar over runs on stderr.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run, in run order; ``df.attrs["skipped"]`` counts the runs ``resume`` kept
+        and ``df.attrs["wall_s"]`` is the sweep's wall time.
+
+    Raises
+    ------
+    SweepError
+        A bad sweep file or option (one line naming the file and key).
+    KeyboardInterrupt
+        On Ctrl-C or SIGTERM, after the running runs stopped and the table of what finished was written.
+
+    Examples
+    --------
+    >>> import softbody
+    >>> df = softbody.sweep("examples/sweeps/integrator_dt.toml", out="out/integrator_dt")
+    >>> df.groupby("simulation.integrator")["error"].min()  # doctest: +SKIP
+    """
+    from . import table
+    from .charts import parse_plot, plot
+    from .execute import completed_row, executor, task_for
+
+    spec = load_sweep(path)
+    out = Path(out) if out is not None else Path("out") / spec.name
+    try:
+        charts = [parse_plot(p, table.columns(spec)) for p in plots]
+    except ValueError as e:
+        raise SweepError(str(e)) from None
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise SweepError(f"--workers: must be at least 1, got {workers}")
+    try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise SweepError(f"{out}: cannot write the output folder ({e.strerror or e})") from None
+
+    start = time.perf_counter()
+    tasks = {run.id: task_for(spec, run, out) for run in spec.runs}
+    rows = {}
+    if resume:
+        rows = {k: row for k, t in tasks.items() if (row := completed_row(t)) is not None}
+    skipped = len(rows)
+    todo = [t for k, t in tasks.items() if k not in rows]
+    bar = _RunBar(len(tasks), skipped) if progress else None
+    interrupted = False
+    with _TermAsInterrupt():
+        try:
+            for row in executor(workers, scheduler)(todo):
+                rows[row["run"]] = row
+                if bar is not None:
+                    bar.update(row)
+        except KeyboardInterrupt:
+            interrupted = True
+            for k, t in tasks.items():
+                if k not in rows and (Path(t["out"]) / "row.json").exists():
+                    rows[k] = json.loads((Path(t["out"]) / "row.json").read_text())
+    if bar is not None:
+        bar.close()
+    df = table.frame(spec, rows)
+    table.write(df, out)
+    df.attrs.update(skipped=skipped, wall_s=time.perf_counter() - start, out=str(out))
+    if interrupted:
+        raise KeyboardInterrupt
+    for chart in charts:
+        plot(df, chart, chart.path(out))
+    return df
+
+
+class _CallableModule(types.ModuleType):
+    """Once this package is imported it is the attribute ``softbody.sweep``; calling it runs :func:`sweep`."""
+
+    def __call__(self, *args, **kwargs):
+        return sweep(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
+
+
+class _RunBar:
+    """The run's progress bar, counting runs (and those not ok) instead of simulated time."""
+
+    def __init__(self, total: int, skipped: int):
+        from ..runner import Progress
+
+        self.total, self.done, self.new, self.bad = total, skipped, 0, 0
+        self.progress = Progress(after=0.0)
+
+    def update(self, row: dict) -> None:
+        self.done += 1
+        self.new += 1
+        self.bad += row["status"] != "ok"
+        what = f"{self.done}/{self.total} runs" + (f", {self.bad} not ok" if self.bad else "")
+        self.progress.show(self.done / self.total, what, self.new, "runs")
+
+    def close(self) -> None:
+        self.progress.close()
+
+
+class _TermAsInterrupt:
+    """SIGTERM raises KeyboardInterrupt in the main thread, so a terminated sweep stops like Ctrl-C."""
+
+    def __enter__(self):
+        try:
+            self._old = signal.signal(signal.SIGTERM, self._raise)
+        except ValueError:  # not the main thread
+            self._old = None
+        return self
+
+    @staticmethod
+    def _raise(signum, frame):
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)

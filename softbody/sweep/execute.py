@@ -1,0 +1,137 @@
+"""Run a sweep's runs, each in its own process, on local processes or a Dask cluster.
+
+Every run writes ``OUT/runs/<id>/``: the scene's output, ``task.json``, ``log.txt`` (the run's
+stdout and stderr), ``result.json`` (written by the run) and ``row.json`` (its table row, written
+last: a run is complete once ``row.json`` exists).  The executors differ only in where
+:func:`execute` is called: a thread pool whose threads each wait on one child process, or Dask
+tasks on the cluster's workers (which must see the same ``OUT`` folder and have softbody installed).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+from typing import Callable, Dict, Iterator, List
+
+from ..io.tables import write_json
+from .spec import Run, SweepError, SweepSpec
+
+STATUSES = ("ok", "diverged", "interrupted", "invalid", "failed")
+
+_running: Dict[int, subprocess.Popen] = {}
+_running_lock = threading.Lock()
+
+
+def task_for(spec: SweepSpec, run: Run, out: Path) -> dict:
+    """The JSON-ready description of one run that :func:`execute` and the child process read."""
+    return {"run": run.id, "params": run.params, "scene": str(spec.scene), "overrides": spec.fixed + run.overrides(),
+            "out": str((out / "runs" / run.id).resolve()), "metrics": spec.metrics,
+            "sys_path": [str(spec.path.parent.resolve())]}
+
+
+def execute(task: dict) -> dict:
+    """Run one task in a fresh Python process and return its table row (also written as row.json).
+
+    A child that dies without a result (killed, out of memory) gives a ``failed`` row with its
+    exit code and the last line it printed.
+    """
+    out = Path(task["out"])
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    write_json(out / "task.json", task)
+    start = time.perf_counter()
+    with open(out / "log.txt", "w") as log:
+        child = subprocess.Popen([sys.executable, "-m", "softbody.sweep.child", str(out / "task.json")],
+                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        with _running_lock:
+            _running[child.pid] = child
+        try:
+            code = child.wait()
+        finally:
+            with _running_lock:
+                _running.pop(child.pid, None)
+    wall = time.perf_counter() - start
+    try:
+        result = json.loads((out / "result.json").read_text())
+    except (OSError, ValueError):
+        lines = (out / "log.txt").read_text(errors="replace").strip().splitlines()
+        why = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+        result = {"status": "interrupted" if code in (-signal.SIGINT, -signal.SIGTERM) else "failed",
+                  "message": f"run process ended without a result ({why})" + (f": {lines[-1]}" if lines else ""),
+                  "metrics": {name: float("nan") for name in task["metrics"]}}
+    row = {"run": task["run"], **task["params"], "status": result["status"], "message": result["message"],
+           "wall_s": wall, **result["metrics"]}
+    write_json(out / "row.json", row)
+    return row
+
+
+def completed_row(task: dict):
+    """The row of a complete earlier run of the same task (same parameters), or None."""
+    try:
+        row = json.loads((Path(task["out"]) / "row.json").read_text())
+    except (OSError, ValueError):
+        return None
+    same = all(row.get(k) == v for k, v in task["params"].items()) and all(m in row for m in task["metrics"])
+    return row if same and row.get("status") != "interrupted" else None
+
+
+def stop_children() -> None:
+    """Ask every running child process of this process to stop after its current frame."""
+    with _running_lock:
+        for child in _running.values():
+            if child.poll() is None:
+                child.send_signal(signal.SIGTERM)
+
+
+def run_local(tasks: List[dict], workers: int) -> Iterator[dict]:
+    """Rows as the runs finish, ``workers`` child processes at a time."""
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="softbody-sweep")
+    try:
+        futures = [pool.submit(execute, t) for t in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_children()
+        pool.shutdown(wait=True)
+
+
+def run_dask(tasks: List[dict], address: str) -> Iterator[dict]:
+    """Rows as the runs finish on the Dask cluster at ``address``; each task starts one child process."""
+    try:
+        from distributed import Client, as_completed as dask_completed
+    except ImportError:
+        raise SweepError("--scheduler needs dask.distributed: pip install 'softbody[cluster]'") from None
+    try:
+        client = Client(address, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise SweepError(f"--scheduler {address}: cannot connect ({' '.join(str(e).split()) or type(e).__name__})") from None
+    futures = {}
+    try:
+        futures = {client.submit(execute, t, pure=False): t for t in tasks}
+        for fut in dask_completed(list(futures), loop=client.loop):
+            if fut.status == "finished":
+                yield fut.result()
+            else:  # the worker died or the task raised: still a row
+                t = futures[fut]
+                why = f": {fut.exception()!r}" if fut.status == "error" else ""
+                yield {"run": t["run"], **t["params"], "status": "failed",
+                       "message": f"dask task {fut.status}{why}", "wall_s": float("nan"),
+                       **{name: float("nan") for name in t["metrics"]}}
+    finally:
+        client.cancel(list(futures))
+        client.close()
+
+
+def executor(workers: int, scheduler) -> Callable[[List[dict]], Iterator[dict]]:
+    """The executor the options ask for: local processes, or the Dask scheduler at ``scheduler``."""
+    if scheduler:
+        return lambda tasks: run_dask(tasks, scheduler)
+    return lambda tasks: run_local(tasks, workers)

@@ -1,0 +1,233 @@
+"""Parameter sweeps (issue 7): grid/zip/random expansion, rows for failed runs, --resume, a Dask cluster.
+
+The scene is one spring oscillator (0.2 s); each run is its own process (~1.3 s here).
+"""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from softbody.cli import main
+from softbody.sweep import SweepError, load_sweep, sweep
+
+SCENE = """
+[simulation]
+duration = 0.2
+gravity = [0.0, 0.0, 0.0]
+probe_rate = "step"
+
+[[body]]
+name = "osc"
+type = "points"
+positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+velocities = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+springs = [[0, 1]]
+stiffness = 100.0
+node_mass = 1.0
+pin = [0]
+
+[[probe]]
+name = "tip"
+body = "osc"
+node = 1
+"""
+
+# 4 x 3 = 12 runs: k = -5 is a bad parameter (3 rows "invalid"); k = 1e4 with dt = 0.025 is
+# omega h = 2.5 > 2, the one run that diverges.
+GRID = """
+scene = "osc.toml"
+
+[grid]
+"body.osc.stiffness" = [100.0, 400.0, 1.0e4, -5.0]
+"simulation.dt" = [1.0e-3, 4.0e-3, 0.025]
+
+[metrics]
+x_max = "probe.tip.x.max"
+speed_max = "probe.tip.speed.max"
+drift = "energy_drift"
+steps = "summary.steps"
+sim_s = "summary.sim_wall_s"
+"""
+
+SMALL = GRID.replace("[100.0, 400.0, 1.0e4, -5.0]", "[100.0, 400.0]").replace(", 0.025]", "]")
+TIMINGS = ["wall_s", "sim_s"]
+
+
+def write(folder: Path, text: str, name: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "osc.toml").write_text(SCENE)
+    (folder / name).write_text(text)
+    return folder / name
+
+
+@pytest.fixture(scope="module")
+def grid(tmp_path_factory):
+    """The 12-run grid sweep, run once locally: (sweep file, table)."""
+    folder = tmp_path_factory.mktemp("grid")
+    path = write(folder, GRID, "grid.toml")
+    return path, sweep(path, out=folder / "out", workers=2)
+
+
+def test_grid_sweep_records_every_run(grid):
+    path, df = grid
+    assert len(df) == 12 and list(df["run"]) == [f"{n:04d}" for n in range(12)]
+    assert list(df.columns) == ["run", "body.osc.stiffness", "simulation.dt", "status", "message", "wall_s",
+                                "x_max", "speed_max", "drift", "steps", "sim_s"]
+    bad = df[df["body.osc.stiffness"] < 0]
+    assert set(bad["status"]) == {"invalid"} and len(bad) == 3
+    assert bad["message"].str.contains("body[0].stiffness: must be greater than 0", regex=False).all()
+    diverged = df[df["status"] == "diverged"]
+    assert len(diverged) == 1 and diverged.iloc[0]["body.osc.stiffness"] == 1e4
+    assert diverged.iloc[0]["simulation.dt"] == 0.025 and diverged.iloc[0]["message"]
+    ok = df[df["status"] == "ok"]
+    assert len(ok) == 8 and ok["message"].eq("").all() and (ok["wall_s"] > 0).all()
+    # released at rest length with 1 m/s: amplitude 1 / omega = 1 / sqrt(k), top speed 1 m/s
+    k = ok["body.osc.stiffness"]
+    assert ((ok["x_max"] - 1 - k ** -0.5).abs() < 0.05 * k ** -0.5).all()
+    assert ok["speed_max"].between(0.999, 1.03).all()  # symplectic Euler, omega h up to 0.4
+    # symplectic Euler's energy error oscillates with amplitude ~ omega h / 2
+    assert (ok["drift"].abs() < k ** 0.5 * ok["simulation.dt"]).all()
+    assert df.loc[df["status"] != "ok", "drift"].isna().all()
+    out = path.parent / "out"
+    assert pd.read_parquet(out / "results.parquet").drop(columns=TIMINGS).equals(df.drop(columns=TIMINGS))
+    assert len(pd.read_csv(out / "results.csv")) == 12
+
+
+def test_resume_after_kill_runs_only_missing(grid, tmp_path):
+    path, full = grid
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "softbody", "sweep", str(path), "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 60
+    while len(list(out.glob("runs/*/row.json"))) < 3 and time.time() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its run processes, midway
+    proc.wait()
+    done = {p.parent.name for p in out.glob("runs/*/row.json")}
+    assert 3 <= len(done) < 12
+    before = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("runs/*/row.json")}
+    assert main(["sweep", str(path), "--out", str(out), "--resume"]) == 0
+    after = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("runs/*/row.json")}
+    assert len(after) == 12 and all(after[k] == before[k] for k in before)  # complete runs were not rerun
+    resumed = pd.read_parquet(out / "results.parquet")
+    pd.testing.assert_frame_equal(resumed.drop(columns=TIMINGS), full.drop(columns=TIMINGS))
+    again = sweep(path, out=out, resume=True)
+    assert again.attrs["skipped"] == 12
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real ``dask scheduler`` and one ``dask worker`` (2 threads) on 127.0.0.1; yields the address."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "dask"]
+    logs = [open(tmp_path / name, "w") for name in ("scheduler.log", "worker.log")]
+    procs = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                      "--dashboard-address", f"127.0.0.1:{_free_port()}"],
+                              stdout=logs[0], stderr=subprocess.STDOUT, cwd=tmp_path)]
+    try:
+        procs.append(subprocess.Popen(dask + ["worker", address, "--host", "127.0.0.1", "--nworkers", "1",
+                                              "--nthreads", "2", "--no-dashboard", "--memory-limit", "0"],
+                                      stdout=logs[1], stderr=subprocess.STDOUT, cwd=tmp_path))
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=30)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        for log in logs:
+            log.close()
+
+
+def test_dask_cluster_matches_local(grid, dask_cluster, tmp_path, capsys):
+    _, full = grid
+    path = write(tmp_path, SMALL, "small.toml")
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--scheduler", dask_cluster]) == 0
+    assert "4 runs (4 ok" in capsys.readouterr().err
+    df = pd.read_parquet(out / "results.parquet")
+    params = ["body.osc.stiffness", "simulation.dt"]
+    local = full.merge(df[params], on=params).drop(columns=["run"] + TIMINGS)
+    pd.testing.assert_frame_equal(df.drop(columns=["run"] + TIMINGS), local, check_dtype=False)  # NaN rows in full
+    # every run was a child process of the worker, not of this one
+    tasks = [json.loads(p.read_text()) for p in out.glob("runs/*/task.json")]
+    assert len(tasks) == 4 and all(Path(t["out"]).parent == (out / "runs").resolve() for t in tasks)
+
+
+def test_random_and_zip_expansion_is_seeded(tmp_path):
+    text = """
+scene = "osc.toml"
+repeat = 2
+[zip]
+"simulation.dt" = [1.0e-3, 2.0e-3]
+"simulation.integrator" = ["verlet", "rk4"]
+[random]
+n = 3
+seed = 7
+"body.osc.stiffness" = { min = 10.0, max = 1000.0, log = true }
+"body.osc.node_mass" = [0.5, 2.0]
+"simulation.precision" = { choices = ["f32", "f64"] }
+"""
+    a, b = (load_sweep(write(tmp_path / d, text, "r.toml")) for d in "ab")
+    c = load_sweep(write(tmp_path / "c", text.replace("seed = 7", "seed = 8"), "r.toml"))
+    assert len(a.runs) == 2 * 3 * 2 and [r.params for r in a.runs] == [r.params for r in b.runs]
+    assert [r.params for r in a.runs] != [r.params for r in c.runs]
+    first = a.runs[0].params
+    assert list(first) == ["simulation.dt", "simulation.integrator", "body.osc.stiffness", "body.osc.node_mass",
+                           "simulation.precision", "repeat"]
+    ks = {r.params["body.osc.stiffness"] for r in a.runs}
+    assert len(ks) == 3 and all(10 <= k <= 1000 for k in ks)
+    assert a.runs[1].overrides() == a.runs[0].overrides() and a.runs[1].params["repeat"] == 1
+
+
+@pytest.mark.parametrize("text, message", [
+    ('scene = "osc.toml"\nbogus = 1\n', "bogus: unknown key; allowed here: description, scene"),
+    ('scene = "nope.toml"\n', "scene: "),
+    ('[grid]\n"simulation.dt" = [1e-3]\n', "scene: missing required key"),
+    ('scene = "osc.toml"\n[grid]\n"body.rope.stiffness" = [1.0]\n', "body.rope.stiffness: not a key of osc.toml"),
+    ('scene = "osc.toml"\n[grid]\n"simulation.stifness" = [1.0]\n', "simulation.stifness: not a key of osc.toml"),
+    ('scene = "osc.toml"\n[zip]\n"simulation.dt" = [1e-3]\n"body.osc.stiffness" = [1.0, 2.0]\n', "same length"),
+    ('scene = "osc.toml"\n[metrics]\ne = "restitution.nope"\n', "metrics.e: no probe 'nope'"),
+    ('scene = "osc.toml"\n[metrics]\ne = "probe.tip.q.max"\n', "metrics.e: probe metrics are"),
+])
+def test_bad_sweep_files_are_one_line_errors(tmp_path, capsys, text, message):
+    path = write(tmp_path, text, "bad.toml")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
+    with pytest.raises(SweepError):
+        sweep(path, out=tmp_path / "out")
+
+
+def test_bad_plot_option_is_an_error_before_any_run(tmp_path, capsys):
+    path = write(tmp_path, SMALL, "small.toml")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--plot", "x=simulation.dt,y=nope"]) == 2
+    assert "y=nope: no such column" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "runs").exists() or not any((tmp_path / "out" / "runs").iterdir())
+
+
+def test_softbody_sweep_is_callable_after_the_package_is_imported():
+    import softbody
+    import softbody.sweep.execute  # noqa: F401  (binds the package as softbody.sweep)
+
+    assert callable(softbody.sweep) and softbody.sweep.load_sweep is load_sweep
