@@ -74,8 +74,9 @@ class Model:
     def from_scene(cls, scene: SceneSpec) -> "Model":
         bodies = [build_body(scene, i) for i in range(len(scene.body))]
         offset = np.cumsum([0] + [b.n_nodes for b in bodies])
-        cat = lambda attr: np.concatenate([getattr(b, attr) for b in bodies])  # noqa: E731
-        ij = np.concatenate([b.spring_ij + o for b, o in zip(bodies, offset)]).reshape(-1, 2)
+        parts = bodies or [_no_nodes()]  # a scene of rigid bodies only
+        cat = lambda attr: np.concatenate([getattr(b, attr) for b in parts])  # noqa: E731
+        ij = np.concatenate([b.spring_ij + o for b, o in zip(parts, offset)]).reshape(-1, 2)
         n = int(offset[-1])
         adj_offset, adj_node, adj_spring = csr_adjacency(ij, n)
         names = [b.name for b in bodies]
@@ -86,13 +87,21 @@ class Model:
                 raise scene.error(f"probe[{k}].node", f"node {p.node} out of range 0..{size - 1} of body {p.body!r}")
         return cls(bodies=bodies, body_offset=offset, node_x=cat("node_x"), node_v=cat("node_v"),
                    node_m=cat("node_m"), node_pinned=cat("node_pinned"),
-                   node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in bodies]),
+                   node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in parts]),
                    spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
                    spring_rest=cat("spring_rest"), adj_offset=adj_offset, adj_node=adj_node,
                    adj_spring=adj_spring, colliders=[collider_arrays(c, scene, f"collider[{k}]")
                                                   for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
                    gravity=np.asarray(scene.simulation.gravity, dtype=np.float64))
+
+
+def _no_nodes() -> BodyArrays:
+    """An empty body, so a scene without soft bodies concatenates to zero-length arrays."""
+    z = np.zeros(0)
+    return BodyArrays(name="", node_x=np.zeros((0, 3)), node_v=np.zeros((0, 3)), node_m=z, node_pinned=z.astype(bool),
+                      spring_ij=np.zeros((0, 2), dtype=np.int64), spring_k=z, spring_c=z, spring_rest=z,
+                      spring_kind=z.astype(np.int8))
 
 
 def csr_adjacency(ij: np.ndarray, n: int):

@@ -86,6 +86,8 @@ class RunResult:
     summary: Dict
     #: probe name -> (samples, 7) array of t, x, y, z, vx, vy, vz
     probes: Dict[str, np.ndarray] = field(default_factory=dict)
+    #: rigid body name -> (samples, 14) array of t, x, y, z, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz
+    rigids: Dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class Diverged(Exception):
@@ -168,7 +170,7 @@ class Simulation:
 
         sim = scene.simulation
         cls = integrators.get(sim.integrator)
-        self.stability = estimate(self.model, cls.omega_h_limit)
+        self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
         self.timing = plan_timing(scene, self.stability)
         runtime.ensure(sim.precision, arch)
         from .kernels.energy import make_energy_kernel
@@ -176,12 +178,26 @@ class Simulation:
 
         #: probe samples one kernel launch can hold; longer frames take several launches
         self.launch_steps = self.timing.steps_per_frame
-        self.fields = Fields(self.model, self.launch_steps, cls.slots, cls.scratch)
         mode = sim.execution
         self.serial = mode == "serial" or (mode == "auto" and self.model.n_nodes <= SERIAL_MAX_NODES)
-        self.integrator = cls(self.fields, self.model, self.serial, sim)
+        #: the rigid world (``[[rigid]]``, ``[[joint]]``), stepped after the soft bodies; None without
+        self.rigid = None
+        if not self.model.n_nodes:
+            self.fields = self.integrator = _NoNodes()
+            self.energy = self.fields.energy
+        else:
+            self.fields = Fields(self.model, self.launch_steps, cls.slots, cls.scratch)
+        if scene.rigid or scene.joint:
+            from .rigid.world import RigidWorld
+
+            self.rigid = RigidWorld(scene, self.model, self.fields if self.model.n_nodes else None, self.timing.dt)
+            if self.rigid.substeps:  # the two hand over after every step
+                self.launch_steps = 1
+        if self.model.n_nodes:
+            self.fields.rigid = self.rigid  # read by the node force pass (kernels/rigid_contact.py)
+            self.integrator = cls(self.fields, self.model, self.serial, sim)
+            self.energy = make_energy_kernel(self.fields, self.model)
         self.serial = self.integrator.serial
-        self.energy = make_energy_kernel(self.fields, self.model)
         self.integrator.warmup()
         self.energy(0, 0.0)
         self.setup_s = time.perf_counter() - t0
@@ -198,6 +214,8 @@ class Simulation:
         f.node_pen_max.fill(0)
         f.node_dissipated.fill(0)
         self.integrator.reset()
+        if self.rigid is not None:
+            self.rigid.reset()
 
     def summary_base(self) -> dict:
         sim, tm = self.scene.simulation, self.timing
@@ -230,6 +248,19 @@ class Simulation:
             if observer is not None and rows:
                 observer.probe_rows(rows)
 
+        rigid, rigid_rows = self.rigid, {b.name: [] for b in (self.rigid.bodies if self.rigid else [])}
+
+        def emit_rigid(samples):
+            rows = [(t, b.name, np.concatenate([s[k][r] for k in range(4)]))
+                    for t, s in samples for r, b in enumerate(rigid.bodies)]
+            for t, name, s in rows:
+                rigid_rows[name].append((t, *s))
+            if getattr(observer, "rigid_rows", None) is not None and rows:
+                observer.rigid_rows(rows)
+            samples.clear()
+
+        if rigid is not None:
+            emit_rigid([(0.0, rigid.state())])
         x, v = fields.state(self.integrator.src)
         emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
                      for p, n in enumerate(names)])
@@ -248,6 +279,9 @@ class Simulation:
                 n = min(self.launch_steps, end - step)
                 start = time.perf_counter()
                 self.integrator.advance(n, step, tm.dt)
+                if rigid is not None:
+                    rigid.advance(n, step, tm.dt, tm.probe_every, self.integrator.src)
+                    emit_rigid(rigid.samples)
                 if names:
                     buf = fields.probe_buf.to_numpy()  # the download waits for the kernels
                     emit_probes([((step + s + 1) * tm.dt, name, buf[s, slot_of[p]])
@@ -263,6 +297,10 @@ class Simulation:
             try:
                 if guard is not None:
                     guard.check(x, v, t, step)
+                    if rigid is not None and rigid.non_finite() is not None:
+                        raise Diverged(f"diverged at t = {t:.6g} s (step {step}): rigid body {rigid.non_finite()!r}: "
+                                       "position or velocity is NaN/Inf; likely cause: impulse.beta too close to 1/dt "
+                                       "or dt too large for the contact speeds")
             except Diverged as e:
                 status, message = "diverged", str(e)
                 break
@@ -272,8 +310,55 @@ class Simulation:
                 progress(t, self.scene.simulation.duration, step * model.n_nodes)
         pen = fields.node_pen_max.to_numpy()
         summary.update(self.integrator.stats())
+        if rigid is not None:
+            summary.update(rigid.stats())
         summary.update(steps=step, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
                        node_steps_per_s=step * model.n_nodes / wall if wall > 0 else 0.0,
                        max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)
         probes = {n: np.array(rows, dtype=np.float64).reshape(-1, 7) for n, rows in samples.items()}
-        return RunResult(status=status, message=message, summary=summary, probes=probes)
+        rigids = {n: np.array(rows, dtype=np.float64).reshape(-1, 14) for n, rows in rigid_rows.items()}
+        return RunResult(status=status, message=message, summary=summary, probes=probes, rigids=rigids)
+
+
+#: the stability estimate of a scene without soft nodes: no explicit limit
+NO_NODES_STABILITY = StabilityEstimate(omega_max=0.0, zeta=0.0, dt_limit=math.inf, limiting_body="", limiting_node=0,
+                                       body_omega_max={})
+
+
+class _NoNodes:
+    """Fields, integrator and energy kernel of a scene without soft nodes (rigid bodies only)."""
+
+    serial = True
+    src = 0
+
+    class _Empty:
+        @staticmethod
+        def to_numpy():
+            return np.zeros(0)
+
+        def fill(self, value):
+            pass
+
+    node_pen_max = node_dissipated = _Empty()
+    probe_slot_of = np.zeros(0, dtype=np.int64)
+
+    def state(self, buf: int):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+
+    def set_state(self, x, v, buf: int) -> None:
+        pass
+
+    def energy(self, src: int, t: float) -> np.ndarray:
+        return np.zeros(5)
+
+    def advance(self, steps: int, step0: int, h: float) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def warmup(self) -> None:
+        pass
+
+    def stats(self) -> dict:
+        return {}

@@ -1,0 +1,650 @@
+"""The rigid world: state in Taichi fields, one serialized kernel a step.
+
+A step of size h:
+
+1. every dynamic body takes gravity and the reaction of the soft nodes pushing on it
+   (force and torque, :mod:`softbody.kernels.rigid_contact`): v += h (g + F / m),
+   w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T of this step;
+2. contacts (NumPy, :mod:`.contacts`) are solved by sequential impulses on
+   C = (x_b + r_b - x_a - r_a) . n: accumulated lambda_n clamped to [0, inf), two friction
+   directions (t1 along the slip) with |lambda_t| <= mu lambda_n, and the velocity target
+   - -e v_n when the approach speed exceeds ``restitution_threshold`` and the bodies touch within
+     the step,
+   - depth / h for a contact still separated by the gap -depth (it may close, not overshoot),
+   - beta max(depth - slop, 0) (Baumgarte) otherwise, with ``correction = "velocity"``;
+   ``[[joint]]`` distance constraints (lambda unbounded) in the same sweeps;
+3. with ``correction = "split"`` (the default) the Baumgarte bias drives separate pseudo
+   velocities that move positions only, so depth decays as (1 - beta h)^n and no energy is added;
+4. x += h (v + v_pseudo); q = exp(h (w + w_pseudo) / 2) q, normalised; w = I_w'^-1 (I_w w), so
+   torque-free bodies keep their angular momentum as they turn.
+
+Contacts and joints are swept in a fixed order (collider-body pairs by collider then body,
+then body pairs i < j; points in generation order), so runs repeat bit for bit.
+"""
+
+import math
+import time
+from typing import List, Tuple
+
+import numpy as np
+import taichi as ti
+
+from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
+from ..runtime import np_real, real
+from .bodies import build_rigids
+from .contacts import collide, max_contacts
+
+RIGID_END, NODE_END = 0, 1
+#: columns of the contact upload: point (3), normal (3), depth, restitution, friction, surface velocity (3)
+CONTACT_COLUMNS = 12
+#: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
+STATE_COLUMNS = 22
+
+
+class RigidWorld:
+    """Rigid bodies and joints of a scene, stepped by :meth:`advance`.
+
+    Parameters
+    ----------
+    scene : SceneSpec
+    model : Model
+        The soft-body model (colliders, gravity, nodes that joints and coupling refer to).
+    soft : Fields or None
+        The soft bodies' Taichi fields, needed when joints hold soft nodes or soft nodes touch
+        rigid bodies (None for a scene without soft nodes).
+    dt : float
+        The step, to check ``impulse.beta`` < 1 / dt.
+
+    Attributes
+    ----------
+    bodies : list of RigidArrays
+    coupled : bool, soft nodes and rigid bodies push on each other
+    substeps : bool, the soft integrator must hand over after every step (coupling or node joints)
+    node_force, node_torque : Vector(3) fields (n_nodes, bodies), the force and torque about the
+        body's centre that node i puts on body r, written by the soft node pass
+    """
+
+    def __init__(self, scene, model, soft, dt: float):
+        self.scene, self.model, self.soft = scene, model, soft
+        cfg = self.cfg = scene.impulse
+        if cfg.beta * dt >= 1.0:
+            raise scene.error("impulse.beta", f"must be below 1/dt = {1.0 / dt:.4g} 1/s (VALIDATION.md section 5), "
+                              f"got {cfg.beta:g}")
+        self.bodies = build_rigids(scene)
+        for k, c in enumerate(model.colliders):
+            if c.kind == MESH and self.bodies:
+                raise scene.error(f"collider[{k}].shape", "mesh colliders do not touch rigid bodies yet; use plane, "
+                                  "sphere, box or capsule colliders in a scene with [[rigid]] bodies")
+        self.nb = len(self.bodies)
+        self.coupled = self.nb > 0 and model.n_nodes > 0
+        self.joints = _joint_arrays(scene, model, self.bodies)
+        self.node_joints = any(kind == NODE_END for j in self.joints for kind in j[0])
+        self.substeps = self.coupled or self.node_joints
+        self.body_radius = np.array([b.bounding_radius for b in self.bodies])
+        self.dynamic = np.array([not b.fixed for b in self.bodies], dtype=bool)
+        self._pairs()
+        self._fields()
+        self._build()
+        self.reset()
+        self.contact_s = self.solve_s = 0.0
+        self.steps = self.contacts_total = self.contacts_max = 0
+
+    # ------------------------------------------------------------------ set-up
+    def _pairs(self):
+        idx = np.arange(self.nb)
+        I, J = np.triu_indices(self.nb, 1)
+        keep = self.dynamic[I] | self.dynamic[J]
+        self.pair_i, self.pair_j = I[keep], J[keep]
+        self.col_pairs = [(ci, idx[self.dynamic]) for ci in range(len(self.model.colliders))]
+        cap = sum(max_contacts(self.bodies[i].kind, self.bodies[j].kind) for i, j in zip(self.pair_i, self.pair_j))
+        cap += sum(max_contacts(self.model.colliders[ci].kind, self.bodies[b].kind) for ci, bs in self.col_pairs for b in bs)
+        self.capacity = max(cap, 1)
+        self.col_radius = []
+        for c in self.model.colliders:
+            self.col_radius.append({PLANE: 0.0, SPHERE: c.p[0], BOX: float(np.linalg.norm(c.p[:3])),
+                                    CAPSULE: c.p[0] + c.p[1]}.get(c.kind, 0.0))
+
+    def _fields(self):
+        f = real()
+        nb, cap, nj = max(self.nb, 1), self.capacity, max(len(self.joints), 1)
+        vec = lambda shape, n=3, dt=f: ti.Vector.field(n, dtype=dt, shape=shape)  # noqa: E731
+        mat = lambda shape: ti.Matrix.field(3, 3, dtype=f, shape=shape)  # noqa: E731
+        self.x, self.v, self.w, self.vp, self.wp = (vec(nb) for _ in range(5))
+        self.q = vec(nb, 4)
+        self.R, self.Iw = mat(nb), mat(nb)
+        self.inv_m = ti.field(f, shape=nb)
+        self.inv_I, self.I = vec(nb), vec(nb)
+        self.c_ab = vec(cap, 2, ti.i32)
+        self.c_in = vec(cap, CONTACT_COLUMNS)
+        self.c_ra, self.c_rb, self.c_t1, self.c_t2 = (vec(cap) for _ in range(4))
+        self.c_mass = vec(cap)  # effective masses: normal, t1, t2
+        self.c_lam = vec(cap)  # accumulated impulses: normal, t1, t2
+        self.c_target, self.c_ptarget, self.c_plam = (ti.field(f, shape=cap) for _ in range(3))
+        self.j_kind, self.j_idx = vec(nj, 2, ti.i32), vec(nj, 2, ti.i32)
+        self.j_pa, self.j_pb, self.j_ra, self.j_rb, self.j_n = (vec(nj) for _ in range(5))
+        self.j_rest, self.j_c, self.j_mass, self.j_lam, self.j_plam = (ti.field(f, shape=nj) for _ in range(5))
+        n = self.model.n_nodes
+        self.node_force = self.node_torque = None
+        if self.coupled:
+            self.node_force, self.node_torque = vec((n, nb)), vec((n, nb))
+        jn = sorted({idx for kinds, ids, *_ in self.joints for kind, idx in zip(kinds, ids) if kind == NODE_END})
+        self.joint_nodes = ti.field(ti.i32, shape=max(len(jn), 1))
+        self.n_joint_nodes = len(jn)
+        self.node_vp = vec(max(n, 1)) if jn else None
+        fr = np_real()
+        if jn:
+            self.joint_nodes.from_numpy(np.array(jn, dtype=np.int32))
+        if self.nb:
+            B = self.bodies
+            self.inv_m.from_numpy(np.array([b.inv_mass for b in B], dtype=fr))
+            self.inv_I.from_numpy(np.array([b.inv_inertia for b in B], dtype=fr))
+            self.I.from_numpy(np.array([b.inertia for b in B], dtype=fr))
+        if self.joints:
+            kinds, ids, pa, pb, rest = (np.array([j[k] for j in self.joints]) for k in range(5))
+            self.j_kind.from_numpy(kinds.astype(np.int32))
+            self.j_idx.from_numpy(ids.astype(np.int32))
+            self.j_pa.from_numpy(pa.astype(fr))
+            self.j_pb.from_numpy(pb.astype(fr))
+            self.j_rest.from_numpy(rest.astype(fr))
+        #: solver settings as fields, so kernels compile once for any value: beta, slop,
+        #: restitution threshold, gravity (3); and the iteration count
+        self.settings = ti.field(f, shape=6)
+        self.settings.from_numpy(np.array([self.cfg.beta, self.cfg.slop, self.cfg.restitution_threshold,
+                                           *self.model.gravity], dtype=fr))
+        self.n_iterations = ti.field(ti.i32, shape=())
+        self.n_iterations[None] = self.cfg.iterations
+        self.buf_ab = np.full((cap, 2), -1, dtype=np.int32)
+        self.buf_in = np.zeros((cap, CONTACT_COLUMNS), dtype=fr)
+        #: the state after the last step (read without a download): see STATE_COLUMNS
+        self.snapshot = np.zeros((nb, STATE_COLUMNS), dtype=fr)
+
+    def reset(self) -> None:
+        """Back to the initial state."""
+        if self.nb:
+            fr = np_real()
+            B = self.bodies
+            for fld, attr in ((self.x, "x0"), (self.v, "v0"), (self.w, "w0"), (self.q, "q0")):
+                fld.from_numpy(np.array([getattr(b, attr) for b in B], dtype=fr))
+            self._export(self.snapshot)
+        self.samples: List[Tuple[float, tuple]] = []
+
+    # ------------------------------------------------------------------ kernels
+    def _build(self):
+        f = real()
+        cfg = self.cfg
+        nb, nj, n_nodes = self.nb, len(self.joints), self.model.n_nodes
+        split = cfg.correction == "split"
+        coupled, node_joints = self.coupled, self.node_joints
+        settings, n_iterations = self.settings, self.n_iterations
+        x, v, w, q, vp, wp, R, Iw = self.x, self.v, self.w, self.q, self.vp, self.wp, self.R, self.Iw
+        inv_m, inv_I, I = self.inv_m, self.inv_I, self.I
+        c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = self.c_ab, self.c_in, self.c_ra, self.c_rb, self.c_t1, self.c_t2
+        c_mass, c_lam, c_target, c_ptarget, c_plam = self.c_mass, self.c_lam, self.c_target, self.c_ptarget, self.c_plam
+        j_kind, j_idx, j_pa, j_pb, j_ra, j_rb, j_n = (self.j_kind, self.j_idx, self.j_pa, self.j_pb, self.j_ra,
+                                                      self.j_rb, self.j_n)
+        j_rest, j_c, j_mass, j_lam, j_plam = self.j_rest, self.j_c, self.j_mass, self.j_lam, self.j_plam
+        node_force, node_torque = self.node_force, self.node_torque
+        soft = self.soft
+        X = soft.node_x if soft is not None else None
+        V = soft.node_v if soft is not None else None
+        node_inv_m = soft.node_inv_m if soft is not None else None
+        joint_nodes, n_jn, node_vp = self.joint_nodes, self.n_joint_nodes, self.node_vp
+
+        @ti.func
+        def quat_matrix(qq):
+            a, b, c, d = qq[0], qq[1], qq[2], qq[3]
+            return ti.Matrix([[1 - 2 * (c * c + d * d), 2 * (b * c - a * d), 2 * (b * d + a * c)],
+                              [2 * (b * c + a * d), 1 - 2 * (b * b + d * d), 2 * (c * d - a * b)],
+                              [2 * (b * d - a * c), 2 * (c * d + a * b), 1 - 2 * (b * b + c * c)]], dt=f)
+
+        @ti.func
+        def orient(b):
+            Rb = quat_matrix(q[b])
+            R[b] = Rb
+            Iw[b] = Rb @ ti.Matrix([[inv_I[b][0], 0, 0], [0, inv_I[b][1], 0], [0, 0, inv_I[b][2]]], dt=f) @ Rb.transpose()
+
+        @ti.func
+        def term(b, r, n):
+            """n . (1/m n + I_w^-1 (r x n) x r) of body b (0 for a collider, b < 0)."""
+            out = ti.cast(0.0, f)
+            if b >= 0:
+                out = inv_m[b] + (Iw[b] @ r.cross(n)).cross(r).dot(n)
+            return out
+
+        @ti.func
+        def vel(b, r, vs):
+            out = vs
+            if b >= 0:
+                out = v[b] + w[b].cross(r)
+            return out
+
+        @ti.func
+        def pvel(b, r):
+            out = ti.Vector.zero(f, 3)
+            if b >= 0:
+                out = vp[b] + wp[b].cross(r)
+            return out
+
+        @ti.func
+        def push(b, r, P):
+            if b >= 0:
+                v[b] += inv_m[b] * P
+                w[b] += Iw[b] @ r.cross(P)
+
+        @ti.func
+        def ppush(b, r, P):
+            if b >= 0:
+                vp[b] += inv_m[b] * P
+                wp[b] += Iw[b] @ r.cross(P)
+
+        @ti.func
+        def perpendicular(n):
+            t = ti.Vector([n[1], -n[0], 0.0], dt=f)
+            if ti.abs(n[0]) < 0.57:
+                t = ti.Vector([0.0, n[2], -n[1]], dt=f)
+            return t.normalized()
+
+        # --- joint ends: a rigid body (index, local point) or a soft node
+        @ti.func
+        def end_point(kind, i, local, slot):
+            p = ti.Vector.zero(f, 3)
+            r = ti.Vector.zero(f, 3)
+            if kind == RIGID_END:
+                r = R[i] @ local
+                p = x[i] + r
+            else:
+                if ti.static(node_joints):
+                    p = X[slot, i]
+            return p, r
+
+        @ti.func
+        def end_term(kind, i, r, n):
+            out = ti.cast(0.0, f)
+            if kind == RIGID_END:
+                out = term(i, r, n)
+            else:
+                if ti.static(node_joints):
+                    out = node_inv_m[i]
+            return out
+
+        @ti.func
+        def end_vel(kind, i, r, slot):
+            out = ti.Vector.zero(f, 3)
+            if kind == RIGID_END:
+                out = vel(i, r, out)
+            else:
+                if ti.static(node_joints):
+                    out = V[slot, i]
+            return out
+
+        @ti.func
+        def end_push(kind, i, r, P, slot, h):
+            if kind == RIGID_END:
+                push(i, r, P)
+            else:
+                if ti.static(node_joints):
+                    V[slot, i] += node_inv_m[i] * P
+                    X[slot, i] += h * node_inv_m[i] * P  # the node moved with its old velocity this step
+
+        @ti.func
+        def end_pvel(kind, i, r):
+            out = ti.Vector.zero(f, 3)
+            if kind == RIGID_END:
+                out = pvel(i, r)
+            else:
+                if ti.static(node_joints):
+                    out = node_vp[i]
+            return out
+
+        @ti.func
+        def end_ppush(kind, i, r, P):
+            if kind == RIGID_END:
+                ppush(i, r, P)
+            else:
+                if ti.static(node_joints):
+                    node_vp[i] += node_inv_m[i] * P
+
+        @ti.func
+        def solve_contact(c):
+            a, b = c_ab[c][0], c_ab[c][1]
+            ra, rb = c_ra[c], c_rb[c]
+            d = c_in[c]
+            n = ti.Vector([d[3], d[4], d[5]], dt=f)
+            vs = ti.Vector([d[9], d[10], d[11]], dt=f)
+            m = c_mass[c]
+            lam = c_lam[c]
+            vn = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(n)
+            new = ti.max(lam[0] + m[0] * (c_target[c] - vn), 0.0)
+            P = (new - lam[0]) * n
+            push(b, rb, P)
+            push(a, ra, -P)
+            lam[0] = new
+            limit = d[8] * new
+            for k in ti.static(range(2)):
+                t = c_t1[c] if k == 0 else c_t2[c]
+                vt = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(t)
+                nt = ti.min(ti.max(lam[k + 1] - m[k + 1] * vt, -limit), limit)
+                Pt = (nt - lam[k + 1]) * t
+                push(b, rb, Pt)
+                push(a, ra, -Pt)
+                lam[k + 1] = nt
+            c_lam[c] = lam
+
+        @ti.func
+        def solve_joint(j, slot, h):
+            ka, kb = j_kind[j][0], j_kind[j][1]
+            ia, ib = j_idx[j][0], j_idx[j][1]
+            n = j_n[j]
+            rel = (end_vel(kb, ib, j_rb[j], slot) - end_vel(ka, ia, j_ra[j], slot)).dot(n)
+            target = ti.cast(0.0, f)
+            if ti.static(not split):
+                target = -settings[0] * j_c[j]
+            dl = j_mass[j] * (target - rel)
+            j_lam[j] += dl
+            end_push(kb, ib, j_rb[j], dl * n, slot, h)
+            end_push(ka, ia, j_ra[j], -dl * n, slot, h)
+
+        @ti.func
+        def export(out: ti.types.ndarray()):
+            for b in range(nb):
+                orient(b)
+                for k in ti.static(range(3)):
+                    out[b, k] = x[b][k]
+                    out[b, 7 + k] = v[b][k]
+                    out[b, 10 + k] = w[b][k]
+                    for m in ti.static(range(3)):
+                        out[b, 13 + 3 * k + m] = R[b][k, m]
+                for k in ti.static(range(4)):
+                    out[b, 3 + k] = q[b][k]
+
+        @ti.kernel
+        def export_all(out: ti.types.ndarray()):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                export(out)
+
+        @ti.kernel
+        def begin(nc: ti.i32, slot: ti.i32, h: f, ab: ti.types.ndarray(), data: ti.types.ndarray()):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                for c in range(nc):
+                    c_ab[c] = ti.Vector([ab[c, 0], ab[c, 1]])
+                    for k in ti.static(range(CONTACT_COLUMNS)):
+                        c_in[c][k] = data[c, k]
+                # 1. external forces
+                for b in range(nb):
+                    orient(b)
+                    vp[b] = ti.Vector.zero(f, 3)
+                    wp[b] = ti.Vector.zero(f, 3)
+                    if inv_m[b] > 0:
+                        force = ti.Vector.zero(f, 3)
+                        torque = ti.Vector.zero(f, 3)
+                        if ti.static(coupled):
+                            for i in range(n_nodes):
+                                force += node_force[i, b]
+                                torque += node_torque[i, b]
+                        g = ti.Vector([settings[3], settings[4], settings[5]], dt=f)
+                        v[b] += h * (g + inv_m[b] * force)
+                        w[b] += h * (Iw[b] @ torque)
+                # 2. contact set-up
+                for c in range(nc):
+                    a, b = c_ab[c][0], c_ab[c][1]
+                    d = c_in[c]
+                    p = ti.Vector([d[0], d[1], d[2]], dt=f)
+                    n = ti.Vector([d[3], d[4], d[5]], dt=f)
+                    depth, e = d[6], d[7]
+                    vs = ti.Vector([d[9], d[10], d[11]], dt=f)
+                    ra = ti.Vector.zero(f, 3)
+                    if a >= 0:
+                        ra = p - x[a]
+                    rb = p - x[b]
+                    c_ra[c], c_rb[c] = ra, rb
+                    vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
+                    vn = vrel.dot(n)
+                    slip = vrel - vn * n
+                    t1 = perpendicular(n)
+                    if slip.norm() > 1e-9:
+                        t1 = slip.normalized()
+                    t2 = n.cross(t1)
+                    c_t1[c], c_t2[c] = t1, t2
+                    mass = ti.Vector.zero(f, 3)
+                    for k in ti.static(range(3)):
+                        dirk = n if k == 0 else (t1 if k == 1 else t2)
+                        kk = term(a, ra, dirk) + term(b, rb, dirk)
+                        if kk > 0:
+                            mass[k] = 1.0 / kk
+                    c_mass[c] = mass
+                    target = ti.cast(0.0, f)
+                    if depth < 0:
+                        target = depth / h
+                    elif ti.static(not split):
+                        target = settings[0] * ti.max(depth - settings[1], 0.0)
+                    if e > 0 and vn < -settings[2] and vn * h < depth:
+                        target = ti.max(target, -e * vn)
+                    c_target[c] = target
+                    c_lam[c] = ti.Vector.zero(f, 3)
+                    c_plam[c] = 0.0
+                    c_ptarget[c] = settings[0] * ti.max(depth - settings[1], 0.0)
+
+        @ti.kernel
+        def begin_joints(slot: ti.i32):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                for j in range(nj):
+                    pa, ra = end_point(j_kind[j][0], j_idx[j][0], j_pa[j], slot)
+                    pb, rb = end_point(j_kind[j][1], j_idx[j][1], j_pb[j], slot)
+                    dd = pb - pa
+                    length = dd.norm()
+                    n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+                    if length > 1e-12:
+                        n = dd / length
+                    j_ra[j], j_rb[j], j_n[j] = ra, rb, n
+                    j_c[j] = length - j_rest[j]
+                    kk = end_term(j_kind[j][0], j_idx[j][0], ra, n) + end_term(j_kind[j][1], j_idx[j][1], rb, n)
+                    j_mass[j] = 1.0 / kk if kk > 0 else 0.0
+                    j_lam[j] = 0.0
+                    j_plam[j] = 0.0
+
+        @ti.kernel
+        def solve(nc: ti.i32, slot: ti.i32, h: f):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                for _it in range(n_iterations[None]):
+                    for c in range(nc):
+                        solve_contact(c)
+                    if ti.static(nj > 0):
+                        for j in range(nj):
+                            solve_joint(j, slot, h)
+
+        @ti.kernel
+        def correct(nc: ti.i32, slot: ti.i32, h: f):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                if ti.static(split):
+                    if ti.static(node_joints):
+                        for k in range(n_jn):
+                            node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
+                    for _it in range(n_iterations[None]):
+                        for c in range(nc):
+                            if c_ptarget[c] > 0:
+                                a, b = c_ab[c][0], c_ab[c][1]
+                                d = c_in[c]
+                                n = ti.Vector([d[3], d[4], d[5]], dt=f)
+                                vn = (pvel(b, c_rb[c]) - pvel(a, c_ra[c])).dot(n)
+                                new = ti.max(c_plam[c] + c_mass[c][0] * (c_ptarget[c] - vn), 0.0)
+                                P = (new - c_plam[c]) * n
+                                ppush(b, c_rb[c], P)
+                                ppush(a, c_ra[c], -P)
+                                c_plam[c] = new
+                        for j in range(nj):
+                            ka, kb = j_kind[j][0], j_kind[j][1]
+                            ia, ib = j_idx[j][0], j_idx[j][1]
+                            n = j_n[j]
+                            rel = (end_pvel(kb, ib, j_rb[j]) - end_pvel(ka, ia, j_ra[j])).dot(n)
+                            dl = j_mass[j] * (-settings[0] * j_c[j] - rel)
+                            j_plam[j] += dl
+                            end_ppush(kb, ib, j_rb[j], dl * n)
+                            end_ppush(ka, ia, j_ra[j], -dl * n)
+                    if ti.static(node_joints):
+                        for k in range(n_jn):
+                            i = joint_nodes[k]
+                            X[slot, i] += h * node_vp[i]
+
+        @ti.kernel
+        def finish(h: f, out: ti.types.ndarray()):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                for b in range(nb):
+                    if inv_m[b] > 0:
+                        x[b] += h * (v[b] + vp[b])
+                        Rb = R[b]
+                        L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
+                        rot = h * (w[b] + wp[b])
+                        angle = rot.norm()
+                        if angle > 1e-15:
+                            s = ti.sin(0.5 * angle) / angle
+                            dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
+                            qq = q[b]
+                            qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
+                                            dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
+                                            dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
+                                            dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
+                            q[b] = qn.normalized()
+                            orient(b)
+                            w[b] = Iw[b] @ L
+                export(out)
+
+        def step(nc, slot, h):
+            begin(nc, slot, h, self.buf_ab, self.buf_in)
+            if nj:
+                begin_joints(slot)
+            if nc or nj:
+                solve(nc, slot, h)
+                correct(nc, slot, h)
+            finish(h, self.snapshot)
+
+        self._step_kernel, self._export = step, export_all
+
+    # ------------------------------------------------------------------ stepping
+    def state(self):
+        """(x (b, 3), q (b, 4), v (b, 3), w (b, 3)) as float64 arrays."""
+        s = self.snapshot[: self.nb].astype(np.float64)
+        return s[:, 0:3], s[:, 3:7], s[:, 7:10], s[:, 10:13]
+
+    def rotations(self) -> np.ndarray:
+        """(b, 3, 3) local-to-world rotations."""
+        return self.snapshot[: self.nb, 13:22].astype(np.float64).reshape(-1, 3, 3)
+
+    def advance(self, steps: int, step0: int, h: float, probe_every: int, slot: int = 0) -> None:
+        """Advance ``steps`` steps of size ``h`` from step number ``step0``.
+
+        ``slot`` is the soft state slot holding the nodes at the end of the step (joints and
+        coupling read and correct it).  Every ``probe_every`` steps a sample (t, state) is
+        appended to :attr:`samples`.
+        """
+        for s in range(steps):
+            t = (step0 + s) * h
+            start = time.perf_counter()
+            nc = self._upload_contacts(t, h)
+            mid = time.perf_counter()
+            self._step_kernel(nc, slot, h)
+            if (step0 + s + 1) % probe_every == 0:
+                self.samples.append(((step0 + s + 1) * h, self.state()))
+            self.contact_s += mid - start
+            self.solve_s += time.perf_counter() - mid
+            self.steps += 1
+            self.contacts_total += nc
+            self.contacts_max = max(self.contacts_max, nc)
+
+    def contacts(self, t: float, h: float):
+        """Contacts at time ``t`` of the current state: list of (a, b, point, normal, depth, e, mu, v_surface).
+
+        ``a`` is a body index, or -1 - c for collider c (then ``v_surface`` is its surface velocity).
+        """
+        if not self.nb:
+            return []
+        x, q, v, w = self.state()
+        Rs = self.rotations()
+        speed = np.linalg.norm(v, axis=1) + np.linalg.norm(w, axis=1) * self.body_radius
+        rad, B, out = self.body_radius, self.bodies, []
+        margin0 = self.cfg.margin
+        for ci, bs in self.col_pairs:
+            col = self.model.colliders[ci]
+            cc, Rc = col.pose(t)
+            cspeed = float(np.linalg.norm(col.v) + np.linalg.norm(col.w) * self.col_radius[ci])
+            margin = margin0 + (speed[bs] + cspeed) * h
+            if col.kind == PLANE:
+                near = (x[bs] - cc) @ Rc[:, 1] < rad[bs] + margin
+            else:
+                near = np.linalg.norm(x[bs] - cc, axis=1) < rad[bs] + self.col_radius[ci] + margin
+            for b, m in zip(bs[near], margin[near]):
+                for p, n, d in collide((col.kind, col.p, cc, Rc), (B[b].kind, B[b].p, x[b], Rs[b]), m):
+                    vs = col.v + np.cross(col.w, p - cc)
+                    out.append((-1 - ci, int(b), p, n, d, B[b].restitution, B[b].friction, vs))
+        I, J = self.pair_i, self.pair_j
+        if len(I):
+            margin = margin0 + (speed[I] + speed[J]) * h
+            near = np.linalg.norm(x[I] - x[J], axis=1) < rad[I] + rad[J] + margin
+            zero = np.zeros(3)
+            for i, j, m in zip(I[near], J[near], margin[near]):
+                e = max(B[i].restitution, B[j].restitution)
+                mu = math.sqrt(B[i].friction * B[j].friction)
+                for p, n, d in collide((B[i].kind, B[i].p, x[i], Rs[i]), (B[j].kind, B[j].p, x[j], Rs[j]), m):
+                    out.append((int(i), int(j), p, n, d, e, mu, zero))
+        return out
+
+    def _upload_contacts(self, t: float, h: float) -> int:
+        found = self.contacts(t, h)
+        nc = len(found)
+        if nc:
+            ab, data = self.buf_ab, self.buf_in
+            for k, (a, b, p, n, d, e, mu, vs) in enumerate(found):
+                ab[k] = (a if a >= 0 else -1, b)
+                data[k, 0:3], data[k, 3:6], data[k, 6:9], data[k, 9:12] = p, n, (d, e, mu), vs
+        return nc
+
+    def non_finite(self):
+        """Name of the first body whose state is NaN/Inf, or None."""
+        x, q, v, w = self.state()
+        bad = ~np.isfinite(np.concatenate([x, q, v, w], axis=1)).all(axis=1)
+        return self.bodies[int(np.flatnonzero(bad)[0])].name if bad.any() else None
+
+    def stats(self) -> dict:
+        """Figures for summary.json: bodies, contacts per step, and the time in contact generation and solve."""
+        return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
+                "rigid_contacts_mean": self.contacts_total / self.steps if self.steps else 0.0,
+                "rigid_contacts_max": self.contacts_max, "rigid_contact_s": self.contact_s,
+                "rigid_solve_s": self.solve_s}
+
+
+def _joint_arrays(scene, model, bodies):
+    """Per joint: ((kind_a, kind_b), (index_a, index_b), local point a, local point b, rest length)."""
+    from .bodies import quat_matrix
+
+    names = [b.name for b in bodies]
+    soft = [b.name for b in model.bodies]
+    out = []
+    for k, j in enumerate(scene.joint):
+        kinds, ids, locals_, world = [], [], [], []
+        for end in ("a", "b"):
+            e = getattr(j, end)
+            if e.rigid is not None:
+                r = names.index(e.rigid)
+                kinds.append(RIGID_END)
+                ids.append(r)
+                locals_.append(np.asarray(e.point, float))
+                world.append(bodies[r].x0 + quat_matrix(bodies[r].q0) @ np.asarray(e.point, float))
+            else:
+                s = soft.index(e.body)
+                size = model.bodies[s].n_nodes
+                if e.node >= size:
+                    raise scene.error(f"joint[{k}].{end}.node", f"node {e.node} out of range 0..{size - 1} of body "
+                                      f"{e.body!r}")
+                i = int(model.body_offset[s] + e.node)
+                kinds.append(NODE_END)
+                ids.append(i)
+                locals_.append(np.zeros(3))
+                world.append(model.node_x[i])
+        rest = j.length if j.length is not None else float(np.linalg.norm(world[1] - world[0]))
+        out.append((tuple(kinds), tuple(ids), locals_[0], locals_[1], rest))
+    return out
