@@ -73,10 +73,20 @@ def settled_cloth(collider, radius, thickness):
     return sim.fields.state(sim.integrator.src)[0]
 
 
-def test_cloth_on_mesh_sphere_matches_analytic_sphere():
+def test_cloth_on_mesh_sphere_matches_analytic_sphere(tmp_path):
+    # a 1280-face icosphere: its faces lie within 0.4 % of the sphere (the 320-face one in meshes/
+    # sits 1.5 % inside at face centres, which alone would use up the 1 % tolerance)
+    import meshio
+
+    sys.path.insert(0, str(ROOT / "meshes"))
+    from make_meshes import icosphere
+
+    pts, tris = icosphere(3)
+    fine = tmp_path / "icosphere3.stl"
+    meshio.write(fine, meshio.Mesh(pts, [("triangle", tris)]))
     radius, thickness = 0.5, 0.01
     ball = settled_cloth({"shape": "sphere", "center": [0, 0, 0], "radius": radius}, radius, thickness)
-    mesh = settled_cloth({"shape": "mesh", "file": ICOSPHERE, "scale": radius, "resolution": 32}, radius, thickness)
+    mesh = settled_cloth({"shape": "mesh", "file": str(fine), "scale": radius, "resolution": 48}, radius, thickness)
     target = radius + thickness
     for x in (ball, mesh):
         d = np.linalg.norm(x, axis=1)
