@@ -16,7 +16,6 @@ set-up seconds (model, fields, compilation).
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -252,8 +251,12 @@ def main(sizes, json_path: Optional[str], plot_path: Optional[str], arch: str = 
     return 1 if problems else 0
 
 
-def parse_sizes(text: str):
-    sizes = [int(s) for s in text.split(",") if s.strip()]
-    if not sizes or min(sizes) < 2 or max(sizes) > 4096 or not all(math.isfinite(s) for s in sizes):
-        raise ValueError(f"--sizes: give dims between 2 and 4096, e.g. 32,64,128; got {text!r}")
+def parse_sizes(text: str) -> List[int]:
+    """``"32,64"`` -> [32, 64]; anything else is a ValueError with a one-line message."""
+    try:
+        sizes = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        sizes = []
+    if not sizes or min(sizes) < 3 or max(sizes) > 2048:
+        raise ValueError(f"--sizes: give cloth dims between 3 and 2048, comma separated (e.g. 32,64,128); got {text!r}")
     return sizes

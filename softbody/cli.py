@@ -40,6 +40,12 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--bend-stiffness", type=float, help="add bend springs with this stiffness (N/m), as a shell would")
     i.add_argument("--fill-resolution", type=int, metavar="N",
                    help='build as fill = "lattice" with N lattice nodes along the longest side')
+    b = sub.add_parser("bench", help="time the shared cloth benchmark (BENCHMARK.md) against NumPy and naive Taichi")
+    b.add_argument("--sizes", default="32,64,128,256", help="cloth dims, comma separated (default 32,64,128,256)")
+    b.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    b.add_argument("--plot", metavar="FILE", help="draw ms/frame against node count (PNG)")
+    b.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
+
     va = sub.add_parser("validate", help="run the VALIDATION.md cases for every integrator, with charts")
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
     va.add_argument("--quick", action="store_true", help="fewer dt values (what the tests run)")
@@ -75,7 +81,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
-    return {"run": _run, "render": _render, "info": _info, "validate": _validate, "sweep": _sweep}[args.command](args)
+    return {"run": _run, "render": _render, "info": _info, "validate": _validate, "bench": _bench, "sweep": _sweep}[args.command](args)
 
 
 def _sweep(args) -> int:
@@ -95,6 +101,18 @@ def _sweep(args) -> int:
     print(f"{len(df)} runs ({counts}; {df.attrs['skipped']} kept from before) in {df.attrs['wall_s']:.1f} s "
           f"-> {df.attrs['out']}/results.csv", file=sys.stderr)
     return 0
+
+
+def _bench(args) -> int:
+    """Exit 0 when softbody's physics agrees with the NumPy reference, 1 otherwise."""
+    from .bench import main as bench_main, parse_sizes
+
+    try:
+        sizes = parse_sizes(args.sizes)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return bench_main(sizes, args.json, args.plot, arch=args.arch)
 
 
 def _validate(args) -> int:
