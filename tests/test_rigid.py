@@ -1,0 +1,220 @@
+"""The impulse path (issue 5): rigid bodies, contacts, the sequential-impulse solver, joints, coupling.
+
+Known answers from VALIDATION.md sections 4 and 5, in f64.
+"""
+import math
+
+import numpy as np
+import pytest
+from conftest import simulate
+from softbody.scene import SceneError, parse_scene
+
+G = 9.81
+
+
+def scene(rigid, duration, dt, gravity=(0.0, 0.0, 0.0), collider=(), impulse=None, **extra):
+    data = {"simulation": {"duration": duration, "dt": dt, "precision": "f64", "gravity": list(gravity),
+                           "probe_rate": "step"},
+            "rigid": list(rigid), "collider": list(collider), "impulse": impulse or {}}
+    data.update(extra)
+    return data
+
+
+def sphere(name, x, v=(0, 0, 0), r=0.5, m=1.0, e=0.0, mu=0.0, **kw):
+    return {"name": name, "shape": "sphere", "radius": r, "mass": m, "position": list(x), "velocity": list(v),
+            "restitution": e, "friction": mu, **kw}
+
+
+def box(name, x, h, m=1.0, q=(1, 0, 0, 0), e=0.0, mu=0.5, **kw):
+    return {"name": name, "shape": "box", "half_extents": list(h), "mass": m, "position": list(x),
+            "orientation": list(q), "restitution": e, "friction": mu, **kw}
+
+
+def columns(track):
+    """(t, x, q, v, w) of a rigids track."""
+    return track[:, 0], track[:, 1:4], track[:, 4:8], track[:, 8:11], track[:, 11:14]
+
+
+# ----------------------------------------------------------------------------- two spheres (section 4)
+
+@pytest.mark.parametrize("e", [0.0, 0.5, 1.0])
+@pytest.mark.parametrize("direction", ["head_on", "oblique"])
+def test_two_spheres_match_impulse_formulas(e, direction):
+    m1, m2, r1, r2 = 1.0, 2.5, 0.5, 0.3
+    n = np.array([1.0, 0, 0]) if direction == "head_on" else np.array([math.cos(0.5), math.sin(0.5), 0.2])
+    n /= np.linalg.norm(n)
+    v1 = np.array([1.5, 0.0, 0.0])
+    v2 = np.array([-0.5, 0.0, 0.0]) if direction == "head_on" else np.array([-0.5, 0.3, -0.2])
+    x2 = (r1 + r2) * n  # touching, approaching
+    data = scene([sphere("a", [0, 0, 0], v1, r1, m1, e), sphere("b", x2, v2, r2, m2, e)], 0.05, 1e-3,
+                 impulse={"restitution_threshold": 0.0})
+    res = simulate(data)
+    va, vb = res.rigids["a"][-1, 8:11], res.rigids["b"][-1, 8:11]
+    u = (v1 - v2) @ n
+    assert u > 0
+    va_ref = v1 - (1 + e) * m2 / (m1 + m2) * u * n
+    vb_ref = v2 + (1 + e) * m1 / (m1 + m2) * u * n
+    np.testing.assert_allclose(va, va_ref, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(vb, vb_ref, rtol=1e-6, atol=1e-12)
+    p0, p1 = m1 * v1 + m2 * v2, m1 * va + m2 * vb
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-13)
+    k0, k1 = 0.5 * (m1 * v1 @ v1 + m2 * v2 @ v2), 0.5 * (m1 * va @ va + m2 * vb @ vb)
+    m_eff = m1 * m2 / (m1 + m2)
+    assert k0 - k1 == pytest.approx(0.5 * m_eff * (1 - e * e) * u * u, rel=1e-6, abs=1e-12)
+    if e == 1.0:
+        assert k1 == pytest.approx(k0, rel=1e-13)
+    for name in ("a", "b"):  # no friction, central impact: no spin
+        assert np.abs(res.rigids[name][:, 11:14]).max() < 1e-12
+
+
+def test_off_centre_impact_on_box_matches_hand_impulse():
+    ma, mb, r, e = 0.5, 2.0, 0.1, 0.5
+    h = np.array([0.5, 0.25, 0.4])
+    y0, z0 = 0.15, 0.05
+    va0 = np.array([2.0, 0.0, 0.0])
+    data = scene([sphere("ball", [-h[0] - r, y0, z0], va0, r, ma, e),
+                  box("box", [0, 0, 0], h, mb, e=e, mu=0.0)], 0.02, 1e-3, impulse={"restitution_threshold": 0.0})
+    data["rigid"][0]["friction"] = 0.0
+    res = simulate(data)
+    n = np.array([1.0, 0, 0])  # from the ball into the box
+    rb = np.array([-h[0], y0, z0])  # contact point relative to the box centre; the ball's arm is along n
+    Ib_inv = np.diag(3.0 / (mb * np.array([h[1] ** 2 + h[2] ** 2, h[0] ** 2 + h[2] ** 2, h[0] ** 2 + h[1] ** 2])))
+    v_ab = va0 - np.zeros(3)
+    J = (1 + e) * (v_ab @ n) / (1 / ma + 1 / mb + (np.cross(Ib_inv @ np.cross(rb, n), rb)) @ n)
+    _, _, _, vb, wb = columns(res.rigids["box"])
+    _, _, _, va, wa = columns(res.rigids["ball"])
+    np.testing.assert_allclose(va[-1], va0 - J / ma * n, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(vb[-1], J / mb * n, rtol=1e-6, atol=1e-12)
+    w_ref = Ib_inv @ np.cross(rb, J * n)
+    # a torque-free box keeps its angular momentum as it turns: compare L in the world frame
+    q = res.rigids["box"][-1, 4:8]
+    from softbody.rigid.bodies import quat_matrix
+    R = quat_matrix(q)
+    L = R @ np.linalg.inv(Ib_inv) @ R.T @ wb[-1]
+    np.testing.assert_allclose(L, np.linalg.inv(Ib_inv) @ w_ref, rtol=1e-6, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- against a plane
+
+def test_bounce_heights_follow_e_to_the_2n():
+    e, r, h0 = 0.8, 0.1, 1.0
+    data = scene([sphere("ball", [0, h0 + r, 0], r=r, e=e)], 2.3, 2e-4, gravity=(0, -G, 0),
+                 collider=[{"shape": "plane"}], impulse={"restitution_threshold": 0.0})
+    t, x, _, v, _ = columns(simulate(data).rigids["ball"])
+    y = x[:, 1]
+    apex = [y[k] - r for k in range(1, len(y) - 1) if v[k - 1, 1] > 0 >= v[k, 1]]
+    assert len(apex) >= 3
+    for n, hn in enumerate(apex[:3], start=1):
+        assert hn == pytest.approx(e ** (2 * n) * h0, rel=0.01)
+
+
+def test_resting_box_settles_below_slop():
+    h = [0.5, 0.25, 0.3]
+    a = math.radians(4)
+    q = [math.cos(a / 2), 0, 0, math.sin(a / 2)]
+    slop = 1e-3
+    data = scene([box("box", [0, 0.3, 0], h, m=3.0, q=q)], 2.0, 1 / 240, gravity=(0, -G, 0),
+                 collider=[{"shape": "plane"}], impulse={"slop": slop})
+    t, x, q, v, w = columns(simulate(data).rigids["box"])
+    late = t >= 1.0
+    speed = np.linalg.norm(v, axis=1) + np.linalg.norm(w, axis=1) * np.linalg.norm(h)
+    assert speed[late].max() < 1e-3
+    from softbody.rigid.bodies import quat_matrix
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    lowest = (corners @ quat_matrix(q[-1]).T + x[-1])[:, 1].min()
+    assert 0 <= -lowest < slop
+
+
+def test_stack_of_five_boxes_stands_for_ten_seconds():
+    h = 0.2
+    rigid = [box(f"b{k}", [0.01 * (k % 2), h + k * (2 * h + 1e-3), 0], [h, h, h], m=1.0) for k in range(5)]
+    res = simulate(scene(rigid, 10.0, 1 / 120, gravity=(0, -G, 0), collider=[{"shape": "plane"}],
+                         impulse={"iterations": 30}))
+    for k in range(5):
+        t, x, q, v, _ = columns(res.rigids[f"b{k}"])
+        # it stands: no box drops or tips (without warm starting the upper boxes creep sideways, < 0.5 m in 10 s)
+        assert abs(x[-1, 1] - x[0, 1]) < 0.025, k
+        assert 2 * math.degrees(math.acos(min(1.0, abs(q[-1, 0])))) < 5.0, k
+        assert np.linalg.norm(v[-1]) < 0.1, k
+
+
+@pytest.mark.parametrize("mu", [0.55, 0.45])
+def test_box_on_incline_sticks_or_slides(mu):
+    theta = math.atan(0.5)
+    n = np.array([-math.sin(theta), math.cos(theta), 0.0])
+    down = np.array([-math.cos(theta), -math.sin(theta), 0.0])
+    hy = 0.1
+    q = [math.cos(theta / 2), 0, 0, math.sin(theta / 2)]
+    data = scene([box("box", list(n * hy), [0.2, hy, 0.15], m=2.0, q=q, mu=mu)], 1.5, 1e-3, gravity=(0, -G, 0),
+                 collider=[{"shape": "plane", "normal": list(n)}])
+    t, x, _, v, _ = columns(simulate(data).rigids["box"])
+    s = (x - x[0]) @ down
+    if mu > 0.5:
+        assert abs(s[-1]) < 1e-3
+    else:
+        a_ref = G * (math.sin(theta) - mu * math.cos(theta))
+        sel = t > 0.2
+        a = np.polyfit(t[sel], v[sel] @ down, 1)[0]
+        assert a == pytest.approx(a_ref, rel=0.02)
+
+
+# ----------------------------------------------------------------------------- Baumgarte (section 5)
+
+def test_baumgarte_depth_decays_geometrically():
+    beta, dt, d0, r = 20.0, 1e-3, 0.01, 0.5
+    data = scene([sphere("a", [0, 0, 0], r=r), sphere("b", [2 * r - d0, 0, 0], r=r)], 0.1, dt,
+                 impulse={"beta": beta, "slop": 0.0})
+    res = simulate(data)
+    xa, xb = res.rigids["a"][:, 1:4], res.rigids["b"][:, 1:4]
+    depth = 2 * r - np.linalg.norm(xb - xa, axis=1)
+    n = np.arange(len(depth))
+    np.testing.assert_allclose(depth, d0 * (1 - beta * dt) ** n, rtol=1e-9)
+    assert np.abs(res.rigids["a"][:, 8:14]).max() == 0.0  # split correction adds no velocity
+
+
+def test_beta_above_one_over_dt_is_a_scene_error():
+    from softbody.simulation import Simulation
+
+    data = scene([sphere("a", [0, 0, 0])], 0.1, 1e-2, impulse={"beta": 150.0})
+    with pytest.raises(SceneError, match="impulse.beta: must be below 1/dt"):
+        Simulation(parse_scene(data))
+
+
+# ----------------------------------------------------------------------------- joints
+
+def test_distance_joint_pendulum_keeps_its_length():
+    L = 1.0
+    data = scene([sphere("pivot", [0, 0, 0], r=0.05, fixed=True), sphere("bob", [L, 0, 0], r=0.05, m=1.0)],
+                 1.0, 1e-3, gravity=(0, -G, 0),
+                 joint=[{"type": "distance", "a": {"rigid": "pivot"}, "b": {"rigid": "bob"}}])
+    t, x, _, v, _ = columns(simulate(data).rigids["bob"])
+    length = np.linalg.norm(x, axis=1)
+    assert np.abs(length - L).max() < 1e-3
+    energy = 0.5 * (v * v).sum(1) + G * x[:, 1]
+    assert np.abs(energy).max() < 0.02 * G * L
+    assert x[:, 1].min() < -0.99 * L  # it swung through the bottom
+
+
+def test_distance_joint_between_soft_nodes():
+    data = {"simulation": {"duration": 0.5, "dt": 1e-3, "precision": "f64", "gravity": [0, 0, 0], "probe_rate": "step"},
+            "body": [{"type": "points", "name": "p", "positions": [[0, 0, 0], [1, 0, 0]], "masses": [1.0, 1.0],
+                      "velocities": [[0, 0, 0], [0, 2.0, 0]]}],
+            "joint": [{"type": "distance", "a": {"body": "p", "node": 0}, "b": {"body": "p", "node": 1}}],
+            "probe": [{"name": "n0", "body": "p", "node": 0}, {"name": "n1", "body": "p", "node": 1}]}
+    res = simulate(data)
+    x0, x1 = res.probes["n0"][:, 1:4], res.probes["n1"][:, 1:4]
+    assert np.abs(np.linalg.norm(x1 - x0, axis=1) - 1.0).max() < 2e-3
+    p = res.probes["n0"][:, 4:7] + res.probes["n1"][:, 4:7]
+    np.testing.assert_allclose(p, [[0, 2.0, 0]] * len(p), atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- scene keys
+
+def test_rigid_keys_are_strict():
+    with pytest.raises(SceneError, match=r"rigid\[0\].radius: missing required key"):
+        parse_scene(scene([{"shape": "sphere", "position": [0, 0, 0]}], 1.0, 1e-3))
+    with pytest.raises(SceneError, match=r"joint\[0\].a.rigid: no rigid body named 'x'"):
+        parse_scene(scene([sphere("a", [0, 0, 0])], 1.0, 1e-3,
+                          joint=[{"type": "distance", "a": {"rigid": "x"}, "b": {"rigid": "a"}}]))
+    with pytest.raises(SceneError, match="give either mass"):
+        parse_scene(scene([sphere("a", [0, 0, 0], density=10.0)], 1.0, 1e-3))
