@@ -107,7 +107,7 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     sim = Simulation(spec, arch=arch)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        writer = RunWriter(out_dir, spec.name, sim.model)
+        writer = RunWriter(out_dir, spec.name, sim.model, rigid=sim.rigid)
     except OSError as e:
         from .scene import SceneError
         raise SceneError(f"{out_dir}: cannot write the output folder ({e.strerror or e})") from None

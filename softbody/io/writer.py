@@ -3,24 +3,29 @@
 ``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`; point data ``velocity`` and
 ``stretch``, the mean strain l / l0 - 1 of the springs at each node), ``probes.csv``
 (t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic, contact,
-dissipated; J) and ``summary.json``.
+dissipated; J), ``summary.json`` and, with rigid bodies, their surfaces in the ``.pvd`` and
+``rigids.csv`` (t, name, x, y, z, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz).
 """
 from pathlib import Path
 
 import numpy as np
 
-from ..colliders import world_surface
+from ..colliders import surface, world_surface
 from ..model import Model
 from .pvd import PvdSeries, write_vtu
 from .tables import CsvTable, write_json
 
 ENERGY_COLUMNS = ("kinetic", "gravity", "elastic", "contact", "dissipated")
+RIGID_COLUMNS = ("t", "name", "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz")
 
 
 class RunWriter:
-    def __init__(self, out_dir: Path, scene_name: str, model: Model):
+    def __init__(self, out_dir: Path, scene_name: str, model: Model, rigid=None):
         self.out = Path(out_dir)
         self.model = model
+        #: the simulation's rigid world (softbody.rigid.world.RigidWorld) or None
+        self.rigid = rigid
+        self.rigids = CsvTable(self.out / "rigids.csv", RIGID_COLUMNS) if rigid is not None and rigid.bodies else None
         frames = self.out / "frames"
         frames.mkdir(parents=True, exist_ok=True)
         for old in frames.glob("*.vtu"):  # a previous run's frames would be listed by nobody
@@ -56,6 +61,14 @@ class RunWriter:
             else:
                 name = self.static_files[c.name]
             parts.append((name, c.name))
+        if self.rigids is not None:
+            x = self.rigid.state()[0]
+            for b, (body, R) in enumerate(zip(self.rigid.bodies, self.rigid.rotations())):
+                name = f"frames/{body.name}_{index:05d}.vtu"
+                pts, tris = surface(body, 0.0)
+                write_vtu(self.out / name, pts @ R.T + x[b], {"triangle": tris})
+                parts.append((name, body.name))
+            self.rigids.flush()
         for part, (name, label) in enumerate(parts):
             self.pvd.add(t, part, name, label)
         self.energy.rows([[f"{t:.9g}"] + [f"{e:.9g}" for e in energy]])
@@ -74,7 +87,13 @@ class RunWriter:
         """Rows (t, probe name, state[6])."""
         self.probes.rows([[f"{t:.17g}", name] + [f"{q:.17g}" for q in s] for t, name, s in rows])
 
+    def rigid_rows(self, rows) -> None:
+        """Rows (t, rigid body name, state[13]: x, q, v, w)."""
+        self.rigids.rows([[f"{t:.17g}", name] + [f"{q:.17g}" for q in s] for t, name, s in rows])
+
     def close(self, summary: dict) -> None:
+        if self.rigids is not None:
+            self.rigids.close()
         self.probes.close()
         self.energy.close()
         write_json(self.out / "summary.json", summary)
