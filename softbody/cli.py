@@ -24,6 +24,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar or report")
     r.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
     r.add_argument("--render", action="store_true", help="render the run afterwards: OUT/png/*.png and OUT/<scene>.mp4")
+    r.add_argument("--checkpoint-every", type=float, metavar="SECONDS",
+                   help="write OUT/checkpoint.npz every SECONDS of simulated time (an interrupt always writes one)")
+    r.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz, as if never stopped")
     _render_options(r)
 
     v = sub.add_parser("render", help="render a written run (.pvd) to PNG frames and/or a movie")
@@ -170,7 +173,7 @@ def _run(args) -> int:
         options = _render_args(args) if args.render else None
         from .runner import run
         result = run(args.scene, out=args.out, overrides=args.overrides, quiet=args.quiet, arch=args.arch,
-                     render=options)
+                     render=options, checkpoint_every=args.checkpoint_every, resume=args.resume)
     except (SceneError, RenderError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -5,13 +5,14 @@ the current frame, leaving every written frame listed in a valid ``.pvd`` (exit 
 """
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import time
 from pathlib import Path
 from typing import Iterable, Optional, Union
 
-from .scene import SceneSpec, load_scene
+from .scene import SceneError, SceneSpec, load_scene
 
 EXIT = {"ok": 0, "diverged": 3, "interrupted": 130}
 
@@ -84,13 +85,18 @@ def default_out_dir(scene: SceneSpec) -> Path:
 
 
 def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = None, overrides: Iterable[str] = (),
-        quiet: bool = True, arch: str = "cpu", render=None):
+        quiet: bool = True, arch: str = "cpu", render=None, checkpoint_every: Optional[float] = None,
+        resume: bool = False):
     """Run a scene and write its output folder; returns the :class:`~softbody.simulation.RunResult`.
 
     ``scene`` is a path to a TOML file or a loaded :class:`SceneSpec`; ``out`` defaults to
     ``out/<scene>``.  ``result.summary["out_dir"]`` and ``["pvd"]`` give the paths written.
     ``render`` (a :class:`~softbody.render.RenderOptions`) renders the frames written afterwards,
     whatever the run's status: ``OUT/png/<scene>_<frame>.png`` and ``OUT/<scene>.mp4``.
+    ``checkpoint_every`` (simulated seconds) writes ``OUT/checkpoint.npz`` that often, as an
+    interrupt always does (:mod:`softbody.io.checkpoint`); ``resume`` continues from it, giving the
+    frames and tables of an uninterrupted run.  A folder that cannot be written, at any point, is
+    a :class:`SceneError`; the ``.pvd`` then still lists only the frames completed before.
 
     Examples
     --------
@@ -99,25 +105,48 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     >>> result.summary["status"]
     'ok'
     """
+    from .io import checkpoint
     from .io.writer import RunWriter
     from .simulation import Simulation
 
     spec = scene if isinstance(scene, SceneSpec) else load_scene(scene, overrides)
     out_dir = Path(out) if out is not None else default_out_dir(spec)
+    if checkpoint_every is not None and not (checkpoint_every > 0 and math.isfinite(checkpoint_every)):
+        raise SceneError(f"--checkpoint-every: must be a positive number of simulated seconds, got {checkpoint_every}")
     sim = Simulation(spec, arch=arch)
+    can_checkpoint = sim.rigid is None and sim.model.n_nodes > 0
+    if (checkpoint_every is not None or resume) and not can_checkpoint:
+        raise SceneError(f"{spec.source}: checkpoints cover soft bodies only, this scene has rigid bodies; "
+                         "run it without --checkpoint-every and --resume")
+    meta = None
+    if resume:
+        arrays, meta = checkpoint.load(out_dir, spec)
+        if meta["dt"] != sim.timing.dt:
+            raise checkpoint.CheckpointError(f"{out_dir / checkpoint.NPZ}: written with dt = {meta['dt']:.6g} s, "
+                                             f"this run has dt = {sim.timing.dt:.6g} s; run without --resume")
+        sim.load_snapshot(arrays)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        writer = RunWriter(out_dir, spec.name, sim.model, rigid=sim.rigid)
+        writer = RunWriter(out_dir, spec.name, sim.model, meta["writer"] if meta else None, rigid=sim.rigid)
     except OSError as e:
-        from .scene import SceneError
         raise SceneError(f"{out_dir}: cannot write the output folder ({e.strerror or e})") from None
+    saver = checkpoint.Checkpointer(sim, writer, checkpoint_every)
     progress = None if quiet else Progress()
-    with _StopFlag() as stop:
-        result = sim.run(observer=writer, progress=progress, should_stop=stop)
-    if progress is not None:
-        progress.close()
-    result.summary.update(out_dir=str(out_dir), pvd=str(writer.pvd.path))
-    writer.close(result.summary)
+    try:
+        with _StopFlag() as stop:  # a signal during the final checkpoint waits for it too
+            result = sim.run(observer=writer, progress=progress, should_stop=stop, checkpoint=saver)
+            if result.status == "interrupted" and can_checkpoint:
+                saver.write()
+                result.message += f"; checkpoint at t = {saver.t:.6g} s: continue with --resume"
+        if progress is not None:
+            progress.close()
+        result.summary.update(out_dir=str(out_dir), pvd=str(writer.pvd.path), checkpoints=saver.written,
+                              checkpoint_bytes=saver.bytes, resumed_from_step=meta["step"] if meta else 0)
+        writer.close(result.summary)
+    except OSError as e:
+        frames = len({entry[0] for entry in writer.pvd.entries})
+        raise SceneError(f"{out_dir}: cannot write the output ({e.strerror or e}); {writer.pvd.path.name} lists "
+                         f"the {frames} frames completed before") from None
     if render is not None and writer.pvd.entries:
         from .render import render as render_frames
         render_frames(writer.pvd.path, png_dir=out_dir / "png", movie=out_dir / f"{spec.name}.mp4", options=render,

@@ -200,6 +200,8 @@ class Simulation:
         self.serial = self.integrator.serial
         self.integrator.warmup()
         self.energy(0, 0.0)
+        #: steps and frames done; ``run`` starts from here (0 unless a snapshot was loaded)
+        self.step = self.frame = 0
         self.setup_s = time.perf_counter() - t0
 
     def restart(self, dt=None) -> None:
@@ -214,8 +216,34 @@ class Simulation:
         f.node_pen_max.fill(0)
         f.node_dissipated.fill(0)
         self.integrator.reset()
+        self.step = self.frame = 0
         if self.rigid is not None:
             self.rigid.reset()
+
+    def snapshot(self) -> Dict[str, np.ndarray]:
+        """The whole state after the last complete frame, as arrays in the run's precision.
+
+        Node x and v of every state slot, the integrator's carried fields (``carried/<name>``),
+        node_pen_max, node_dissipated and the counters (step, frame, the current slot ``src``).
+        :meth:`load_snapshot` of it continues bit for bit.  Rigid bodies are not covered.
+        """
+        f, it = self.fields, self.integrator
+        arrays = {"node_x": f.node_x.to_numpy(), "node_v": f.node_v.to_numpy(),
+                  "node_pen_max": f.node_pen_max.to_numpy(), "node_dissipated": f.node_dissipated.to_numpy(),
+                  "counters": np.array([self.step, self.frame, it.src, it.primed], dtype=np.int64)}
+        arrays.update({f"carried/{name}": fld.to_numpy() for name, fld in it.carried_fields().items()})
+        return arrays
+
+    def load_snapshot(self, arrays: Dict[str, np.ndarray]) -> None:
+        """Restore a :meth:`snapshot`; the next :meth:`run` continues from its step and frame."""
+        f, it = self.fields, self.integrator
+        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
+                  "node_dissipated": f.node_dissipated}
+        fields.update({f"carried/{name}": fld for name, fld in it.carried_fields().items()})
+        for name, fld in fields.items():
+            fld.from_numpy(arrays[name])
+        self.step, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
+        it.primed = bool(primed)
 
     def summary_base(self) -> dict:
         sim, tm = self.scene.simulation, self.timing
@@ -227,13 +255,15 @@ class Simulation:
                 "stability": self.stability.as_dict(), "status": "ok", "message": ""}
 
     def run(self, observer=None, progress: Optional[Callable[[float, float, int], None]] = None,
-            should_stop: Optional[Callable[[], bool]] = None, watchdog: bool = True) -> RunResult:
-        """Run the whole scene.
+            should_stop: Optional[Callable[[], bool]] = None, watchdog: bool = True,
+            checkpoint: Optional[Callable[[], None]] = None) -> RunResult:
+        """Run the scene from :attr:`step` (0, or a loaded snapshot's) to its end.
 
         ``observer`` (optional) gets ``frame(index, t, x, v, energy)`` for every frame (the
-        initial state is frame 0) and ``probe_rows(rows)`` with (t, name, state) samples.
-        ``progress(t, duration, node_steps)`` is called after each frame; ``should_stop()``
-        is polled between frames (an interrupt).  ``watchdog=False`` lets a run blow up (for
+        initial state is frame 0, not repeated when resuming) and ``probe_rows(rows)`` with
+        (t, name, state) samples.  ``progress(t, duration, node_steps)`` and ``checkpoint()``
+        (which may call :meth:`snapshot`) are called after each frame; ``should_stop()`` is
+        polled between frames (an interrupt).  ``watchdog=False`` lets a run blow up (for
         stability measurements only).
         """
         tm, model, fields = self.timing, self.model, self.fields
@@ -259,16 +289,18 @@ class Simulation:
                 observer.rigid_rows(rows)
             samples.clear()
 
-        if rigid is not None:
-            emit_rigid([(0.0, rigid.state())])
-        x, v = fields.state(self.integrator.src)
-        emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
-                     for p, n in enumerate(names)])
-        if observer is not None:
-            observer.frame(0, 0.0, x, v, self.energy(self.integrator.src, 0.0))
+        step0 = step = self.step
+        frame = self.frame
+        if step == 0:
+            if rigid is not None:
+                emit_rigid([(0.0, rigid.state())])
+            x, v = fields.state(self.integrator.src)
+            emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
+                         for p, n in enumerate(names)])
+            if observer is not None:
+                observer.frame(0, 0.0, x, v, self.energy(self.integrator.src, 0.0))
         summary = self.summary_base()
         status, message = "ok", ""
-        step, frame = 0, 0
         wall = 0.0
         while step < tm.total_steps:
             if should_stop is not None and should_stop():
@@ -306,14 +338,17 @@ class Simulation:
                 break
             if observer is not None:
                 observer.frame(frame, t, x, v, self.energy(self.integrator.src, t))
+            self.step, self.frame = step, frame
             if progress is not None:
                 progress(t, self.scene.simulation.duration, step * model.n_nodes)
+            if checkpoint is not None:
+                checkpoint()
         pen = fields.node_pen_max.to_numpy()
         summary.update(self.integrator.stats())
         if rigid is not None:
             summary.update(rigid.stats())
         summary.update(steps=step, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
-                       node_steps_per_s=step * model.n_nodes / wall if wall > 0 else 0.0,
+                       node_steps_per_s=(step - step0) * model.n_nodes / wall if wall > 0 else 0.0,
                        max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)
         probes = {n: np.array(rows, dtype=np.float64).reshape(-1, 7) for n, rows in samples.items()}
         rigids = {n: np.array(rows, dtype=np.float64).reshape(-1, 14) for n, rows in rigid_rows.items()}

@@ -141,6 +141,10 @@ class Integrator:
         self.src = 0
         self.primed = False
 
+    def carried_fields(self) -> dict:
+        """Taichi fields, by name, whose contents carry from one step to the next (saved by checkpoints)."""
+        return dict(self.fields.scratch)
+
     def stats(self) -> dict:
         """Solver figures for summary.json (none for explicit methods)."""
         return {}

@@ -163,6 +163,9 @@ class ImplicitEuler(Integrator):
         for fld in self._fields_to_clear:  # warm start and counters
             fld.fill(0)
 
+    def carried_fields(self) -> dict:
+        return {"dv": self._fields_to_clear[0], "cg_iterations": self.iterations}  # warm start and counters
+
     def advance(self, steps: int, step0: int, h: float) -> None:
         self._run(steps, self.src, step0 * h, h, self.tolerance, self.max_iterations)
         self.src = (self.src + steps) % 2

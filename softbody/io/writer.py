@@ -7,6 +7,7 @@ dissipated; J), ``summary.json`` and, with rigid bodies, their surfaces in the `
 ``rigids.csv`` (t, name, x, y, z, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz).
 """
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -20,7 +21,9 @@ RIGID_COLUMNS = ("t", "name", "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy",
 
 
 class RunWriter:
-    def __init__(self, out_dir: Path, scene_name: str, model: Model, rigid=None):
+    """The output folder of one run; ``resume`` (a :meth:`state`) continues a stopped run's folder."""
+
+    def __init__(self, out_dir: Path, scene_name: str, model: Model, resume: Optional[dict] = None, rigid=None):
         self.out = Path(out_dir)
         self.model = model
         #: the simulation's rigid world (softbody.rigid.world.RigidWorld) or None
@@ -28,11 +31,15 @@ class RunWriter:
         self.rigids = CsvTable(self.out / "rigids.csv", RIGID_COLUMNS) if rigid is not None and rigid.bodies else None
         frames = self.out / "frames"
         frames.mkdir(parents=True, exist_ok=True)
+        listed = {Path(e[2]).name for e in resume["pvd"]} if resume else set()
         for old in frames.glob("*.vtu"):  # a previous run's frames would be listed by nobody
-            old.unlink()
+            if old.name not in listed:
+                old.unlink()
         self.pvd = PvdSeries(self.out / f"{scene_name}.pvd")
-        self.probes = CsvTable(self.out / "probes.csv", ("t", "probe", "x", "y", "z", "vx", "vy", "vz"))
-        self.energy = CsvTable(self.out / "energy.csv", ("t",) + ENERGY_COLUMNS)
+        self.pvd.entries = [tuple(e) for e in resume["pvd"]] if resume else []
+        self.probes = CsvTable(self.out / "probes.csv", ("t", "probe", "x", "y", "z", "vx", "vy", "vz"),
+                               resume and resume["probes_bytes"])
+        self.energy = CsvTable(self.out / "energy.csv", ("t",) + ENERGY_COLUMNS, resume and resume["energy_bytes"])
         span = np.ptp(model.node_x, axis=0).max() if model.n_nodes else 1.0
         self.plane_extent = max(2.0 * float(span), 1.0)
         self.node_springs = np.bincount(model.spring_ij.ravel(), minlength=model.n_nodes)
@@ -82,6 +89,11 @@ class RunWriter:
         strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / self.model.spring_rest - 1.0
         total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=self.model.n_nodes)
         return total / np.maximum(self.node_springs, 1)
+
+    def state(self) -> dict:
+        """What a resumed run needs to go on writing this folder: the .pvd entries and the CSV lengths."""
+        return {"pvd": [list(e) for e in self.pvd.entries], "probes_bytes": self.probes.size(),
+                "energy_bytes": self.energy.size()}
 
     def probe_rows(self, rows) -> None:
         """Rows (t, probe name, state[6])."""
