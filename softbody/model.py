@@ -32,6 +32,9 @@ class Model:
     colliders : list of ColliderArrays
     probe_node : (p,) int64 global node of each probe; probe_names : list of str
     gravity : (3,) float64
+    contact_group : (n,) int32 body index of nodes taking part in node-node contact, else -1
+    self_collision : (b,) bool per body; body_contact : bool (contact between different bodies)
+    node_contact_k, node_contact_c : node-node penalty stiffness (N/m) and damping (N s/m)
     """
 
     bodies: List[BodyArrays]
@@ -52,6 +55,11 @@ class Model:
     probe_node: np.ndarray
     probe_names: List[str]
     gravity: np.ndarray
+    contact_group: np.ndarray
+    self_collision: np.ndarray
+    body_contact: bool
+    node_contact_k: float
+    node_contact_c: float
 
     @property
     def n_nodes(self) -> int:
@@ -93,7 +101,23 @@ class Model:
                    adj_spring=adj_spring, colliders=[collider_arrays(c, scene, f"collider[{k}]")
                                                   for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
-                   gravity=np.asarray(scene.simulation.gravity, dtype=np.float64))
+                   gravity=np.asarray(scene.simulation.gravity, dtype=np.float64),
+                   **node_contact(scene, bodies, offset))
+
+
+def node_contact(scene: SceneSpec, bodies, offset) -> dict:
+    """Which nodes take part in node-node contact (``self_collision``, ``body_contact``) and how stiff."""
+    sim = scene.simulation
+    flags = np.array([b.self_collision for b in scene.body], dtype=bool)
+    group = np.full(int(offset[-1]), -1, dtype=np.int32)
+    for k, body in enumerate(bodies):
+        if flags[k] or sim.body_contact:
+            if body.radius <= 0:
+                raise scene.error(f"body[{k}].radius", "self_collision and body_contact need a contact thickness "
+                                  "radius > 0 m on every colliding body")
+            group[offset[k]:offset[k + 1]] = k
+    return {"contact_group": group, "self_collision": flags, "body_contact": bool(sim.body_contact),
+            "node_contact_k": float(sim.node_contact_stiffness), "node_contact_c": float(sim.node_contact_damping)}
 
 
 def _no_nodes() -> BodyArrays:

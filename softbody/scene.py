@@ -55,6 +55,9 @@ class SimulationSpec(_Strict):
     execution: Literal["auto", "serial", "parallel"] = "auto"
     cg_tolerance: float = _unit("relative residual (implicit_euler)", default=1e-6, gt=0, lt=1)
     cg_max_iterations: int = Field(default=200, ge=1)
+    body_contact: bool = False
+    node_contact_stiffness: float = _unit("N/m", default=1000.0, gt=0)
+    node_contact_damping: float = _unit("N s/m", default=0.0, ge=0)
 
     @field_validator("dt")
     @classmethod
@@ -89,6 +92,7 @@ class _BodyBase(_Strict):
     radius: float = _unit("m", default=0.0, ge=0)
     pin: List[Union[Annotated[int, Field(ge=0)], str]] = []
     velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
+    self_collision: bool = False
 
     @model_validator(mode="after")
     def _one_mass(self):

@@ -43,6 +43,9 @@ def node_bounds(model: Model):
     if model.colliders:
         K += max(c.k for c in model.colliders)
         C += max(c.c for c in model.colliders)
+    touching = model.contact_group >= 0  # node-node contact: counted as one more contact spring
+    K[touching] += model.node_contact_k
+    C[touching] += model.node_contact_c
     return K, C
 
 

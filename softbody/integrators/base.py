@@ -1,10 +1,10 @@
 """What every integrator shares: launch strategy, double buffering, probes, the stability limit.
 
 An integrator is a list of passes.  Each pass is a pair (ti.func ``pass_(i, src, dst, t, h)``,
-"nodes" | "springs") run for every node or every spring i; a pass may read anything written by
+kind) run for every i of its kind: "nodes", "springs", "cells" (the contact grid) or "once"; a pass may read anything written by
 an earlier pass of the same step (state slot ``src`` holds the step's start, ``dst`` receives its
-end, slots 2 and up hold stage states).  Every force evaluation is a spring pass followed by a
-node pass that calls ``forces.node_force``.  The base class runs the passes in one of two ways:
+end, slots 2 and up hold stage states).  Every force evaluation is ``forces.passes(...)`` followed
+by a node pass that calls ``forces.node_force``.  The base class runs the passes in one of two ways:
 
 - serial: one kernel launch advances up to a frame of steps in a serialized loop (cheap
   launches, best for small scenes: ~0.03 ms a launch here against ~0.3 ms for a parallel one);
@@ -65,7 +65,7 @@ class Integrator:
 
     # ------------------------------------------------------------------ kernels
     def make_passes(self, fields, model, forces):
-        """The passes of one step: a list of (ti.func ``(i, src, dst, t, h)``, "nodes" | "springs")."""
+        """The passes of one step: a list of (ti.func ``(i, src, dst, t, h)``, kind)."""
         raise NotImplementedError
 
     def make_prime(self, fields, model, forces):
@@ -84,7 +84,7 @@ class Integrator:
 
         f = real()
         forces = Forces(fields, model)
-        size = {"nodes": model.n_nodes, "springs": model.n_springs}
+        size = forces.sizes
         passes = [p for p in self.make_passes(fields, model, forces) if size[p[1]] > 0]
         funcs, counts = [p[0] for p in passes], [size[p[1]] for p in passes]
         prime = [p for p in self.make_prime(fields, model, forces) if size[p[1]] > 0]

@@ -37,4 +37,4 @@ class ExplicitEuler(Integrator):
             X[dst, i] = x
             V[dst, i] = v
 
-        return [(forces.spring_pass(), "springs"), (step, "nodes")]
+        return [*forces.passes(), (step, "nodes")]

@@ -56,8 +56,9 @@ class ImplicitEuler(Integrator):
         k, c, rest = fields.spring_k, fields.spring_c, fields.spring_rest
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
         forces = Forces(fields, model)
-        node_force, spring_pass = forces.node_force, forces.spring_pass()
-        n_springs = model.n_springs
+        node_force = forces.node_force
+        pre = [p for p in forces.passes() if forces.sizes[p[1]] > 0]  # springs (and the contact grid)
+        pre_funcs, pre_counts = [p[0] for p in pre], [forces.sizes[p[1]] for p in pre]
         has_contact = bool(model.colliders)
         contact_jacobian = make_contact(fields, model.colliders)[2] if has_contact else None
         damped = model.spring_damped
@@ -96,8 +97,9 @@ class ImplicitEuler(Integrator):
                 src = (src0 + s) % 2
                 dst = 1 - src
                 t = t0 + s * h
-                for e in range(n_springs):
-                    spring_pass(e, src, dst, t, h)
+                for p in ti.static(range(len(pre_funcs))):
+                    for e in range(pre_counts[p]):
+                        pre_funcs[p](e, src, dst, t, h)
                 for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
                     x, v = X[src, i], V[src, i]
                     pv[i] = ti.Vector.zero(f, 3)

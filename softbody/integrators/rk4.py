@@ -69,5 +69,4 @@ class RK4(Integrator):
         stages = [stage(-1, 2, 0.0, 0.5, 1.0, True, False), stage(2, 3, 0.5, 0.5, 2.0, False, False),
                   stage(3, 2, 0.5, 1.0, 2.0, False, False), stage(2, -1, 1.0, 0.0, 1.0, False, True)]
         reads = ["src", 2, 3, 2]  # the slot each stage's forces are evaluated at
-        return [p for read, st in zip(reads, stages)
-                for p in ((forces.spring_pass(read, read), "springs"), (st, "nodes"))]
+        return [p for read, st in zip(reads, stages) for p in (*forces.passes(read, read), (st, "nodes"))]

@@ -38,4 +38,4 @@ class SymplecticEuler(Integrator):
             X[dst, i] = x
             V[dst, i] = v
 
-        return [(forces.spring_pass(), "springs"), (step, "nodes")]
+        return [*forces.passes(), (step, "nodes")]

@@ -6,7 +6,7 @@ v + h a, which keeps second order.  a' is kept for the next step (one force eval
 step; the first step's a is computed once before it).
 
 Passes: (1) node-local drift x' and prediction (slot 2 holds the predicted v); (2) springs at
-(x', v_pred); (3) forces on each node, then the velocity update into ``dst``.
+(x', v_pred) (and the contact grid); (3) forces on each node, then the velocity update into ``dst``.
 """
 import numpy as np
 import taichi as ti
@@ -54,7 +54,7 @@ class VelocityVerlet(Integrator):
                 pen_max[i] = ti.max(pen_max[i], pen)
             V[dst, i] = v
 
-        return [(drift, "nodes"), (forces.spring_pass("dst", PRED), "springs"), (kick, "nodes")]
+        return [(drift, "nodes"), *forces.passes("dst", PRED), (kick, "nodes")]
 
     def make_prime(self, fields, model, forces):
         node_force = forces.node_force
@@ -68,4 +68,4 @@ class VelocityVerlet(Integrator):
                 a = inv_m[i] * force
             acc[i] = a
 
-        return [(forces.spring_pass(), "springs"), (prime, "nodes")]
+        return [*forces.passes(), (prime, "nodes")]

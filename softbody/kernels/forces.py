@@ -1,18 +1,20 @@
-"""The total force on one node: springs + gravity + contact.
+"""The total force on one node: springs + gravity + collider contact + node-node contact.
 
-Forces come in two passes (see ``springs``): ``forces.spring_pass(xs, vs)`` evaluates every
-spring at the chosen state slots, then ``forces.node_force(i, x, v, t, h)`` adds node i's share
-to gravity and contact.  An integrator runs a spring pass before every force evaluation.
+Forces come in passes: ``forces.passes(xs, vs)`` evaluates every spring at the chosen state slots
+(and rebuilds the node-node contact grid when a body self-collides), then
+``forces.node_force(i, x, v, t, h)`` sums node i's share with gravity and contact.  An integrator
+runs ``forces.passes`` before every force evaluation.
 """
 import taichi as ti
 
 from ..runtime import real
 from .contact import make_contact
+from .selfcontact import SelfContact
 from .springs import make_springs
 
 
 class Forces:
-    """``spring_pass`` (a pass factory) and ``node_force`` (a ti.func) for one model.
+    """``passes`` (a pass-list factory) and ``node_force`` (a ti.func) for one model.
 
     ``node_force(i, x, v, t, h) -> (force, power, pen)`` on free node i at (x, v): ``power`` is
     the rate of energy loss in node i's share of dampers and friction, ``pen`` its largest
@@ -21,8 +23,18 @@ class Forces:
 
     def __init__(self, fields, model):
         f = real()
-        self.spring_pass, spring_sum = make_springs(fields, model.spring_damped)
-        self.n_springs = model.n_springs
+        spring_pass, spring_sum = make_springs(fields, model.spring_damped)
+        nodes = SelfContact(fields, model)
+        self_contact = nodes.enabled
+        #: loop sizes of the pass kinds
+        self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table, "once": 1}
+
+        def passes(xs="src", vs="src"):
+            """What to run before ``node_force``: the spring pass and, if needed, the contact grid."""
+            grid = nodes.passes(xs, vs) if self_contact else []
+            return [(spring_pass(xs, vs), "springs")] + grid
+
+        self.passes = passes
         has_contact = bool(model.colliders)
         contact_force = make_contact(fields, model.colliders)[0] if has_contact else None
         g = ti.Vector(list(model.gravity), dt=f)
@@ -34,9 +46,15 @@ class Forces:
             force = ti.Vector([sp[0], sp[1], sp[2]]) + g / inv_m[i]
             power = sp[3]
             pen = ti.cast(0.0, f)
-            if ti.static(has_contact):
-                force, p_c, pen = contact_force(i, x, v, force, inv_m[i], h, t)
+            if ti.static(self_contact):
+                f_n, p_n, pen_n = nodes.contact_force(i, x, v)
+                force += f_n
+                power += p_n
+                pen = pen_n
+            if ti.static(has_contact):  # last: friction is capped using every other force
+                force, p_c, pen_c = contact_force(i, x, v, force, inv_m[i], h, t)
                 power += p_c
+                pen = ti.max(pen, pen_c)
             return force, power, pen
 
         self.node_force = node_force
