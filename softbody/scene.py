@@ -275,8 +275,6 @@ class _RigidBase(_Strict):
     restitution: float = _unit("coefficient e", default=0.0, ge=0, le=1)
     friction: float = _unit("Coulomb mu", default=0.5, ge=0)
     fixed: bool = False
-    stiffness: float = _unit("N/m (penalty against soft nodes)", default=1.0e4, gt=0)
-    damping: float = _unit("N s/m (penalty against soft nodes)", default=0.0, ge=0)
 
     @field_validator("orientation")
     @classmethod

@@ -37,7 +37,6 @@ class RigidArrays:
     q0 : (4,) initial orientation, unit quaternion w, x, y, z (local to world)
     restitution, friction : float
     fixed : bool, a fixed body has infinite mass and never moves
-    k, c : penalty stiffness (N/m) and damping (N s/m) against soft nodes
     """
 
     name: str
@@ -52,8 +51,6 @@ class RigidArrays:
     restitution: float
     friction: float
     fixed: bool
-    k: float
-    c: float
 
     @property
     def inv_mass(self) -> float:
@@ -125,8 +122,7 @@ def rigid_arrays(spec) -> RigidArrays:
     return RigidArrays(name=spec.name, kind=kind, p=p, mass=float(mass), inertia=principal_inertia(kind, p, mass),
                        x0=np.asarray(spec.position, float), q0=q / np.linalg.norm(q),
                        v0=np.asarray(spec.velocity, float), w0=np.asarray(spec.angular_velocity, float),
-                       restitution=spec.restitution, friction=spec.friction, fixed=spec.fixed,
-                       k=spec.stiffness, c=spec.damping)
+                       restitution=spec.restitution, friction=spec.friction, fixed=spec.fixed)
 
 
 def build_rigids(scene) -> List[RigidArrays]:
