@@ -4,7 +4,8 @@ For each size it times, in one process and one run:
 
 - ``softbody``: the scene ``examples/benchmark_cloth.toml`` through the real engine (gathered CSR
   forces fused with symplectic Euler, serial or parallel by size), stepping only (no output);
-- ``softbody + colliders``: the same cloth with a sphere and a floor;
+- ``softbody + sphere/floor``: the same cloth with a sphere and a floor;
+- ``softbody + self-collision``: the same cloth with node-node contact on (radius 0.05 m);
 - ``taichi scatter``: a naive Taichi version, one parallel loop over springs with atomic adds and
   one over nodes per substep, as most Taichi cloth demos are written;
 - ``numpy``: a vectorised NumPy version (also the physics check: mean y after 60 frames must agree
@@ -52,9 +53,11 @@ def cloth_arrays(dim: int):
     return x, pairs, rest, pinned
 
 
-def scene_overrides(dim: int, colliders: bool = False) -> List[str]:
+def scene_overrides(dim: int, colliders: bool = False, self_collision: bool = False) -> List[str]:
     size = 0.1 * (dim - 1)
     out = [f"body.cloth.resolution=[{dim}, {dim}]", f"body.cloth.size=[{size}, {size}]"]
+    if self_collision:
+        out += ["body.cloth.self_collision=true", "body.cloth.radius=0.05", "simulation.node_contact_stiffness=1000"]
     if colliders:
         c = size / 2
         out += [f'collider=[{{ name = "ball", shape = "sphere", center = [{c}, {-0.3 * size}, {0.6 * size}], '
@@ -75,14 +78,15 @@ def _timed(step, frames: int, sync):
     return (time.perf_counter() - start) / frames
 
 
-def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES):
+def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
+                   self_collision: bool = False):
     import taichi as ti
 
     from .scene import load_scene
     from .simulation import Simulation
 
     t0 = time.perf_counter()
-    sim = Simulation(load_scene(BENCH_SCENE, scene_overrides(dim, colliders)), arch=arch)
+    sim = Simulation(load_scene(BENCH_SCENE, scene_overrides(dim, colliders, self_collision)), arch=arch)
     setup = time.perf_counter() - t0
     integ, h = sim.integrator, sim.timing.dt
     assert sim.timing.steps_per_frame == SUBSTEPS
@@ -94,7 +98,8 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
 
     spf = _timed(step, frames - 1, ti.sync)
     y = float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
-    name = "softbody + sphere/floor" if colliders else "softbody"
+    name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
+            else "softbody")
     return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames)
 
 
@@ -190,7 +195,8 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
     rows: List[BenchRow] = []
     log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}{'mean y':>10}")
     for dim in sizes:
-        here = [bench_softbody(dim, arch=arch), bench_softbody(dim, colliders=True, arch=arch), bench_scatter(dim)]
+        here = [bench_softbody(dim, arch=arch), bench_softbody(dim, colliders=True, arch=arch),
+                bench_softbody(dim, self_collision=True, arch=arch), bench_scatter(dim)]
         if dim <= numpy_max:
             here.append(bench_numpy(dim))
         for r in here:

@@ -10,8 +10,8 @@ The grid is rebuilt before every force evaluation, in Taichi:
 1. ``clear``: zero the bucket counts (one pass over the table);
 2. ``count``: each node finds its cell and bucket (integer atomics only);
 3. ``place``: a serialized prefix sum and placement, so every bucket lists its nodes in index
-   order and the force sums, gathered by each node over the 27 neighbouring cells, are the same
-   bit for bit serial or parallel.
+   order and the force sums, gathered by each node over the 2 x 2 x 2 cells nearest it (cells are
+   twice the contact distance), are the same bit for bit serial or parallel.
 
 The force on i is computed by i itself and the force on j by j, with exactly negated inputs, so
 pair forces cancel to round-off and momentum is conserved.  Cost grows linearly with the node
@@ -38,7 +38,8 @@ class SelfContact:
         active = group >= 0
         n = model.n_nodes
         self.enabled = bool(active.any())
-        cell = 2.0 * float(model.node_radius[active].max()) if self.enabled else 1.0
+        # cells twice the largest contact distance: a node's contacts lie in the 2 x 2 x 2 cells nearest it
+        cell = 4.0 * float(model.node_radius[active].max()) if self.enabled else 1.0
         table = 1 << int(np.ceil(np.log2(max(2 * int(active.sum()), 16))))
         k_c, c_c = model.node_contact_k, model.node_contact_c
         damped = c_c > 0
@@ -54,6 +55,8 @@ class SelfContact:
         fill = ti.field(ti.i32, shape=table)
         sorted_nodes = ti.field(ti.i32, shape=n)
         sorted_x, sorted_v = (ti.Vector.field(3, f, shape=n) for _ in range(2))  # bucket order: compact reads
+        sorted_cell = ti.Vector.field(3, ti.i32, shape=n)
+        sorted_group = ti.field(ti.i32, shape=n)
         X, V, off, nb, radius_of = fields.node_x, fields.node_v, fields.adj_offset, fields.adj_node, fields.node_radius
 
         @ti.func
@@ -92,6 +95,8 @@ class SelfContact:
                     b = node_bucket[i]
                     if b >= 0:
                         sorted_nodes[fill[b]] = i
+                        sorted_cell[fill[b]] = node_cell[i]
+                        sorted_group[fill[b]] = node_group[i]
                         sorted_x[fill[b]] = X[slot(xs, src, dst), i]
                         sorted_v[fill[b]] = V[slot(vs, src, dst), i]
                         fill[b] += 1
@@ -114,15 +119,18 @@ class SelfContact:
             pen_max = ti.cast(0.0, f)
             gi = node_group[i]
             if gi >= 0:
+                # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer neighbour
                 ci = node_cell[i]
-                for dz, dy, dx in ti.ndrange((-1, 2), (-1, 2), (-1, 2)):
-                    c = ci + ti.Vector([dx, dy, dz])
+                frac = x / cell - ti.cast(ci, f)
+                side = ti.Vector([1 if frac[a] >= 0.5 else -1 for a in ti.static(range(3))])
+                for dz, dy, dx in ti.static(ti.ndrange(2, 2, 2)):
+                    c = ci + ti.Vector([dx * side[0], dy * side[1], dz * side[2]])
                     b = bucket(c)
                     for q in range(start[b], start[b + 1]):
                         j = sorted_nodes[q]
-                        gj = node_group[j]
-                        if j != i and (node_cell[j] == c).all() and ((gi == gj and body_self[gi] == 1)
-                                                                     or (gi != gj and ti.static(body_contact))):
+                        gj = sorted_group[q]
+                        if j != i and (sorted_cell[q] == c).all() and ((gi == gj and body_self[gi] == 1)
+                                                                       or (gi != gj and ti.static(body_contact))):
                             d = x - sorted_x[q]
                             dist = d.norm()
                             pen = radius_of[i] + radius_of[j] - dist
