@@ -50,6 +50,7 @@ class SelfContact:
         body_self.from_numpy(self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))
         node_bucket = ti.field(ti.i32, shape=n)
         node_cell = ti.Vector.field(3, ti.i32, shape=n)
+        node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1
         count = ti.field(ti.i32, shape=table)
         start = ti.field(ti.i32, shape=table + 1)
         fill = ti.field(ti.i32, shape=table)
@@ -59,9 +60,7 @@ class SelfContact:
         sorted_group = ti.field(ti.i32, shape=n)
         X, V, off, nb, radius_of = fields.node_x, fields.node_v, fields.adj_offset, fields.adj_node, fields.node_radius
 
-        @ti.func
-        def cell_of(x):
-            return ti.cast(ti.floor(x / cell), ti.i32)
+        inv_cell = 1.0 / cell
 
         @ti.func
         def bucket(c):
@@ -79,7 +78,11 @@ class SelfContact:
             def count_nodes(i, src, dst, t, h):
                 node_bucket[i] = -1
                 if node_group[i] >= 0:
-                    c = cell_of(X[slot(xs, src, dst), i])
+                    # one multiply and comparisons against exact values: the same cells in every kernel
+                    u = X[slot(xs, src, dst), i] * inv_cell
+                    cf = ti.floor(u)
+                    c = ti.cast(cf, ti.i32)
+                    node_side[i] = ti.Vector([1 if u[a] >= cf[a] + 0.5 else -1 for a in ti.static(range(3))])
                     b = bucket(c)
                     node_cell[i] = c
                     node_bucket[i] = b
@@ -121,8 +124,7 @@ class SelfContact:
             if gi >= 0:
                 # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer neighbour
                 ci = node_cell[i]
-                frac = x / cell - ti.cast(ci, f)
-                side = ti.Vector([1 if frac[a] >= 0.5 else -1 for a in ti.static(range(3))])
+                side = node_side[i]
                 for dz, dy, dx in ti.static(ti.ndrange(2, 2, 2)):
                     c = ci + ti.Vector([dx * side[0], dy * side[1], dz * side[2]])
                     b = bucket(c)
