@@ -89,7 +89,8 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
         resume: bool = False):
     """Run a scene and write its output folder; returns the :class:`~softbody.simulation.RunResult`.
 
-    ``scene`` is a path to a TOML file or a loaded :class:`SceneSpec`; ``out`` defaults to
+    ``scene`` is a path to a TOML file or a loaded :class:`SceneSpec`; ``overrides`` a list of
+    ``"key.path=value"`` strings or a mapping ``{"key.path": value}``; ``out`` defaults to
     ``out/<scene>``.  ``result.summary["out_dir"]`` and ``["pvd"]`` give the paths written.
     ``render`` (a :class:`~softbody.render.RenderOptions`) renders the frames written afterwards,
     whatever the run's status: ``OUT/png/<scene>_<frame>.png`` and ``OUT/<scene>.mp4``.

@@ -455,8 +455,13 @@ def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "
 
     ``simulation.dt=2e-4`` sets a table key; ``body.sheet.stiffness=500`` addresses the body
     named ``sheet`` (``body.0.stiffness`` addresses it by index).  The value is read as a TOML
-    value, falling back to a plain string (``simulation.dt=auto``).
+    value, falling back to a plain string (``simulation.dt=auto``).  A mapping
+    ``{"simulation.dt": 2e-4}`` works too (values as Python numbers, strings, booleans, lists).
     """
+    if isinstance(overrides, typing.Mapping):
+        import json
+
+        overrides = [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
     for item in overrides:
         key, sep, raw = item.partition("=")
         if not sep or not key:
