@@ -38,6 +38,7 @@ class BenchRow:
     setup_s: float
     mean_y: float
     frames: int
+    bytes_per_node: float = float("nan")
 
 
 def cloth_arrays(dim: int):
@@ -100,7 +101,8 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
     y = float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody")
-    return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames)
+    return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
+                    sim.fields.nbytes() / (dim * dim))
 
 
 def bench_numpy(dim: int, frames: int = FRAMES):
@@ -193,7 +195,8 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
 
     runtime.ensure("f32", arch)
     rows: List[BenchRow] = []
-    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}{'mean y':>10}")
+    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}{'mean y':>10}"
+        f"{'B/node':>8}")
     for dim in sizes:
         short = FRAMES if dim <= 64 else 20  # the slow variants get fewer timed frames at large sizes
         here = [bench_softbody(dim, arch=arch), bench_softbody(dim, colliders=True, arch=arch),
@@ -202,7 +205,7 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
             here.append(bench_numpy(dim))
         for r in here:
             log(f"{r.variant:<26}{r.dim:>5}{r.nodes:>9}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
-                f"{r.setup_s:>9.2f}{r.mean_y:>10.4f}")
+                f"{r.setup_s:>9.2f}{r.mean_y:>10.4f}{r.bytes_per_node:>8.0f}")
         base = here[0]
         for r in here[1:]:
             log(f"{'':<5}{r.variant} / softbody: {r.ms_per_frame / base.ms_per_frame:.2f}x time")

@@ -89,6 +89,16 @@ class Fields:
         self.probe_slot.from_numpy(slot)
         self.set_state(model.node_x, model.node_v, 0)
 
+    def nbytes(self) -> int:
+        """Bytes held by these fields (static data, state slots and scratch)."""
+        total = 0
+        for value in list(vars(self).values()) + list(self.scratch.values()) + [s for s in self.col_sdf if s]:
+            if isinstance(value, (ti.Field, ti.MatrixField)):
+                width = value.n * value.m if isinstance(value, ti.MatrixField) else 1
+                size = 8 if value.dtype in (ti.f64, ti.i64) else 4
+                total += int(np.prod(value.shape)) * width * size
+        return total
+
     def set_state(self, x: np.ndarray, v: np.ndarray, buf: int) -> None:
         xs, vs = self.node_x.to_numpy(), self.node_v.to_numpy()
         xs[buf], vs[buf] = x, v  # cast to the field's precision here
