@@ -20,7 +20,7 @@ def __getattr__(name):  # Taichi loads only when a simulation is asked for
         from .runner import run
         return run
     if name == "sweep":
-        from .sweep import sweep
+        from .sweeps import sweep
         return sweep
     raise AttributeError(name)
 

@@ -89,7 +89,7 @@ def main(argv=None) -> int:
 
 def _sweep(args) -> int:
     """Exit 0 when the sweep finished (its rows hold each run's status), 2 on a bad sweep file, 130 if stopped."""
-    from .sweep import SweepError, sweep
+    from .sweeps import SweepError, sweep
 
     try:
         df = sweep(args.sweep, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,

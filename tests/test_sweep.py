@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from softbody.cli import main
-from softbody.sweep import SweepError, load_sweep, sweep
+from softbody.sweeps import SweepError, load_sweep, sweep
 
 SCENE = """
 [simulation]
@@ -226,8 +226,8 @@ def test_bad_plot_option_is_an_error_before_any_run(tmp_path, capsys):
     assert not (tmp_path / "out" / "runs").exists() or not any((tmp_path / "out" / "runs").iterdir())
 
 
-def test_softbody_sweep_is_callable_after_the_package_is_imported():
+def test_softbody_sweep_is_the_function_even_after_the_package_is_imported():
     import softbody
-    import softbody.sweep.execute  # noqa: F401  (binds the package as softbody.sweep)
+    import softbody.sweeps.execute  # noqa: F401  (the package is softbody.sweeps, so no clash)
 
-    assert callable(softbody.sweep) and softbody.sweep.load_sweep is load_sweep
+    assert softbody.sweep is sweep

@@ -11,9 +11,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import sys
 import time
-import types
 from pathlib import Path
 from typing import Iterable, Optional, Union
 
@@ -113,16 +111,6 @@ def sweep(path: Union[str, Path], out: Optional[Union[str, Path]] = None, worker
     for chart in charts:
         plot(df, chart, chart.path(out))
     return df
-
-
-class _CallableModule(types.ModuleType):
-    """Once this package is imported it is the attribute ``softbody.sweep``; calling it runs :func:`sweep`."""
-
-    def __call__(self, *args, **kwargs):
-        return sweep(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
 
 
 class _RunBar:

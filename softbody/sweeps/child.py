@@ -1,4 +1,4 @@
-"""One sweep run in its own process (its own Taichi runtime): ``python -m softbody.sweep.child TASK.json``.
+"""One sweep run in its own process (its own Taichi runtime): ``python -m softbody.sweeps.child TASK.json``.
 
 The task names the scene, the overrides, the output folder and the metrics.  The process runs the
 scene with :func:`softbody.run`, computes the metrics of an ``ok`` run and writes ``result.json``

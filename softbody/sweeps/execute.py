@@ -48,7 +48,7 @@ def execute(task: dict) -> dict:
     write_json(out / "task.json", task)
     start = time.perf_counter()
     with open(out / "log.txt", "w") as log:
-        child = subprocess.Popen([sys.executable, "-m", "softbody.sweep.child", str(out / "task.json")],
+        child = subprocess.Popen([sys.executable, "-m", "softbody.sweeps.child", str(out / "task.json")],
                                  stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         with _running_lock:
             _running[child.pid] = child

@@ -61,7 +61,7 @@ class SweepSpec:
     fixed : list of str
         ``key.path=value`` overrides from ``[set]``, applied to every run before its own.
     metrics : dict
-        Column name -> metric text (see :mod:`softbody.sweep.metrics`).
+        Column name -> metric text (see :mod:`softbody.sweeps.metrics`).
     runs : list of Run
         Every run, in expansion order.
     parameters : list of str
@@ -103,7 +103,7 @@ def load_sweep(path) -> SweepSpec:
 
     Examples
     --------
-    >>> from softbody.sweep import load_sweep
+    >>> from softbody.sweeps import load_sweep
     >>> spec = load_sweep("examples/sweeps/jelly_stiffness_damping.toml")
     >>> len(spec.runs), spec.parameters
     (16, ['body.jelly.stiffness', 'body.jelly.damping'])
