@@ -14,6 +14,8 @@ from .base import Integrator
 @register
 class SymplecticEuler(Integrator):
     name = "symplectic_euler"
+    #: update v before x (symplectic Euler); False gives explicit Euler
+    velocity_first = True
 
     @staticmethod
     def oscillator_step(state, a, zeta):
@@ -25,14 +27,19 @@ class SymplecticEuler(Integrator):
         node_force = forces.node_force
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+        velocity_first = self.velocity_first
 
         @ti.func
         def step(i, src, dst, t, h):
             x, v = X[src, i], V[src, i]
             if inv_m[i] > 0:
                 force, power, pen = node_force(i, x, v, t, h)
-                v += h * inv_m[i] * force
-                x += h * v
+                if ti.static(velocity_first):
+                    v += h * inv_m[i] * force
+                    x += h * v
+                else:
+                    x += h * v
+                    v += h * inv_m[i] * force
                 dissipated[i] += h * power
                 pen_max[i] = ti.max(pen_max[i], pen)
             X[dst, i] = x
