@@ -97,9 +97,9 @@ class ImplicitEuler(Integrator):
                 src = (src0 + s) % 2
                 dst = 1 - src
                 t = t0 + s * h
-                for p in ti.static(range(len(pre_funcs))):
-                    for e in range(pre_counts[p]):
-                        pre_funcs[p](e, src, dst, t, h)
+                for k in ti.static(range(len(pre_funcs))):  # not "p": that is the CG direction field
+                    for e in range(pre_counts[k]):
+                        pre_funcs[k](e, src, dst, t, h)
                 for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
                     x, v = X[src, i], V[src, i]
                     pv[i] = ti.Vector.zero(f, 3)
