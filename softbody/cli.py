@@ -177,6 +177,10 @@ def _run(args) -> int:
     except (SceneError, RenderError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except MemoryError as e:
+        print(f"error: {args.scene}: not enough memory for this scene ({e or 'MemoryError'}); fewer nodes "
+              "(resolution, nodes) would fit", file=sys.stderr)
+        return 2
     s = result.summary
     if result.status != "ok":
         print(f"{'error' if result.status == 'diverged' else 'stopped'}: {result.message}", file=sys.stderr)

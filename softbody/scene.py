@@ -25,6 +25,8 @@ INTEGRATORS = ("explicit_euler", "symplectic_euler", "verlet", "rk4", "implicit_
 CLOTH_PINS = ("corners", "edge_top", "edge_bottom", "edge_left", "edge_right",
               "corner_bottom_left", "corner_bottom_right", "corner_top_left", "corner_top_right")
 ROPE_PINS = ("start", "end")
+#: frames one run may write (duration x frame_rate)
+MAX_FRAMES = 1e5
 
 
 class SceneError(ValueError):
@@ -40,7 +42,7 @@ Vec2 = Annotated[List[float], Field(min_length=2, max_length=2)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
 class SimulationSpec(_Strict):
@@ -72,6 +74,15 @@ class SimulationSpec(_Strict):
         if v is None or v == "step" or (_is_number(v) and v > 0):
             return v
         raise ValueError(f'must be a positive rate in Hz or "step", got {v!r}')
+
+    @model_validator(mode="after")
+    def _frames(self):
+        frames = self.duration * self.frame_rate
+        if frames > MAX_FRAMES:
+            raise _LocatedError("simulation.frame_rate", f"duration x frame_rate = {frames:.3g} frames; at most "
+                                f"{MAX_FRAMES:g} frames a run (each writes a .vtu file per body), got "
+                                f"{self.frame_rate:g} frames per simulated second")
+        return self
 
 
 def _is_number(v) -> bool:

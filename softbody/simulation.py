@@ -23,6 +23,8 @@ from .stability import StabilityEstimate, estimate
 #: substep.  Measured here on the benchmark cloth (16 substeps a frame), serial vs parallel ms/frame:
 #: 1024 nodes 1.97 vs 3.11, 4096 nodes 7.14 vs 7.62, 9216 nodes 15.7 vs 13.3.
 SERIAL_MAX_NODES = 4096
+#: steps one run may take (duration / dt): beyond it a typo in dt or stiffness would run for days
+MAX_STEPS = 1e9
 
 
 class StabilityWarning(UserWarning):
@@ -72,6 +74,9 @@ def plan_timing(scene: SceneSpec, limit: StabilityEstimate, dt=None) -> Timing:
                           f"body {limit.limiting_body!r} node {limit.limiting_node}); the run will likely diverge: "
                           f'use dt <= {limit.dt_limit:.3g} or dt = "auto"', StabilityWarning, stacklevel=2)
     total = max(1, round(sim.duration / dt))
+    if total > MAX_STEPS:
+        raise scene.error("simulation.dt", f"{total:.3g} steps of {dt:.3g} s for duration = {sim.duration:g} s; at most "
+                          f"{MAX_STEPS:g} steps a run: give a larger dt (s), a shorter duration, or softer springs")
     rate = sim.probe_rate
     probe_every = 1 if rate == "step" else spf if rate is None else max(1, round(1.0 / (rate * dt)))
     return Timing(dt=dt, steps_per_frame=spf, total_steps=total, probe_every=probe_every)
@@ -98,8 +103,8 @@ class Watchdog:
     """Stops a run whose state is NaN/Inf or whose nodes move faster than the scene can explain.
 
     The speed bound is 100 times the fastest speed the scene can plausibly reach: initial and
-    collider speeds, free fall across the scene's extent, and the release of all initial
-    elastic energy into the lightest node.  The kinetic energy bound is 100^2 times the energy
+    collider speeds, free fall across the scene's extent (or for the whole duration), and the
+    release of all initial elastic energy into the lightest node.  The kinetic energy bound is 100^2 times the energy
     the scene can plausibly release: initial kinetic and elastic energy, the fall of all free mass
     across the extent and its motion at the fastest collider speed (at least 1 m/s).
     ``penetration()`` (optional) returns each node's deepest collider penetration so far (m);
@@ -113,7 +118,8 @@ class Watchdog:
         pts = [model.node_x] + [c.c0[None] for c in model.colliders]
         extent = float(np.ptp(np.concatenate(pts), axis=0).max()) if model.n_nodes else 1.0
         g = float(np.linalg.norm(model.gravity))
-        speeds = [float(np.abs(model.node_v).max(initial=0.0)), math.sqrt(2 * g * max(extent, 1.0))]
+        fall = g * scene.simulation.duration  # free fall for the whole run
+        speeds = [float(np.abs(model.node_v).max(initial=0.0)), max(math.sqrt(2 * g * max(extent, 1.0)), fall)]
         for c in model.colliders:
             speeds.append(float(np.linalg.norm(c.v) + np.linalg.norm(c.w) * max(extent, 1.0)))
         l = np.linalg.norm(model.node_x[model.spring_ij[:, 0]] - model.node_x[model.spring_ij[:, 1]], axis=1)
@@ -127,7 +133,7 @@ class Watchdog:
         self.node_m = np.where(free, model.node_m, 0.0)
         mass = float(self.node_m.sum())
         col_speed = max(speeds[2:2 + len(model.colliders)], default=0.0)
-        energy = (self.kinetic(model.node_v) + elastic + mass * g * max(extent, 1.0)
+        energy = (self.kinetic(model.node_v) + elastic + mass * g * max(extent, 1.0, 0.5 * fall * fall / max(g, 1e-12))
                   + 0.5 * mass * max(col_speed, 1.0) ** 2)
         self.energy_bound = 1e4 * energy
 

@@ -32,6 +32,8 @@ VOLUME = ("tetra", "hexahedron")
 IGNORED = ("vertex", "line")
 #: relative size below which a cell counts as degenerate (area / L^2, volume / L^3; L the bbox diagonal)
 DEGENERATE = 1e-10
+#: largest vertex coordinate accepted (file units): beyond it spring lengths lose all precision in f32
+MAX_COORDINATE = 1e6
 
 
 class MeshError(SceneError):
@@ -92,6 +94,17 @@ def load_mesh(path) -> Mesh:
     if bad.any():
         raise MeshError(f"{path}: {int(bad.sum())} vertices have non-finite coordinates (NaN or Inf), "
                         f"the first is vertex {int(np.flatnonzero(bad)[0])}")
+    huge = np.abs(points).max(axis=1) > MAX_COORDINATE
+    if huge.any():
+        i = int(np.flatnonzero(huge)[0])
+        raise MeshError(f"{path}: {int(huge.sum())} vertices lie beyond |x| = {MAX_COORDINATE:g} (file units), the "
+                        f"first is vertex {i} at {points[i].tolist()}; scale the file down")
+    for t, c in cells.items():
+        out = (c < 0) | (c >= len(points))
+        if out.any():
+            row = int(np.flatnonzero(out.any(axis=1))[0])
+            raise MeshError(f"{path}: {t} cell {row} uses vertex index {int(c[out][0])} (0-based), out of range "
+                            f"0..{len(points) - 1}")
     unsupported = [t for t in cells if t not in SURFACE + VOLUME + IGNORED]
     if unsupported:
         counts = ", ".join(f"{t} ({len(cells[t])})" for t in unsupported)
