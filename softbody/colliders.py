@@ -47,6 +47,10 @@ class ColliderArrays:
     mu: float  # Coulomb friction coefficient
     sdf: Optional[SdfGrid] = None  # mesh: distance grid in the local frame
     mesh: Optional[Tuple[np.ndarray, np.ndarray]] = None  # mesh: local points (n, 3), triangles (t, 3)
+    response: str = "penalty"  # soft nodes: "penalty" (a force), "impulse" (velocity) or "projection" (position)
+    e: float = 0.0  # impulse response: restitution
+    beta: float = 0.0  # impulse response: Baumgarte rate (1/s) and slop (m), from the scene's [impulse]
+    slop: float = 0.0
 
     @property
     def moving(self) -> bool:
@@ -127,7 +131,10 @@ def collider_arrays(spec, scene=None, where: str = "collider") -> ColliderArrays
         p[0], p[1] = spec.radius, 0.5 * np.linalg.norm(b - a)
     return ColliderArrays(name=spec.name, kind=KINDS[spec.shape], c0=c0, R0=R0, p=p,
                           v=np.asarray(spec.velocity, float), w=np.asarray(spec.angular_velocity, float),
-                          k=spec.stiffness, c=spec.damping, mu=spec.friction, sdf=sdf, mesh=mesh)
+                          k=spec.stiffness, c=spec.damping, mu=spec.friction, sdf=sdf, mesh=mesh,
+                          response=spec.response, e=spec.restitution,
+                          beta=scene.impulse.beta if scene is not None else 0.0,
+                          slop=scene.impulse.slop if scene is not None else 0.0)
 
 
 def _mesh_collider(spec, scene, where: str):

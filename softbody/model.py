@@ -35,6 +35,8 @@ class Model:
     contact_group : (n,) int32 body index of nodes taking part in node-node contact, else -1
     self_collision : (b,) bool per body; body_contact : bool (contact between different bodies)
     node_contact_k, node_contact_c : node-node penalty stiffness (N/m) and damping (N s/m)
+    rigid_contact_k, rigid_contact_c : stiffest and most damped ``[[rigid]]`` penalty contact with
+        soft nodes (N/m, N s/m; 0 without rigid bodies)
     """
 
     bodies: List[BodyArrays]
@@ -60,6 +62,8 @@ class Model:
     body_contact: bool
     node_contact_k: float
     node_contact_c: float
+    rigid_contact_k: float = 0.0
+    rigid_contact_c: float = 0.0
 
     @property
     def n_nodes(self) -> int:
@@ -102,6 +106,8 @@ class Model:
                                                   for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
                    gravity=np.asarray(scene.simulation.gravity, dtype=np.float64),
+                   rigid_contact_k=max((r.stiffness for r in scene.rigid), default=0.0),
+                   rigid_contact_c=max((r.damping for r in scene.rigid), default=0.0),
                    **node_contact(scene, bodies, offset))
 
 

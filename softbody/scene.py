@@ -204,6 +204,8 @@ class _ColliderBase(_Strict):
     friction: float = _unit("Coulomb mu", default=0.0, ge=0)
     velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
     angular_velocity: Vec3 = _unit("rad/s", default=[0.0, 0.0, 0.0])
+    response: Literal["penalty", "impulse", "projection"] = "penalty"
+    restitution: float = _unit("coefficient e (response = \"impulse\")", default=0.0, ge=0, le=1)
 
     @property
     def moving(self) -> bool:
@@ -285,6 +287,8 @@ class _RigidBase(_Strict):
     angular_velocity: Vec3 = _unit("rad/s", default=[0.0, 0.0, 0.0])
     restitution: float = _unit("coefficient e", default=0.0, ge=0, le=1)
     friction: float = _unit("Coulomb mu", default=0.5, ge=0)
+    stiffness: float = _unit("N/m (penalty contact with soft nodes)", default=1.0e4, gt=0)
+    damping: float = _unit("N s/m (penalty contact with soft nodes)", default=0.0, ge=0)
     fixed: bool = False
 
     @field_validator("orientation")

@@ -2,7 +2,7 @@
 
 For node i: K_i = 2 sum_j k_ij + k_contact and C_i = 2 sum_j c_ij + c_contact, so the highest
 frequency of the mesh is bounded by omega_max^2 <= max_i K_i / m_i.  k_contact is the stiffest
-collider (a node is assumed to touch one collider at a time).  Each integrator maps the damping
+collider or rigid body (a node is assumed to touch one at a time).  Each integrator maps the damping
 ratio zeta_i = C_i / (2 sqrt(K_i m_i)) to its stable omega h; the dt limit is the smallest
 omega_h_limit(zeta_i) / omega_i over all free nodes.
 """
@@ -40,9 +40,10 @@ def node_bounds(model: Model):
     for end in (0, 1):
         np.add.at(K, model.spring_ij[:, end], 2 * model.spring_k)
         np.add.at(C, model.spring_ij[:, end], 2 * model.spring_c)
-    if model.colliders:
-        K += max(c.k for c in model.colliders)
-        C += max(c.c for c in model.colliders)
+    penalty = [c for c in model.colliders if c.response == "penalty"]  # impulse and projection add no spring
+    if penalty or model.rigid_contact_k > 0:
+        K += max([c.k for c in penalty] + [model.rigid_contact_k])
+        C += max([c.c for c in penalty] + [model.rigid_contact_c])
     touching = model.contact_group >= 0  # node-node contact: counted as one more contact spring
     K[touching] += model.node_contact_k
     C[touching] += model.node_contact_c

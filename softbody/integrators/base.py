@@ -4,7 +4,8 @@ An integrator is a list of passes.  Each pass is a pair (ti.func ``pass_(i, src,
 kind) run for every i of its kind: "nodes", "springs", "cells" (the contact grid) or "once"; a pass may read anything written by
 an earlier pass of the same step (state slot ``src`` holds the step's start, ``dst`` receives its
 end, slots 2 and up hold stage states).  Every force evaluation is ``forces.passes(...)`` followed
-by a node pass that calls ``forces.node_force``.  The base class runs the passes in one of two ways:
+by a node pass that calls ``forces.node_force``; ``forces.after_step`` follows the integrator's
+passes.  The base class runs the passes in one of two ways:
 
 - serial: one kernel launch advances up to a frame of steps in a serialized loop (cheap
   launches, best for small scenes: ~0.03 ms a launch here against ~0.3 ms for a parallel one);
@@ -85,7 +86,7 @@ class Integrator:
         f = real()
         forces = Forces(fields, model)
         size = forces.sizes
-        passes = [p for p in self.make_passes(fields, model, forces) if size[p[1]] > 0]
+        passes = [p for p in self.make_passes(fields, model, forces) + forces.after_step if size[p[1]] > 0]
         funcs, counts = [p[0] for p in passes], [size[p[1]] for p in passes]
         prime = [p for p in self.make_prime(fields, model, forces) if size[p[1]] > 0]
         prime_funcs, prime_counts = [p[0] for p in prime], [size[p[1]] for p in prime]

@@ -7,6 +7,12 @@ the collider surface (its own velocity v + w x r included).  Friction is regular
 slip: it is capped at the force that would stop the slip within this step, given every other
 force on the node, so a resting node sticks instead of creeping or chattering.
 
+Colliders with ``response = "impulse"`` or ``"projection"`` exert no penalty force; they act after
+the step (``respond``): impulse replaces the normal velocity of a node inside by
+max(-e v_n, beta max(d - slop, 0)) (the Baumgarte push-out of ``[impulse]``) and cuts the
+tangential velocity by Coulomb friction, mu times that normal velocity change; projection moves the
+node back to the surface (d = 0) and leaves its velocity alone.
+
 A mesh collider's phi is the trilinear interpolant of its distance grid (one field per mesh
 collider, ``fields.col_sdf``) and its normal the normalised gradient of that cell's interpolant.
 """
@@ -16,16 +22,64 @@ from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 from ..runtime import real
 
 
+def make_shape_distance():
+    """ti.func ``shape_distance(kind, p, q) -> (phi, n)`` of an analytic shape in its local frame.
+
+    ``kind`` (PLANE, SPHERE, BOX or CAPSULE, a compile-time constant) and ``p`` follow the
+    conventions of :mod:`softbody.colliders`; ``q`` is the point in the shape's frame; ``phi`` is
+    the signed distance and ``n`` the outward unit normal, both in that frame.  Colliders and
+    rigid bodies (:mod:`.rigid_contact`) share it.
+    """
+    f = real()
+
+    @ti.func
+    def shape_distance(kind: ti.template(), p, q):
+        phi = ti.cast(0.0, f)
+        n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+        if ti.static(kind == PLANE):
+            phi = q[1]
+        elif ti.static(kind == SPHERE):
+            r = q.norm()
+            phi = r - p[0]
+            if r > 1e-12:
+                n = q / r
+        elif ti.static(kind == BOX):
+            d = ti.abs(q) - ti.Vector([p[0], p[1], p[2]])
+            s = ti.Vector([1.0 if q[a] >= 0 else -1.0 for a in ti.static(range(3))], dt=f)
+            if d.max() > 0:  # outside: distance to the nearest point of the box
+                dd = ti.max(d, 0.0)
+                phi = dd.norm()
+                n = dd * s / phi
+            else:  # inside: leave through the nearest face
+                phi = d.max()
+                a = 0 if (d[0] >= d[1] and d[0] >= d[2]) else (1 if d[1] >= d[2] else 2)
+                n = ti.Vector([s[0] if a == 0 else 0.0, s[1] if a == 1 else 0.0, s[2] if a == 2 else 0.0], dt=f)
+        elif ti.static(kind == CAPSULE):
+            r = q - ti.Vector([0.0, ti.min(ti.max(q[1], -p[1]), p[1]), 0.0], dt=f)
+            length = r.norm()
+            phi = length - p[0]
+            n = ti.Vector([1.0, 0.0, 0.0], dt=f)
+            if length > 1e-12:
+                n = r / length
+        return phi, n
+
+    return shape_distance
+
+
 def make_contact(fields, colliders):
     """ti.funcs for contact with ``colliders`` (a list of ColliderArrays; kinds and motion are static).
 
-    Returns ``(contact_force, contact_energy, contact_jacobian)``:
+    Returns ``(contact_force, contact_energy, contact_jacobian, respond)``:
     - ``contact_force(i, x, v, f, inv_m, h, t) -> (f', power, pen)``: adds contact and friction
       forces to the force ``f`` already acting on node i, with the damper/friction power and the
       largest penetration;
     - ``contact_energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders;
     - ``contact_jacobian(i, x, v, t) -> (S, D)``: -df/dx and -df/dv of the active normal forces,
-      sum of k n n^T and c n n^T (friction is left explicit), for implicit integrators.
+      sum of k n n^T and c n n^T (friction is left explicit), for implicit integrators;
+    - ``respond(i, x, v, t) -> (x', v', pen)``: the impulse and projection colliders acting on
+      node i at the end of a step (state x, v at time t), with the largest penetration found.
+
+    The first three see only the penalty colliders, ``respond`` only the others.
     """
     f = real()
     kinds = [c.kind for c in colliders]
@@ -37,6 +91,10 @@ def make_contact(fields, colliders):
     radius = fields.node_radius
     grids = fields.col_sdf
     corners = [(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)]
+    penalty = [ci for ci, c in enumerate(colliders) if c.response == "penalty"]
+    responding = [ci for ci, c in enumerate(colliders) if c.response != "penalty"]
+    projecting = [c.response == "projection" for c in colliders]
+    e_beta_slop = [(c.e, c.beta, c.slop) for c in colliders]  # impulse response: compile-time constants
 
     @ti.func
     def rotation(r):
@@ -74,6 +132,8 @@ def make_contact(fields, colliders):
             n = g / g.norm()
         return phi + (u - uc).norm() * p[0], n
 
+    shape_distance = make_shape_distance()
+
     @ti.func
     def geometry(ci: ti.template(), x, t):
         """World signed distance, outward normal and centre of collider ci at time t."""
@@ -83,43 +143,19 @@ def make_contact(fields, colliders):
             c += CV[ci] * t
             R = rotation(CW[ci] * t) @ R
         q = R.transpose() @ (x - c)
-        p = P[ci]
         phi = ti.cast(0.0, f)
         n = ti.Vector([0.0, 1.0, 0.0], dt=f)
-        if ti.static(kinds[ci] == PLANE):
-            phi = q[1]
-        elif ti.static(kinds[ci] == SPHERE):
-            r = q.norm()
-            phi = r - p[0]
-            if r > 1e-12:
-                n = q / r
-        elif ti.static(kinds[ci] == BOX):
-            d = ti.abs(q) - ti.Vector([p[0], p[1], p[2]])
-            s = ti.Vector([1.0 if q[a] >= 0 else -1.0 for a in ti.static(range(3))], dt=f)
-            if d.max() > 0:  # outside: distance to the nearest point of the box
-                dd = ti.max(d, 0.0)
-                phi = dd.norm()
-                n = dd * s / phi
-            else:  # inside: leave through the nearest face
-                phi = d.max()
-                a = 0 if (d[0] >= d[1] and d[0] >= d[2]) else (1 if d[1] >= d[2] else 2)
-                n = ti.Vector([s[0] if a == 0 else 0.0, s[1] if a == 1 else 0.0, s[2] if a == 2 else 0.0], dt=f)
-        elif ti.static(kinds[ci] == CAPSULE):
-            r = q - ti.Vector([0.0, ti.min(ti.max(q[1], -p[1]), p[1]), 0.0], dt=f)
-            length = r.norm()
-            phi = length - p[0]
-            n = ti.Vector([1.0, 0.0, 0.0], dt=f)
-            if length > 1e-12:
-                n = r / length
-        elif ti.static(kinds[ci] == MESH):
-            phi, n = grid_distance(ti.static(grids[ci]), p, q)
+        if ti.static(kinds[ci] == MESH):
+            phi, n = grid_distance(ti.static(grids[ci]), P[ci], q)
+        else:
+            phi, n = shape_distance(kinds[ci], P[ci], q)
         return phi, R @ n, c
 
     @ti.func
     def contact_force(i, x, v, force, inv_m, h, t):
         power = ti.cast(0.0, f)
         pen_max = ti.cast(0.0, f)
-        for ci in ti.static(range(len(colliders))):
+        for ci in ti.static(penalty):
             phi, n, c = geometry(ci, x, t)
             pen = radius[i] - phi
             if pen > 0:
@@ -150,7 +186,7 @@ def make_contact(fields, colliders):
     @ti.func
     def contact_energy(x, r, t):
         e = ti.cast(0.0, f)
-        for ci in ti.static(range(len(colliders))):
+        for ci in ti.static(penalty):
             phi, n, c = geometry(ci, x, t)
             pen = r - phi
             if pen > 0:
@@ -161,7 +197,7 @@ def make_contact(fields, colliders):
     def contact_jacobian(i, x, v, t):
         S = ti.Matrix.zero(f, 3, 3)
         D = ti.Matrix.zero(f, 3, 3)
-        for ci in ti.static(range(len(colliders))):
+        for ci in ti.static(penalty):
             phi, n, c = geometry(ci, x, t)
             pen = radius[i] - phi
             if pen > 0:
@@ -175,4 +211,31 @@ def make_contact(fields, colliders):
                     D += CC[ci] * nn
         return S, D
 
-    return contact_force, contact_energy, contact_jacobian
+    @ti.func
+    def respond(i, x, v, t):
+        pen_max = ti.cast(0.0, f)
+        for ci in ti.static(responding):
+            e, beta, slop = ti.static(e_beta_slop[ci])
+            phi, n, c = geometry(ci, x, t)
+            pen = radius[i] - phi
+            if pen > 0:
+                pen_max = ti.max(pen_max, pen)
+                if ti.static(projecting[ci]):
+                    x += pen * n
+                else:
+                    vc = ti.Vector.zero(f, 3)
+                    if ti.static(moving[ci]):
+                        vc = CV[ci] + CW[ci].cross(x - c)
+                    vrel = v - vc
+                    vn = vrel.dot(n)
+                    target = ti.max(-e * ti.min(vn, 0.0), beta * ti.max(pen - slop, 0.0))
+                    if vn < target:
+                        slip = vrel - vn * n
+                        if ti.static(friction[ci]):
+                            speed = slip.norm()
+                            if speed > 0:
+                                slip *= ti.max(0.0, 1.0 - MU[ci] * (target - vn) / speed)
+                        v = vc + target * n + slip
+        return x, v, pen_max
+
+    return contact_force, contact_energy, contact_jacobian, respond

@@ -1,14 +1,16 @@
-"""The total force on one node: springs + gravity + collider contact + node-node contact.
+"""The total force on one node: springs + gravity + node-node, rigid-body and collider contact.
 
 Forces come in passes: ``forces.passes(xs, vs)`` evaluates every spring at the chosen state slots
 (and rebuilds the node-node contact grid when a body self-collides), then
 ``forces.node_force(i, x, v, t, h)`` sums node i's share with gravity and contact.  An integrator
-runs ``forces.passes`` before every force evaluation.
+runs ``forces.passes`` before every force evaluation, and ``forces.after_step`` (the impulse and
+projection colliders) after its last pass.
 """
 import taichi as ti
 
 from ..runtime import real
 from .contact import make_contact
+from .rigid_contact import make_rigid_contact
 from .selfcontact import SelfContact
 from .springs import make_springs
 
@@ -18,7 +20,10 @@ class Forces:
 
     ``node_force(i, x, v, t, h) -> (force, power, pen)`` on free node i at (x, v): ``power`` is
     the rate of energy loss in node i's share of dampers and friction, ``pen`` its largest
-    collider penetration.  Contact code is compiled only when the scene has colliders.
+    collider penetration.  Contact code is compiled only when the scene has colliders; rigid-body
+    contact (:mod:`.rigid_contact`) only when it has rigid bodies and soft nodes
+    (``fields.rigid.coupled``).  ``after_step`` is a list of (pass, kind) for the end of a step:
+    the colliders with ``response = "impulse"`` or ``"projection"`` (empty when there are none).
     """
 
     def __init__(self, fields, model):
@@ -36,7 +41,10 @@ class Forces:
 
         self.passes = passes
         has_contact = bool(model.colliders)
-        contact_force = make_contact(fields, model.colliders)[0] if has_contact else None
+        contact_force, _, _, respond = make_contact(fields, model.colliders) if has_contact else (None,) * 4
+        rigid = getattr(fields, "rigid", None)
+        coupled = rigid is not None and rigid.coupled
+        rigid_force = make_rigid_contact(fields, rigid) if coupled else None
         g = ti.Vector(list(model.gravity), dt=f)
         inv_m = fields.node_inv_m
 
@@ -51,6 +59,10 @@ class Forces:
                 force += f_n
                 power += p_n
                 pen = pen_n
+            if ti.static(coupled):
+                force, p_r, pen_r = rigid_force(i, x, v, force, inv_m[i], h)
+                power += p_r
+                pen = ti.max(pen, pen_r)
             if ti.static(has_contact):  # last: friction is capped using every other force
                 force, p_c, pen_c = contact_force(i, x, v, force, inv_m[i], h, t)
                 power += p_c
@@ -58,3 +70,16 @@ class Forces:
             return force, power, pen
 
         self.node_force = node_force
+        self.after_step = []
+        if any(c.response != "penalty" for c in model.colliders):
+            X, V, pen_max = fields.node_x, fields.node_v, fields.node_pen_max
+
+            @ti.func
+            def respond_pass(i, src, dst, t, h):
+                if inv_m[i] > 0:
+                    x, v, pen = respond(i, X[dst, i], V[dst, i], t + h)
+                    X[dst, i] = x
+                    V[dst, i] = v
+                    pen_max[i] = ti.max(pen_max[i], pen)
+
+            self.after_step = [(respond_pass, "nodes")]

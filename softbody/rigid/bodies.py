@@ -36,6 +36,7 @@ class RigidArrays:
     x0, v0, w0 : (3,) initial position (m), velocity (m/s), angular velocity (rad/s)
     q0 : (4,) initial orientation, unit quaternion w, x, y, z (local to world)
     restitution, friction : float
+    stiffness, damping : float, penalty k (N/m) and c (N s/m) of contact with soft nodes
     fixed : bool, a fixed body has infinite mass and never moves
     """
 
@@ -51,6 +52,8 @@ class RigidArrays:
     restitution: float
     friction: float
     fixed: bool
+    stiffness: float
+    damping: float
 
     @property
     def inv_mass(self) -> float:
@@ -122,7 +125,8 @@ def rigid_arrays(spec) -> RigidArrays:
     return RigidArrays(name=spec.name, kind=kind, p=p, mass=float(mass), inertia=principal_inertia(kind, p, mass),
                        x0=np.asarray(spec.position, float), q0=q / np.linalg.norm(q),
                        v0=np.asarray(spec.velocity, float), w0=np.asarray(spec.angular_velocity, float),
-                       restitution=spec.restitution, friction=spec.friction, fixed=spec.fixed)
+                       restitution=spec.restitution, friction=spec.friction, fixed=spec.fixed,
+                       stiffness=spec.stiffness, damping=spec.damping)
 
 
 def build_rigids(scene) -> List[RigidArrays]:
