@@ -151,6 +151,10 @@ def read_cells(path: Path):
         raise MeshError(f"{path}: is not a file")
     if path.stat().st_size == 0:
         raise MeshError(f"{path}: empty file")
+    if path.suffix.lower() == ".off":  # meshio 5.3 reads an OFF file without its counts line forever
+        rest = path.read_bytes().split(b"\n")[1:]
+        if not any(line.strip() and not line.strip().startswith(b"#") for line in rest):
+            raise MeshError(f"{path}: truncated OFF file: no line with the vertex, face and edge counts")
     try:
         chatter = io.StringIO()  # meshio prints notes and errors itself; the one-line error is ours
         with warnings.catch_warnings(), contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
