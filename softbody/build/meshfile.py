@@ -151,10 +151,7 @@ def read_cells(path: Path):
         raise MeshError(f"{path}: is not a file")
     if path.stat().st_size == 0:
         raise MeshError(f"{path}: empty file")
-    if path.suffix.lower() == ".off":  # meshio 5.3 reads an OFF file without its counts line forever
-        rest = path.read_bytes().split(b"\n")[1:]
-        if not any(line.strip() and not line.strip().startswith(b"#") for line in rest):
-            raise MeshError(f"{path}: truncated OFF file: no line with the vertex, face and edge counts")
+    _check_header(path)
     try:
         chatter = io.StringIO()  # meshio prints notes and errors itself; the one-line error is ours
         with warnings.catch_warnings(), contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
@@ -171,6 +168,19 @@ def read_cells(path: Path):
         if path.suffix.lower() == ".vtk":
             return _read_pyvista(path)
         raise MeshError(f"{path}: cannot read mesh ({_one_line(e)})") from None
+
+
+def _check_header(path: Path) -> None:
+    """Refuse OFF and PLY files whose header ends early: meshio 5.3 reads them forever (found by fuzzing)."""
+    suffix = path.suffix.lower()
+    if suffix == ".off":
+        rest = path.read_bytes().split(b"\n")[1:]
+        if not any(line.strip() and not line.strip().startswith(b"#") for line in rest):
+            raise MeshError(f"{path}: truncated OFF file: no line with the vertex, face and edge counts")
+    elif suffix == ".ply":
+        head = path.read_bytes().split(b"\n")
+        if not head[0].strip() == b"ply" or not any(line.strip() == b"end_header" for line in head):
+            raise MeshError(f"{path}: truncated or damaged PLY header (no 'ply' line first or no 'end_header')")
 
 
 def _read_pyvista(path: Path):
