@@ -66,6 +66,8 @@ def load(out_dir: Path, scene: SceneSpec) -> Tuple[Dict[str, np.ndarray], dict]:
     if not path.is_file():
         raise CheckpointError(f"{path}: no checkpoint to resume from (write one with --checkpoint-every SECONDS, "
                               "or stop a run with Ctrl-C or SIGTERM)")
+    if not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{path}: damaged checkpoint (not an .npz archive); run without --resume to start over")
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
