@@ -8,11 +8,15 @@ def write_atomic(path: Union[str, Path], data: Union[str, bytes, Callable[[Path]
     """Write ``data`` (text, bytes, or a function that writes a given path) to ``path`` atomically."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    if callable(data):
-        data(tmp)
-    else:
-        with open(tmp, "wb") as fh:
-            fh.write(data.encode() if isinstance(data, str) else data)
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        if callable(data):
+            data(tmp)
+        else:
+            with open(tmp, "wb") as fh:
+                fh.write(data.encode() if isinstance(data, str) else data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # disk full, interrupted: leave the old file and no half-written temporary
+        tmp.unlink(missing_ok=True)
+        raise
