@@ -169,16 +169,13 @@ class BlockSpec(_BodyBase):
         return v
 
 
-class MeshSpec(_BodyBase):
-    type: Literal["mesh"]
+class _MeshFile(_Strict):
+    """A mesh file and how to place it: the keys mesh bodies and mesh colliders share."""
+
     file: str = Field(min_length=1)
     scale: Union[float, Vec3] = 1.0
     translate: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
     rotate: Vec3 = _unit("degrees, x then y then z", default=[0.0, 0.0, 0.0])
-    bend_stiffness: Optional[float] = _unit("N/m", default=None, gt=0)
-    bend_damping: float = _unit("N s/m", default=0.0, ge=0)
-    fill: Optional[Literal["lattice"]] = None
-    resolution: Optional[int] = Field(default=None, ge=2, json_schema_extra={"unit": "lattice nodes along the longest side"})
 
     @field_validator("scale")
     @classmethod
@@ -186,6 +183,14 @@ class MeshSpec(_BodyBase):
         if min(v if isinstance(v, list) else [v]) <= 0:
             raise ValueError(f"must be > 0 (one factor, or [sx, sy, sz]), got {v!r}")
         return v
+
+
+class MeshSpec(_BodyBase, _MeshFile):
+    type: Literal["mesh"]
+    bend_stiffness: Optional[float] = _unit("N/m", default=None, gt=0)
+    bend_damping: float = _unit("N s/m", default=0.0, ge=0)
+    fill: Optional[Literal["lattice"]] = None
+    resolution: Optional[int] = Field(default=None, ge=2, json_schema_extra={"unit": "lattice nodes along the longest side"})
 
     @model_validator(mode="after")
     def _fill(self):
@@ -258,16 +263,11 @@ class CapsuleSpec(_ColliderBase):
         return self
 
 
-class MeshColliderSpec(_ColliderBase):
+class MeshColliderSpec(_ColliderBase, _MeshFile):
     shape: Literal["mesh"]
-    file: str = Field(min_length=1)
-    scale: Union[float, Vec3] = 1.0
-    translate: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
-    rotate: Vec3 = _unit("degrees, x then y then z", default=[0.0, 0.0, 0.0])
     resolution: int = Field(default=64, ge=4, le=512, json_schema_extra={"unit": "grid cells along the longest side"})
     margin: Optional[float] = _unit("m (default: 3 cells + the largest body radius)", default=None, gt=0)
 
-    _scale = field_validator("scale")(MeshSpec._scale.__func__)
 
 
 ColliderSpec = Annotated[Union[PlaneSpec, SphereSpec, BoxSpec, CapsuleSpec, MeshColliderSpec],

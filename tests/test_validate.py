@@ -82,4 +82,6 @@ def test_charts_are_written(report, chart):
     from PIL import Image
 
     img = Image.open(report[2] / f"{chart}.png")
-    assert img.size[0] > 500 and len(set(img.convert("L").getdata())) > 20  # not blank
+    import numpy as np
+
+    assert img.size[0] > 500 and len(np.unique(np.asarray(img.convert("L")))) > 20  # not blank
