@@ -85,6 +85,13 @@ class SimulationSpec(_Strict):
         return self
 
 
+def _nonzero(v, what: str):
+    """``v`` unchanged if it is not the zero vector, else a ValueError naming ``what`` it must be."""
+    if math.sqrt(sum(c * c for c in v)) < 1e-12:
+        raise ValueError(f"must be a non-zero {what}, got {v!r}")
+    return v
+
+
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
@@ -225,9 +232,7 @@ class PlaneSpec(_ColliderBase):
     @field_validator("normal")
     @classmethod
     def _normal(cls, v):
-        if math.sqrt(sum(c * c for c in v)) < 1e-12:
-            raise ValueError(f"must be a non-zero vector, got {v!r}")
-        return v
+        return _nonzero(v, "vector")
 
 
 class SphereSpec(_ColliderBase):
@@ -294,9 +299,7 @@ class _RigidBase(_Strict):
     @field_validator("orientation")
     @classmethod
     def _orientation(cls, v):
-        if math.sqrt(sum(c * c for c in v)) < 1e-12:
-            raise ValueError(f"must be a non-zero quaternion [w, x, y, z] (it is normalised), got {v!r}")
-        return v
+        return _nonzero(v, "quaternion [w, x, y, z] (it is normalised)")
 
     @model_validator(mode="after")
     def _mass(self):
