@@ -158,15 +158,15 @@ class ImplicitEuler(Integrator):
                     record(i, dst, s)
 
         self._run = run
-        self._fields_to_clear = (dv, iterations)
+        self.dv = dv  # the warm start carried from step to step
 
     def reset(self) -> None:
         super().reset()
-        for fld in self._fields_to_clear:  # warm start and counters
+        for fld in (self.dv, self.iterations):  # warm start and counters
             fld.fill(0)
 
     def carried_fields(self) -> dict:
-        return {"dv": self._fields_to_clear[0], "cg_iterations": self.iterations}  # warm start and counters
+        return {"dv": self.dv, "cg_iterations": self.iterations}
 
     def advance(self, steps: int, step0: int, h: float) -> None:
         self._run(steps, self.src, step0 * h, h, self.tolerance, self.max_iterations)
