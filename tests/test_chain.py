@@ -1,7 +1,6 @@
 """VALIDATION.md section 3: static extensions of a hanging spring chain."""
 import numpy as np
 import pytest
-from conftest import simulate
 
 N, M, K, G = 8, 0.05, 50.0, 9.81
 

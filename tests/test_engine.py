@@ -3,7 +3,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import simulate
 
 from softbody.scene import parse_scene
 

@@ -10,7 +10,7 @@ from typing import Callable, Dict
 
 import numpy as np
 
-from ..scene import SceneError, SceneSpec
+from ..scene import SceneSpec
 
 #: spring kinds, recorded per spring for reports
 SPRING_KINDS = ("structural", "shear", "bend", "user", "attach")
