@@ -54,7 +54,7 @@ class ImplicitEuler(Integrator):
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         off, nb, sp = fields.adj_offset, fields.adj_node, fields.adj_spring
         k, c, rest = fields.spring_k, fields.spring_c, fields.spring_rest
-        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+        dissipated = fields.node_dissipated
         forces = Forces(fields, model)
         node_force = forces.node_force
         pre = [p for p in forces.passes() if forces.sizes[p[1]] > 0]  # springs (and the contact grid)
@@ -70,6 +70,8 @@ class ImplicitEuler(Integrator):
             y = ti.Vector.zero(f, 3)
             for q in range(off[i], off[i + 1]):
                 j, e = nb[q], sp[q]
+                if e < 0:  # the signed spring index of Fields.adj_spring
+                    e = ~e
                 d = X[src, i] - X[src, j]
                 length = d.norm()
                 if length > 1e-12:
@@ -106,7 +108,7 @@ class ImplicitEuler(Integrator):
                     Jc[i] = ti.Matrix.zero(f, 3, 3)
                     b[i] = ti.Vector.zero(f, 3)
                     if inv_m[i] > 0:
-                        force, power, pen = node_force(i, x, v, t, h)
+                        force, power = node_force(i, x, v, t, h)
                         pv[i] = v
                         b[i] = h * force
                         if ti.static(has_contact):
@@ -114,7 +116,6 @@ class ImplicitEuler(Integrator):
                             Jc[i] = h * D + h * h * S
                             b[i] -= h * h * (S @ v)
                         dissipated[i] += h * power
-                        pen_max[i] = ti.max(pen_max[i], pen)
                 bb = 0.0
                 rr = 0.0
                 for i in range(n):

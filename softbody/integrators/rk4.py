@@ -32,7 +32,7 @@ class RK4(Integrator):
         node_force = forces.node_force
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
         KX, KV = fields.scratch["kx"], fields.scratch["kv"]
-        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+        dissipated = fields.node_dissipated
 
         def stage(read: int, write: int, dt_eval: float, dt_next: float, weight: float, first: bool, final: bool):
             """Slope at the state in slot ``read`` (time t + dt_eval h); next state x0 + dt_next h k."""
@@ -48,10 +48,9 @@ class RK4(Integrator):
                 x0, v0 = X[src, i], V[src, i]
                 kx, kv = ti.Vector.zero(X.dtype, 3), ti.Vector.zero(X.dtype, 3)
                 if inv_m[i] > 0:
-                    force, power, pen = node_force(i, X[r, i], V[r, i], t + dt_eval * h, h)
+                    force, power = node_force(i, X[r, i], V[r, i], t + dt_eval * h, h)
                     kx, kv = V[r, i], inv_m[i] * force
                     dissipated[i] += h * weight / 6.0 * power
-                    pen_max[i] = ti.max(pen_max[i], pen)
                 if ti.static(first):
                     KX[i], KV[i] = kx, kv
                 elif ti.static(not final):

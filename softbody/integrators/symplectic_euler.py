@@ -26,14 +26,14 @@ class SymplecticEuler(Integrator):
     def make_passes(self, fields, model, forces):
         node_force = forces.node_force
         X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
-        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+        dissipated = fields.node_dissipated
         velocity_first = self.velocity_first
 
         @ti.func
         def step(i, src, dst, t, h):
             x, v = X[src, i], V[src, i]
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, x, v, t, h)
+                force, power = node_force(i, x, v, t, h)
                 if ti.static(velocity_first):
                     v += h * inv_m[i] * force
                     x += h * v
@@ -41,7 +41,6 @@ class SymplecticEuler(Integrator):
                     x += h * v
                     v += h * inv_m[i] * force
                 dissipated[i] += h * power
-                pen_max[i] = ti.max(pen_max[i], pen)
             X[dst, i] = x
             V[dst, i] = v
 

@@ -34,7 +34,7 @@ class VelocityVerlet(Integrator):
     def make_passes(self, fields, model, forces):
         node_force = forces.node_force
         X, V, inv_m, acc = fields.node_x, fields.node_v, fields.node_inv_m, fields.scratch["acc"]
-        pen_max, dissipated = fields.node_pen_max, fields.node_dissipated
+        dissipated = fields.node_dissipated
 
         @ti.func
         def drift(i, src, dst, t, h):
@@ -46,12 +46,11 @@ class VelocityVerlet(Integrator):
         def kick(i, src, dst, t, h):
             v = V[src, i]
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, X[dst, i], V[PRED, i], t + h, h)
+                force, power = node_force(i, X[dst, i], V[PRED, i], t + h, h)
                 a1 = inv_m[i] * force
                 v += 0.5 * h * (acc[i] + a1)
                 acc[i] = a1
                 dissipated[i] += h * power
-                pen_max[i] = ti.max(pen_max[i], pen)
             V[dst, i] = v
 
         return [(drift, "nodes"), *forces.passes("dst", PRED), (kick, "nodes")]
@@ -64,7 +63,7 @@ class VelocityVerlet(Integrator):
         def prime(i, src, dst, t, h):
             a = ti.Vector.zero(X.dtype, 3)
             if inv_m[i] > 0:
-                force, power, pen = node_force(i, X[src, i], V[src, i], t, h)
+                force, power = node_force(i, X[src, i], V[src, i], t, h)
                 a = inv_m[i] * force
             acc[i] = a
 

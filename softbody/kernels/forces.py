@@ -18,9 +18,10 @@ from .springs import make_springs
 class Forces:
     """``passes`` (a pass-list factory) and ``node_force`` (a ti.func) for one model.
 
-    ``node_force(i, x, v, t, h) -> (force, power, pen)`` on free node i at (x, v): ``power`` is
-    the rate of energy loss in node i's share of dampers and friction, ``pen`` its largest
-    collider penetration.  Contact code is compiled only when the scene has colliders; rigid-body
+    ``node_force(i, x, v, t, h) -> (force, power)`` on free node i at (x, v): ``power`` is the
+    rate of energy loss in node i's share of dampers and friction; the deepest penetration
+    (colliders, rigid bodies, other nodes) goes into ``node_pen_max[i]`` (only when the scene
+    has contact).  Contact code is compiled only when the scene has colliders; rigid-body
     contact (:mod:`.rigid_contact`) only when it has rigid bodies and soft nodes
     (``fields.rigid.coupled``).  ``after_step`` is a list of (pass, kind) for the end of a step:
     the colliders with ``response = "impulse"`` or ``"projection"`` (empty when there are none).
@@ -46,12 +47,13 @@ class Forces:
         coupled = rigid is not None and rigid.coupled
         rigid_force = make_rigid_contact(fields, rigid) if coupled else None
         g = ti.Vector(list(model.gravity), dt=f)
-        inv_m = fields.node_inv_m
+        inv_m, mass, pen_max = fields.node_inv_m, fields.node_m, fields.node_pen_max
+        any_contact = self_contact or coupled or has_contact
 
         @ti.func
         def node_force(i, x, v, t, h):
             sp = spring_sum(i)
-            force = ti.Vector([sp[0], sp[1], sp[2]]) + g / inv_m[i]
+            force = ti.Vector([sp[0], sp[1], sp[2]]) + g * mass[i]
             power = sp[3]
             pen = ti.cast(0.0, f)
             if ti.static(self_contact):
@@ -67,12 +69,14 @@ class Forces:
                 force, p_c, pen_c = contact_force(i, x, v, force, inv_m[i], h, t)
                 power += p_c
                 pen = ti.max(pen, pen_c)
-            return force, power, pen
+            if ti.static(any_contact):
+                pen_max[i] = ti.max(pen_max[i], pen)
+            return force, power
 
         self.node_force = node_force
         self.after_step = []
         if any(c.response != "penalty" for c in model.colliders):
-            X, V, pen_max = fields.node_x, fields.node_v, fields.node_pen_max
+            X, V = fields.node_x, fields.node_v
 
             @ti.func
             def respond_pass(i, src, dst, t, h):

@@ -23,7 +23,7 @@ def make_springs(fields, damped: bool):
     f = real()
     X, V = fields.node_x, fields.node_v
     ij, k, c, rest, out = fields.spring_ij, fields.spring_k, fields.spring_c, fields.spring_rest, fields.spring_f
-    off, spring_of, sign = fields.adj_offset, fields.adj_spring, fields.adj_sign
+    off, spring_of = fields.adj_offset, fields.adj_spring
 
     def spring_pass(xs="src", vs="src"):
         @ti.func
@@ -50,8 +50,13 @@ def make_springs(fields, damped: bool):
     def spring_sum(i):
         acc = ti.Vector.zero(f, 4)
         for q in range(off[i], off[i + 1]):
-            r = out[spring_of[q]]
-            acc += ti.Vector([sign[q] * r[0], sign[q] * r[1], sign[q] * r[2], 0.5 * r[3]])
+            e = spring_of[q]
+            if e >= 0:  # node i is the spring's first end
+                r = out[e]
+                acc += ti.Vector([r[0], r[1], r[2], 0.5 * r[3]])
+            else:
+                r = out[~e]
+                acc += ti.Vector([-r[0], -r[1], -r[2], 0.5 * r[3]])
         return acc
 
     return spring_pass, spring_sum
