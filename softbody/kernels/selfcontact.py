@@ -39,7 +39,8 @@ class SelfContact:
         n = model.n_nodes
         self.enabled = bool(active.any())
         # cells twice the largest contact distance: a node's contacts lie in the 2 x 2 x 2 cells nearest it
-        cell = 4.0 * float(model.node_radius[active].max()) if self.enabled else 1.0
+        reach_max = 2.0 * float(model.node_radius[active].max()) if self.enabled else 0.0
+        cell = 2.0 * reach_max if self.enabled else 1.0
         table = 1 << int(np.ceil(np.log2(max(2 * int(active.sum()), 16))))
         k_c, c_c = model.node_contact_k, model.node_contact_c
         damped = c_c > 0
@@ -129,24 +130,29 @@ class SelfContact:
                     c = ci + ti.Vector([dx * side[0], dy * side[1], dz * side[2]])
                     b = bucket(c)
                     for q in range(start[b], start[b + 1]):
-                        j = sorted_nodes[q]
-                        gj = sorted_group[q]
-                        if j != i and (sorted_cell[q] == c).all() and ((gi == gj and body_self[gi] == 1)
-                                                                       or (gi != gj and ti.static(body_contact))):
-                            d = x - sorted_x[q]
-                            dist = d.norm()
-                            pen = radius_of[i] + radius_of[j] - dist
-                            if pen > 0 and dist > 1e-12 and not joined(i, j):
-                                u = d / dist
-                                fn = k_c * pen
-                                if ti.static(damped):
-                                    rate = u.dot(v - sorted_v[q])
-                                    fn -= c_c * rate
-                                    if fn > 0:
-                                        power += 0.5 * c_c * rate * rate
-                                if fn > 0:
-                                    force += fn * u
-                                pen_max = ti.max(pen_max, pen)
+                        d = x - sorted_x[q]
+                        # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first, the
+                        # square root and the row scan of joined() only for pairs that touch
+                        if d.norm_sqr() < reach_max * reach_max:
+                            j = sorted_nodes[q]
+                            gj = sorted_group[q]
+                            if j != i and (sorted_cell[q] == c).all() and (
+                                    (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
+                                reach = radius_of[i] + radius_of[j]
+                                if d.norm_sqr() < reach * reach:
+                                    dist = d.norm()
+                                    pen = reach - dist
+                                    if dist > 1e-12 and not joined(i, j):
+                                        u = d / dist
+                                        fn = k_c * pen
+                                        if ti.static(damped):
+                                            rate = u.dot(v - sorted_v[q])
+                                            fn -= c_c * rate
+                                            if fn > 0:
+                                                power += 0.5 * c_c * rate * rate
+                                        if fn > 0:
+                                            force += fn * u
+                                        pen_max = ti.max(pen_max, pen)
             return force, power, pen_max
 
         self.passes = passes
