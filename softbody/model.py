@@ -27,8 +27,10 @@ class Model:
     body_offset : (b + 1,) int64, nodes of body b are body_offset[b]:body_offset[b + 1]
     node_x, node_v : (n, 3) float64 initial positions and velocities
     node_m : (n,) float64 masses; node_pinned : (n,) bool; node_radius : (n,) float64
-    spring_ij : (s, 2) int64; spring_k, spring_c, spring_rest : (s,) float64
-    adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s,) int64
+    spring_ij : (s, 2) int64, each spring from its lower to its higher node index;
+        spring_k, spring_c, spring_rest : (s,) float64
+    adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s,) int64, rows sorted by
+        neighbour; adj_split : (n,) int64 the first entry of each row whose neighbour is above the node
     colliders : list of ColliderArrays
     probe_node : (p,) int64 global node of each probe; probe_names : list of str
     gravity : (3,) float64
@@ -53,6 +55,7 @@ class Model:
     adj_offset: np.ndarray
     adj_node: np.ndarray
     adj_spring: np.ndarray
+    adj_split: np.ndarray
     colliders: List[ColliderArrays]
     probe_node: np.ndarray
     probe_names: List[str]
@@ -78,9 +81,10 @@ class Model:
         return bool(np.any(self.spring_c > 0))
 
     def locate(self, node: int):
-        """(body name, local node index) of global node ``node``."""
+        """(body name, node index in the user's numbering) of global node ``node``."""
         b = int(np.searchsorted(self.body_offset, node, side="right") - 1)
-        return self.bodies[b].name, int(node - self.body_offset[b])
+        body, local = self.bodies[b], int(node - self.body_offset[b])
+        return body.name, local if body.order is None else int(body.order[local])
 
     @classmethod
     def from_scene(cls, scene: SceneSpec) -> "Model":
@@ -88,21 +92,24 @@ class Model:
         offset = np.cumsum([0] + [b.n_nodes for b in bodies])
         parts = bodies or [_no_nodes()]  # a scene of rigid bodies only
         cat = lambda attr: np.concatenate([getattr(b, attr) for b in parts])  # noqa: E731
-        ij = np.concatenate([b.spring_ij + o for b, o in zip(parts, offset)]).reshape(-1, 2)
+        # lower index first (a spring is symmetric): a node's row then holds the springs it ends, then those it starts
+        ij = np.sort(np.concatenate([b.spring_ij + o for b, o in zip(parts, offset)]).reshape(-1, 2), axis=1)
         n = int(offset[-1])
         adj_offset, adj_node, adj_spring = csr_adjacency(ij, n)
+        adj_split = adj_offset[:-1] + np.bincount(ij[:, 1], minlength=n)
         names = [b.name for b in bodies]
-        probe_node = np.array([offset[names.index(p.body)] + p.node for p in scene.probe], dtype=np.int64)
         for k, p in enumerate(scene.probe):
             size = bodies[names.index(p.body)].n_nodes
             if p.node >= size:
                 raise scene.error(f"probe[{k}].node", f"node {p.node} out of range 0..{size - 1} of body {p.body!r}")
+        probe_node = np.array([offset[names.index(p.body)] + bodies[names.index(p.body)].node(p.node)
+                               for p in scene.probe], dtype=np.int64)
         return cls(bodies=bodies, body_offset=offset, node_x=cat("node_x"), node_v=cat("node_v"),
                    node_m=cat("node_m"), node_pinned=cat("node_pinned"),
                    node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in parts]),
                    spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
                    spring_rest=cat("spring_rest"), adj_offset=adj_offset, adj_node=adj_node,
-                   adj_spring=adj_spring, colliders=[collider_arrays(c, scene, f"collider[{k}]")
+                   adj_spring=adj_spring, adj_split=adj_split, colliders=[collider_arrays(c, scene, f"collider[{k}]")
                                                   for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
                    gravity=np.asarray(scene.simulation.gravity, dtype=np.float64),

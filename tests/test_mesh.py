@@ -188,3 +188,57 @@ def test_committed_meshes_are_small_and_clean():
         assert path.stat().st_size < 1_000_000
         report = load_mesh(path).report
         assert report.boundary_edges == report.non_manifold_edges == 0 and not any(report.degenerate.values())
+
+
+def test_file_meshes_are_simulated_in_spatial_order_and_written_in_file_order(tmp_path):
+    """A mesh whose vertices come shuffled is simulated in Z-order (springs join nodes close in memory),
+    while pins, probes and the output keep the file's numbering."""
+    import meshio as _meshio
+
+    from softbody.model import Model
+    from softbody.scene import load_scene
+
+    points, tets = make_meshes.tet_cube(6)
+    shuffle = np.random.default_rng(1).permutation(len(points))
+    where = np.argsort(shuffle)  # file vertex of original point p: where[p]
+    write(tmp_path / "cube.vtu", points[shuffle], "tetra", where[tets])
+    corner = int(where[np.argmin(points.sum(axis=1))])  # a file index, pinned below
+    probe = int(where[np.argmax(points.sum(axis=1))])
+    (tmp_path / "s.toml").write_text(f"""
+[simulation]
+duration = 0.05
+dt = 1e-4
+frame_rate = 100
+[[body]]
+name = "cube"
+type = "mesh"
+file = "cube.vtu"
+stiffness = 500
+damping = 0.5
+node_mass = 0.01
+pin = [{corner}]
+[[probe]]
+name = "tip"
+body = "cube"
+node = {probe}
+""")
+    model = Model.from_scene(load_scene(tmp_path / "s.toml"))
+    body = model.bodies[0]
+    spread = lambda pairs: np.abs(np.diff(pairs, axis=1)).mean()  # noqa: E731  (mean |i - j| over springs)
+    file_pairs = body.order[model.spring_ij]  # the same springs in the file's numbering ...
+    grid_pairs = shuffle[file_pairs]  # ... and in the unshuffled grid's row order
+    # shuffled file: ~n/3 = 114; the grid's own row order: 31; Z-order: as close as the grid's
+    assert spread(model.spring_ij) < 1.1 * spread(grid_pairs) < 0.4 * spread(file_pairs)
+    assert model.node_pinned.sum() == 1 and model.node_pinned[body.node(corner)]
+    assert model.locate(int(model.probe_node[0])) == ("cube", probe)
+
+    out = tmp_path / "out"
+    r = softbody("run", tmp_path / "s.toml", "--out", out)
+    assert r.returncode == 0, r.stderr
+    frames = sorted((out / "frames").glob("cube_*.vtu"))
+    first, last = _meshio.read(frames[0]), _meshio.read(frames[-1])
+    assert np.allclose(first.points, points[shuffle], atol=1e-6)  # file order, file positions
+    assert np.array_equal(first.cells_dict["tetra"], where[tets])
+    assert np.allclose(last.points[corner], points[shuffle][corner], atol=1e-6)  # the pinned file vertex stayed
+    tip = np.loadtxt(out / "probes.csv", delimiter=",", skiprows=1, usecols=(2, 3, 4))[-1]
+    assert np.allclose(tip, last.points[probe], atol=1e-5)  # the probe follows the file's vertex

@@ -6,7 +6,8 @@ nothing else.  Nothing here imports Taichi.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Dict
+from functools import cached_property
+from typing import Callable, Dict, Optional
 
 import numpy as np
 
@@ -29,8 +30,11 @@ class BodyArrays:
     spring_ij : (s, 2) int64 node indices (local to the body)
     spring_k, spring_c, spring_rest : (s,) float64 stiffness (N/m), damping (N s/m), rest length (m)
     spring_kind : (s,) int8 index into :data:`SPRING_KINDS`
-    cells : dict meshio cell type -> (c, nv) int64 connectivity, for output
+    cells : dict meshio cell type -> (c, nv) int64 connectivity, for output, in the user's numbering
     radius : float contact thickness (m)
+    order : (n,) int64 or None; the user's numbering (file vertices, pins, probes, joints) differs
+        from the simulation's when set: simulation node k is user node ``order[k]`` (see
+        :func:`spatial_order`).  Arrays above are in simulation order, ``cells`` in user order.
     """
 
     name: str
@@ -45,6 +49,22 @@ class BodyArrays:
     spring_kind: np.ndarray
     cells: Dict[str, np.ndarray] = field(default_factory=dict)
     radius: float = 0.0
+    order: Optional[np.ndarray] = None
+
+    def node(self, user: int) -> int:
+        """Simulation index (local to the body) of the user's node ``user``."""
+        return int(user if self.order is None else self.rank[user])
+
+    @cached_property
+    def rank(self) -> np.ndarray:
+        """Inverse of ``order``: ``rank[u]`` is the simulation index of user node u."""
+        rank = np.empty_like(self.order)
+        rank[self.order] = np.arange(len(self.order))
+        return rank
+
+    def user_order(self, a: np.ndarray) -> np.ndarray:
+        """Per-node array ``a`` (simulation order) in the user's node order."""
+        return a if self.order is None else a[self.rank]
 
     @property
     def n_nodes(self) -> int:
@@ -153,10 +173,34 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
             pinned[entry] = True
     v[pinned] = 0.0
 
+    order = spatial_order(x) if out.get("reorder") else None
+    if order is not None:  # neighbours close in memory; everything user-facing keeps the user's numbering
+        rank = np.empty_like(order)
+        rank[order] = np.arange(n)
+        x, v, m, pinned, ij = x[order], v[order], m[order], pinned[order], rank[ij]
+        by_node = np.lexsort((ij.max(axis=1), ij.min(axis=1)))  # the spring pass then walks the nodes in order
+        ij, k, c, rest, kind = ij[by_node], k[by_node], c[by_node], rest[by_node], kind[by_node]
     return BodyArrays(name=spec.name, node_x=x, node_v=v, node_m=m, node_pinned=pinned, spring_ij=ij,
                       spring_k=k, spring_c=c, spring_rest=rest, spring_kind=kind,
                       cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out["cells"].items() if len(cv)},
-                      radius=float(spec.radius))
+                      radius=float(spec.radius), order=order)
+
+
+def spatial_order(x: np.ndarray, bits: int = 10) -> np.ndarray:
+    """Node order along a Z-order (Morton) curve through the bounding box of ``x``.
+
+    Nodes close in space end up close in memory, so a node's springs gather from a few cache
+    lines.  Grid-built bodies (cloth, block, rope) are in row order already and keep it.
+    """
+    if len(x) < 2:
+        return np.arange(len(x))
+    lo, span = x.min(axis=0), float(np.ptp(x, axis=0).max()) or 1.0
+    q = np.clip(((x - lo) / span * ((1 << bits) - 1)).round(), 0, (1 << bits) - 1).astype(np.uint64)
+    code = np.zeros(len(x), dtype=np.uint64)
+    for b in range(bits):
+        for a in range(3):
+            code |= ((q[:, a] >> np.uint64(b)) & np.uint64(1)) << np.uint64(3 * b + a)
+    return np.argsort(code, kind="stable")
 
 
 from . import block, cloth, mesh, points, rope  # noqa: E402,F401  (register the builders)

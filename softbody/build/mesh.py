@@ -12,7 +12,9 @@
   ``attach`` springs to its four nearest lattice nodes.
 
 The file is scaled, then rotated (degrees about x, then y, then z), then translated.  Node i
-< (vertices kept) is vertex i of the cleaned file; lattice nodes follow.  Output cells are the
+< (vertices kept) is vertex i of the cleaned file; lattice nodes follow (this numbering is the
+one of pins, probes, joints and the output; inside, nodes are simulated in Z-order, see
+:func:`softbody.build.spatial_order`).  Output cells are the
 file's kept cells.  Every spring uses the body's stiffness and damping (bend springs their own).
 """
 from __future__ import annotations
@@ -53,7 +55,7 @@ def build_mesh(spec, scene, where):
             x = np.concatenate([x, lattice_x])
     except MeshError as e:
         raise scene.error(f"{where}.file", str(e)) from None
-    return {"x": x, "springs": springs, "cells": mesh.cells}
+    return {"x": x, "springs": springs, "cells": mesh.cells, "reorder": True}
 
 
 def transform(points: np.ndarray, scale, rotate, translate) -> np.ndarray:

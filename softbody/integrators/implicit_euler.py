@@ -70,8 +70,6 @@ class ImplicitEuler(Integrator):
             y = ti.Vector.zero(f, 3)
             for q in range(off[i], off[i + 1]):
                 j, e = nb[q], sp[q]
-                if e < 0:  # the signed spring index of Fields.adj_spring
-                    e = ~e
                 d = X[src, i] - X[src, j]
                 length = d.norm()
                 if length > 1e-12:

@@ -58,7 +58,8 @@ class RunWriter:
         for b, body in enumerate(self.model.bodies):
             sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
             name = f"frames/{body.name}_{index:05d}.vtu"
-            write_vtu(self.out / name, x[sl], body.cells, {"velocity": v[sl], "stretch": stretch[sl]})
+            out = body.user_order  # the user's node numbering (that of body.cells)
+            write_vtu(self.out / name, out(x[sl]), body.cells, {"velocity": out(v[sl]), "stretch": out(stretch[sl])})
             parts.append((name, body.name))
         for c in self.model.colliders:
             if c.moving:

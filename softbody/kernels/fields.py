@@ -20,9 +20,9 @@ class Fields:
         further slots hold an integrator's stage states
     node_inv_m : (n,) inverse mass (0 for pinned nodes); node_m : (n,) mass (kg), for the weight;
         node_radius : (n,) (m)
-    adj_offset : (n + 1,) i32; adj_node : (e,) i32 CSR adjacency (neighbour);
-        adj_spring : (e,) i32 the spring, as e where the node is its first end and ~e (= -1 - e) where
-        it is the second (the sign rides in the index: one load less per entry than a sign array)
+    adj_offset : (n + 1,) i32; adj_node, adj_spring : (e,) i32 CSR adjacency (neighbour, spring),
+        rows sorted by neighbour; adj_split : (n,) i32 the first entry of row i whose neighbour is
+        above i, i.e. where node i is the spring's first end (springs run from lower to higher index)
     spring_ij : Vector(2, i32) (s,); spring_k, spring_c, spring_rest : (s,)
     spring_f : Vector(4) (s,)  force on each spring's first end (xyz) and damper power (w), from
         the latest spring pass
@@ -49,6 +49,7 @@ class Fields:
         self.adj_offset = ti.field(ti.i32, shape=n + 1)
         self.adj_node = ti.field(ti.i32, shape=max(e, 1))
         self.adj_spring = ti.field(ti.i32, shape=max(e, 1))
+        self.adj_split = ti.field(ti.i32, shape=n)
         self.spring_ij = ti.Vector.field(2, dtype=ti.i32, shape=max(s, 1))
         self.spring_k, self.spring_c, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(3))
         self.spring_f = ti.Vector.field(4, dtype=f, shape=max(s, 1))
@@ -70,11 +71,10 @@ class Fields:
         self.node_m.from_numpy(model.node_m.astype(fr))
         self.node_radius.from_numpy(model.node_radius.astype(fr))
         self.adj_offset.from_numpy(model.adj_offset.astype(np.int32))
+        self.adj_split.from_numpy(model.adj_split.astype(np.int32))
         if e:
             self.adj_node.from_numpy(model.adj_node.astype(np.int32))
-            row = np.repeat(np.arange(n), np.diff(model.adj_offset))
-            first = model.spring_ij[model.adj_spring, 0] == row
-            self.adj_spring.from_numpy(np.where(first, model.adj_spring, ~model.adj_spring).astype(np.int32))
+            self.adj_spring.from_numpy(model.adj_spring.astype(np.int32))
             self.spring_ij.from_numpy(model.spring_ij.astype(np.int32))
             for fld, arr in ((self.spring_k, model.spring_k), (self.spring_c, model.spring_c),
                              (self.spring_rest, model.spring_rest)):

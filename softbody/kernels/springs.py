@@ -2,7 +2,9 @@
 
 Spring (i, j) pushes node i with -dir (k (l - l0) + c dir . (v_i - v_j)), dir = (x_i - x_j) / l,
 and node j with the opposite.  The spring pass evaluates each spring once and stores the force
-on its first end; the node pass sums its CSR row with signs in a fixed order.  No float atomics,
+on its first end (the lower node index, see :class:`softbody.model.Model`); the node pass sums
+its CSR row in neighbour order: the springs where it is the second end (negated), then those
+where it is the first (two loops, no sign array, no branch).  No float atomics,
 so results are the same bit for bit serial or parallel; each spring's square root and division
 is done once instead of once per end (1.35x faster on the benchmark cloth than gathering both).
 Damping code is compiled only when some spring is damped.
@@ -23,7 +25,7 @@ def make_springs(fields, damped: bool):
     f = real()
     X, V = fields.node_x, fields.node_v
     ij, k, c, rest, out = fields.spring_ij, fields.spring_k, fields.spring_c, fields.spring_rest, fields.spring_f
-    off, spring_of = fields.adj_offset, fields.adj_spring
+    off, split, spring_of = fields.adj_offset, fields.adj_split, fields.adj_spring
 
     def spring_pass(xs="src", vs="src"):
         @ti.func
@@ -49,14 +51,12 @@ def make_springs(fields, damped: bool):
     @ti.func
     def spring_sum(i):
         acc = ti.Vector.zero(f, 4)
-        for q in range(off[i], off[i + 1]):
-            e = spring_of[q]
-            if e >= 0:  # node i is the spring's first end
-                r = out[e]
-                acc += ti.Vector([r[0], r[1], r[2], 0.5 * r[3]])
-            else:
-                r = out[~e]
-                acc += ti.Vector([-r[0], -r[1], -r[2], 0.5 * r[3]])
+        for q in range(off[i], split[i]):  # node i is the second end: the stored force, negated
+            r = out[spring_of[q]]
+            acc += ti.Vector([-r[0], -r[1], -r[2], 0.5 * r[3]])
+        for q in range(split[i], off[i + 1]):  # node i is the first end
+            r = out[spring_of[q]]
+            acc += ti.Vector([r[0], r[1], r[2], 0.5 * r[3]])
         return acc
 
     return spring_pass, spring_sum

@@ -640,7 +640,7 @@ def _joint_arrays(scene, model, bodies):
                 if e.node >= size:
                     raise scene.error(f"joint[{k}].{end}.node", f"node {e.node} out of range 0..{size - 1} of body "
                                       f"{e.body!r}")
-                i = int(model.body_offset[s] + e.node)
+                i = int(model.body_offset[s] + model.bodies[s].node(e.node))
                 kinds.append(NODE_END)
                 ids.append(i)
                 locals_.append(np.zeros(3))
