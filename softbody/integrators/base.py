@@ -32,6 +32,9 @@ class Integrator:
     scratch = ()
     #: True when no omega h is unstable (then the dt limit is infinite)
     unconditionally_stable = False
+    #: parallel execution: steps per kernel launch (each pass of each step is still its own parallel
+    #: loop; unrolling saves the Python launch, ~25 us a step here)
+    chunk = 4
 
     # ------------------------------------------------------------------ theory (NumPy)
     @staticmethod
@@ -114,13 +117,26 @@ class Integrator:
                     if ti.static(p == last):
                         record(i, 1 - src, s)
 
+        chunk = self.chunk
+
+        @ti.kernel
+        def run_chunk(active: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
+            for c in ti.static(range(chunk)):  # unrolled: every pass of every step a parallel loop, one launch
+                for p in ti.static(range(len(funcs))):
+                    for i in range(active * counts[p]):
+                        src = (src0 + c) % 2
+                        t = t0 + (s0 + c) * h  # the serial kernel's expression, for identical bits
+                        funcs[p](i, src, 1 - src, t, h)
+                        if ti.static(p == last):
+                            record(i, 1 - src, s0 + c)
+
         @ti.kernel
         def run_prime(src: ti.i32, t: f, h: f):
             for p in ti.static(range(len(prime_funcs))):
                 for i in range(prime_counts[p]):
                     prime_funcs[p](i, src, src, t, h)
 
-        self._run_serial, self._run_step, self._run_prime = run_serial, run_step, run_prime
+        self._run_serial, self._run_step, self._run_chunk, self._run_prime = run_serial, run_step, run_chunk, run_prime
 
     def advance(self, steps: int, step0: int, h: float) -> None:
         """Advance ``steps`` steps of size ``h`` starting at step number ``step0``.
@@ -133,7 +149,11 @@ class Integrator:
         if self.serial:
             self._run_serial(steps, self.src, step0 * h, h)
         else:
-            for s in range(steps):
+            s = 0
+            while steps - s >= self.chunk:
+                self._run_chunk(1, (self.src + s) % 2, s, step0 * h, h)
+                s += self.chunk
+            for s in range(s, steps):
                 self._run_step(1, s, (self.src + s) % 2, step0 * h, h)
         self.src = (self.src + steps) % 2
 
@@ -157,6 +177,7 @@ class Integrator:
             self._run_serial(0, self.src, 0.0, 1.0)
         else:
             self._run_step(0, 0, self.src, 0.0, 1.0)
+            self._run_chunk(0, self.src, 0, 0.0, 1.0)
         ti.sync()
 
 
