@@ -22,9 +22,12 @@ def ensure(precision: str = "f32", arch: str = "cpu") -> None:
     if _current == (precision, arch):
         return
     fp = ti.f64 if precision == "f64" else ti.f32
+    # fast_math off: with it LLVM may fuse a * b - c * d into an FMA one way in the serialized kernel
+    # and the other way in the parallel one (seen in node-triangle contact), so the two would not
+    # agree bit for bit; IEEE arithmetic costs nothing measurable on the benchmark cloth
     with contextlib.redirect_stdout(io.StringIO()):
         ti.init(arch=getattr(ti, arch), default_fp=fp, default_ip=ti.i32,
-                offline_cache=True, random_seed=0)
+                offline_cache=True, random_seed=0, fast_math=False)
     _current = (precision, arch)
 
 
