@@ -29,12 +29,16 @@ class Model:
     node_m : (n,) float64 masses; node_pinned : (n,) bool; node_radius : (n,) float64
     spring_ij : (s, 2) int64; spring_k, spring_c, spring_rest : (s,) float64
     adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s,) int64
+    tri_nodes : (t, 3) int64 global nodes of every body's surface triangles (cloth triangles, mesh
+        shell faces; :attr:`BodyArrays.triangles`), for node-triangle contact
     colliders : list of ColliderArrays
     probe_node : (p,) int64 global node of each probe; probe_names : list of str
     gravity : (3,) float64
-    contact_group : (n,) int32 body index of nodes taking part in node-node contact, else -1
+    contact_group : (n,) int32 body index of nodes taking part in node-node and node-triangle
+        contact, else -1
     self_collision : (b,) bool per body; body_contact : bool (contact between different bodies)
-    node_contact_k, node_contact_c : node-node penalty stiffness (N/m) and damping (N s/m)
+    node_contact_k, node_contact_c : node-node and node-triangle penalty stiffness (N/m) and damping
+        (N s/m)
     rigid_contact_k, rigid_contact_c : stiffest and most damped ``[[rigid]]`` penalty contact with
         soft nodes (N/m, N s/m; 0 without rigid bodies)
     """
@@ -53,6 +57,7 @@ class Model:
     adj_offset: np.ndarray
     adj_node: np.ndarray
     adj_spring: np.ndarray
+    tri_nodes: np.ndarray
     colliders: List[ColliderArrays]
     probe_node: np.ndarray
     probe_names: List[str]
@@ -102,8 +107,8 @@ class Model:
                    node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in parts]),
                    spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
                    spring_rest=cat("spring_rest"), adj_offset=adj_offset, adj_node=adj_node,
-                   adj_spring=adj_spring, colliders=[collider_arrays(c, scene, f"collider[{k}]")
-                                                  for k, c in enumerate(scene.collider)],
+                   adj_spring=adj_spring, tri_nodes=np.concatenate([b.triangles + o for b, o in zip(parts, offset)]),
+                   colliders=[collider_arrays(c, scene, f"collider[{k}]") for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
                    gravity=np.asarray(scene.simulation.gravity, dtype=np.float64),
                    rigid_contact_k=max((r.stiffness for r in scene.rigid), default=0.0),

@@ -11,6 +11,7 @@ from typing import Callable, Dict
 import numpy as np
 
 from ..scene import SceneSpec
+from .meshfile import surface_triangles
 
 #: spring kinds, recorded per spring for reports
 SPRING_KINDS = ("structural", "shear", "bend", "user", "attach")
@@ -53,6 +54,12 @@ class BodyArrays:
     @property
     def n_springs(self) -> int:
         return len(self.spring_ij)
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """(t, 3) int64 surface triangles (local node indices) of the output cells, quads split in two
+        (:func:`~softbody.build.meshfile.surface_triangles`); empty for bodies without faces."""
+        return surface_triangles(self.cells)
 
 
 @dataclass

@@ -38,7 +38,8 @@ def build_cloth(spec, scene, where):
                     spec.bend.stiffness, spec.bend.damping, "bend")
 
     q = grid_pairs(nx, ny, 1, 1)[:, 0]  # lower-left corner of each quad
-    tris = np.concatenate([np.stack([q, q + 1, q + nx + 1], 1), np.stack([q, q + nx + 1, q + nx], 1)])
+    # the two triangles of each quad one after the other (node-triangle contact handles them as a pair)
+    tris = np.stack([np.stack([q, q + 1, q + nx + 1], 1), np.stack([q, q + nx + 1, q + nx], 1)], 1).reshape(-1, 3)
     idx = np.arange(nx * ny).reshape(ny, nx)
     pins = {
         "corners": idx[[0, 0, -1, -1], [0, -1, 0, -1]],

@@ -74,12 +74,18 @@ class Mesh:
     report: MeshReport
 
     def triangles(self) -> np.ndarray:
-        """The shell's faces as triangles (quads split along their 0-2 diagonal)."""
-        tris = [self.cells.get("triangle", np.zeros((0, 3), np.int64))]
-        q = self.cells.get("quad")
-        if q is not None:
-            tris += [q[:, [0, 1, 2]], q[:, [0, 2, 3]]]
-        return np.concatenate(tris)
+        """The shell's faces as triangles (see :func:`surface_triangles`)."""
+        return surface_triangles(self.cells)
+
+
+def surface_triangles(cells: Dict[str, np.ndarray]) -> np.ndarray:
+    """(t, 3) int64: the ``triangle`` cells, then each ``quad`` split along its 0-2 diagonal (its two
+    halves one after the other); empty when there are no faces."""
+    tris = [np.asarray(cells.get("triangle", np.zeros((0, 3), np.int64)), dtype=np.int64).reshape(-1, 3)]
+    q = cells.get("quad")
+    if q is not None:
+        tris.append(np.stack([q[:, [0, 1, 2]], q[:, [0, 2, 3]]], axis=1).reshape(-1, 3))
+    return np.concatenate(tris)
 
 
 def load_mesh(path) -> Mesh:
