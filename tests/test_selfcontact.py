@@ -130,3 +130,136 @@ def test_contact_grid_is_deterministic_serial_and_parallel():
     data["simulation"]["execution"] = "parallel"
     _, parallel = run(data)
     assert all(np.array_equal(a, b) for a, b in zip(serial.x, parallel.x))
+
+
+# ---------------------------------------------------------------- node-triangle contact
+def coarse_sheet(name="sheet", pin=("corners",), n=4, size=0.6):
+    """A coarse cloth in the x-z plane at y = 0 (0.2 m between nodes): a thin node slips between its nodes."""
+    return {"type": "cloth", "name": name, "origin": [-size / 2, 0.0, -size / 2], "size": [size, size],
+            "resolution": [n, n], "mass": 0.05, "stiffness": 300.0, "damping": 0.05, "radius": 0.01, "pin": list(pin)}
+
+
+def patch(name, y, centre=(0.03, -0.03), n=5, size=0.08, velocity=(0.0, 0.0, 0.0)):
+    """A small fine cloth (2 cm between nodes) at height y over ``centre`` (x, z), by default over the
+    middle of the coarse sheet's central quad, 4 cm and more from the sheet's nodes."""
+    return {"type": "cloth", "name": name, "origin": [centre[0] - size / 2, y, centre[1] - size / 2],
+            "size": [size, size], "resolution": [n, n], "mass": 0.01, "stiffness": 100.0, "damping": 0.01,
+            "radius": 0.005, "velocity": list(velocity)}
+
+
+def without_triangles(model, b, spec):
+    """Body ``b`` of a built model as a `points` body: the same nodes, springs, masses and pins, no triangles."""
+    body = model.bodies[b]
+    springs = [[int(i), int(j), float(k), float(c), float(r)] for (i, j), k, c, r in
+               zip(body.spring_ij, body.spring_k, body.spring_c, body.spring_rest)]
+    return {"type": "points", "name": body.name, "positions": body.node_x.tolist(), "springs": springs,
+            "masses": body.node_m.tolist(), "pin": np.flatnonzero(body.node_pinned).tolist(), "radius": spec["radius"],
+            "self_collision": spec.get("self_collision", False)}
+
+
+def height_above(points, x, tris):
+    """Height (m) of each point above the sheet of triangles ``tris`` under it (x-z projection); nan off the sheet."""
+    a, b, c = (x[tris[:, k]] for k in range(3))
+    e1, e2 = (b - a)[:, [0, 2]], (c - a)[:, [0, 2]]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    out = np.full(len(points), np.nan)
+    for k, p in enumerate(points):
+        d = p[[0, 2]] - a[:, [0, 2]]
+        wb = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+        wc = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+        wa = 1 - wb - wc
+        inside = np.flatnonzero((wa >= 0) & (wb >= 0) & (wc >= 0))
+        if len(inside):
+            t = inside[0]
+            out[k] = p[1] - (wa[t] * a[t, 1] + wb[t] * b[t, 1] + wc[t] * c[t, 1])
+    return out
+
+
+def drop_on_sheet(falling):
+    """Scene: ``falling`` (a body) dropped onto the coarse pinned sheet, body contact on."""
+    return {"simulation": {"duration": 0.6, "frame_rate": 60, "dt": 2.5e-4, "body_contact": True,
+                           "node_contact_stiffness": 500.0, "node_contact_damping": 0.01},
+            "body": [coarse_sheet(), falling]}
+
+
+def heights(sim, frames, tris):
+    """Per frame, the height of every node of body 1 above the sheet (body 0) of triangles ``tris``."""
+    off = sim.model.body_offset
+    return [height_above(x[off[1]:off[2]], x[off[0]:off[1]], tris) for x in frames.x]
+
+
+# a bead over the middle of a triangle: 9 cm from the sheet's nodes, far beyond the node-node reach of 2 cm
+BEAD = {"type": "points", "name": "bead", "positions": [[0.1 / 3, 0.2, -0.1 / 3]], "mass": 0.002, "radius": 0.01}
+
+
+@pytest.mark.parametrize("falling", [BEAD, patch("patch", 0.15)], ids=["bead", "fine cloth"])
+def test_a_node_cannot_pass_through_a_coarse_triangle(falling):
+    data = drop_on_sheet(falling)
+    sim, frames = run(data)
+    tris = sim.model.bodies[0].triangles
+    above = heights(sim, frames, tris)
+    for h in above:
+        assert np.isfinite(h).all() and h.min() > 0  # over the sheet and above it, every frame
+    assert min(h.min() for h in above) < 0.03  # it came down onto the triangles (from 15-20 cm up)
+    # the check can fail: node-node contact alone (the same sheet as a points body, no triangles) lets it through
+    data["body"][0] = without_triangles(sim.model, 0, data["body"][0])
+    sim_free, free = run(data)
+    assert min(h.min() for h in heights(sim_free, free, tris)) < -0.1
+
+
+def test_node_triangle_contact_conserves_momentum():
+    # a fine patch thrown at a free coarse sheet, out of reach of its nodes, gravity off
+    data = {"simulation": {"duration": 0.5, "frame_rate": 60, "gravity": [0, 0, 0], "body_contact": True,
+                           "node_contact_stiffness": 500.0, "node_contact_damping": 0.02, "precision": "f64"},
+            "body": [coarse_sheet(pin=()), patch("patch", 0.08, velocity=(0.0, -1.0, 0.0))]}
+    sim, frames = run(data)
+    m = sim.model.node_m[:, None]
+    sheet = slice(sim.model.body_offset[0], sim.model.body_offset[1])
+    p0, p1 = (m * frames.v[0]).sum(0), (m * frames.v[-1]).sum(0)
+    assert (m[sheet] * frames.v[-1][sheet]).sum(0)[1] < -0.3 * abs(p0[1])  # they did collide: the sheet was pushed
+    assert np.linalg.norm(p1 - p0) <= 1e-12 * np.linalg.norm(p0)  # to round-off (the pair forces cancel exactly)
+    h = heights(sim, frames, sim.model.bodies[0].triangles)
+    assert all(np.isfinite(q).all() and q.min() > 0 for q in h)
+
+
+def test_node_triangle_contact_is_deterministic_serial_and_parallel():
+    data = drop_on_sheet(patch("patch", 0.1))
+    data["simulation"]["execution"] = "serial"
+    sim, serial = run(data)
+    assert min(h.min() for h in heights(sim, serial, sim.model.bodies[0].triangles)) < 0.03  # they touched
+    data["simulation"]["execution"] = "parallel"
+    _, parallel = run(data)
+    assert all(np.array_equal(a, b) for a, b in zip(serial.x, parallel.x))
+    assert all(np.array_equal(a, b) for a, b in zip(serial.v, parallel.v))
+
+
+def quad_grid_obj(n, size, y, centre, first):
+    """OBJ lines of an n x n grid of quads (n + 1 nodes a side) in the plane at height y; vertices from ``first``."""
+    g = np.linspace(-size / 2, size / 2, n + 1)
+    lines = [f"v {centre[0] + a} {y} {centre[1] + b}" for b in g for a in g]
+    k = lambda i, j: first + j * (n + 1) + i + 1  # noqa: E731  (OBJ counts from 1)
+    lines += [f"f {k(i, j)} {k(i, j + 1)} {k(i + 1, j + 1)} {k(i + 1, j)}" for j in range(n) for i in range(n)]
+    return lines
+
+
+def test_layers_of_a_self_colliding_mesh_shell_never_cross(tmp_path):
+    # one mesh body of two unconnected quad sheets: a coarse one (0.2 m quads) pinned at its corners and a fine
+    # patch (2 cm quads) falling onto the middle of one of its triangles; only self_collision joins them
+    obj = tmp_path / "layers.obj"
+    sheet, patch_ = quad_grid_obj(3, 0.6, 0.0, (0.0, 0.0), 0), quad_grid_obj(4, 0.08, 0.15, (0.03, -0.03), 16)
+    obj.write_text("\n".join(sheet + patch_))
+    spec = {"type": "mesh", "name": "layers", "file": str(obj), "mass": 0.05, "stiffness": 200.0, "damping": 0.02,
+            "radius": 0.008, "self_collision": True, "pin": [0, 3, 12, 15]}
+    data = {"simulation": {"duration": 0.5, "frame_rate": 60, "dt": 2.5e-4, "node_contact_stiffness": 500.0},
+            "body": [spec]}
+    sim, frames = run(data)
+    tris = sim.model.bodies[0].triangles
+    assert len(tris) == 2 * (9 + 16)  # the quads, split
+    sheet_tris = tris[(tris < 16).all(1)]
+    above = [height_above(x[16:], x[:16], sheet_tris) for x in frames.x]
+    for h in above:
+        assert np.isfinite(h).all() and h.min() > 0
+    assert min(h.min() for h in above) < 0.03  # it came down onto the sheet
+    data["body"][0] = without_triangles(sim.model, 0, spec)  # node-node contact alone lets it through
+    _, free = run(data)
+    assert min(height_above(x[16:], x[:16], sheet_tris).min() for x in free.x) < -0.1

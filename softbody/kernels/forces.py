@@ -1,7 +1,7 @@
-"""The total force on one node: springs + gravity + node-node, rigid-body and collider contact.
+"""The total force on one node: springs + gravity + node-node, node-triangle, rigid-body and collider contact.
 
 Forces come in passes: ``forces.passes(xs, vs)`` evaluates every spring at the chosen state slots
-(and rebuilds the node-node contact grid when a body self-collides), then
+(and, when a body self-collides, rebuilds the contact grid and adds up the node-triangle pairs), then
 ``forces.node_force(i, x, v, t, h)`` sums node i's share with gravity and contact.  An integrator
 runs ``forces.passes`` before every force evaluation, and ``forces.after_step`` (the impulse and
 projection colliders) after its last pass.
@@ -13,6 +13,7 @@ from .contact import make_contact
 from .rigid_contact import make_rigid_contact
 from .selfcontact import SelfContact
 from .springs import make_springs
+from .tricontact import TriangleContact
 
 
 class Forces:
@@ -30,13 +31,15 @@ class Forces:
         f = real()
         spring_pass, spring_sum = make_springs(fields, model.spring_damped)
         nodes = SelfContact(fields, model)
-        self_contact = nodes.enabled
+        tris = TriangleContact(fields, model, nodes)
+        self_contact, tri_contact = nodes.enabled, tris.enabled
         #: loop sizes of the pass kinds
-        self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table, "once": 1}
+        self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table,
+                      "triangles": tris.n_groups, "once": 1}
 
         def passes(xs="src", vs="src"):
-            """What to run before ``node_force``: the spring pass and, if needed, the contact grid."""
-            grid = nodes.passes(xs, vs) if self_contact else []
+            """What to run before ``node_force``: the spring pass and, if needed, the contact grid and pairs."""
+            grid = nodes.passes(xs, vs) + tris.passes(xs, vs) if self_contact else []
             return [(spring_pass(xs, vs), "springs")] + grid
 
         self.passes = passes
@@ -59,6 +62,11 @@ class Forces:
                 force += f_n
                 power += p_n
                 pen = pen_n
+            if ti.static(tri_contact):
+                f_t, p_t, pen_t = tris.node_force(i)
+                force += f_t
+                power += p_t
+                pen = ti.max(pen, pen_t)
             if ti.static(coupled):
                 force, p_r, pen_r = rigid_force(i, x, v, force, inv_m[i], h)
                 power += p_r

@@ -15,7 +15,8 @@ The grid is rebuilt before every force evaluation, in Taichi:
 
 The force on i is computed by i itself and the force on j by j, with exactly negated inputs, so
 pair forces cancel to round-off and momentum is conserved.  Cost grows linearly with the node
-count (cell size = the largest contact distance).
+count (cell size = the largest contact distance).  Node-triangle contact (:mod:`.tricontact`)
+searches the same grid.
 """
 import numpy as np
 import taichi as ti
@@ -39,7 +40,8 @@ class SelfContact:
         n = model.n_nodes
         self.enabled = bool(active.any())
         # cells twice the largest contact distance: a node's contacts lie in the 2 x 2 x 2 cells nearest it
-        cell = 4.0 * float(model.node_radius[active].max()) if self.enabled else 1.0
+        self.r_max = float(model.node_radius[active].max()) if self.enabled else 0.25
+        cell = 4.0 * self.r_max
         table = 1 << int(np.ceil(np.log2(max(2 * int(active.sum()), 16))))
         k_c, c_c = model.node_contact_k, model.node_contact_c
         damped = c_c > 0
@@ -152,3 +154,9 @@ class SelfContact:
         self.passes = passes
         self.contact_force = contact_force
         self.table = table
+        # the grid, for node-triangle contact (:mod:`.tricontact`): a node in cell c is listed at
+        # start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)
+        self.cell, self.inv_cell, self.bucket = cell, inv_cell, bucket
+        self.start, self.sorted_nodes, self.sorted_cell = start, sorted_nodes, sorted_cell
+        self.sorted_group, self.sorted_x, self.sorted_v = sorted_group, sorted_x, sorted_v
+        self.node_group, self.body_self = node_group, body_self
