@@ -35,7 +35,8 @@ from ..runtime import real
 
 #: the fixed-point quantum is 2^-QUANTUM_BITS of the penalty force at full depth (k 2 r_max)
 QUANTUM_BITS = 40
-#: per-pair contributions are clamped to this many quanta, so sums stay inside int64
+#: per-pair contributions are clamped to this many quanta (2^20 times the penalty force at full
+#: depth), so that sums stay inside int64 short of a blow-up
 CLAMP = 2.0 ** 60
 
 
