@@ -12,6 +12,7 @@ from typing import Callable, Dict, Optional
 import numpy as np
 
 from ..scene import SceneSpec
+from .meshfile import surface_triangles
 
 #: spring kinds, recorded per spring for reports
 SPRING_KINDS = ("structural", "shear", "bend", "user", "attach")
@@ -73,6 +74,13 @@ class BodyArrays:
     @property
     def n_springs(self) -> int:
         return len(self.spring_ij)
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """(t, 3) int64 surface triangles (local simulation indices) of the output cells, quads split
+        in two (:func:`~softbody.build.meshfile.surface_triangles`); empty for bodies without faces."""
+        tris = surface_triangles(self.cells)
+        return tris if self.order is None else self.rank[tris]
 
 
 @dataclass
