@@ -115,10 +115,6 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     if checkpoint_every is not None and not (checkpoint_every > 0 and math.isfinite(checkpoint_every)):
         raise SceneError(f"--checkpoint-every: must be a positive number of simulated seconds, got {checkpoint_every}")
     sim = Simulation(spec, arch=arch)
-    can_checkpoint = sim.rigid is None and sim.model.n_nodes > 0
-    if (checkpoint_every is not None or resume) and not can_checkpoint:
-        raise SceneError(f"{spec.source}: checkpoints cover soft bodies only, this scene has rigid bodies; "
-                         "run it without --checkpoint-every and --resume")
     meta = None
     if resume:
         arrays, meta = checkpoint.load(out_dir, spec)
@@ -136,7 +132,7 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     try:
         with _StopFlag() as stop:  # a signal during the final checkpoint waits for it too
             result = sim.run(observer=writer, progress=progress, should_stop=stop, checkpoint=saver)
-            if result.status == "interrupted" and can_checkpoint:
+            if result.status == "interrupted":
                 saver.write()
                 result.message += f"; checkpoint at t = {saver.t:.6g} s: continue with --resume"
         if progress is not None:

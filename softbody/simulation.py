@@ -269,26 +269,37 @@ class Simulation:
         """The whole state after the last complete frame, as arrays in the run's precision.
 
         Node x and v of every state slot, the integrator's carried fields (``carried/<name>``),
-        node_pen_max, node_dissipated and the counters (step, frame, the current slot ``src``).
-        :meth:`load_snapshot` of it continues bit for bit.  Rigid bodies are not covered.
+        node_pen_max, node_dissipated, the rigid world's pose, velocities and counters
+        (``rigid/<name>``, :meth:`~softbody.rigid.world.RigidWorld.carried_arrays`) and the
+        counters (step, frame, the current slot ``src``, primed).  :meth:`load_snapshot` of it
+        continues bit for bit.
         """
-        f, it = self.fields, self.integrator
-        arrays = {"node_x": f.node_x.to_numpy(), "node_v": f.node_v.to_numpy(),
-                  "node_pen_max": f.node_pen_max.to_numpy(), "node_dissipated": f.node_dissipated.to_numpy(),
-                  "counters": np.array([self.step, self.frame, it.src, it.primed], dtype=np.int64)}
-        arrays.update({f"carried/{name}": fld.to_numpy() for name, fld in it.carried_fields().items()})
+        it = self.integrator
+        arrays = {"counters": np.array([self.step, self.frame, it.src, it.primed], dtype=np.int64)}
+        arrays.update({name: fld.to_numpy() for name, fld in self._snapshot_fields().items()})
+        if self.rigid is not None:
+            arrays.update(self.rigid.carried_arrays())
         return arrays
 
     def load_snapshot(self, arrays: Dict[str, np.ndarray]) -> None:
         """Restore a :meth:`snapshot`; the next :meth:`run` continues from its step and frame."""
-        f, it = self.fields, self.integrator
-        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
-                  "node_dissipated": f.node_dissipated}
-        fields.update({f"carried/{name}": fld for name, fld in it.carried_fields().items()})
-        for name, fld in fields.items():
+        it = self.integrator
+        for name, fld in self._snapshot_fields().items():
             fld.from_numpy(arrays[name])
+        if self.rigid is not None:
+            self.rigid.load_carried(arrays)
         self.step, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
         it.primed = bool(primed)
+
+    def _snapshot_fields(self) -> dict:
+        """The soft bodies' Taichi fields a snapshot holds, by name (none without soft nodes)."""
+        if not self.model.n_nodes:
+            return {}
+        f = self.fields
+        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
+                  "node_dissipated": f.node_dissipated}
+        fields.update({f"carried/{name}": fld for name, fld in self.integrator.carried_fields().items()})
+        return fields
 
     def summary_base(self) -> dict:
         sim, tm = self.scene.simulation, self.timing
@@ -410,6 +421,7 @@ class _NoNodes:
 
     serial = True
     src = 0
+    primed = False
 
     class _Empty:
         @staticmethod

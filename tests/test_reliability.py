@@ -97,6 +97,107 @@ def test_resume_after_sigterm_is_bit_identical(integrator, tmp_path, capsys, mon
         assert a["cg_iterations"] == b["cg_iterations"] > 0
 
 
+COUPLED = """[simulation]
+duration = 0.2
+frame_rate = 30
+probe_rate = 100
+[impulse]
+iterations = 10
+[[body]]
+name = "c"
+type = "cloth"
+size = [1, 1]
+resolution = [6, 6]
+origin = [-0.5, 0.5, -0.5]
+pin = ["corners"]
+damping = 0.1
+radius = 0.05
+[[collider]]
+name = "floor"
+shape = "plane"
+[[rigid]]
+name = "ball"
+shape = "sphere"
+radius = 0.1
+mass = 0.2
+position = [0.05, 0.72, 0.02]
+velocity = [0, -1, 0]
+stiffness = 2000
+damping = 1
+friction = 0.3
+[[rigid]]
+name = "box"
+shape = "box"
+half_extents = [0.1, 0.1, 0.1]
+position = [0, 0.1, 0.8]
+velocity = [1.5, 0, 0]
+angular_velocity = [0, 4, 0]
+friction = 0.4
+[[rigid]]
+name = "bob"
+shape = "capsule"
+radius = 0.04
+length = 0.1
+position = [-0.5, 0.2, -0.5]
+velocity = [0.6, 0, 0.3]
+[[joint]]
+type = "distance"
+a = { rigid = "bob", point = [0, 0.09, 0] }
+b = { body = "c", node = 0 }
+[[probe]]
+body = "c"
+node = 14
+"""
+
+
+def test_resume_with_rigid_bodies_is_bit_identical(tmp_path, capsys, monkeypatch):
+    """Rigid pose, velocities and contact counters are checkpointed: a cloth, a ball falling into it, a box
+    spinning and sliding on the floor, and a capsule hanging from a cloth corner by a joint."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(COUPLED)
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert cli(capsys, "run", scene, "--out", full, "--quiet")[0] == 0
+    with monkeypatch.context() as m:
+        stop_at_frame(m, 3)
+        rc, err = cli(capsys, "run", scene, "--out", part, "--quiet")
+    assert rc == 130 and "continue with --resume" in err[0], err
+    with np.load(part / "checkpoint.npz") as z:
+        assert {"rigid/x", "rigid/q", "rigid/v", "rigid/w", "rigid/counters", "node_x"} <= set(z.files)
+    assert cli(capsys, "run", scene, "--out", part, "--quiet", "--resume")[0] == 0
+    files = sorted(p.relative_to(full) for p in full.rglob("*") if p.is_file())
+    assert len(files) == 7 * 4 + 6  # 7 frames of cloth, ball, box, bob; the floor, .pvd, 3 tables, summary
+    assert (full / "rigids.csv").is_file() and (full / "s.pvd").is_file()
+    for f in files:
+        if f.name != "summary.json":
+            assert filecmp.cmp(full / f, part / f, shallow=False), f
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (full, part))
+    assert a["steps"] == b["steps"] and a["frames"] == b["frames"] == 7 and b["resumed_from_step"] > 0
+    assert a["rigid_contacts_max"] > 0
+    for key in ("max_penetration", "rigid_contacts_mean", "rigid_contacts_max"):
+        assert a[key] == b[key], key
+
+
+def test_rigid_only_snapshot_continues_bit_for_bit():
+    """Without soft nodes (the box stack, hit by its ball after the snapshot) the snapshot is the rigid state."""
+    from softbody.scene import load_scene
+    from softbody.simulation import Simulation
+
+    sim = Simulation(load_scene(ROOT / "examples" / "box_stack.toml", ["simulation.duration=0.4",
+                                                                         "impulse.iterations=10"]))
+    assert sim.run(should_stop=lambda: sim.frame >= 6).status == "interrupted"
+    snap = sim.snapshot()
+    assert not any(k.startswith("node_") for k in snap)
+    rest = sim.run()  # from frame 6 to the end
+    end = sim.snapshot()
+    sim.load_snapshot(snap)
+    again = sim.run()
+    assert rest.status == again.status == "ok" and rest.summary["frames"] == again.summary["frames"]
+    for name, rows in rest.rigids.items():
+        assert len(rows) >= 6 and np.array_equal(rows, again.rigids[name]), name
+    assert all(np.array_equal(v, sim.snapshot()[k]) for k, v in end.items())
+    assert rest.summary["rigid_contacts_max"] == again.summary["rigid_contacts_max"] > 0
+
+
 def test_checkpoint_every_and_resume_from_it(tmp_path, capsys):
     scene = tmp_path / "s.toml"
     scene.write_text(CLOTH.format(integrator="verlet"))

@@ -2,11 +2,12 @@
 
 ``OUT/checkpoint.npz`` holds the simulation's arrays (:meth:`Simulation.snapshot`: node x and v
 of every state slot in the run's precision, the integrator's carried fields, node_pen_max,
-node_dissipated, step and frame counters) and, under ``meta``, a JSON text with the writer's
-state (the ``.pvd`` entries so far, the byte lengths of ``probes.csv`` and ``energy.csv``), the
-time step and a fingerprint of the scene.  ``OUT/checkpoint.json`` is a readable copy of that
-text.  The ``.npz`` is written to a temporary name and renamed, so a crash leaves the previous
-checkpoint whole; resuming reads only the ``.npz``.
+node_dissipated, the rigid bodies' x, q, v, w and contact counters, step and frame counters)
+and, under ``meta``, a JSON text with the writer's state (the ``.pvd`` entries so far, the byte
+lengths of ``probes.csv``, ``energy.csv`` and ``rigids.csv``), the time step and a fingerprint
+of the scene.  ``OUT/checkpoint.json`` is a readable copy of that text.  The ``.npz`` is written
+to a temporary name and renamed, so a crash leaves the previous checkpoint whole; resuming reads
+only the ``.npz``.
 """
 from __future__ import annotations
 
@@ -80,7 +81,9 @@ def load(out_dir: Path, scene: SceneSpec) -> Tuple[Dict[str, np.ndarray], dict]:
         raise CheckpointError(f"{path}: written for another version of the scene (only simulation.duration may "
                               "change between a run and its resume); run without --resume to start over")
     out = Path(out_dir)
-    for name in ("probes", "energy"):
+    for name in ("probes", "energy", "rigids"):
+        if f"{name}_bytes" not in meta["writer"]:  # rigids.csv: only with rigid bodies
+            continue
         table = out / f"{name}.csv"
         if not table.is_file() or table.stat().st_size < meta["writer"][f"{name}_bytes"]:
             raise CheckpointError(f"{table}: missing or shorter than the checkpoint records; cannot resume")

@@ -28,7 +28,9 @@ class RunWriter:
         self.model = model
         #: the simulation's rigid world (softbody.rigid.world.RigidWorld) or None
         self.rigid = rigid
-        self.rigids = CsvTable(self.out / "rigids.csv", RIGID_COLUMNS) if rigid is not None and rigid.bodies else None
+        self.rigids = None
+        if rigid is not None and rigid.bodies:
+            self.rigids = CsvTable(self.out / "rigids.csv", RIGID_COLUMNS, resume and resume["rigids_bytes"])
         frames = self.out / "frames"
         frames.mkdir(parents=True, exist_ok=True)
         listed = {Path(e[2]).name for e in resume["pvd"]} if resume else set()
@@ -92,8 +94,11 @@ class RunWriter:
 
     def state(self) -> dict:
         """What a resumed run needs to go on writing this folder: the .pvd entries and the CSV lengths."""
-        return {"pvd": [list(e) for e in self.pvd.entries], "probes_bytes": self.probes.size(),
-                "energy_bytes": self.energy.size()}
+        state = {"pvd": [list(e) for e in self.pvd.entries], "probes_bytes": self.probes.size(),
+                 "energy_bytes": self.energy.size()}
+        if self.rigids is not None:
+            state["rigids_bytes"] = self.rigids.size()
+        return state
 
     def probe_rows(self, rows) -> None:
         """Rows (t, probe name, state[6])."""

@@ -24,7 +24,7 @@ then body pairs i < j; points in generation order), so runs repeat bit for bit.
 
 import math
 import time
-from typing import List, Tuple
+from typing import Dict, List, Tuple
 
 import numpy as np
 import taichi as ti
@@ -167,6 +167,26 @@ class RigidWorld:
                 fld.from_numpy(np.array([getattr(b, attr) for b in B], dtype=fr))
             self._export(self.snapshot)
         self.samples: List[Tuple[float, tuple]] = []
+
+    def carried_arrays(self) -> Dict[str, np.ndarray]:
+        """What carries from one step to the next, for checkpoints (run precision), keyed ``rigid/<name>``.
+
+        Pose and velocities (x, q, v, w) and the contact counters of :meth:`stats`.  Nothing else
+        carries: R and I_w follow from q, and every step starts the accumulated impulses
+        (contacts, joints, pseudo velocities) from zero and regenerates its contacts from the pose.
+        """
+        arrays = {f"rigid/{name}": getattr(self, name).to_numpy() for name in ("x", "q", "v", "w")}
+        arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max], dtype=np.int64)
+        return arrays
+
+    def load_carried(self, arrays: Dict[str, np.ndarray]) -> None:
+        """Restore :meth:`carried_arrays`; the next :meth:`advance` continues bit for bit."""
+        for name in ("x", "q", "v", "w"):
+            getattr(self, name).from_numpy(arrays[f"rigid/{name}"])
+        self.steps, self.contacts_total, self.contacts_max = (int(c) for c in arrays["rigid/counters"])
+        if self.nb:
+            self._export(self.snapshot)  # R, I_w and the state snapshot, as the last step left them
+        self.samples = []
 
     # ------------------------------------------------------------------ kernels
     def _build(self):
