@@ -283,9 +283,10 @@ class Simulation:
 
     def load_snapshot(self, arrays: Dict[str, np.ndarray]) -> None:
         """Restore a :meth:`snapshot`; the next :meth:`run` continues from its step and frame."""
+        from .kernels.upload import fill
+
         it = self.integrator
-        for name, fld in self._snapshot_fields().items():
-            fld.from_numpy(arrays[name])
+        fill((fld, arrays[name]) for name, fld in self._snapshot_fields().items())
         if self.rigid is not None:
             self.rigid.load_carried(arrays)
         self.step, self.frame, it.src, primed = (int(c) for c in arrays["counters"])

@@ -1,4 +1,4 @@
-"""Engine properties: pins, determinism, collider geometry, the stability estimate."""
+"""Engine properties: pins, determinism, field filling, collider geometry, the stability estimate."""
 import math
 
 import numpy as np
@@ -55,6 +55,43 @@ def test_serial_and_parallel_are_bit_identical():
     _, again = run_frames(cloth_scene("serial"))
     for a, b, c in zip(serial.x, parallel.x, again.x):
         assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_fill_writes_what_from_numpy_writes():
+    """kernels/upload.py: one kernel for many fields, the values of per-field from_numpy bit for bit."""
+    import taichi as ti
+
+    from softbody import runtime
+    from softbody.kernels.upload import Filler, fill
+
+    runtime.ensure(runtime._current[0] if runtime._current else "f32")
+    rng = np.random.default_rng(3)
+    kinds = [lambda: ti.field(ti.f32, shape=5), lambda: ti.field(ti.f64, shape=4), lambda: ti.field(ti.i32, shape=6),
+             lambda: ti.Vector.field(3, ti.f32, shape=4), lambda: ti.Vector.field(2, ti.i32, shape=3),
+             lambda: ti.Matrix.field(3, 3, ti.f64, shape=2), lambda: ti.Vector.field(3, ti.f32, shape=(2, 5)),
+             lambda: ti.field(ti.f32, shape=(3, 4, 2)), lambda: ti.field(ti.i32, shape=())]
+    ours, theirs = [k() for k in kinds], [k() for k in kinds]
+    arrays = []
+    for f in ours:
+        shape = f.shape + ((f.n,) if isinstance(f, ti.MatrixField) and f.ndim == 1 else
+                           (f.n, f.m) if isinstance(f, ti.MatrixField) else ())
+        a = rng.normal(size=shape) * 1e3  # float64: the f32 fields round it
+        arrays.append(a.astype(np.int32) if f.dtype == ti.i32 else a)
+    fill(zip(ours, arrays))
+    for f, a in zip(theirs, arrays):
+        if f.shape:
+            f.from_numpy(a.astype(f.to_numpy().dtype))
+        else:  # from_numpy takes no 0-D array
+            f[None] = a
+    for a, b in zip(ours, theirs):
+        x, y = a.to_numpy(), b.to_numpy()
+        assert x.dtype == y.dtype and np.array_equal(x, y)
+    again = Filler(ours[:2])  # reused: one kernel, any number of calls
+    for k in range(2):
+        again([np.full(5, k), np.full(4, -k)])
+        assert (ours[0].to_numpy() == k).all() and (ours[1].to_numpy() == -k).all()
+    with pytest.raises(ValueError):
+        again([np.zeros(4), np.zeros(4)])
 
 
 def test_collider_geometry_matches_numpy_reference():

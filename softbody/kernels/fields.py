@@ -9,6 +9,7 @@ import taichi as ti
 
 from ..model import Model
 from ..runtime import np_real, real
+from .upload import fill
 
 
 class Fields:
@@ -62,32 +63,39 @@ class Fields:
         self.probe_slot = ti.field(ti.i32, shape=n)
         self.probe_buf = ti.Vector.field(6, dtype=f, shape=(max(probe_steps, 1), max(len(probed), 1)))
 
+        # one kernel fills them all (kernels/upload.py); from_numpy would compile one per field
+        up = []
+        put = lambda fld, arr: up.append((fld, arr))  # noqa: E731
         fr = np_real()
         inv_m = np.where(model.node_pinned, 0.0, 1.0 / model.node_m)
-        self.node_inv_m.from_numpy(inv_m.astype(fr))
-        self.node_radius.from_numpy(model.node_radius.astype(fr))
-        self.adj_offset.from_numpy(model.adj_offset.astype(np.int32))
+        put(self.node_inv_m, inv_m.astype(fr))
+        put(self.node_radius, model.node_radius.astype(fr))
+        put(self.adj_offset, model.adj_offset.astype(np.int32))
         if e:
-            self.adj_node.from_numpy(model.adj_node.astype(np.int32))
-            self.adj_spring.from_numpy(model.adj_spring.astype(np.int32))
+            put(self.adj_node, model.adj_node.astype(np.int32))
+            put(self.adj_spring, model.adj_spring.astype(np.int32))
             row = np.repeat(np.arange(n), np.diff(model.adj_offset))
-            self.adj_sign.from_numpy(np.where(model.spring_ij[model.adj_spring, 0] == row, 1.0, -1.0).astype(fr))
-            self.spring_ij.from_numpy(model.spring_ij.astype(np.int32))
+            put(self.adj_sign, np.where(model.spring_ij[model.adj_spring, 0] == row, 1.0, -1.0).astype(fr))
+            put(self.spring_ij, model.spring_ij.astype(np.int32))
             for fld, arr in ((self.spring_k, model.spring_k), (self.spring_c, model.spring_c),
                              (self.spring_rest, model.spring_rest)):
-                fld.from_numpy(arr.astype(fr))
+                put(fld, arr.astype(fr))
         if c:
             cols = model.colliders
             for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),
                               (self.col_p, "p"), (self.col_k, "k"), (self.col_c, "c"), (self.col_mu, "mu")):
-                fld.from_numpy(np.array([getattr(col, attr) for col in cols], dtype=fr))
+                put(fld, np.array([getattr(col, attr) for col in cols], dtype=fr))
             for fld, col in zip(self.col_sdf, cols):
                 if fld is not None:
-                    fld.from_numpy(col.sdf.values.astype(fr))
+                    put(fld, col.sdf.values.astype(fr))
         slot = np.full(n, -1, dtype=np.int32)
         slot[probed] = np.arange(len(probed))
-        self.probe_slot.from_numpy(slot)
-        self.set_state(model.node_x, model.node_v, 0)
+        put(self.probe_slot, slot)
+        for fld, state in ((self.node_x, model.node_x), (self.node_v, model.node_v)):
+            full = np.zeros(fld.shape + (3,), dtype=fr)  # set_state(x, v, 0): slot 0, the others 0
+            full[0] = state
+            put(fld, full)
+        fill(up)
 
     def nbytes(self) -> int:
         """Bytes held by these fields (static data, state slots and scratch)."""

@@ -30,6 +30,7 @@ import numpy as np
 import taichi as ti
 
 from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
+from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
 from .bodies import build_rigids
 from .contacts import collide, max_contacts
@@ -83,9 +84,9 @@ class RigidWorld:
         self.body_radius = np.array([b.bounding_radius for b in self.bodies])
         self.dynamic = np.array([not b.fixed for b in self.bodies], dtype=bool)
         self._pairs()
-        self._fields()
+        self._fields()  # the initial state included
         self._build()
-        self.reset()
+        self._after_state()
         self.contact_s = self.solve_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = 0
 
@@ -132,41 +133,57 @@ class RigidWorld:
         self.n_joint_nodes = len(jn)
         self.node_vp = vec(max(n, 1)) if jn else None
         fr = np_real()
+        up = []  # one kernel fills them all (softbody/kernels/upload.py)
         if jn:
-            self.joint_nodes.from_numpy(np.array(jn, dtype=np.int32))
+            up.append((self.joint_nodes, np.array(jn, dtype=np.int32)))
         if self.nb:
             B = self.bodies
-            self.inv_m.from_numpy(np.array([b.inv_mass for b in B], dtype=fr))
-            self.inv_I.from_numpy(np.array([b.inv_inertia for b in B], dtype=fr))
-            self.I.from_numpy(np.array([b.inertia for b in B], dtype=fr))
+            up += [(self.inv_m, np.array([b.inv_mass for b in B], dtype=fr)),
+                   (self.inv_I, np.array([b.inv_inertia for b in B], dtype=fr)),
+                   (self.I, np.array([b.inertia for b in B], dtype=fr))]
         if self.joints:
             kinds, ids, pa, pb, rest = (np.array([j[k] for j in self.joints]) for k in range(5))
-            self.j_kind.from_numpy(kinds.astype(np.int32))
-            self.j_idx.from_numpy(ids.astype(np.int32))
-            self.j_pa.from_numpy(pa.astype(fr))
-            self.j_pb.from_numpy(pb.astype(fr))
-            self.j_rest.from_numpy(rest.astype(fr))
+            up += [(self.j_kind, kinds.astype(np.int32)), (self.j_idx, ids.astype(np.int32)),
+                   (self.j_pa, pa.astype(fr)), (self.j_pb, pb.astype(fr)), (self.j_rest, rest.astype(fr))]
         #: solver settings as fields, so kernels compile once for any value: beta, slop,
         #: restitution threshold, gravity (3); and the iteration count
         self.settings = ti.field(f, shape=6)
-        self.settings.from_numpy(np.array([self.cfg.beta, self.cfg.slop, self.cfg.restitution_threshold,
-                                           *self.model.gravity], dtype=fr))
         self.n_iterations = ti.field(ti.i32, shape=())
-        self.n_iterations[None] = self.cfg.iterations
+        up += [(self.settings, np.array([self.cfg.beta, self.cfg.slop, self.cfg.restitution_threshold,
+                                         *self.model.gravity], dtype=fr)),
+               (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
+        up += list(zip(self._state_fields(), self._initial_state()))
+        fill(up)
+        self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
         self.buf_ab = np.full((cap, 2), -1, dtype=np.int32)
         self.buf_in = np.zeros((cap, CONTACT_COLUMNS), dtype=fr)
         #: the state after the last step (read without a download): see STATE_COLUMNS
         self.snapshot = np.zeros((nb, STATE_COLUMNS), dtype=fr)
 
+    def _state_fields(self):
+        return self.x, self.q, self.v, self.w
+
+    def _initial_state(self):
+        """x, q, v, w of every body at t = 0 (zeros for a world of joints only)."""
+        if not self.nb:
+            return [np.zeros(fld.shape + (fld.n,)) for fld in self._state_fields()]
+        return [np.array([getattr(b, a) for b in self.bodies]) for a in ("x0", "q0", "v0", "w0")]
+
+    def _set_state(self, arrays) -> None:
+        """Write x, q, v, w (one kernel, compiled on first use) and what follows from them."""
+        if self._fill_state is None:
+            self._fill_state = Filler(self._state_fields())
+        self._fill_state(arrays)
+        self._after_state()
+
+    def _after_state(self) -> None:
+        if self.nb:
+            self._export(self.snapshot)  # R, I_w and the state snapshot
+        self.samples: List[Tuple[float, tuple]] = []
+
     def reset(self) -> None:
         """Back to the initial state."""
-        if self.nb:
-            fr = np_real()
-            B = self.bodies
-            for fld, attr in ((self.x, "x0"), (self.v, "v0"), (self.w, "w0"), (self.q, "q0")):
-                fld.from_numpy(np.array([getattr(b, attr) for b in B], dtype=fr))
-            self._export(self.snapshot)
-        self.samples: List[Tuple[float, tuple]] = []
+        self._set_state(self._initial_state())
 
     def carried_arrays(self) -> Dict[str, np.ndarray]:
         """What carries from one step to the next, for checkpoints (run precision), keyed ``rigid/<name>``.
@@ -181,12 +198,8 @@ class RigidWorld:
 
     def load_carried(self, arrays: Dict[str, np.ndarray]) -> None:
         """Restore :meth:`carried_arrays`; the next :meth:`advance` continues bit for bit."""
-        for name in ("x", "q", "v", "w"):
-            getattr(self, name).from_numpy(arrays[f"rigid/{name}"])
+        self._set_state([arrays[f"rigid/{name}"] for name in ("x", "q", "v", "w")])
         self.steps, self.contacts_total, self.contacts_max = (int(c) for c in arrays["rigid/counters"])
-        if self.nb:
-            self._export(self.snapshot)  # R, I_w and the state snapshot, as the last step left them
-        self.samples = []
 
     # ------------------------------------------------------------------ kernels
     def _build(self):
