@@ -98,6 +98,10 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     interrupt always does (:mod:`softbody.io.checkpoint`); ``resume`` continues from it, giving the
     frames and tables of an uninterrupted run.  A folder that cannot be written, at any point, is
     a :class:`SceneError`; the ``.pvd`` then still lists only the frames completed before.
+    Unless another :class:`~softbody.simulation.Simulation` is alive, the run starts from a fresh
+    Taichi runtime, as ``softbody run`` in a process of its own does: Taichi fields made before
+    in this process are freed, and kernels compiled before for a scene of the same structure are
+    loaded from Taichi's offline cache instead of compiled again.
 
     Examples
     --------
@@ -114,7 +118,7 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     out_dir = Path(out) if out is not None else default_out_dir(spec)
     if checkpoint_every is not None and not (checkpoint_every > 0 and math.isfinite(checkpoint_every)):
         raise SceneError(f"--checkpoint-every: must be a positive number of simulated seconds, got {checkpoint_every}")
-    sim = Simulation(spec, arch=arch)
+    sim = Simulation(spec, arch=arch, fresh_runtime=True)
     meta = None
     if resume:
         arrays, meta = checkpoint.load(out_dir, spec)

@@ -13,13 +13,14 @@ ARCHS = ("cpu", "cuda", "vulkan")
 _current = None
 
 
-def ensure(precision: str = "f32", arch: str = "cpu") -> None:
+def ensure(precision: str = "f32", arch: str = "cpu", fresh: bool = False) -> None:
     """Initialise Taichi for ``precision`` ("f32" | "f64") and ``arch``, re-initialising on change.
 
+    ``fresh`` re-initialises even without a change: the runtime a new process would start with.
     Re-initialising frees every field made before, so run one simulation at a time per process.
     """
     global _current
-    if _current == (precision, arch):
+    if _current == (precision, arch) and not fresh:
         return
     fp = ti.f64 if precision == "f64" else ti.f32
     with contextlib.redirect_stdout(io.StringIO()):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable, Dict, Optional
 
@@ -187,6 +188,10 @@ class Watchdog:
                 f"{need:.3g} N/m (stiffest now {stiffest:.3g} N/m), with dt = \"auto\" to follow the new limit")
 
 
+#: the Simulations alive: while one is, no other may re-initialise Taichi (that would free its fields)
+_LIVE: "weakref.WeakSet[Simulation]" = weakref.WeakSet()
+
+
 class Simulation:
     """One scene, ready to run.
 
@@ -196,6 +201,12 @@ class Simulation:
         A validated scene (:func:`softbody.load_scene`).
     arch : str
         Taichi back end, "cpu" (default and tested), "cuda" or "vulkan".
+    fresh_runtime : bool
+        Start from a fresh Taichi runtime, as a process of its own would, unless another
+        Simulation is still alive (what :func:`softbody.run` does).  Fields made before are
+        freed, and kernels that compiled before for a scene of the same structure (in this
+        process or an earlier one) come from Taichi's offline cache, because a fresh runtime
+        numbers the fields the same way again.
 
     Examples
     --------
@@ -206,7 +217,7 @@ class Simulation:
     'ok'
     """
 
-    def __init__(self, scene: SceneSpec, arch: str = "cpu"):
+    def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):
         t0 = time.perf_counter()
         self.scene = scene
         self.model = Model.from_scene(scene)
@@ -217,7 +228,8 @@ class Simulation:
         cls = integrators.get(sim.integrator)
         self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
         self.timing = plan_timing(scene, self.stability)
-        runtime.ensure(sim.precision, arch)
+        runtime.ensure(sim.precision, arch, fresh=fresh_runtime and not _LIVE)
+        _LIVE.add(self)
         from .kernels.energy import make_energy_kernel
         from .kernels.fields import Fields
 

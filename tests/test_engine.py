@@ -1,4 +1,4 @@
-"""Engine properties: pins, determinism, field filling, collider geometry, the stability estimate."""
+"""Engine properties: pins, determinism, field filling, the fresh runtime, collider geometry, the stability estimate."""
 import math
 
 import numpy as np
@@ -92,6 +92,33 @@ def test_fill_writes_what_from_numpy_writes():
         assert (ours[0].to_numpy() == k).all() and (ours[1].to_numpy() == -k).all()
     with pytest.raises(ValueError):
         again([np.zeros(4), np.zeros(4)])
+
+
+def test_a_fresh_runtime_waits_for_the_live_simulations():
+    """Simulation(fresh_runtime=True) re-initialises Taichi only when no other Simulation is alive."""
+    import gc
+
+    from taichi.lang import impl
+
+    from softbody.simulation import Simulation
+
+    scene = parse_scene({"simulation": {"duration": 0.05},
+                         "body": [{"type": "rope", "name": "r", "start": [0, 1, 0], "end": [1, 1, 0], "nodes": 5,
+                                   "pin": ["start"]}], "probe": [{"body": "r", "node": 4}]})
+    first = Simulation(scene)
+    expected = first.run().probes
+    runtime = impl.get_runtime()
+    second = Simulation(scene, fresh_runtime=True)
+    assert impl.get_runtime() is runtime  # first is alive: its fields stay
+    first.restart()
+    again = first.run().probes
+    assert all(np.array_equal(again[k], expected[k]) for k in expected)
+    del first, second
+    gc.collect()
+    third = Simulation(scene, fresh_runtime=True)
+    assert impl.get_runtime() is not runtime  # nothing alive: a fresh runtime, the same results
+    result = third.run().probes
+    assert all(np.array_equal(result[k], expected[k]) for k in expected)
 
 
 def test_collider_geometry_matches_numpy_reference():
