@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable, Dict, Optional
 
@@ -187,6 +188,10 @@ class Watchdog:
                 f"{need:.3g} N/m (stiffest now {stiffest:.3g} N/m), with dt = \"auto\" to follow the new limit")
 
 
+#: the Simulations alive: while one is, no other may re-initialise Taichi (that would free its fields)
+_LIVE: "weakref.WeakSet[Simulation]" = weakref.WeakSet()
+
+
 class Simulation:
     """One scene, ready to run.
 
@@ -196,6 +201,12 @@ class Simulation:
         A validated scene (:func:`softbody.load_scene`).
     arch : str
         Taichi back end, "cpu" (default and tested), "cuda" or "vulkan".
+    fresh_runtime : bool
+        Start from a fresh Taichi runtime, as a process of its own would, unless another
+        Simulation is still alive (what :func:`softbody.run` does).  Fields made before are
+        freed, and kernels that compiled before for a scene of the same structure (in this
+        process or an earlier one) come from Taichi's offline cache, because a fresh runtime
+        numbers the fields the same way again.
 
     Examples
     --------
@@ -206,7 +217,7 @@ class Simulation:
     'ok'
     """
 
-    def __init__(self, scene: SceneSpec, arch: str = "cpu"):
+    def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):
         t0 = time.perf_counter()
         self.scene = scene
         self.model = Model.from_scene(scene)
@@ -217,7 +228,8 @@ class Simulation:
         cls = integrators.get(sim.integrator)
         self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
         self.timing = plan_timing(scene, self.stability)
-        runtime.ensure(sim.precision, arch)
+        runtime.ensure(sim.precision, arch, fresh=fresh_runtime and not _LIVE)
+        _LIVE.add(self)
         from .kernels.energy import make_energy_kernel
         from .kernels.fields import Fields
 
@@ -269,26 +281,38 @@ class Simulation:
         """The whole state after the last complete frame, as arrays in the run's precision.
 
         Node x and v of every state slot, the integrator's carried fields (``carried/<name>``),
-        node_pen_max, node_dissipated and the counters (step, frame, the current slot ``src``).
-        :meth:`load_snapshot` of it continues bit for bit.  Rigid bodies are not covered.
+        node_pen_max, node_dissipated, the rigid world's pose, velocities and counters
+        (``rigid/<name>``, :meth:`~softbody.rigid.world.RigidWorld.carried_arrays`) and the
+        counters (step, frame, the current slot ``src``, primed).  :meth:`load_snapshot` of it
+        continues bit for bit.
         """
-        f, it = self.fields, self.integrator
-        arrays = {"node_x": f.node_x.to_numpy(), "node_v": f.node_v.to_numpy(),
-                  "node_pen_max": f.node_pen_max.to_numpy(), "node_dissipated": f.node_dissipated.to_numpy(),
-                  "counters": np.array([self.step, self.frame, it.src, it.primed], dtype=np.int64)}
-        arrays.update({f"carried/{name}": fld.to_numpy() for name, fld in it.carried_fields().items()})
+        it = self.integrator
+        arrays = {"counters": np.array([self.step, self.frame, it.src, it.primed], dtype=np.int64)}
+        arrays.update({name: fld.to_numpy() for name, fld in self._snapshot_fields().items()})
+        if self.rigid is not None:
+            arrays.update(self.rigid.carried_arrays())
         return arrays
 
     def load_snapshot(self, arrays: Dict[str, np.ndarray]) -> None:
         """Restore a :meth:`snapshot`; the next :meth:`run` continues from its step and frame."""
-        f, it = self.fields, self.integrator
-        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
-                  "node_dissipated": f.node_dissipated}
-        fields.update({f"carried/{name}": fld for name, fld in it.carried_fields().items()})
-        for name, fld in fields.items():
-            fld.from_numpy(arrays[name])
+        from .kernels.upload import fill
+
+        it = self.integrator
+        fill((fld, arrays[name]) for name, fld in self._snapshot_fields().items())
+        if self.rigid is not None:
+            self.rigid.load_carried(arrays)
         self.step, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
         it.primed = bool(primed)
+
+    def _snapshot_fields(self) -> dict:
+        """The soft bodies' Taichi fields a snapshot holds, by name (none without soft nodes)."""
+        if not self.model.n_nodes:
+            return {}
+        f = self.fields
+        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
+                  "node_dissipated": f.node_dissipated}
+        fields.update({f"carried/{name}": fld for name, fld in self.integrator.carried_fields().items()})
+        return fields
 
     def summary_base(self) -> dict:
         sim, tm = self.scene.simulation, self.timing
@@ -410,6 +434,7 @@ class _NoNodes:
 
     serial = True
     src = 0
+    primed = False
 
     class _Empty:
         @staticmethod
