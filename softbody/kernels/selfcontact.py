@@ -22,6 +22,7 @@ import numpy as np
 import taichi as ti
 
 from ..runtime import real
+from .upload import fill as fill_fields
 
 PRIMES = (73856093, 19349663, 83492791)
 
@@ -48,9 +49,8 @@ class SelfContact:
         damped = c_c > 0
 
         node_group = ti.field(ti.i32, shape=n)
-        node_group.from_numpy(group)
         body_self = ti.field(ti.i32, shape=max(len(self_flags), 1))
-        body_self.from_numpy(self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))
+        fill_fields([(node_group, group), (body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))])
         node_bucket = ti.field(ti.i32, shape=n)
         node_cell = ti.Vector.field(3, ti.i32, shape=n)
         node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1

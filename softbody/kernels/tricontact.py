@@ -34,6 +34,7 @@ import numpy as np
 import taichi as ti
 
 from ..runtime import real
+from .upload import fill
 
 #: the fixed-point quantum is 2^-QUANTUM_BITS of the penalty force at full depth (k 2 r_max)
 QUANTUM_BITS = 40
@@ -103,9 +104,8 @@ class TriangleContact:
         inv_q, inv_pen_q = 1.0 / quantum, 1.0 / pen_quantum
 
         tri = ti.Vector.field(3, ti.i32, shape=len(tris))
-        tri.from_numpy(tris.astype(np.int32))
         group_tris = ti.Vector.field(2, ti.i32, shape=len(groups))  # triangle indices; -1: no second
-        group_tris.from_numpy(groups.astype(np.int32))
+        fill([(tri, tris.astype(np.int32)), (group_tris, groups.astype(np.int32))])
         acc = ti.Vector.field(4, ti.i64, shape=n)  # force (xyz) and damper power (w), in quanta
         pen_acc = ti.field(ti.i64, shape=n)  # deepest penetration into a triangle, in pen quanta
         X, V, radius_of = fields.node_x, fields.node_v, fields.node_radius
