@@ -206,7 +206,10 @@ class Simulation:
         Simulation is still alive (what :func:`softbody.run` does).  Fields made before are
         freed, and kernels that compiled before for a scene of the same structure (in this
         process or an earlier one) come from Taichi's offline cache, because a fresh runtime
-        numbers the fields the same way again.
+        numbers the fields the same way again.  Without one, fields are never freed: Taichi's
+        CPU runtime holds at most 512 field trees and a small Simulation makes 4, so a process
+        that builds ~128 Simulations in a row on one runtime crashes (segmentation fault); drop
+        the previous Simulation before making the next with ``fresh_runtime=True``.
 
     Examples
     --------
