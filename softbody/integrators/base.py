@@ -25,6 +25,17 @@ import taichi as ti
 from ..runtime import real
 
 
+#: parallel execution unrolls up to this many steps into one kernel, each pass of each step still a
+#: parallel loop: a launch costs ~0.1 ms here, as much as a 4096-node substep (benchmark cloth,
+#: ms/frame at dim 64: 4.84 one step a launch, 2.84 with 8, 2.66 with 16; dim 128: 10.4, 9.0, 8.6) ...
+MAX_CHUNK = 16
+#: ... and up to this many parallel loops in all, which bounds the compile time (~0.1 s a loop of
+#: springs; a collider's contact code costs about COLLIDER_WEIGHT loops more in every pass: the
+#: dim 64 cloth with a sphere and a floor took 28 s to compile 16 steps, 2.8 s for 2)
+MAX_LOOPS = 32
+COLLIDER_WEIGHT = 4
+
+
 class Integrator:
     name = "base"
     #: state slots needed (2 = just the double buffer)
@@ -33,9 +44,6 @@ class Integrator:
     scratch = ()
     #: True when no omega h is unstable (then the dt limit is infinite)
     unconditionally_stable = False
-    #: parallel execution: steps per kernel launch (each pass of each step is still its own parallel
-    #: loop; unrolling saves the Python launch, ~25 us a step here)
-    chunk = 4
 
     # ------------------------------------------------------------------ theory (NumPy)
     @staticmethod
@@ -77,9 +85,11 @@ class Integrator:
         """Passes run once before the first step (e.g. the initial acceleration); none by default."""
         return []
 
-    def __init__(self, fields, model, serial: bool, settings=None):
-        """``settings`` is the scene's ``[simulation]`` table, for method-specific keys."""
+    def __init__(self, fields, model, serial: bool, settings=None, launch_steps: int = MAX_CHUNK):
+        """``settings`` is the scene's ``[simulation]`` table, for method-specific keys;
+        ``launch_steps`` the steps of a typical :meth:`advance` (a frame), to size the parallel chunk."""
         self.fields, self.model, self.serial = fields, model, serial
+        self.launch_steps = launch_steps
         self.src = 0  # slot holding the current state
         self.primed = False  # set again whenever the state is replaced from outside
         self._build(fields, model)
@@ -118,7 +128,9 @@ class Integrator:
                     if ti.static(p == last):
                         record(i, 1 - src, s)
 
-        chunk = self.chunk
+        #: parallel execution: steps per launch, unrolled (see MAX_CHUNK)
+        weight = len(funcs) * (1 + COLLIDER_WEIGHT * (len(model.colliders) + bool(getattr(fields, "rigid", None))))
+        self.chunk = chunk = max(1, min(MAX_CHUNK, self.launch_steps, MAX_LOOPS // max(weight, 1)))
 
         @ti.kernel
         def run_chunk(active: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
