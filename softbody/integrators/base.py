@@ -29,11 +29,12 @@ from ..runtime import real
 #: parallel loop: a launch costs ~0.1 ms here, as much as a 4096-node substep (benchmark cloth,
 #: ms/frame at dim 64: 4.84 one step a launch, 2.84 with 8, 2.66 with 16; dim 128: 10.4, 9.0, 8.6) ...
 MAX_CHUNK = 16
-#: ... and up to this many parallel loops in all, which bounds the compile time (~0.1 s a loop of
-#: springs; a collider's contact code costs about COLLIDER_WEIGHT loops more in every pass: the
-#: dim 64 cloth with a sphere and a floor took 28 s to compile 16 steps, 2.8 s for 2)
-MAX_LOOPS = 32
-COLLIDER_WEIGHT = 4
+#: ... and up to this many loops' worth of code in all, which bounds the compile time: ~0.1 s a loop
+#: of springs; a collider's contact code costs about COLLIDER_WEIGHT loops more in every pass (the
+#: dim 64 cloth with a sphere and a floor took 28 s to compile 16 steps, 2.8 s for 2); node-node
+#: contact (~7 s a step) is never unrolled
+MAX_LOOPS = 72
+COLLIDER_WEIGHT = 8
 
 
 class Integrator:
@@ -129,7 +130,8 @@ class Integrator:
                         record(i, 1 - src, s)
 
         #: parallel execution: steps per launch, unrolled (see MAX_CHUNK)
-        weight = len(funcs) * (1 + COLLIDER_WEIGHT * (len(model.colliders) + bool(getattr(fields, "rigid", None))))
+        heavy = len(model.colliders) + bool(getattr(fields, "rigid", None))
+        weight = MAX_LOOPS if (model.contact_group >= 0).any() else len(funcs) * (1 + COLLIDER_WEIGHT * heavy)
         self.chunk = chunk = max(1, min(MAX_CHUNK, self.launch_steps, MAX_LOOPS // max(weight, 1)))
 
         @ti.kernel
