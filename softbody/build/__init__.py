@@ -59,9 +59,7 @@ class BodyArrays:
     @cached_property
     def rank(self) -> np.ndarray:
         """Inverse of ``order``: ``rank[u]`` is the simulation index of user node u."""
-        rank = np.empty_like(self.order)
-        rank[self.order] = np.arange(len(self.order))
-        return rank
+        return inverse_permutation(self.order)
 
     def user_order(self, a: np.ndarray) -> np.ndarray:
         """Per-node array ``a`` (simulation order) in the user's node order."""
@@ -183,15 +181,20 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
 
     order = spatial_order(x) if out.get("reorder") else None
     if order is not None:  # neighbours close in memory; everything user-facing keeps the user's numbering
-        rank = np.empty_like(order)
-        rank[order] = np.arange(n)
-        x, v, m, pinned, ij = x[order], v[order], m[order], pinned[order], rank[ij]
+        x, v, m, pinned, ij = x[order], v[order], m[order], pinned[order], inverse_permutation(order)[ij]
         by_node = np.lexsort((ij.max(axis=1), ij.min(axis=1)))  # the spring pass then walks the nodes in order
         ij, k, c, rest, kind = ij[by_node], k[by_node], c[by_node], rest[by_node], kind[by_node]
     return BodyArrays(name=spec.name, node_x=x, node_v=v, node_m=m, node_pinned=pinned, spring_ij=ij,
                       spring_k=k, spring_c=c, spring_rest=rest, spring_kind=kind,
                       cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out["cells"].items() if len(cv)},
                       radius=float(spec.radius), order=order)
+
+
+def inverse_permutation(order: np.ndarray) -> np.ndarray:
+    """``rank`` with ``rank[order[k]] = k``."""
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank
 
 
 def spatial_order(x: np.ndarray, bits: int = 10) -> np.ndarray:

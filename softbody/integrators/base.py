@@ -120,30 +120,27 @@ class Integrator:
                         if ti.static(p == last):
                             record(i, 1 - src, s)
 
-        @ti.kernel
-        def run_step(active: ti.i32, s: ti.i32, src: ti.i32, t0: f, h: f):
-            for p in ti.static(range(len(funcs))):
-                for i in range(active * counts[p]):
-                    t = t0 + s * h  # the same expression as the serial kernel's, for identical bits
-                    funcs[p](i, src, 1 - src, t, h)
-                    if ti.static(p == last):
-                        record(i, 1 - src, s)
-
         #: parallel execution: steps per launch, unrolled (see MAX_CHUNK)
         heavy = len(model.colliders) + bool(getattr(fields, "rigid", None))
-        weight = MAX_LOOPS if (model.contact_group >= 0).any() else len(funcs) * (1 + COLLIDER_WEIGHT * heavy)
-        self.chunk = chunk = max(1, min(MAX_CHUNK, self.launch_steps, MAX_LOOPS // max(weight, 1)))
+        weight = MAX_LOOPS if forces.node_contact else len(funcs) * (1 + COLLIDER_WEIGHT * heavy)
+        self.chunk = max(1, min(MAX_CHUNK, self.launch_steps, MAX_LOOPS // max(weight, 1)))
 
-        @ti.kernel
-        def run_chunk(active: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
-            for c in ti.static(range(chunk)):  # unrolled: every pass of every step a parallel loop, one launch
-                for p in ti.static(range(len(funcs))):
-                    for i in range(active * counts[p]):
-                        src = (src0 + c) % 2
-                        t = t0 + (s0 + c) * h  # the serial kernel's expression, for identical bits
-                        funcs[p](i, src, 1 - src, t, h)
-                        if ti.static(p == last):
-                            record(i, 1 - src, s0 + c)
+        def parallel_kernel(chunk):
+            @ti.kernel
+            def run(active: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
+                for c in ti.static(range(chunk)):  # unrolled: every pass of every step a parallel loop
+                    for p in ti.static(range(len(funcs))):
+                        for i in range(active * counts[p]):
+                            src = (src0 + c) % 2
+                            t = t0 + (s0 + c) * h  # the serial kernel's expression, for identical bits
+                            funcs[p](i, src, 1 - src, t, h)
+                            if ti.static(p == last):
+                                record(i, 1 - src, s0 + c)
+
+            return run
+
+        run_step = parallel_kernel(1)
+        run_chunk = parallel_kernel(self.chunk) if self.chunk > 1 else run_step
 
         @ti.kernel
         def run_prime(src: ti.i32, t: f, h: f):
@@ -169,7 +166,7 @@ class Integrator:
                 self._run_chunk(1, (self.src + s) % 2, s, step0 * h, h)
                 s += self.chunk
             for s in range(s, steps):
-                self._run_step(1, s, (self.src + s) % 2, step0 * h, h)
+                self._run_step(1, (self.src + s) % 2, s, step0 * h, h)
         self.src = (self.src + steps) % 2
 
     def reset(self) -> None:
@@ -190,9 +187,10 @@ class Integrator:
         self._run_prime(self.src, 0.0, 1.0)  # compiles it; advance primes again with the real state
         if self.serial:
             self._run_serial(0, self.src, 0.0, 1.0)
-        else:
-            self._run_step(0, 0, self.src, 0.0, 1.0)
+        else:  # the kernels a frame will use: chunks, and single steps for what is left over
             self._run_chunk(0, self.src, 0, 0.0, 1.0)
+            if self.launch_steps % self.chunk:
+                self._run_step(0, self.src, 0, 0.0, 1.0)
         ti.sync()
 
 

@@ -34,6 +34,8 @@ class Forces:
         nodes = SelfContact(fields, model)
         tris = TriangleContact(fields, model, nodes)
         self_contact, tri_contact = nodes.enabled, tris.enabled
+        #: True when node-node contact is compiled (its code is long to compile: never unrolled)
+        self.node_contact = self_contact
         #: loop sizes of the pass kinds
         self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table,
                       "triangles": tris.n_groups, "once": 1}
