@@ -20,12 +20,11 @@ from .model import Model
 from .scene import SceneSpec
 from .stability import StabilityEstimate, estimate
 
-#: up to this many nodes a frame runs as one serialized kernel; above, parallel loops, up to 16 steps
-#: a launch (see integrators.base.MAX_CHUNK).  Measured here on the benchmark cloth, serial vs
-#: parallel ms/frame: 1024 nodes 1.00 vs 1.41, 1600 1.56 vs 1.78, 2304 2.23 vs 2.19, 4096 3.97 vs
-#: 2.7-3.7, 16384 15.9 vs 10.2.  Parallel kernels take ~3 s more to compile (once per scene
-#: structure and machine: the offline cache keeps them).
-SERIAL_MAX_NODES = 3000
+#: up to this many nodes a frame runs as one serialized kernel; above, as team kernels on every
+#: CPU thread (see integrators.base.team_kernel).  Measured here on the benchmark cloth, serial vs
+#: team ms/frame: 256 nodes 0.27 vs 0.25-0.30, 400 0.40 vs 0.38-0.42, 576 0.57 vs 0.43-0.55,
+#: 1024 1.00 vs 0.65-0.77, 4096 3.95 vs 2.25.
+SERIAL_MAX_NODES = 500
 #: steps one run may take (duration / dt): beyond it a typo in dt or stiffness would run for days
 MAX_STEPS = 1e9
 
@@ -257,7 +256,7 @@ class Simulation:
                 self.launch_steps = 1
         if self.model.n_nodes:
             self.fields.rigid = self.rigid  # read by the node force pass (kernels/rigid_contact.py)
-            self.integrator = cls(self.fields, self.model, self.serial, sim, launch_steps=self.launch_steps)
+            self.integrator = cls(self.fields, self.model, self.serial, sim)
             self.energy = make_energy_kernel(self.fields, self.model)
         self.serial = self.integrator.serial
         self.integrator.warmup()

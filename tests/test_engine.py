@@ -57,6 +57,19 @@ def test_serial_and_parallel_are_bit_identical():
         assert np.array_equal(a, b) and np.array_equal(a, c)
 
 
+def test_team_kernel_needs_no_thread_to_show_up(monkeypatch):
+    """More team tasks than threads: tasks that start after the others have finished find their
+    chunks taken, nobody waits for them, and the bits are still the serial kernel's."""
+    from softbody.integrators import base
+
+    _, serial = run_frames(cloth_scene("serial"))
+    monkeypatch.setattr(base, "team_size", lambda: 5)  # the runtime has 2 threads (1 in CI, maybe)
+    sim, team = run_frames(cloth_scene("parallel"))
+    assert sim.integrator.team == 5
+    for a, b in zip(serial.x, team.x):
+        assert np.array_equal(a, b)
+
+
 def test_fill_writes_what_from_numpy_writes():
     """kernels/upload.py: one kernel for many fields, the values of per-field from_numpy bit for bit."""
     import taichi as ti

@@ -6,15 +6,19 @@ kind) run for every i of its kind: "nodes", "springs", "cells" (the contact grid
 written by an earlier pass of the same step (state slot ``src`` holds the step's start, ``dst`` receives its
 end, slots 2 and up hold stage states).  Every force evaluation is ``forces.passes(...)`` followed
 by a node pass that calls ``forces.node_force``; ``forces.after_step`` follows the integrator's
-passes.  The base class runs the passes in one of two ways:
+passes.  The base class runs the passes in one of three ways:
 
 - serial: one kernel launch advances up to a frame of steps in a serialized loop (cheap
-  launches, best for small scenes: ~0.03 ms a launch here against ~0.3 ms for a parallel one);
-- parallel: one launch per step, each pass a parallel loop over nodes (best for large scenes).
+  launches, best for small scenes);
+- team (parallel on a CPU): one launch advances up to TEAM_STEPS steps on every thread, the
+  threads sharing out each pass and waiting for each other between passes (:func:`team_kernel`);
+- parallel on a GPU: one launch a step, each pass a parallel loop.
 
-Forces are gathered, so both give the same bits.  The stability limit of a method comes from
-its step on the linear test oscillator (``oscillator_step``, NumPy): the largest omega h whose
-amplification matrix has spectral radius <= 1.
+A pass writes what item i owns with plain stores, never ``a[i] += x``: in a parallel loop Taichi
+compiles that to an atomic add (it cannot tell that i is owned), and on two threads those made
+the benchmark cloth 1.4x slower.  Forces are gathered, so every way gives the same bits.  The
+stability limit of a method comes from its step on the linear test oscillator
+(``oscillator_step``, NumPy): the largest omega h whose amplification matrix has spectral radius <= 1.
 """
 import math
 from functools import lru_cache
@@ -23,18 +27,6 @@ import numpy as np
 import taichi as ti
 
 from ..runtime import real
-
-
-#: parallel execution unrolls up to this many steps into one kernel, each pass of each step still a
-#: parallel loop: a launch costs ~0.1 ms here, as much as a 4096-node substep (benchmark cloth,
-#: ms/frame at dim 64: 4.84 one step a launch, 2.84 with 8, 2.66 with 16; dim 128: 10.4, 9.0, 8.6) ...
-MAX_CHUNK = 16
-#: ... and up to this many loops' worth of code in all, which bounds the compile time: ~0.1 s a loop
-#: of springs; a collider's contact code costs about COLLIDER_WEIGHT loops more in every pass (the
-#: dim 64 cloth with a sphere and a floor took 28 s to compile 16 steps, 2.8 s for 2); node-node
-#: contact (~7 s a step) is never unrolled
-MAX_LOOPS = 72
-COLLIDER_WEIGHT = 8
 
 
 class Integrator:
@@ -86,11 +78,9 @@ class Integrator:
         """Passes run once before the first step (e.g. the initial acceleration); none by default."""
         return []
 
-    def __init__(self, fields, model, serial: bool, settings=None, launch_steps: int = MAX_CHUNK):
-        """``settings`` is the scene's ``[simulation]`` table, for method-specific keys;
-        ``launch_steps`` the steps of a typical :meth:`advance` (a frame), to size the parallel chunk."""
+    def __init__(self, fields, model, serial: bool, settings=None):
+        """``settings`` is the scene's ``[simulation]`` table, for method-specific keys."""
         self.fields, self.model, self.serial = fields, model, serial
-        self.launch_steps = launch_steps
         self.src = 0  # slot holding the current state
         self.primed = False  # set again whenever the state is replaced from outside
         self._build(fields, model)
@@ -120,27 +110,20 @@ class Integrator:
                         if ti.static(p == last):
                             record(i, 1 - src, s)
 
-        #: parallel execution: steps per launch, unrolled (see MAX_CHUNK)
-        heavy = len(model.colliders) + bool(getattr(fields, "rigid", None))
-        weight = MAX_LOOPS if forces.node_contact else len(funcs) * (1 + COLLIDER_WEIGHT * heavy)
-        self.chunk = max(1, min(MAX_CHUNK, self.launch_steps, MAX_LOOPS // max(weight, 1)))
-
-        def parallel_kernel(chunk):
+        #: threads of the team kernel (0: serial, or one parallel launch a step on a GPU)
+        self.team = 0 if self.serial else team_size()
+        if self.team:
+            run_parallel = team_kernel(self.team, funcs, counts, record, last, f)
+        else:
             @ti.kernel
-            def run(active: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
-                for c in ti.static(range(chunk)):  # unrolled: every pass of every step a parallel loop
-                    for p in ti.static(range(len(funcs))):
-                        for i in range(active * counts[p]):
-                            src = (src0 + c) % 2
-                            t = t0 + (s0 + c) * h  # the serial kernel's expression, for identical bits
-                            funcs[p](i, src, 1 - src, t, h)
-                            if ti.static(p == last):
-                                record(i, 1 - src, s0 + c)
-
-            return run
-
-        run_step = parallel_kernel(1)
-        run_chunk = parallel_kernel(self.chunk) if self.chunk > 1 else run_step
+            def run_parallel(steps: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
+                for p in ti.static(range(len(funcs))):  # one step (steps: 0 or 1), each pass a parallel loop
+                    for i in range(steps * counts[p]):
+                        src = (src0 + s0) % 2
+                        t = t0 + s0 * h  # the serial kernel's expression, for identical bits
+                        funcs[p](i, src, 1 - src, t, h)
+                        if ti.static(p == last):
+                            record(i, 1 - src, s0)
 
         @ti.kernel
         def run_prime(src: ti.i32, t: f, h: f):
@@ -148,7 +131,7 @@ class Integrator:
                 for i in range(prime_counts[p]):
                     prime_funcs[p](i, src, src, t, h)
 
-        self._run_serial, self._run_step, self._run_chunk, self._run_prime = run_serial, run_step, run_chunk, run_prime
+        self._run_serial, self._run_parallel, self._run_prime = run_serial, run_parallel, run_prime
 
     def advance(self, steps: int, step0: int, h: float) -> None:
         """Advance ``steps`` steps of size ``h`` starting at step number ``step0``.
@@ -161,12 +144,9 @@ class Integrator:
         if self.serial:
             self._run_serial(steps, self.src, step0 * h, h)
         else:
-            s = 0
-            while steps - s >= self.chunk:
-                self._run_chunk(1, (self.src + s) % 2, s, step0 * h, h)
-                s += self.chunk
-            for s in range(s, steps):
-                self._run_step(1, (self.src + s) % 2, s, step0 * h, h)
+            per_launch = TEAM_STEPS if self.team else 1
+            for s0 in range(0, steps, per_launch):
+                self._run_parallel(min(per_launch, steps - s0), self.src, s0, step0 * h, h)
         self.src = (self.src + steps) % 2
 
     def reset(self) -> None:
@@ -187,11 +167,93 @@ class Integrator:
         self._run_prime(self.src, 0.0, 1.0)  # compiles it; advance primes again with the real state
         if self.serial:
             self._run_serial(0, self.src, 0.0, 1.0)
-        else:  # the kernels a frame will use: chunks, and single steps for what is left over
-            self._run_chunk(0, self.src, 0, 0.0, 1.0)
-            if self.launch_steps % self.chunk:
-                self._run_step(0, self.src, 0, 0.0, 1.0)
+        else:
+            self._run_parallel(0, self.src, 0, 0.0, 1.0)
         ti.sync()
+
+
+#: steps one team launch runs at most (it keeps a row of counters per pass of each step)
+TEAM_STEPS = 64
+#: each pass is cut into up to this many chunks per thread: the imbalance left at a barrier
+TEAM_CHUNKS = 16
+#: ... of at least this many items (a chunk is claimed with one atomic add)
+TEAM_MIN_CHUNK = 16
+#: Taichi cuts a CPU parallel loop into tasks of at least 512 iterations (adaptive block_dim,
+#: taichi 1.7.4), so the team loop runs team x 512 iterations and only each task's first one works
+TEAM_SPLIT = 512
+#: counters sit one cache line (16 int32) apart, so threads do not share lines
+LINE = 16
+
+
+def team_size() -> int:
+    """Threads of the CPU runtime (0 on a GPU: the team kernel is for CPUs)."""
+    from taichi.lang import impl
+
+    cfg = impl.current_cfg()
+    return int(cfg.cpu_max_num_threads) if cfg.arch in (ti.x64, ti.arm64) else 0
+
+
+def team_kernel(team, funcs, counts, record, last, f):
+    """One launch for many steps on a CPU: a parallel loop of ``team`` tasks, one a thread, that
+    run every pass of every step themselves and wait for each other between passes.
+
+    Each pass is cut into chunks, and thread w owns the w-th of ``team`` blocks of them: it claims
+    its own chunks first, in order (the same nodes every step: they stay in its cache), then
+    helps with the others' (one atomic counter a block).  A pass ends when all its chunks are done
+    (a shared counter the threads spin on).  A thread that starts late, or never, holds nobody up
+    for longer than a chunk: the others take its chunks, so a lone thread runs the whole launch.
+    Which thread computes a node changes nothing: forces are gathered, so the bits are the serial
+    kernel's.  Taichi's integer atomics are sequentially consistent, so a thread past a barrier
+    sees everything written before it.
+
+    Why: a parallel loop a pass costs a wake-up of the other thread per loop, and on this 2-core
+    VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
+    spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
+    dim 128 8.6 vs 16.0; one parallel loop a pass, 16 steps unrolled a launch: 1.06, 3.5, 9.0).
+    """
+    n_pass = len(funcs)
+    chunk = [max(TEAM_MIN_CHUNK, -(-c // (team * TEAM_CHUNKS))) for c in counts]
+    n_chunks = [-(-c // z) for c, z in zip(counts, chunk)]
+    bounds = [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
+    done = team * LINE  # column of the pass's done counter
+    ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 1) * LINE))
+
+    @ti.kernel
+    def run(steps: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
+        ti.loop_config(serialize=True)
+        for r in range(steps * n_pass):
+            for k in range(team + 1):
+                ctr[r, k * LINE] = 0
+        ti.loop_config(block_dim=TEAM_SPLIT)
+        for j in range(team * TEAM_SPLIT):  # one task of TEAM_SPLIT iterations a thread (see TEAM_SPLIT)
+            w = j // TEAM_SPLIT
+            n_steps = steps if j % TEAM_SPLIT == 0 else 0
+            for s_ in range(n_steps):
+                s = s0 + s_
+                src = (src0 + s) % 2
+                t = t0 + s * h  # the serial kernel's expression, for identical bits
+                for p in ti.static(range(n_pass)):
+                    r = s_ * n_pass + p
+                    for o_ in range(team):
+                        o = (w + o_) % team
+                        first, n_own = bounds[p][0], 0
+                        for b in ti.static(range(team)):  # block o's first chunk and count
+                            if o == b:
+                                first, n_own = bounds[p][b], bounds[p][b + 1] - bounds[p][b]
+                        while True:
+                            c = ti.atomic_add(ctr[r, o * LINE], 1)
+                            if c >= n_own:
+                                break
+                            lo = (first + c) * chunk[p]
+                            for i in range(lo, ti.min(lo + chunk[p], counts[p])):
+                                funcs[p](i, src, 1 - src, t, h)
+                                if ti.static(p == last):
+                                    record(i, 1 - src, s)
+                            ti.atomic_add(ctr[r, done], 1)
+                    while ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
+                        pass
+
+    return run
 
 
 def make_recorder(fields):

@@ -38,7 +38,7 @@ class ImplicitEuler(Integrator):
         y1 = (y - a * x) / (1 + 2 * zeta * a + a * a)
         return np.array([x + a * y1, y1])
 
-    def __init__(self, fields, model, serial: bool, settings=None, launch_steps: int = 1):
+    def __init__(self, fields, model, serial: bool, settings=None):
         self.tolerance = getattr(settings, "cg_tolerance", 1e-6)
         self.max_iterations = getattr(settings, "cg_max_iterations", 200)
         super().__init__(fields, model, serial=True)  # see the module docstring

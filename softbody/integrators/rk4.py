@@ -50,12 +50,12 @@ class RK4(Integrator):
                 if inv_m[i] > 0:
                     force, power = node_force(i, X[r, i], V[r, i], t + dt_eval * h, h)
                     kx, kv = V[r, i], inv_m[i] * force
-                    dissipated[i] += h * weight / 6.0 * power
+                    dissipated[i] = dissipated[i] + h * weight / 6.0 * power  # plain stores: see base.team_kernel
                 if ti.static(first):
                     KX[i], KV[i] = kx, kv
                 elif ti.static(not final):
-                    KX[i] += weight * kx
-                    KV[i] += weight * kv
+                    KX[i] = KX[i] + weight * kx
+                    KV[i] = KV[i] + weight * kv
                 if ti.static(final):
                     X[w, i] = x0 + h / 6.0 * (KX[i] + kx)
                     V[w, i] = v0 + h / 6.0 * (KV[i] + kv)

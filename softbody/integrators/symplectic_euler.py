@@ -40,7 +40,7 @@ class SymplecticEuler(Integrator):
                 else:
                     x += h * v
                     v += h * inv_m[i] * force
-                dissipated[i] += h * power
+                dissipated[i] = dissipated[i] + h * power  # a plain store: see base.team_kernel
             X[dst, i] = x
             V[dst, i] = v
 

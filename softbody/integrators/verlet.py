@@ -50,7 +50,7 @@ class VelocityVerlet(Integrator):
                 a1 = inv_m[i] * force
                 v += 0.5 * h * (acc[i] + a1)
                 acc[i] = a1
-                dissipated[i] += h * power
+                dissipated[i] = dissipated[i] + h * power  # a plain store: see base.team_kernel
             V[dst, i] = v
 
         return [(drift, "nodes"), *forces.passes("dst", PRED), (kick, "nodes")]

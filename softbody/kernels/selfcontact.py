@@ -105,7 +105,7 @@ class SelfContact:
                         sorted_group[fill[b]] = node_group[i]
                         sorted_x[fill[b]] = X[slot(xs, src, dst), i]
                         sorted_v[fill[b]] = V[slot(vs, src, dst), i]
-                        fill[b] += 1
+                        fill[b] = fill[b] + 1  # no atomic (a team kernel would keep one)
 
             return [(clear, "cells"), (count_nodes, "nodes"), (place, "once")]
 
