@@ -123,6 +123,32 @@ def test_self_contact_needs_a_radius():
         Simulation(parse_scene(data))
 
 
+@pytest.mark.parametrize("execution", ["serial", "parallel"])
+def test_contact_grid_finds_every_pair_once(execution):
+    """Node-node forces against all pairs in NumPy, for a cloud packed into few cells (a 128-bucket
+    table: hash collisions, and pairs of buckets wrapping round from the last to the first)."""
+    from softbody.simulation import Simulation
+
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-0.25, 0.25, size=(60, 3))
+    k, r, h = 1000.0, 0.05, 1e-6
+    data = {"simulation": {"duration": 0.01, "dt": h, "gravity": [0, 0, 0], "node_contact_stiffness": k,
+                           "precision": "f64", "execution": execution},
+            "body": [{"type": "points", "positions": x.tolist(), "node_mass": 0.01, "radius": r,
+                      "self_collision": True}]}
+    sim = Simulation(parse_scene(data))
+    sim.integrator.advance(1, 0, h)
+    x0 = sim.model.node_x
+    v1 = sim.fields.node_v.to_numpy()[sim.integrator.src]
+    d = x0[:, None, :] - x0[None, :, :]
+    dist = np.linalg.norm(d, axis=2) + np.eye(len(x0))
+    pen = np.where(dist < 2 * r, 2 * r - dist, 0.0)
+    np.fill_diagonal(pen, 0.0)
+    expected = (k * pen / dist)[:, :, None] * d
+    assert (pen > 0).sum() > 40  # many pairs touch
+    np.testing.assert_allclose(sim.model.node_m[:, None] * v1 / h, expected.sum(axis=1), rtol=1e-9, atol=1e-9)
+
+
 def test_contact_grid_is_deterministic_serial_and_parallel():
     data = {"simulation": {"duration": 0.3, "frame_rate": 30, "body_contact": True, "execution": "serial"},
             "body": [{**cloth("lower", 0.05), "pin": ["corners"]}, cloth("upper", 0.2, offset=0.1)]}

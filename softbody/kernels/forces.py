@@ -38,7 +38,7 @@ class Forces:
         self.node_contact = self_contact
         #: loop sizes of the pass kinds
         self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table,
-                      "triangles": tris.n_groups, "once": 1}
+                      "scan": nodes.n_blocks, "triangles": tris.n_groups, "once": 1}
 
         def passes(xs="src", vs="src"):
             """What to run before ``node_force``: the spring pass and, if needed, the contact grid and pairs."""

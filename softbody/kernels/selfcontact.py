@@ -5,13 +5,19 @@ d = r_i + r_j - |x_i - x_j|, n = (x_i - x_j)/|x_i - x_j| (never pulling).  Nodes
 spring never touch each other, and a pair touches only if both belong to a body with
 ``self_collision = true`` (same body) or ``[simulation] body_contact = true`` (different bodies).
 
-The grid is rebuilt before every force evaluation, in Taichi:
+The grid is rebuilt before every force evaluation, in Taichi, in passes that run in parallel:
 
 1. ``clear``: zero the bucket counts (one pass over the table);
-2. ``count``: each node finds its cell and bucket (integer atomics only);
-3. ``place``: a serialized prefix sum and placement, so every bucket lists its nodes in index
-   order and the force sums, gathered by each node over the 2 x 2 x 2 cells nearest it (cells are
-   twice the contact distance), are the same bit for bit serial or parallel.
+2. ``count``: each node finds its cell and bucket and takes a place in it (an integer atomic add:
+   the order within a bucket is the order the threads came in);
+3. ``block_sum``, ``block_scan``, ``bucket_start``: a prefix sum of the counts, in blocks of
+   SCAN_BLOCK buckets (sum each block, add up the blocks' sums serially, then each block's starts);
+4. ``place``: each node writes its index, cell, group, position and velocity at its place;
+5. ``order``: each bucket sorts its few nodes by index (a bucket's nodes are close in index, so
+   one thread usually placed them all, in order, and nothing moves), so every bucket lists its
+   nodes in index order whichever thread came first, and the force sums, gathered by each node
+   over the 2 x 2 x 2 cells nearest it (cells are twice the contact distance), are the same bit
+   for bit serial or parallel.
 
 The force on i is computed by i itself and the force on j by j, with exactly negated inputs, so
 pair forces cancel to round-off and momentum is conserved.  Cost grows linearly with the node
@@ -25,6 +31,8 @@ from ..runtime import real
 from .upload import fill as fill_fields
 
 PRIMES = (73856093, 19349663, 83492791)
+#: buckets per block of the parallel prefix sum
+SCAN_BLOCK = 256
 
 
 class SelfContact:
@@ -52,11 +60,14 @@ class SelfContact:
         body_self = ti.field(ti.i32, shape=max(len(self_flags), 1))
         fill_fields([(node_group, group), (body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))])
         node_bucket = ti.field(ti.i32, shape=n)
+        node_place = ti.field(ti.i32, shape=n)  # the node's place in its bucket
         node_cell = ti.Vector.field(3, ti.i32, shape=n)
         node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1
         count = ti.field(ti.i32, shape=table)
         start = ti.field(ti.i32, shape=table + 1)
-        fill = ti.field(ti.i32, shape=table)
+        n_blocks = max(1, table // SCAN_BLOCK)
+        block_len = table // n_blocks
+        block_start = ti.field(ti.i32, shape=n_blocks)
         sorted_nodes = ti.field(ti.i32, shape=n)
         sorted_x, sorted_v = (ti.Vector.field(3, f, shape=n) for _ in range(2))  # bucket order: compact reads
         sorted_cell = ti.Vector.field(3, ti.i32, shape=n)
@@ -67,7 +78,9 @@ class SelfContact:
 
         @ti.func
         def bucket(c):
-            h = (c[0] * PRIMES[0]) ^ (c[1] * PRIMES[1]) ^ (c[2] * PRIMES[2])
+            # x enters linearly: cells next to each other along x have consecutive buckets, so their
+            # nodes lie next to each other in the sorted arrays and one loop visits both
+            h = ((c[1] * PRIMES[1]) ^ (c[2] * PRIMES[2])) + c[0]
             return h & (table - 1)
 
         def passes(xs="src", vs="src"):
@@ -89,25 +102,67 @@ class SelfContact:
                     b = bucket(c)
                     node_cell[i] = c
                     node_bucket[i] = b
-                    ti.atomic_add(count[b], 1)
+                    node_place[i] = ti.atomic_add(count[b], 1)
 
             @ti.func
-            def place(q, src, dst, t, h):
-                start[0] = 0
-                for b in range(table):
-                    start[b + 1] = start[b] + count[b]
-                    fill[b] = start[b]
-                for i in range(n):  # index order within each bucket: deterministic sums
-                    b = node_bucket[i]
-                    if b >= 0:
-                        sorted_nodes[fill[b]] = i
-                        sorted_cell[fill[b]] = node_cell[i]
-                        sorted_group[fill[b]] = node_group[i]
-                        sorted_x[fill[b]] = X[slot(xs, src, dst), i]
-                        sorted_v[fill[b]] = V[slot(vs, src, dst), i]
-                        fill[b] = fill[b] + 1  # no atomic (a team kernel would keep one)
+            def block_sum(k, src, dst, t, h):
+                acc = 0
+                for b in range(k * block_len, (k + 1) * block_len):
+                    acc += count[b]
+                block_start[k] = acc
 
-            return [(clear, "cells"), (count_nodes, "nodes"), (place, "once")]
+            @ti.func
+            def block_scan(q, src, dst, t, h):
+                acc = 0
+                for k in range(n_blocks):
+                    here = block_start[k]
+                    block_start[k] = acc
+                    acc += here
+                start[table] = acc
+
+            @ti.func
+            def bucket_start(k, src, dst, t, h):
+                acc = block_start[k]
+                for b in range(k * block_len, (k + 1) * block_len):
+                    start[b] = acc
+                    acc += count[b]
+
+            @ti.func
+            def place(i, src, dst, t, h):
+                b = node_bucket[i]
+                if b >= 0:
+                    q = start[b] + node_place[i]
+                    sorted_nodes[q] = i
+                    sorted_cell[q] = node_cell[i]
+                    sorted_group[q] = node_group[i]
+                    sorted_x[q] = X[slot(xs, src, dst), i]
+                    if ti.static(damped):
+                        sorted_v[q] = V[slot(vs, src, dst), i]
+
+            @ti.func
+            def order(b, src, dst, t, h):
+                # insertion sort by node index; a bucket's nodes are close in index, so one thread
+                # usually placed them all, in order, and nothing moves
+                lo, hi = start[b], start[b + 1]
+                for q in range(lo + 1, hi):
+                    j = sorted_nodes[q]
+                    if j < sorted_nodes[q - 1]:
+                        cell_j, group_j, x_j, v_j = sorted_cell[q], sorted_group[q], sorted_x[q], sorted_v[q]
+                        r = q
+                        while r > lo:
+                            if sorted_nodes[r - 1] < j:
+                                break
+                            sorted_nodes[r] = sorted_nodes[r - 1]
+                            sorted_cell[r] = sorted_cell[r - 1]
+                            sorted_group[r] = sorted_group[r - 1]
+                            sorted_x[r] = sorted_x[r - 1]
+                            sorted_v[r] = sorted_v[r - 1]
+                            r -= 1
+                        sorted_nodes[r] = j
+                        sorted_cell[r], sorted_group[r], sorted_x[r], sorted_v[r] = cell_j, group_j, x_j, v_j
+
+            return [(clear, "cells"), (count_nodes, "nodes"), (block_sum, "scan"), (block_scan, "once"),
+                    (bucket_start, "scan"), (place, "nodes"), (order, "cells")]
 
         @ti.func
         def joined(i, j):
@@ -125,20 +180,28 @@ class SelfContact:
             pen_max = ti.cast(0.0, f)
             gi = node_group[i]
             if gi >= 0:
-                # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer neighbour
+                # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer neighbour,
+                # visited as 4 pairs of cells side by side along x (buckets b and b + 1: sorted entries
+                # start[b] to start[b + 2], wrapping round from the last bucket to the first)
                 ci = node_cell[i]
                 side = node_side[i]
-                for dz, dy, dx in ti.static(ti.ndrange(2, 2, 2)):
-                    c = ci + ti.Vector([dx * side[0], dy * side[1], dz * side[2]])
+                total = start[table]
+                for dz, dy in ti.static(ti.ndrange(2, 2)):
+                    c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
                     b = bucket(c)
-                    for q in range(start[b], start[b + 1]):
+                    lo = start[b]
+                    b1 = (b + 1) & (table - 1)
+                    hi = start[b + 1] + start[b1 + 1] - start[b1]
+                    for q_ in range(lo, hi):
+                        q = q_ - total if q_ >= total else q_
                         d = x - sorted_x[q]
                         # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first, the
                         # square root and the row scan of joined() only for pairs that touch
                         if d.norm_sqr() < reach_max * reach_max:
                             j = sorted_nodes[q]
                             gj = sorted_group[q]
-                            if j != i and (sorted_cell[q] == c).all() and (
+                            cq = sorted_cell[q]
+                            if j != i and cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1) and (
                                     (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
                                 reach = radius_of[i] + radius_of[j]
                                 if d.norm_sqr() < reach * reach:
@@ -159,7 +222,7 @@ class SelfContact:
 
         self.passes = passes
         self.contact_force = contact_force
-        self.table = table
+        self.table, self.n_blocks = table, n_blocks
         # the grid, for node-triangle contact (:mod:`.tricontact`): a node in cell c is listed at
         # start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)
         self.cell, self.inv_cell, self.bucket = cell, inv_cell, bucket
