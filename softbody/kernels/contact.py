@@ -142,14 +142,27 @@ def make_contact(fields, colliders):
         if ti.static(moving[ci]):
             c += CV[ci] * t
             R = rotation(CW[ci] * t) @ R
-        q = R.transpose() @ (x - c)
         phi = ti.cast(0.0, f)
         n = ti.Vector([0.0, 1.0, 0.0], dt=f)
-        if ti.static(kinds[ci] == MESH):
-            phi, n = grid_distance(ti.static(grids[ci]), P[ci], q)
+        # a sphere's orientation changes neither distance nor normal, and a plane's normal is a
+        # column of R: no rotation into the local frame and back for the shapes met most often
+        if ti.static(kinds[ci] == SPHERE):
+            q = x - c
+            r = q.norm()
+            phi = r - P[ci][0]
+            if r > 1e-12:
+                n = q / r
+        elif ti.static(kinds[ci] == PLANE):
+            n = ti.Vector([R[0, 1], R[1, 1], R[2, 1]])
+            phi = n.dot(x - c)
         else:
-            phi, n = shape_distance(kinds[ci], P[ci], q)
-        return phi, R @ n, c
+            q = R.transpose() @ (x - c)
+            if ti.static(kinds[ci] == MESH):
+                phi, n = grid_distance(ti.static(grids[ci]), P[ci], q)
+            else:
+                phi, n = shape_distance(kinds[ci], P[ci], q)
+            n = R @ n
+        return phi, n, c
 
     @ti.func
     def contact_force(i, x, v, force, inv_m, h, t):
