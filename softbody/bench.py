@@ -11,8 +11,9 @@ For each size it times, in one process and one run:
 - ``numpy``: a vectorised NumPy version (also the physics check: mean y after 60 frames must agree
   with softbody's within 1e-3 relative).
 
-Reported: ms per frame (16 substeps) after warm-up and compilation, node-steps per second, and
-set-up seconds (model, fields, compilation).
+Reported: ms per frame (16 substeps) after compilation and WARMUP_S seconds of warm-up frames,
+the fastest of REPEATS runs from the initial state (the last one's state is checked), node-steps
+per second, and set-up seconds (model, fields, compilation).
 """
 from __future__ import annotations
 
@@ -68,15 +69,32 @@ def scene_overrides(dim: int, colliders: bool = False, self_collision: bool = Fa
     return out
 
 
-def _timed(step, frames: int, sync):
-    """Warm up one frame, then time ``frames`` frames; returns seconds per frame."""
-    step()
-    sync()
+#: seconds of frames run before timing: the other core of this VM wakes slowly (~3.5 ms) until
+#: it has been woken often, so the first frames after a pause run on one core
+WARMUP_S = 0.3
+#: timed runs of each variant; the fastest counts (the host's load comes and goes)
+REPEATS = 3
+
+
+def _timed(step, frames: int, sync, reset):
+    """Warm up (frames for WARMUP_S seconds, at least one), then REPEATS times ``reset()`` to the
+    initial state and time ``frames`` frames from it; returns the fastest, in seconds per frame."""
     start = time.perf_counter()
-    for _ in range(frames):
+    while True:
         step()
-    sync()
-    return (time.perf_counter() - start) / frames
+        sync()
+        if time.perf_counter() - start >= WARMUP_S:
+            break
+    best = float("inf")
+    for _ in range(REPEATS):
+        reset()
+        sync()
+        start = time.perf_counter()
+        for _ in range(frames):
+            step()
+        sync()
+        best = min(best, (time.perf_counter() - start) / frames)
+    return best
 
 
 def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
@@ -97,7 +115,11 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
         integ.advance(SUBSTEPS, state["step"], h)
         state["step"] += SUBSTEPS
 
-    spf = _timed(step, frames - 1, ti.sync)
+    def reset():
+        sim.restart()
+        state["step"] = 0
+
+    spf = _timed(step, frames, ti.sync, reset)
     y = float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody")
@@ -108,8 +130,8 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
 def bench_numpy(dim: int, frames: int = FRAMES):
     """Vectorised NumPy symplectic Euler in float32, the physics reference."""
     t0 = time.perf_counter()
-    x, pairs, rest, pinned = cloth_arrays(dim)
-    x = x.astype(np.float32)
+    x0, pairs, rest, pinned = cloth_arrays(dim)
+    x = x0.astype(np.float32)
     v = np.zeros_like(x)
     i, j = pairs[:, 0], pairs[:, 1]
     rest = rest.astype(np.float32)
@@ -135,8 +157,12 @@ def bench_numpy(dim: int, frames: int = FRAMES):
         for _ in range(SUBSTEPS):
             substep()
 
+    def reset():
+        nonlocal x, v
+        x, v = x0.astype(np.float32), np.zeros_like(x)
+
     setup = time.perf_counter() - t0
-    spf = _timed(step, frames - 1, lambda: None)
+    spf = _timed(step, frames, lambda: None, reset)
     return BenchRow("numpy", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, float(x[:, 1].mean()), frames)
 
 
@@ -181,10 +207,15 @@ def bench_scatter(dim: int, frames: int = FRAMES):
             springs()
             integrate()
 
+    def reset():
+        X.from_numpy(x0.astype(np.float32))
+        V.fill(0)
+        F.fill(0)
+
     step()
     ti.sync()
     setup = time.perf_counter() - t0
-    spf = _timed(step, frames - 2, ti.sync)
+    spf = _timed(step, frames, ti.sync, reset)
     return BenchRow("taichi scatter", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup,
                     float(X.to_numpy()[:, 1].mean()), frames)
 
