@@ -218,3 +218,20 @@ def test_rigid_keys_are_strict():
                           joint=[{"type": "distance", "a": {"rigid": "x"}, "b": {"rigid": "a"}}]))
     with pytest.raises(SceneError, match="give either mass"):
         parse_scene(scene([sphere("a", [0, 0, 0], density=10.0)], 1.0, 1e-3))
+
+
+def test_restart_counts_contacts_afresh():
+    """Simulation.restart(): the rigid world's contact counters start again from zero."""
+    from softbody.simulation import Simulation
+
+    data = scene([sphere("ball", [0, 0.3, 0], r=0.1)], 0.3, 1e-3, gravity=(0, -G, 0), collider=[{"shape": "plane"}])
+    sim = Simulation(parse_scene(data))
+    sim.run()
+    first = sim.rigid.stats()
+    assert first["rigid_contacts_max"] >= 1
+    sim.restart()
+    sim.run()
+    again = sim.rigid.stats()
+    for key in ("rigid_contacts_mean", "rigid_contacts_max"):
+        assert again[key] == first[key]
+    assert sim.rigid.steps == round(0.3 / 1e-3)

@@ -88,7 +88,7 @@ class RigidWorld:
         self._build()
         self._after_state()
         self.contact_s = self.solve_s = 0.0
-        self.steps = self.contacts_total = self.contacts_max = 0
+        self.steps = self.contacts_total = self.contacts_max = 0  # also zeroed by reset()
 
     # ------------------------------------------------------------------ set-up
     def _pairs(self):
@@ -182,8 +182,10 @@ class RigidWorld:
         self.samples: List[Tuple[float, tuple]] = []
 
     def reset(self) -> None:
-        """Back to the initial state."""
+        """Back to the initial state, with the counters and timers of :meth:`stats` at zero."""
         self._set_state(self._initial_state())
+        self.contact_s = self.solve_s = 0.0
+        self.steps = self.contacts_total = self.contacts_max = 0
 
     def carried_arrays(self) -> Dict[str, np.ndarray]:
         """What carries from one step to the next, for checkpoints (run precision), keyed ``rigid/<name>``.
