@@ -57,15 +57,17 @@ def test_serial_and_parallel_are_bit_identical():
         assert np.array_equal(a, b) and np.array_equal(a, c)
 
 
-def test_team_kernel_needs_no_thread_to_show_up(monkeypatch):
+@pytest.mark.parametrize("threads", [1, 5])
+def test_team_kernel_needs_no_thread_to_show_up(monkeypatch, threads):
     """More team tasks than threads: tasks that start after the others have finished find their
-    chunks taken, nobody waits for them, and the bits are still the serial kernel's."""
+    chunks taken, nobody waits for them, and the bits are still the serial kernel's.  A one-thread
+    runtime runs the serial kernel instead."""
     from softbody.integrators import base
 
     _, serial = run_frames(cloth_scene("serial"))
-    monkeypatch.setattr(base, "team_size", lambda: 5)  # the runtime has 2 threads (1 in CI, maybe)
+    monkeypatch.setattr(base, "team_size", lambda: threads)  # the runtime has 2 threads here
     sim, team = run_frames(cloth_scene("parallel"))
-    assert sim.integrator.team == 5
+    assert (sim.integrator.team, sim.serial) == ((5, False) if threads == 5 else (0, True))
     for a, b in zip(serial.x, team.x):
         assert np.array_equal(a, b)
 

@@ -112,6 +112,8 @@ class Integrator:
 
         #: threads of the team kernel (0: serial, or one parallel launch a step on a GPU)
         self.team = 0 if self.serial else team_size()
+        if self.team == 1:  # a one-thread CPU runtime: a team of one is the serial kernel with barriers
+            self.serial, self.team = True, 0
         if self.team:
             run_parallel = team_kernel(self.team, funcs, counts, record, last, f)
         else:
