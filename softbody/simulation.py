@@ -257,7 +257,7 @@ class Simulation:
         if self.model.n_nodes:
             self.fields.rigid = self.rigid  # read by the node force pass (kernels/rigid_contact.py)
             self.integrator = cls(self.fields, self.model, self.serial, sim)
-            self.energy = make_energy_kernel(self.fields, self.model)
+            self.energy = make_energy_kernel(self.fields, self.model, self.integrator.forces)
         self.serial = self.integrator.serial
         self.integrator.warmup()
         self.energy(0, 0.0)

@@ -7,11 +7,12 @@ from softbody.scene import parse_scene
 
 class Frames:
     def __init__(self):
-        self.x, self.v = [], []
+        self.x, self.v, self.energy = [], [], []
 
     def frame(self, index, t, x, v, energy):
         self.x.append(x.copy())
         self.v.append(v.copy())
+        self.energy.append(energy.copy())
 
     def probe_rows(self, rows):
         pass
@@ -308,3 +309,32 @@ def test_triangles_covered_by_node_contact_are_left_to_it():
     assert len(bench.tri_nodes) == 2 * 7 * 7 and len(contact_triangles(bench)) == 0
     coarse = Model.from_scene(parse_scene(drop_on_sheet(BEAD)))  # 0.2 m spacing, 1 cm thick: all needed
     assert len(contact_triangles(coarse)) == len(coarse.tri_nodes) == 2 * 3 * 3
+
+
+def blocks_colliding():
+    block = {"type": "block", "size": [0.2, 0.2, 0.2], "resolution": [4, 4, 4], "mass": 1.0, "stiffness": 2000.0,
+             "radius": 0.02}
+    return {"simulation": {"duration": 0.5, "frame_rate": 200, "dt": 5e-5, "gravity": [0, 0, 0], "body_contact": True,
+                           "node_contact_stiffness": 3000.0, "precision": "f64"},
+            "body": [{**block, "name": "a", "origin": [-0.3, 0, 0], "velocity": [1.0, 0, 0]},
+                     {**block, "name": "b", "origin": [0.05, 0.05, 0.0]}]}
+
+
+def bead_thrown_at_sheet():
+    # the bead hits the middle of a triangle, out of reach of the sheet's nodes: node-triangle contact only
+    bead = {**BEAD, "positions": [[0.1 / 3, 0.05, -0.1 / 3]], "velocity": [0.0, -1.0, 0.0]}
+    return {"simulation": {"duration": 0.2, "frame_rate": 400, "dt": 2e-5, "gravity": [0, 0, 0], "body_contact": True,
+                           "node_contact_stiffness": 500.0, "precision": "f64"},
+            "body": [{**coarse_sheet(pin=()), "damping": 0.0}, bead]}
+
+
+@pytest.mark.parametrize("scene", [blocks_colliding, bead_thrown_at_sheet], ids=["node-node", "node-triangle"])
+def test_energy_csv_counts_contact_between_nodes(scene):
+    """Undamped, gravity off: kinetic + elastic + contact stays put through the impact (symplectic Euler,
+    small dt), and the contact term is needed for that."""
+    _, frames = run(scene())
+    E = np.array(frames.energy)  # kinetic, gravity, elastic, contact, dissipated
+    total = E[:, 0] + E[:, 2] + E[:, 3]
+    assert E[:, 4].max() == 0.0
+    assert np.abs(total - total[0]).max() < 0.005 * total[0]
+    assert np.abs(E[:, 0] + E[:, 2] - total[0]).max() > 0.05 * total[0]  # without it, 5 % or more goes missing

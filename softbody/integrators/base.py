@@ -89,7 +89,7 @@ class Integrator:
         from ..kernels.forces import Forces
 
         f = real()
-        forces = Forces(fields, model)
+        forces = self.forces = Forces(fields, model)
         size = forces.sizes
         passes = [p for p in self.make_passes(fields, model, forces) + forces.after_step if size[p[1]] > 0]
         funcs, counts = [p[0] for p in passes], [size[p[1]] for p in passes]

@@ -55,7 +55,7 @@ class ImplicitEuler(Integrator):
         off, nb, sp = fields.adj_offset, fields.adj_node, fields.adj_spring
         k, c, rest = fields.spring_k, fields.spring_c, fields.spring_rest
         dissipated = fields.node_dissipated
-        forces = Forces(fields, model)
+        forces = self.forces = Forces(fields, model)
         node_force = forces.node_force
         pre = [p for p in forces.passes() if forces.sizes[p[1]] > 0]  # springs (and the contact grid)
         pre_funcs, pre_counts = [p[0] for p in pre], [forces.sizes[p[1]] for p in pre]

@@ -5,10 +5,14 @@ from ..runtime import real
 from .contact import make_contact
 
 
-def make_energy_kernel(fields, model):
+def make_energy_kernel(fields, model, forces=None):
     """Kernel ``energy(buf, t)`` filling ``out[0:5]`` = kinetic, gravity, elastic, contact, dissipated (J).
 
-    Pinned nodes carry no kinetic or gravitational energy (they never move).
+    Pinned nodes carry no kinetic or gravitational energy (they never move).  Contact is the
+    penalty energy 1/2 k d^2 of the colliders and, when ``forces`` (the integrator's
+    :class:`~softbody.kernels.forces.Forces`) has node-node or node-triangle contact, of those
+    pairs too: the kernel rebuilds the contact grid for the state it is given (the next force
+    evaluation rebuilds it again for its own).
     """
     f = real()
     out = ti.field(ti.f64, shape=5)
@@ -18,11 +22,23 @@ def make_energy_kernel(fields, model):
     g = ti.Vector(list(model.gravity), dt=ti.f64)
     has_contact = bool(model.colliders)
     contact_energy = make_contact(fields, model.colliders)[1] if has_contact else None
+    nodes = forces.nodes if forces is not None and forces.node_contact else None
+    node_contact = nodes is not None
+    tri_energy = ti.field(ti.f64, shape=())
+    grid = []
+    if node_contact:
+        grid = forces.nodes.passes() + forces.tris.passes(energy=tri_energy)
+    grid_funcs, grid_counts = [p[0] for p in grid], [forces.sizes[p[1]] for p in grid]
 
     @ti.kernel
     def energy(buf: ti.i32, t: f):
         for q in range(5):
             out[q] = 0.0
+        tri_energy[None] = 0.0
+        for p in ti.static(range(len(grid_funcs))):  # the contact grid (and triangle pairs) of buf
+            ti.loop_config(serialize=True)
+            for i in range(grid_counts[p]):
+                grid_funcs[p](i, buf, buf, t, 0.0)
         ti.loop_config(serialize=True)
         for i in range(n):
             out[4] += ti.cast(diss[i], ti.f64)
@@ -33,11 +49,14 @@ def make_energy_kernel(fields, model):
                 out[1] -= m * g.dot(x)
                 if ti.static(has_contact):
                     out[3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
+            if ti.static(node_contact):
+                out[3] += ti.cast(nodes.contact_energy(i, X[buf, i]), ti.f64)
         ti.loop_config(serialize=True)
         for e in range(s):
             a, b = ij[e][0], ij[e][1]
             stretch = ti.cast((X[buf, a] - X[buf, b]).norm() - rest[e], ti.f64)
             out[2] += 0.5 * ti.cast(k[e], ti.f64) * stretch * stretch
+        out[3] += tri_energy[None]
 
     def evaluate(buf: int, t: float):
         energy(buf, t)

@@ -34,6 +34,8 @@ class Forces:
         nodes = SelfContact(fields, model)
         tris = TriangleContact(fields, model, nodes)
         self_contact, tri_contact = nodes.enabled, tris.enabled
+        #: the node-node and node-triangle contact (their fields and passes; the energy kernel uses them)
+        self.nodes, self.tris = nodes, tris
         #: True when node-node contact is compiled (its code is long to compile: never unrolled)
         self.node_contact = self_contact
         #: loop sizes of the pass kinds

@@ -39,7 +39,8 @@ class SelfContact:
     """Fields and passes of node-node contact.
 
     ``passes(xs, vs)`` rebuilds the grid from positions in slot ``xs`` (velocities in ``vs``);
-    ``contact_force(i, x, v) -> (force, power, pen)`` then gathers node i's contacts.
+    ``contact_force(i, x, v) -> (force, power, pen)`` then gathers node i's contacts, and
+    ``contact_energy(i, x)`` node i's half of their penalty energy (for energy.csv).
     """
 
     def __init__(self, fields, model):
@@ -172,56 +173,84 @@ class SelfContact:
                     found = True
             return found
 
+        def make_gather(term):
+            """ti.func ``(i, x, v) -> Vector(5)``: over every node j touching node i, the sums of
+            ``term(d, dist, pen, v, q) -> Vector(4)`` (d = x - x_j, q: j's grid entry) and the deepest pen."""
+
+            @ti.func
+            def gather(i, x, v):
+                acc = ti.Vector.zero(f, 5)
+                gi = node_group[i]
+                if gi >= 0:
+                    # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer
+                    # neighbour, visited as 4 pairs of cells side by side along x (buckets b and b + 1:
+                    # sorted entries start[b] to start[b + 2], wrapping round from the last bucket to the first)
+                    ci = node_cell[i]
+                    side = node_side[i]
+                    total = start[table]
+                    for dz, dy in ti.static(ti.ndrange(2, 2)):
+                        c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
+                        b = bucket(c)
+                        lo = start[b]
+                        b1 = (b + 1) & (table - 1)
+                        hi = start[b + 1] + start[b1 + 1] - start[b1]
+                        for q_ in range(lo, hi):
+                            q = q_ - total if q_ >= total else q_
+                            d = x - sorted_x[q]
+                            # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first,
+                            # the square root and the row scan of joined() only for pairs that touch
+                            if d.norm_sqr() < reach_max * reach_max:
+                                j = sorted_nodes[q]
+                                gj = sorted_group[q]
+                                cq = sorted_cell[q]
+                                if j != i and cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1) and (
+                                        (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
+                                    reach = radius_of[i] + radius_of[j]
+                                    if d.norm_sqr() < reach * reach:
+                                        dist = d.norm()
+                                        pen = reach - dist
+                                        if dist > 1e-12 and not joined(i, j):
+                                            r = term(d, dist, pen, v, q)
+                                            acc += ti.Vector([r[0], r[1], r[2], r[3], 0.0])
+                                            acc[4] = ti.max(acc[4], pen)
+                return acc
+
+            return gather
+
+        @ti.func
+        def force_term(d, dist, pen, v, q):
+            """The force on the node (xyz) and its half of the damper power (w)."""
+            u = d / dist
+            fn = k_c * pen
+            power = ti.cast(0.0, f)
+            if ti.static(damped):
+                rate = u.dot(v - sorted_v[q])
+                fn -= c_c * rate
+                if fn > 0:
+                    power = 0.5 * c_c * rate * rate
+            F = ti.max(fn, 0.0) * u
+            return ti.Vector([F[0], F[1], F[2], power])
+
+        @ti.func
+        def energy_term(d, dist, pen, v, q):
+            """The node's half of the pair's penalty energy 1/2 k pen^2."""
+            return ti.Vector([0.25 * k_c * pen * pen, 0.0, 0.0, 0.0])
+
+        gather_force, gather_energy = make_gather(force_term), make_gather(energy_term)
+
         @ti.func
         def contact_force(i, x, v):
             """(force, power, pen) on node i from every node it touches."""
-            force = ti.Vector.zero(f, 3)
-            power = ti.cast(0.0, f)
-            pen_max = ti.cast(0.0, f)
-            gi = node_group[i]
-            if gi >= 0:
-                # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer neighbour,
-                # visited as 4 pairs of cells side by side along x (buckets b and b + 1: sorted entries
-                # start[b] to start[b + 2], wrapping round from the last bucket to the first)
-                ci = node_cell[i]
-                side = node_side[i]
-                total = start[table]
-                for dz, dy in ti.static(ti.ndrange(2, 2)):
-                    c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
-                    b = bucket(c)
-                    lo = start[b]
-                    b1 = (b + 1) & (table - 1)
-                    hi = start[b + 1] + start[b1 + 1] - start[b1]
-                    for q_ in range(lo, hi):
-                        q = q_ - total if q_ >= total else q_
-                        d = x - sorted_x[q]
-                        # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first, the
-                        # square root and the row scan of joined() only for pairs that touch
-                        if d.norm_sqr() < reach_max * reach_max:
-                            j = sorted_nodes[q]
-                            gj = sorted_group[q]
-                            cq = sorted_cell[q]
-                            if j != i and cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1) and (
-                                    (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
-                                reach = radius_of[i] + radius_of[j]
-                                if d.norm_sqr() < reach * reach:
-                                    dist = d.norm()
-                                    pen = reach - dist
-                                    if dist > 1e-12 and not joined(i, j):
-                                        u = d / dist
-                                        fn = k_c * pen
-                                        if ti.static(damped):
-                                            rate = u.dot(v - sorted_v[q])
-                                            fn -= c_c * rate
-                                            if fn > 0:
-                                                power += 0.5 * c_c * rate * rate
-                                        if fn > 0:
-                                            force += fn * u
-                                        pen_max = ti.max(pen_max, pen)
-            return force, power, pen_max
+            acc = gather_force(i, x, v)
+            return ti.Vector([acc[0], acc[1], acc[2]]), acc[3], acc[4]
+
+        @ti.func
+        def contact_energy(i, x):
+            """Node i's half of the penalty energy of its contacts with other nodes (J)."""
+            return gather_energy(i, x, ti.Vector.zero(f, 3))[0]
 
         self.passes = passes
-        self.contact_force = contact_force
+        self.contact_force, self.contact_energy = contact_force, contact_energy
         self.table, self.n_blocks = table, n_blocks
         # the grid, for node-triangle contact (:mod:`.tricontact`): a node in cell c is listed at
         # start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)

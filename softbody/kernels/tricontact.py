@@ -93,7 +93,7 @@ class TriangleContact:
         groups = tri_groups(tris)
         self.n_groups = len(groups) if self.enabled else 0
         if not self.enabled:
-            self.passes = lambda xs="src", vs="src": []
+            self.passes = lambda xs="src", vs="src", energy=None: []
             return
         n = model.n_nodes
         k_c, c_c, body_contact = model.node_contact_k, model.node_contact_c, model.body_contact
@@ -118,8 +118,12 @@ class TriangleContact:
         def quanta(u):
             return ti.cast(ti.round(ti.math.clamp(u * inv_q, -CLAMP, CLAMP)), ti.i64)
 
-        def passes(xs="src", vs="src"):
+        def passes(xs="src", vs="src", energy=None):
+            """The passes; with ``energy`` (a 0-d f64 field) the pair pass adds each pair's penalty
+            energy 1/2 k pen^2 to it (for energy.csv: run them serially, the sum keeps one order)."""
             from .springs import slot
+
+            energy_on = energy is not None
 
             @ti.func
             def clear(i, src, dst, t, h):
@@ -163,6 +167,8 @@ class TriangleContact:
             @ti.func
             def contact(q, j, sv, abc, u, pen, wa, wb, wc):
                 """Node j (grid entry q) in triangle abc at depth pen, pushed along u."""
+                if ti.static(energy_on):
+                    energy[None] += 0.5 * k_c * ti.cast(pen, ti.f64) ** 2
                 fn = k_c * pen
                 power = ti.cast(0.0, f)
                 if ti.static(damped):
