@@ -147,11 +147,7 @@ def make_contact(fields, colliders):
         # a sphere's orientation changes neither distance nor normal, and a plane's normal is a
         # column of R: no rotation into the local frame and back for the shapes met most often
         if ti.static(kinds[ci] == SPHERE):
-            q = x - c
-            r = q.norm()
-            phi = r - P[ci][0]
-            if r > 1e-12:
-                n = q / r
+            phi, n = shape_distance(SPHERE, P[ci], x - c)
         elif ti.static(kinds[ci] == PLANE):
             n = ti.Vector([R[0, 1], R[1, 1], R[2, 1]])
             phi = n.dot(x - c)

@@ -22,12 +22,10 @@ def make_energy_kernel(fields, model, forces=None):
     g = ti.Vector(list(model.gravity), dt=ti.f64)
     has_contact = bool(model.colliders)
     contact_energy = make_contact(fields, model.colliders)[1] if has_contact else None
-    nodes = forces.nodes if forces is not None and forces.node_contact else None
-    node_contact = nodes is not None
+    node_contact = forces is not None and forces.node_contact
+    nodes = forces.nodes if node_contact else None
     tri_energy = ti.field(ti.f64, shape=())
-    grid = []
-    if node_contact:
-        grid = forces.nodes.passes() + forces.tris.passes(energy=tri_energy)
+    grid = nodes.passes() + forces.tris.passes(energy=tri_energy) if node_contact else []
     grid_funcs, grid_counts = [p[0] for p in grid], [forces.sizes[p[1]] for p in grid]
 
     @ti.kernel

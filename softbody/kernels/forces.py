@@ -36,7 +36,7 @@ class Forces:
         self_contact, tri_contact = nodes.enabled, tris.enabled
         #: the node-node and node-triangle contact (their fields and passes; the energy kernel uses them)
         self.nodes, self.tris = nodes, tris
-        #: True when node-node contact is compiled (its code is long to compile: never unrolled)
+        #: True when node-node contact is compiled
         self.node_contact = self_contact
         #: loop sizes of the pass kinds
         self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table,

@@ -21,7 +21,7 @@ The grid is rebuilt before every force evaluation, in Taichi, in passes that run
 
 The force on i is computed by i itself and the force on j by j, with exactly negated inputs, so
 pair forces cancel to round-off and momentum is conserved.  Cost grows linearly with the node
-count (cell size = the largest contact distance).  Node-triangle contact (:mod:`.tricontact`)
+count (cells are twice the largest contact distance).  Node-triangle contact (:mod:`.tricontact`)
 searches the same grid.
 """
 import numpy as np
