@@ -59,6 +59,8 @@ class ImplicitEuler(Integrator):
         node_force = forces.node_force
         pre = [p for p in forces.passes() if forces.sizes[p[1]] > 0]  # springs (and the contact grid)
         pre_funcs, pre_counts = [p[0] for p in pre], [forces.sizes[p[1]] for p in pre]
+        # the impulse and projection colliders act on each node after its update, as in every integrator
+        after = [p[0] for p in forces.after_step]
         has_contact = bool(model.colliders)
         contact_jacobian = make_contact(fields, model.colliders)[2] if has_contact else None
         damped = model.spring_damped
@@ -154,6 +156,8 @@ class ImplicitEuler(Integrator):
                         x += h * v
                     X[dst, i] = x
                     V[dst, i] = v
+                    for a in ti.static(range(len(after))):
+                        after[a](i, src, dst, t, h)
                     record(i, dst, s)
 
         self._run = run
