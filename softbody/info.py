@@ -42,7 +42,7 @@ def mesh_info(path: Path, stiffness: float = 1000.0, mass: float = 1.0, bend_sti
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     kinds = np.bincount(arrays.spring_kind, minlength=len(SPRING_KINDS))
     springs = ", ".join(f"{SPRING_KINDS[k]} {n}" for k, n in enumerate(kinds) if n)
-    limit = estimate(model, get(scene.simulation.integrator).omega_h_limit)
+    limit = estimate(model, get(model.settings.integrator).omega_h_limit)
     safety = SimulationSpec.model_fields["dt_safety"].default
     counts = lambda d: ", ".join(f"{t} {n}" for t, n in d.items() if n) or "none"  # noqa: E731
     closed = "closed" if mesh.kind == "shell" and not r.boundary_edges and not r.non_manifold_edges else "open"

@@ -1,20 +1,79 @@
-"""Model: every body, collider and probe of a scene as one struct of NumPy arrays.
+"""Model: every body, collider, rigid body, joint and probe of a scene, and its settings, as NumPy arrays.
 
-Static data only (masses, springs, adjacency, colliders); the dynamic state (x, v) lives in
-Taichi fields owned by the simulation.  Springs are stored twice: as a list (for energies
+Static data only (masses, springs, adjacency, colliders, run settings); the dynamic state
+(:class:`~softbody.state.State`) lives in Taichi fields owned by the solver.  The model is the
+last stage that sees the scene: :meth:`Model.from_scene` reads it, and nothing downstream does.  Springs are stored twice: as a list (for energies
 and output) and as per-node CSR adjacency (for the gather-based force pass: node i reads
 its neighbours, writes only itself, so no float atomics and bit-for-bit determinism).
 """
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
-from typing import List
+from functools import cached_property
+from typing import TYPE_CHECKING, List, Union
 
 import numpy as np
 
 from .build import BodyArrays, build_body
-from .colliders import ColliderArrays, collider_arrays
-from .scene import SceneSpec
+from .build.colliders import collider_arrays
+from .colliders import ColliderArrays
+from .errors import SceneError, located
+from .rigid.bodies import JointArrays, RigidArrays, build_joints, build_rigids
+
+if TYPE_CHECKING:  # the schema is read duck-typed: only from_scene sees it
+    from .scene import SceneSpec
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How a scene is run: the ``[simulation]`` table, minus what the model arrays already hold.
+
+    name : the scene's name (output file names); source : where it came from (error messages)
+    fingerprint : SHA-256 of the scene without ``simulation.duration`` (checkpoints match on it)
+    The rest are the ``[simulation]`` keys of the same names (docs/scene-format.md).
+    """
+
+    name: str
+    source: str
+    fingerprint: str
+    duration: float
+    dt: Union[str, float]
+    dt_safety: float
+    integrator: str
+    frame_rate: float
+    precision: str
+    probe_rate: Union[None, str, float]
+    execution: str
+    cg_tolerance: float
+    cg_max_iterations: int
+
+    def error(self, path: str, message: str) -> SceneError:
+        """A :class:`~softbody.errors.SceneError` at key ``path`` of this scene."""
+        return located(self.source, path, message)
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """The ``[impulse]`` settings of the rigid-body solver (docs/scene-format.md)."""
+
+    iterations: int
+    beta: float
+    slop: float
+    correction: str
+    restitution_threshold: float
+    margin: float
+
+
+def settings_of(scene: "SceneSpec") -> Settings:
+    sim = scene.simulation
+    data = scene.model_dump(mode="json")
+    data["simulation"].pop("duration", None)
+    digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+    keys = ("duration", "dt", "dt_safety", "integrator", "frame_rate", "precision", "probe_rate", "execution",
+            "cg_tolerance", "cg_max_iterations")
+    return Settings(name=scene.name, source=scene.source, fingerprint=digest, **{k: getattr(sim, k) for k in keys})
 
 
 @dataclass
@@ -34,6 +93,8 @@ class Model:
     tri_nodes : (t, 3) int64 global nodes of every body's surface triangles (cloth triangles, mesh
         shell faces; :attr:`BodyArrays.triangles`), for node-triangle contact
     colliders : list of ColliderArrays
+    rigid_bodies : list of RigidArrays; joints : list of JointArrays; impulse : Impulse
+    settings : Settings
     probe_node : (p,) int64 global node of each probe; probe_names : list of str
     gravity : (3,) float64
     contact_group : (n,) int32 body index of nodes taking part in node-node and node-triangle
@@ -70,6 +131,10 @@ class Model:
     body_contact: bool
     node_contact_k: float
     node_contact_c: float
+    settings: Settings
+    impulse: Impulse
+    rigid_bodies: List[RigidArrays]
+    joints: List[JointArrays]
     rigid_contact_k: float = 0.0
     rigid_contact_c: float = 0.0
 
@@ -85,6 +150,28 @@ class Model:
     def spring_damped(self) -> bool:
         return bool(np.any(self.spring_c > 0))
 
+    @cached_property
+    def node_sim_of_user(self) -> np.ndarray:
+        """(n,) int64: the simulation index of each node in the user's numbering (bodies in scene order)."""
+        return np.concatenate([np.arange(b.n_nodes) if b.order is None else b.rank for b in self.bodies]
+                              + [np.zeros(0, dtype=np.int64)]).astype(np.int64) + np.repeat(
+            self.body_offset[:-1], [b.n_nodes for b in self.bodies]).astype(np.int64)
+
+    def to_user(self, a: np.ndarray) -> np.ndarray:
+        """Per-node array ``a`` (simulation order) in the user's numbering."""
+        return a[self.node_sim_of_user]
+
+    def from_user(self, a: np.ndarray) -> np.ndarray:
+        """Per-node array ``a`` in the user's numbering, in simulation order."""
+        out = np.empty_like(a)
+        out[self.node_sim_of_user] = a
+        return out
+
+    @property
+    def body_rows(self):
+        """Soft body name -> ``slice`` of its nodes (global indices)."""
+        return {b.name: slice(int(o), int(o) + b.n_nodes) for b, o in zip(self.bodies, self.body_offset)}
+
     def locate(self, node: int):
         """(body name, node index in the user's numbering) of global node ``node``."""
         b = int(np.searchsorted(self.body_offset, node, side="right") - 1)
@@ -92,7 +179,7 @@ class Model:
         return body.name, local if body.order is None else int(body.order[local])
 
     @classmethod
-    def from_scene(cls, scene: SceneSpec) -> "Model":
+    def from_scene(cls, scene: "SceneSpec") -> "Model":
         bodies = [build_body(scene, i) for i in range(len(scene.body))]
         offset = np.cumsum([0] + [b.n_nodes for b in bodies])
         parts = bodies or [_no_nodes()]  # a scene of rigid bodies only
@@ -109,7 +196,10 @@ class Model:
                 raise scene.error(f"probe[{k}].node", f"node {p.node} out of range 0..{size - 1} of body {p.body!r}")
         probe_node = np.array([offset[names.index(p.body)] + bodies[names.index(p.body)].node(p.node)
                                for p in scene.probe], dtype=np.int64)
-        return cls(bodies=bodies, body_offset=offset, node_x=cat("node_x"), node_v=cat("node_v"),
+        node_x = cat("node_x")
+        rigid_bodies = build_rigids(scene)
+        imp = scene.impulse
+        return cls(bodies=bodies, body_offset=offset, node_x=node_x, node_v=cat("node_v"),
                    node_m=cat("node_m"), node_pinned=cat("node_pinned"),
                    node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in parts]),
                    spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
@@ -119,12 +209,15 @@ class Model:
                    colliders=[collider_arrays(c, scene, f"collider[{k}]") for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
                    gravity=np.asarray(scene.simulation.gravity, dtype=np.float64),
+                   settings=settings_of(scene), rigid_bodies=rigid_bodies,
+                   joints=build_joints(scene, bodies, offset, node_x, rigid_bodies),
+                   impulse=Impulse(**{k: getattr(imp, k) for k in Impulse.__dataclass_fields__}),
                    rigid_contact_k=max((r.stiffness for r in scene.rigid), default=0.0),
                    rigid_contact_c=max((r.damping for r in scene.rigid), default=0.0),
                    **node_contact(scene, bodies, offset))
 
 
-def node_contact(scene: SceneSpec, bodies, offset) -> dict:
+def node_contact(scene: "SceneSpec", bodies, offset) -> dict:
     """Which nodes take part in node-node contact (``self_collision``, ``body_contact``) and how stiff."""
     sim = scene.simulation
     flags = np.array([b.self_collision for b in scene.body], dtype=bool)

@@ -16,6 +16,8 @@ from typing import Any, List, Literal, Optional, Union
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 from typing_extensions import Annotated
 
+from .errors import SceneError, located  # noqa: F401  (SceneError is re-exported: softbody.scene.SceneError)
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.9/3.10 only
@@ -29,8 +31,6 @@ ROPE_PINS = ("start", "end")
 MAX_FRAMES = 1e5
 
 
-class SceneError(ValueError):
-    """Bad input: the message is one line naming file, key path and what is allowed."""
 
 
 def _unit(unit: str, **kw):
@@ -111,6 +111,12 @@ class _BodyBase(_Strict):
     pin: List[Union[Annotated[int, Field(ge=0)], str]] = []
     velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
     self_collision: bool = False
+
+    @field_validator("pin", mode="before")
+    @classmethod
+    def _one_pin(cls, v):
+        """A single pin (``pin = "corners"`` or ``pin = 0``) is a list of one."""
+        return [v] if isinstance(v, str) or (isinstance(v, int) and not isinstance(v, bool)) else v
 
     @model_validator(mode="after")
     def _one_mass(self):
@@ -440,7 +446,7 @@ class SceneSpec(_Strict):
 
     def error(self, path: str, message: str) -> SceneError:
         """A :class:`SceneError` located at ``path`` in this scene's file."""
-        return SceneError(f"{self._source}: {path}: {message}")
+        return located(self._source, path, message)
 
 
 class _LocatedError(ValueError):

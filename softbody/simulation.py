@@ -16,8 +16,8 @@ from typing import Callable, Dict, Optional
 
 import numpy as np
 
-from .model import Model
-from .scene import SceneSpec
+from .model import Model, Settings
+from .state import State
 from .stability import StabilityEstimate, estimate
 
 #: up to this many nodes a frame runs as one serialized kernel; above, as team kernels on every
@@ -48,20 +48,20 @@ class Timing:
         return 1 + math.ceil(self.total_steps / self.steps_per_frame)
 
 
-def plan_timing(scene: SceneSpec, limit: StabilityEstimate, dt=None) -> Timing:
+def plan_timing(settings: Settings, limit: StabilityEstimate, dt=None) -> Timing:
     """Resolve ``dt`` ("auto" or given; ``dt`` overrides the scene's), steps per frame, probe interval.
 
     dt = "auto" takes ``dt_safety`` of the stability limit, rounded down so a frame holds a
     whole number of steps.  A given dt is kept; frames fall on the nearest whole step.
     """
-    sim = scene.simulation
+    sim = settings
     frame_dt = 1.0 / sim.frame_rate
     if dt is None:
         dt = sim.dt
     if dt == "auto":
         if limit.dt_limit == 0:
-            raise scene.error("simulation.dt", f'"auto" has no stable step: {sim.integrator} is unstable at every dt '
-                              f"for the lightly damped springs of body {limit.limiting_body!r} (VALIDATION.md section 5); "
+            raise settings.error("simulation.dt", f'"auto" has no stable step: {sim.integrator} is unstable at every dt '
+                              f"for the lightly damped springs of body {limit.limiting_body!r} (docs/validation.md section 5); "
                               "choose symplectic_euler, verlet, rk4 or implicit_euler, or give dt in s")
         # unconditionally stable methods: the frame interval, but no more than 10 ms
         target = sim.dt_safety * limit.dt_limit if math.isfinite(limit.dt_limit) else min(frame_dt, 0.01)
@@ -71,13 +71,13 @@ def plan_timing(scene: SceneSpec, limit: StabilityEstimate, dt=None) -> Timing:
         dt = float(dt)
         spf = max(1, round(frame_dt / dt))
         if dt > limit.dt_limit:
-            warnings.warn(f"{scene.source}: simulation.dt = {dt:.4g} s is above the stability limit "
+            warnings.warn(f"{settings.source}: simulation.dt = {dt:.4g} s is above the stability limit "
                           f"{limit.dt_limit:.4g} s of {sim.integrator} (omega_max = {limit.omega_max:.4g} rad/s, "
                           f"body {limit.limiting_body!r} node {limit.limiting_node}); the run will likely diverge: "
                           f'use dt <= {limit.dt_limit:.3g} or dt = "auto"', StabilityWarning, stacklevel=2)
     total = max(1, round(sim.duration / dt))
     if total > MAX_STEPS:
-        raise scene.error("simulation.dt", f"{total:.3g} steps of {dt:.3g} s for duration = {sim.duration:g} s; at most "
+        raise settings.error("simulation.dt", f"{total:.3g} steps of {dt:.3g} s for duration = {sim.duration:g} s; at most "
                           f"{MAX_STEPS:g} steps a run: give a larger dt (s), a shorter duration, or softer springs")
     rate = sim.probe_rate
     probe_every = 1 if rate == "step" else spf if rate is None else max(1, round(1.0 / (rate * dt)))
@@ -113,14 +113,14 @@ class Watchdog:
     with it a divergence at a stable dt that follows contact names the penalty stiffness needed.
     """
 
-    def __init__(self, scene: SceneSpec, model: Model, stability: StabilityEstimate, timing: Timing,
+    def __init__(self, model: Model, stability: StabilityEstimate, timing: Timing,
                  penetration: Optional[Callable[[], np.ndarray]] = None):
-        self.scene, self.model, self.stability, self.timing = scene, model, stability, timing
+        self.model, self.stability, self.timing = model, stability, timing
         self.penetration = penetration
         pts = [model.node_x] + [c.c0[None] for c in model.colliders]
         extent = float(np.ptp(np.concatenate(pts), axis=0).max()) if model.n_nodes else 1.0
         g = float(np.linalg.norm(model.gravity))
-        fall = g * scene.simulation.duration  # free fall for the whole run
+        fall = g * model.settings.duration  # free fall for the whole run
         speeds = [float(np.abs(model.node_v).max(initial=0.0)), max(math.sqrt(2 * g * max(extent, 1.0)), fall)]
         for c in model.colliders:
             speeds.append(float(np.linalg.norm(c.v) + np.linalg.norm(c.w) * max(extent, 1.0)))
@@ -223,15 +223,16 @@ class Simulation:
 
     def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):
         t0 = time.perf_counter()
+        #: the scene it was built from (kept for the caller; nothing below reads it)
         self.scene = scene
         self.model = Model.from_scene(scene)
+        self.settings = sim = self.model.settings
         from . import runtime  # noqa: I001  (first: it imports Taichi quietly)
         from . import integrators  # Taichi is imported only once a simulation is made
 
-        sim = scene.simulation
         cls = integrators.get(sim.integrator)
         self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
-        self.timing = plan_timing(scene, self.stability)
+        self.timing = plan_timing(sim, self.stability)
         runtime.ensure(sim.precision, arch, fresh=fresh_runtime and not _LIVE)
         _LIVE.add(self)
         from .kernels.energy import make_energy_kernel
@@ -248,10 +249,10 @@ class Simulation:
             self.energy = self.fields.energy
         else:
             self.fields = Fields(self.model, self.launch_steps, cls.slots, cls.scratch)
-        if scene.rigid or scene.joint:
+        if self.model.rigid_bodies or self.model.joints:
             from .rigid.world import RigidWorld
 
-            self.rigid = RigidWorld(scene, self.model, self.fields if self.model.n_nodes else None, self.timing.dt)
+            self.rigid = RigidWorld(self.model, self.fields if self.model.n_nodes else None, self.timing.dt)
             if self.rigid.substeps:  # the two hand over after every step
                 self.launch_steps = 1
         if self.model.n_nodes:
@@ -261,8 +262,10 @@ class Simulation:
         self.serial = self.integrator.serial
         self.integrator.warmup()
         self.energy(0, 0.0)
-        #: steps and frames done; ``run`` starts from here (0 unless a snapshot was loaded)
+        #: steps and frames done; ``run`` starts from here (0 unless :meth:`step` ran or a snapshot was loaded)
         self.step = self.frame = 0
+        self._started = False  # frame 0 and the t = 0 samples are recorded
+        self._clear_records()
         self.setup_s = time.perf_counter() - t0
 
     def restart(self, dt=None) -> None:
@@ -271,7 +274,7 @@ class Simulation:
 
         with _w.catch_warnings():
             _w.simplefilter("ignore", StabilityWarning)
-            self.timing = plan_timing(self.scene, self.stability, dt)
+            self.timing = plan_timing(self.settings, self.stability, dt)
         f = self.fields
         f.set_state(self.model.node_x, self.model.node_v, 0)
         f.node_pen_max.fill(0)
@@ -280,6 +283,8 @@ class Simulation:
         self.step = self.frame = 0
         if self.rigid is not None:
             self.rigid.reset()
+        self._started = False
+        self._clear_records()
 
     def snapshot(self) -> Dict[str, np.ndarray]:
         """The whole state after the last complete frame, as arrays in the run's precision.
@@ -307,6 +312,8 @@ class Simulation:
             self.rigid.load_carried(arrays)
         self.step, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
         it.primed = bool(primed)
+        self._started = self.step > 0
+        self._clear_records()
 
     def _snapshot_fields(self) -> dict:
         """The soft bodies' Taichi fields a snapshot holds, by name (none without soft nodes)."""
@@ -319,112 +326,207 @@ class Simulation:
         return fields
 
     def summary_base(self) -> dict:
-        sim, tm = self.scene.simulation, self.timing
-        return {"scene": self.scene.name, "integrator": sim.integrator, "dt": tm.dt, "steps": 0,
+        sim, tm = self.settings, self.timing
+        return {"scene": sim.name, "integrator": sim.integrator, "dt": tm.dt, "steps": 0,
                 "steps_per_frame": tm.steps_per_frame, "frames": 0, "nodes": self.model.n_nodes,
                 "springs": self.model.n_springs, "precision": sim.precision,
                 "execution": "serial" if self.serial else "parallel", "setup_s": self.setup_s,
                 "sim_wall_s": 0.0, "node_steps_per_s": 0.0, "max_penetration": 0.0,
                 "stability": self.stability.as_dict(), "status": "ok", "message": ""}
 
+    # ------------------------------------------------------------------ stepping from Python
+    def state(self) -> State:
+        """The current :class:`~softbody.state.State` (a copy, float64, in the user's node numbering)."""
+        x, v = self.fields.state(self.integrator.src)
+        model = self.model
+        out = State(t=self.step * self.timing.dt, step=self.step, node_x=model.to_user(x), node_v=model.to_user(v),
+                    bodies=model.body_rows)
+        if self.rigid is not None and self.rigid.nb:
+            out.rigid_x, out.rigid_q, out.rigid_v, out.rigid_w = (a.copy() for a in self.rigid.state())
+            out.rigids = {b.name: r for r, b in enumerate(self.rigid.bodies)}
+        return out
+
+    def set_state(self, state: State) -> None:
+        """Replace positions and velocities with ``state``'s (its ``t`` and ``step`` are not used: the clock goes on).
+
+        Pinned nodes take the new positions too (that is how a script moves them).  An integrator
+        that carries data between steps (Verlet's acceleration) restarts from the new state.
+        """
+        model = self.model
+        shapes = {"node_x": (model.n_nodes, 3), "node_v": (model.n_nodes, 3)}
+        if self.rigid is not None and self.rigid.nb:
+            nb = self.rigid.nb
+            shapes.update(rigid_x=(nb, 3), rigid_q=(nb, 4), rigid_v=(nb, 3), rigid_w=(nb, 3))
+        for name, shape in shapes.items():
+            a = np.asarray(getattr(state, name), dtype=np.float64)
+            if a.shape != shape:
+                raise ValueError(f"set_state: {name} has shape {a.shape}, this simulation needs {shape}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"set_state: {name} holds NaN or Inf")
+        if model.n_nodes:
+            self.fields.set_state(model.from_user(np.asarray(state.node_x, dtype=np.float64)),
+                                  model.from_user(np.asarray(state.node_v, dtype=np.float64)), self.integrator.src)
+            self.integrator.primed = False
+        if "rigid_x" in shapes:
+            self.rigid.set_state(state.rigid_x, state.rigid_q, state.rigid_v, state.rigid_w)
+
+    def step(self, n: int = 1) -> State:
+        """Advance ``n`` steps of ``timing.dt`` and return the new :meth:`state`.
+
+        Probes and rigid-body rows are recorded as in :meth:`run` (:attr:`probes`,
+        :attr:`rigids`); ``step(1)`` called n times gives the bits of ``run`` over n steps.  The
+        run's duration does not stop it.  A state that went NaN/Inf or beyond the watchdog's
+        bounds raises :class:`Diverged`.
+        """
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"step: n must be >= 0, got {n}")
+        self._advance(n)
+        state = self.state()
+        self._guard().check(self.model.from_user(state.node_x), self.model.from_user(state.node_v), state.t, self.step)
+        self._check_rigid(state.t)
+        return state
+
+    @property
+    def probes(self) -> Dict[str, np.ndarray]:
+        """Probe name -> (samples, 7) array of t, x, y, z, vx, vy, vz recorded since the start (or a reset)."""
+        return {n: np.array(rows, dtype=np.float64).reshape(-1, 7) for n, rows in self._probe_rows.items()}
+
+    @property
+    def rigids(self) -> Dict[str, np.ndarray]:
+        """Rigid body name -> (samples, 14) array of t, x, q, v, w recorded since the start (or a reset)."""
+        return {n: np.array(rows, dtype=np.float64).reshape(-1, 14) for n, rows in self._rigid_rows.items()}
+
+    def _clear_records(self) -> None:
+        self._probe_rows = {n: [] for n in self.model.probe_names}
+        self._rigid_rows = {b.name: [] for b in (self.rigid.bodies if self.rigid else [])}
+        self._watchdog = None
+
+    def _guard(self) -> "Watchdog":
+        if self._watchdog is None:
+            self._watchdog = Watchdog(self.model, self.stability, self.timing, self.fields.node_pen_max.to_numpy)
+        return self._watchdog
+
+    def _check_rigid(self, t: float) -> None:
+        bad = self.rigid.non_finite() if self.rigid is not None else None
+        if bad is not None:
+            raise Diverged(f"diverged at t = {t:.6g} s (step {self.step}): rigid body {bad!r}: position or velocity "
+                           "is NaN/Inf; likely cause: impulse.beta too close to 1/dt or dt too large for the contact "
+                           "speeds")
+
+    def _record_initial(self, observer) -> None:
+        """Frame 0, the probes and rigid rows at t = 0 (once, before the first step)."""
+        model, src = self.model, self.integrator.src
+        if self.rigid is not None:
+            self._emit_rigid([(0.0, self.rigid.state())], observer)
+        x, v = self.fields.state(src)
+        self._emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
+                           for p, n in enumerate(model.probe_names)], observer)
+        if observer is not None:
+            observer.frame(0, 0.0, x, v, self.energy(src, 0.0))
+
+    def _emit_probes(self, rows, observer) -> None:
+        for t, name, s in rows:
+            self._probe_rows[name].append((t, *s))
+        if observer is not None and rows:
+            observer.probe_rows(rows)
+
+    def _emit_rigid(self, samples, observer) -> None:
+        bodies = self.rigid.bodies
+        rows = [(t, b.name, np.concatenate([s[k][r] for k in range(4)])) for t, s in samples for r, b in enumerate(bodies)]
+        for t, name, s in rows:
+            self._rigid_rows[name].append((t, *s))
+        if getattr(observer, "rigid_rows", None) is not None and rows:
+            observer.rigid_rows(rows)
+        samples.clear()
+
+    def _advance(self, n: int, observer=None) -> float:
+        """Advance ``n`` steps in the launches a frame loop makes, recording probes; returns the wall time (s).
+
+        A frame's steps run in launches of ``launch_steps`` from the frame's first step; a call
+        that starts or ends inside a launch continues it (``lo``), so the bits do not depend on
+        how the steps are grouped into calls.
+        """
+        tm, fields, rigid = self.timing, self.fields, self.rigid
+        if self.step == 0 and not self._started:
+            self._record_initial(observer)
+        self._started = True
+        spf, per, dt = tm.steps_per_frame, self.launch_steps, tm.dt
+        names, slot_of, every = self.model.probe_names, fields.probe_slot_of, tm.probe_every
+        end, wall = self.step + n, 0.0
+        while self.step < end:
+            step = self.step
+            frame_start = (step // spf) * spf
+            launch = frame_start + ((step - frame_start) // per) * per
+            count = min(end, launch + per, frame_start + spf) - step
+            start = time.perf_counter()
+            self.integrator.advance(count, step, dt, step - launch)
+            if rigid is not None:
+                rigid.advance(count, step, dt, every, self.integrator.src)
+                self._emit_rigid(rigid.samples, observer)
+            if names:
+                buf = fields.probe_buf.to_numpy()  # the download waits for the kernels
+                self._emit_probes([((step + s + 1) * dt, name, buf[s, slot_of[p]])
+                                   for s in range(count) if (step + s + 1) % every == 0
+                                   for p, name in enumerate(names)], observer)
+            wall += time.perf_counter() - start
+            self.step = step + count
+        return wall
+
     def run(self, observer=None, progress: Optional[Callable[[float, float, int], None]] = None,
             should_stop: Optional[Callable[[], bool]] = None, watchdog: bool = True,
             checkpoint: Optional[Callable[[], None]] = None) -> RunResult:
-        """Run the scene from :attr:`step` (0, or a loaded snapshot's) to its end.
+        """Run the scene from :attr:`step` (0, or where :meth:`step` or a loaded snapshot left it) to its end.
 
-        ``observer`` (optional) gets ``frame(index, t, x, v, energy)`` for every frame (the
-        initial state is frame 0, not repeated when resuming) and ``probe_rows(rows)`` with
-        (t, name, state) samples.  ``progress(t, duration, node_steps)`` and ``checkpoint()``
-        (which may call :meth:`snapshot`) are called after each frame; ``should_stop()`` is
-        polled between frames (an interrupt).  ``watchdog=False`` lets a run blow up (for
-        stability measurements only).
+        ``observer`` (optional) is a :class:`Recorder`: it gets ``frame(index, t, x, v, energy)``
+        for every frame (the initial state is frame 0, not repeated when resuming),
+        ``probe_rows(rows)`` and ``rigid_rows(rows)``.  ``progress(t, duration, node_steps)``
+        and ``checkpoint()`` (which may call :meth:`snapshot`) are called after each frame;
+        ``should_stop()`` is polled between frames (an interrupt).  ``watchdog=False`` lets a run
+        blow up (for stability measurements only).  The result holds the probe and rigid-body
+        samples of this call (:attr:`probes` holds them all since the start).
         """
         tm, model, fields = self.timing, self.model, self.fields
-        guard = Watchdog(self.scene, model, self.stability, tm, fields.node_pen_max.to_numpy) if watchdog else None
-        names = model.probe_names
-        samples: Dict[str, list] = {n: [] for n in names}
-        slot_of = fields.probe_slot_of
-
-        def emit_probes(rows):
-            for t, name, s in rows:
-                samples[name].append((t, *s))
-            if observer is not None and rows:
-                observer.probe_rows(rows)
-
-        rigid, rigid_rows = self.rigid, {b.name: [] for b in (self.rigid.bodies if self.rigid else [])}
-
-        def emit_rigid(samples):
-            rows = [(t, b.name, np.concatenate([s[k][r] for k in range(4)]))
-                    for t, s in samples for r, b in enumerate(rigid.bodies)]
-            for t, name, s in rows:
-                rigid_rows[name].append((t, *s))
-            if getattr(observer, "rigid_rows", None) is not None and rows:
-                observer.rigid_rows(rows)
-            samples.clear()
-
-        step0 = step = self.step
-        frame = self.frame
-        if step == 0:
-            if rigid is not None:
-                emit_rigid([(0.0, rigid.state())])
-            x, v = fields.state(self.integrator.src)
-            emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
-                         for p, n in enumerate(names)])
-            if observer is not None:
-                observer.frame(0, 0.0, x, v, self.energy(self.integrator.src, 0.0))
+        step0, frame, spf = self.step, self.frame, tm.steps_per_frame
+        first = ({n: len(r) for n, r in self._probe_rows.items()}, {n: len(r) for n, r in self._rigid_rows.items()})
+        if self.step == 0 and not self._started:
+            self._advance(0, observer)  # frame 0
         summary = self.summary_base()
-        status, message = "ok", ""
-        wall = 0.0
-        while step < tm.total_steps:
+        status, message, wall = "ok", "", 0.0
+        while self.step < tm.total_steps:
             if should_stop is not None and should_stop():
-                status, message = "interrupted", f"interrupted at t = {step * tm.dt:.6g} s (step {step})"
+                status, message = "interrupted", f"interrupted at t = {self.step * tm.dt:.6g} s (step {self.step})"
                 break
-            end = min(step + tm.steps_per_frame, tm.total_steps)
-            while step < end:
-                n = min(self.launch_steps, end - step)
-                start = time.perf_counter()
-                self.integrator.advance(n, step, tm.dt)
-                if rigid is not None:
-                    rigid.advance(n, step, tm.dt, tm.probe_every, self.integrator.src)
-                    emit_rigid(rigid.samples)
-                if names:
-                    buf = fields.probe_buf.to_numpy()  # the download waits for the kernels
-                    emit_probes([((step + s + 1) * tm.dt, name, buf[s, slot_of[p]])
-                                 for s in range(n) if (step + s + 1) % tm.probe_every == 0
-                                 for p, name in enumerate(names)])
-                wall += time.perf_counter() - start
-                step += n
+            wall += self._advance(min((self.step // spf + 1) * spf, tm.total_steps) - self.step, observer)
             start = time.perf_counter()
             x, v = fields.state(self.integrator.src)
             wall += time.perf_counter() - start
             frame += 1
-            t = step * tm.dt
+            t = self.step * tm.dt
             try:
-                if guard is not None:
-                    guard.check(x, v, t, step)
-                    if rigid is not None and rigid.non_finite() is not None:
-                        raise Diverged(f"diverged at t = {t:.6g} s (step {step}): rigid body {rigid.non_finite()!r}: "
-                                       "position or velocity is NaN/Inf; likely cause: impulse.beta too close to 1/dt "
-                                       "or dt too large for the contact speeds")
+                if watchdog:
+                    self._guard().check(x, v, t, self.step)
+                    self._check_rigid(t)
             except Diverged as e:
                 status, message = "diverged", str(e)
                 break
             if observer is not None:
                 observer.frame(frame, t, x, v, self.energy(self.integrator.src, t))
-            self.step, self.frame = step, frame
+            self.frame = frame
             if progress is not None:
-                progress(t, self.scene.simulation.duration, step * model.n_nodes)
+                progress(t, self.settings.duration, self.step * model.n_nodes)
             if checkpoint is not None:
                 checkpoint()
         pen = fields.node_pen_max.to_numpy()
         summary.update(self.integrator.stats())
-        if rigid is not None:
-            summary.update(rigid.stats())
-        summary.update(steps=step, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
-                       node_steps_per_s=(step - step0) * model.n_nodes / wall if wall > 0 else 0.0,
+        if self.rigid is not None:
+            summary.update(self.rigid.stats())
+        steps = self.step
+        summary.update(steps=steps, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
+                       node_steps_per_s=(steps - step0) * model.n_nodes / wall if wall > 0 else 0.0,
                        max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)
-        probes = {n: np.array(rows, dtype=np.float64).reshape(-1, 7) for n, rows in samples.items()}
-        rigids = {n: np.array(rows, dtype=np.float64).reshape(-1, 14) for n, rows in rigid_rows.items()}
+        probes = {n: a[first[0][n]:] for n, a in self.probes.items()}  # this call's samples
+        rigids = {n: a[first[1][n]:] for n, a in self.rigids.items()}
         return RunResult(status=status, message=message, summary=summary, probes=probes, rigids=rigids)
 
 
@@ -460,7 +562,7 @@ class _NoNodes:
     def energy(self, src: int, t: float) -> np.ndarray:
         return np.zeros(5)
 
-    def advance(self, steps: int, step0: int, h: float) -> None:
+    def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
         pass
 
     def reset(self) -> None:

@@ -159,7 +159,7 @@ def test_collider_geometry_matches_numpy_reference():
 
 
 def test_box_signed_distance_reference():
-    from softbody.colliders import collider_arrays
+    from softbody.build.colliders import collider_arrays
     from softbody.scene import BoxSpec
 
     box = collider_arrays(BoxSpec(shape="box", center=[1, 0, 0], half_extents=[1, 2, 3], name="b"))
@@ -177,8 +177,9 @@ def test_stability_estimate_for_a_uniform_chain():
             "body": [{"type": "rope", "name": "r", "start": [0, 0, 0], "end": [1, 0, 0], "nodes": 20,
                       "node_mass": m, "stiffness": k}]}
     scene = parse_scene(data)
-    est = estimate(Model.from_scene(scene), lambda zeta: 2.0 + 0 * zeta)
+    model = Model.from_scene(scene)
+    est = estimate(model, lambda zeta: 2.0 + 0 * zeta)
     assert est.omega_max == pytest.approx(2 * math.sqrt(k / m))  # interior nodes: 4 k / m
     assert est.dt_limit == pytest.approx(math.sqrt(m / k))  # explicit dt < sqrt(m / k)
-    timing = plan_timing(scene, est)
+    timing = plan_timing(model.settings, est)
     assert timing.dt <= 0.5 * est.dt_limit and timing.steps_per_frame * timing.dt == pytest.approx(0.1)

@@ -120,7 +120,7 @@ def build(path):
     model = Model.from_scene(spec)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        plan_timing(spec, estimate(model, integrators.get(spec.simulation.integrator).omega_h_limit))
+        plan_timing(model.settings, estimate(model, integrators.get(spec.simulation.integrator).omega_h_limit))
 
 
 def assert_one_line(e: Exception, path) -> None:

@@ -22,7 +22,8 @@ def icosphere_inradius():
 
 
 def test_grid_distance_matches_sphere_inside_and_outside():
-    from softbody.colliders import MESH, collider_arrays
+    from softbody.build.colliders import collider_arrays
+    from softbody.colliders import MESH
     from softbody.scene import parse_scene
 
     data = {"simulation": {"duration": 1.0}, "body": [{"type": "points", "positions": [[0, 5, 0]]}],

@@ -281,7 +281,7 @@ def test_watchdog_contact_remedy_names_the_stiffness():
     sim = Simulation(parse_scene({"simulation": {"duration": 0.1}, "body": [
         {"type": "points", "name": "p", "positions": [[0, 0.05, 0]], "masses": [2.0], "radius": 0.1,
          "velocities": [[0, -3, 0]]}], "collider": [{"shape": "plane"}]}))
-    guard = Watchdog(sim.scene, sim.model, sim.stability, sim.timing, penetration=lambda: np.array([0.08]))
+    guard = Watchdog(sim.model, sim.stability, sim.timing, penetration=lambda: np.array([0.08]))
     with pytest.raises(Diverged) as e:
         guard.check(np.zeros((1, 3)), np.array([[0.0, -1e6, 0.0]]), 0.05, 10)
     v = guard.speed_scale

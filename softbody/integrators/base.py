@@ -99,11 +99,11 @@ class Integrator:
         record = make_recorder(fields)
 
         @ti.kernel
-        def run_serial(steps: ti.i32, src0: ti.i32, t0: f, h: f):
+        def run_serial(steps: ti.i32, src0: ti.i32, lo: ti.i32, t0: f, h: f):
             ti.loop_config(serialize=True)
             for s in range(steps):
                 src = (src0 + s) % 2
-                t = t0 + s * h
+                t = t0 + (lo + s) * h
                 for p in ti.static(range(len(funcs))):
                     for i in range(counts[p]):
                         funcs[p](i, src, 1 - src, t, h)
@@ -118,11 +118,11 @@ class Integrator:
             run_parallel = team_kernel(self.team, funcs, counts, record, last, f)
         else:
             @ti.kernel
-            def run_parallel(steps: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
+            def run_parallel(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
                 for p in ti.static(range(len(funcs))):  # one step (steps: 0 or 1), each pass a parallel loop
                     for i in range(steps * counts[p]):
                         src = (src0 + s0) % 2
-                        t = t0 + s0 * h  # the serial kernel's expression, for identical bits
+                        t = t0 + (lo + s0) * h  # the serial kernel's expression, for identical bits
                         funcs[p](i, src, 1 - src, t, h)
                         if ti.static(p == last):
                             record(i, 1 - src, s0)
@@ -135,20 +135,24 @@ class Integrator:
 
         self._run_serial, self._run_parallel, self._run_prime = run_serial, run_parallel, run_prime
 
-    def advance(self, steps: int, step0: int, h: float) -> None:
+    def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
         """Advance ``steps`` steps of size ``h`` starting at step number ``step0``.
 
-        Probe samples of step s (0-based within this call) land in ``fields.probe_buf[s]``.
+        The time of step ``step0 + s`` is ``(step0 - lo) * h + (lo + s) * h``: ``lo`` steps into
+        a launch that began at step ``step0 - lo``, so a launch cut into several calls gives the
+        bits of one call.  Probe samples of step s (0-based within this call) land in
+        ``fields.probe_buf[s]``.
         """
         if not self.primed:
             self._run_prime(self.src, step0 * h, h)
             self.primed = True
+        t0 = (step0 - lo) * h
         if self.serial:
-            self._run_serial(steps, self.src, step0 * h, h)
+            self._run_serial(steps, self.src, lo, t0, h)
         else:
             per_launch = TEAM_STEPS if self.team else 1
             for s0 in range(0, steps, per_launch):
-                self._run_parallel(min(per_launch, steps - s0), self.src, s0, step0 * h, h)
+                self._run_parallel(min(per_launch, steps - s0), self.src, s0, lo, t0, h)
         self.src = (self.src + steps) % 2
 
     def reset(self) -> None:
@@ -168,9 +172,9 @@ class Integrator:
         """Compile the kernels without advancing (so set-up time and run time stay apart)."""
         self._run_prime(self.src, 0.0, 1.0)  # compiles it; advance primes again with the real state
         if self.serial:
-            self._run_serial(0, self.src, 0.0, 1.0)
+            self._run_serial(0, self.src, 0, 0.0, 1.0)
         else:
-            self._run_parallel(0, self.src, 0, 0.0, 1.0)
+            self._run_parallel(0, self.src, 0, 0, 0.0, 1.0)
         ti.sync()
 
 
@@ -221,7 +225,7 @@ def team_kernel(team, funcs, counts, record, last, f):
     ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 1) * LINE))
 
     @ti.kernel
-    def run(steps: ti.i32, src0: ti.i32, s0: ti.i32, t0: f, h: f):
+    def run(steps: ti.i32, src0: ti.i32, s0: ti.i32, into: ti.i32, t0: f, h: f):
         ti.loop_config(serialize=True)
         for r in range(steps * n_pass):
             for k in range(team + 1):
@@ -233,7 +237,7 @@ def team_kernel(team, funcs, counts, record, last, f):
             for s_ in range(n_steps):
                 s = s0 + s_
                 src = (src0 + s) % 2
-                t = t0 + s * h  # the serial kernel's expression, for identical bits
+                t = t0 + (into + s) * h  # the serial kernel's expression, for identical bits
                 for p in ti.static(range(n_pass)):
                     r = s_ * n_pass + p
                     for o_ in range(team):

@@ -93,12 +93,12 @@ class ImplicitEuler(Integrator):
             return y
 
         @ti.kernel
-        def run(steps: ti.i32, src0: ti.i32, t0: f, h: f, tol: f, max_it: ti.i32):
+        def run(steps: ti.i32, src0: ti.i32, lo: ti.i32, t0: f, h: f, tol: f, max_it: ti.i32):
             ti.loop_config(serialize=True)
             for s in range(steps):
                 src = (src0 + s) % 2
                 dst = 1 - src
-                t = t0 + s * h
+                t = t0 + (lo + s) * h
                 for k in ti.static(range(len(pre_funcs))):  # not "p": that is the CG direction field
                     for e in range(pre_counts[k]):
                         pre_funcs[k](e, src, dst, t, h)
@@ -171,12 +171,12 @@ class ImplicitEuler(Integrator):
     def carried_fields(self) -> dict:
         return {"dv": self.dv, "cg_iterations": self.iterations}
 
-    def advance(self, steps: int, step0: int, h: float) -> None:
-        self._run(steps, self.src, step0 * h, h, self.tolerance, self.max_iterations)
+    def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
+        self._run(steps, self.src, lo, (step0 - lo) * h, h, self.tolerance, self.max_iterations)
         self.src = (self.src + steps) % 2
 
     def warmup(self) -> None:
-        self._run(0, self.src, 0.0, 1.0, self.tolerance, self.max_iterations)
+        self._run(0, self.src, 0, 0.0, 1.0, self.tolerance, self.max_iterations)
         ti.sync()
 
     def stats(self) -> dict:

@@ -11,7 +11,6 @@ only the ``.npz``.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import zipfile
@@ -20,7 +19,7 @@ from typing import Dict, Tuple
 
 import numpy as np
 
-from ..scene import SceneError, SceneSpec
+from ..errors import SceneError
 from .atomic import write_atomic
 from .tables import write_json
 
@@ -31,13 +30,6 @@ FORMAT = 1
 
 class CheckpointError(SceneError):
     """A checkpoint that is missing, damaged or from another scene: one line, exit 2."""
-
-
-def fingerprint(scene: SceneSpec) -> str:
-    """SHA-256 of the validated scene without ``simulation.duration`` (a resumed run may be longer)."""
-    data = scene.model_dump(mode="json")
-    data["simulation"].pop("duration")
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
 def save(out_dir: Path, arrays: Dict[str, np.ndarray], meta: dict) -> int:
@@ -55,8 +47,8 @@ def save(out_dir: Path, arrays: Dict[str, np.ndarray], meta: dict) -> int:
     return (out_dir / NPZ).stat().st_size
 
 
-def load(out_dir: Path, scene: SceneSpec) -> Tuple[Dict[str, np.ndarray], dict]:
-    """(arrays, meta) of the checkpoint in ``out_dir``, checked against ``scene``.
+def load(out_dir: Path, fingerprint: str) -> Tuple[Dict[str, np.ndarray], dict]:
+    """(arrays, meta) of the checkpoint in ``out_dir``, checked against the scene's ``fingerprint`` (Settings).
 
     Raises
     ------
@@ -77,7 +69,7 @@ def load(out_dir: Path, scene: SceneSpec) -> Tuple[Dict[str, np.ndarray], dict]:
         raise CheckpointError(f"{path}: damaged checkpoint ({' '.join(str(e).split()) or type(e).__name__})") from None
     if meta.get("format") != FORMAT:
         raise CheckpointError(f"{path}: checkpoint format {meta.get('format')!r}, this softbody reads {FORMAT}")
-    if meta.get("scene") != fingerprint(scene):
+    if meta.get("scene") != fingerprint:
         raise CheckpointError(f"{path}: written for another version of the scene (only simulation.duration may "
                               "change between a run and its resume); run without --resume to start over")
     out = Path(out_dir)
@@ -124,7 +116,7 @@ class Checkpointer:
     def write(self) -> None:
         """Write a checkpoint of the state after the last complete frame."""
         sim = self.sim
-        meta = {"scene": fingerprint(sim.scene), "dt": sim.timing.dt, "step": sim.step, "frame": sim.frame,
+        meta = {"scene": sim.model.settings.fingerprint, "dt": sim.timing.dt, "step": sim.step, "frame": sim.frame,
                 "t": self.t, "writer": self.writer.state()}
         self.bytes = save(self.writer.out, sim.snapshot(), meta)
         self.written += 1

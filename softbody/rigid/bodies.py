@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List
+from typing import List, NamedTuple, Tuple
 
 import numpy as np
 
@@ -132,3 +132,54 @@ def rigid_arrays(spec) -> RigidArrays:
 def build_rigids(scene) -> List[RigidArrays]:
     """All rigid bodies of a scene, in scene order."""
     return [rigid_arrays(s) for s in scene.rigid]
+
+
+#: the two kinds of joint end: a point fixed in a rigid body, or a soft node
+RIGID_END, NODE_END = 0, 1
+
+
+class JointArrays(NamedTuple):
+    """One ``[[joint]]`` distance constraint between two ends.
+
+    kinds : (kind_a, kind_b), each RIGID_END or NODE_END
+    ids : (index_a, index_b), a rigid body's index or a soft node's global simulation index
+    local_a, local_b : (3,) the point in the body's local frame (m; zeros for a node)
+    rest : float, the distance held (m)
+    """
+
+    kinds: Tuple[int, int]
+    ids: Tuple[int, int]
+    local_a: np.ndarray
+    local_b: np.ndarray
+    rest: float
+
+
+def build_joints(scene, soft_bodies, body_offset, node_x, bodies) -> List[JointArrays]:
+    """The scene's joints; ends name rigid bodies of ``bodies`` or nodes of ``soft_bodies`` (user numbering)."""
+    names = [b.name for b in bodies]
+    soft = [b.name for b in soft_bodies]
+    out = []
+    for k, j in enumerate(scene.joint):
+        kinds, ids, locals_, world = [], [], [], []
+        for end in ("a", "b"):
+            e = getattr(j, end)
+            if e.rigid is not None:
+                r = names.index(e.rigid)
+                kinds.append(RIGID_END)
+                ids.append(r)
+                locals_.append(np.asarray(e.point, float))
+                world.append(bodies[r].x0 + quat_matrix(bodies[r].q0) @ np.asarray(e.point, float))
+            else:
+                s = soft.index(e.body)
+                size = soft_bodies[s].n_nodes
+                if e.node >= size:
+                    raise scene.error(f"joint[{k}].{end}.node", f"node {e.node} out of range 0..{size - 1} of body "
+                                      f"{e.body!r}")
+                i = int(body_offset[s] + soft_bodies[s].node(e.node))
+                kinds.append(NODE_END)
+                ids.append(i)
+                locals_.append(np.zeros(3))
+                world.append(node_x[i])
+        rest = j.length if j.length is not None else float(np.linalg.norm(world[1] - world[0]))
+        out.append(JointArrays(tuple(kinds), tuple(ids), locals_[0], locals_[1], rest))
+    return out

@@ -32,10 +32,9 @@ import taichi as ti
 from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
-from .bodies import build_rigids
+from .bodies import NODE_END, RIGID_END
 from .contacts import collide, max_contacts
 
-RIGID_END, NODE_END = 0, 1
 #: columns of the contact upload: point (3), normal (3), depth, restitution, friction, surface velocity (3)
 CONTACT_COLUMNS = 12
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
@@ -47,9 +46,9 @@ class RigidWorld:
 
     Parameters
     ----------
-    scene : SceneSpec
     model : Model
-        The soft-body model (colliders, gravity, nodes that joints and coupling refer to).
+        The scene's model: rigid bodies, joints and ``[impulse]`` settings, and the soft bodies,
+        colliders and gravity they meet.
     soft : Fields or None
         The soft bodies' Taichi fields, needed when joints hold soft nodes or soft nodes touch
         rigid bodies (None for a scene without soft nodes).
@@ -65,20 +64,21 @@ class RigidWorld:
         body's centre that node i puts on body r, written by the soft node pass
     """
 
-    def __init__(self, scene, model, soft, dt: float):
-        self.scene, self.model, self.soft = scene, model, soft
-        cfg = self.cfg = scene.impulse
+    def __init__(self, model, soft, dt: float):
+        self.model, self.soft = model, soft
+        cfg = self.cfg = model.impulse
+        error = model.settings.error
         if cfg.beta * dt >= 1.0:
-            raise scene.error("impulse.beta", f"must be below 1/dt = {1.0 / dt:.4g} 1/s (VALIDATION.md section 5), "
-                              f"got {cfg.beta:g}")
-        self.bodies = build_rigids(scene)
+            raise error("impulse.beta", f"must be below 1/dt = {1.0 / dt:.4g} 1/s (docs/validation.md section 5), "
+                        f"got {cfg.beta:g}")
+        self.bodies = model.rigid_bodies
         for k, c in enumerate(model.colliders):
             if c.kind == MESH and self.bodies:
-                raise scene.error(f"collider[{k}].shape", "mesh colliders do not touch rigid bodies yet; use plane, "
-                                  "sphere, box or capsule colliders in a scene with [[rigid]] bodies")
+                raise error(f"collider[{k}].shape", "mesh colliders do not touch rigid bodies yet; use plane, "
+                            "sphere, box or capsule colliders in a scene with [[rigid]] bodies")
         self.nb = len(self.bodies)
         self.coupled = self.nb > 0 and model.n_nodes > 0
-        self.joints = _joint_arrays(scene, model, self.bodies)
+        self.joints = model.joints
         self.node_joints = any(kind == NODE_END for j in self.joints for kind in j[0])
         self.substeps = self.coupled or self.node_joints
         self.body_radius = np.array([b.bounding_radius for b in self.bodies])
@@ -180,6 +180,16 @@ class RigidWorld:
         if self.nb:
             self._export(self.snapshot)  # R, I_w and the state snapshot
         self.samples: List[Tuple[float, tuple]] = []
+
+    def set_state(self, x, q, v, w) -> None:
+        """Replace every body's pose and velocities (float64 arrays (b, 3), (b, 4), (b, 3), (b, 3)).
+
+        Quaternions are normalised; a fixed body keeps moving only as the caller puts it.
+        """
+        q = np.asarray(q, dtype=np.float64)
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        fr = np_real()
+        self._set_state([np.asarray(a, dtype=np.float64).astype(fr) for a in (x, q, v, w)])
 
     def reset(self) -> None:
         """Back to the initial state, with the counters and timers of :meth:`stats` at zero."""
@@ -650,36 +660,3 @@ class RigidWorld:
                 "rigid_contacts_mean": self.contacts_total / self.steps if self.steps else 0.0,
                 "rigid_contacts_max": self.contacts_max, "rigid_contact_s": self.contact_s,
                 "rigid_solve_s": self.solve_s}
-
-
-def _joint_arrays(scene, model, bodies):
-    """Per joint: ((kind_a, kind_b), (index_a, index_b), local point a, local point b, rest length)."""
-    from .bodies import quat_matrix
-
-    names = [b.name for b in bodies]
-    soft = [b.name for b in model.bodies]
-    out = []
-    for k, j in enumerate(scene.joint):
-        kinds, ids, locals_, world = [], [], [], []
-        for end in ("a", "b"):
-            e = getattr(j, end)
-            if e.rigid is not None:
-                r = names.index(e.rigid)
-                kinds.append(RIGID_END)
-                ids.append(r)
-                locals_.append(np.asarray(e.point, float))
-                world.append(bodies[r].x0 + quat_matrix(bodies[r].q0) @ np.asarray(e.point, float))
-            else:
-                s = soft.index(e.body)
-                size = model.bodies[s].n_nodes
-                if e.node >= size:
-                    raise scene.error(f"joint[{k}].{end}.node", f"node {e.node} out of range 0..{size - 1} of body "
-                                      f"{e.body!r}")
-                i = int(model.body_offset[s] + model.bodies[s].node(e.node))
-                kinds.append(NODE_END)
-                ids.append(i)
-                locals_.append(np.zeros(3))
-                world.append(model.node_x[i])
-        rest = j.length if j.length is not None else float(np.linalg.norm(world[1] - world[0]))
-        out.append((tuple(kinds), tuple(ids), locals_[0], locals_[1], rest))
-    return out
