@@ -551,6 +551,58 @@ def load_scene(path: Union[str, Path], overrides: typing.Iterable[str] = ()) -> 
     return spec
 
 
+def make_scene(name: str = "scene", base_dir: Union[str, Path] = ".", **tables: Any) -> SceneSpec:
+    """Build a scene in Python: the tables and keys of a scene file, with the same validation.
+
+    Each keyword is a top-level table of the scene format (``simulation``, ``body``,
+    ``collider``, ``probe``, ``rigid``, ``joint``, ``impulse``, ``description``) given as a dict,
+    or a list of dicts for the ``[[...]]`` arrays.  Items may also be spec objects
+    (``ClothSpec(...)``); tuples and NumPy arrays are taken as lists.  Unnamed items get the
+    default names a file gives them (``cloth0``, ``plane0``), and a bad key or value is a
+    :class:`SceneError` naming ``<python scene NAME>`` and the key path.  ``name`` names the
+    output files; relative mesh paths are read from ``base_dir``.
+
+    Examples
+    --------
+    >>> from softbody.scene import make_scene
+    >>> scene = make_scene("drop", simulation={"duration": 0.5},
+    ...                    body=[{"type": "cloth", "origin": [0, 1, 0], "size": [1, 1], "resolution": [8, 8]}],
+    ...                    collider=[{"shape": "plane"}])
+    >>> scene.body[0].name, scene.collider[0].name
+    ('cloth0', 'plane0')
+    """
+    spec = parse_scene({k: _plain(v) for k, v in tables.items()}, f"<python scene {name!r}>")
+    spec._name = str(name)
+    spec._base_dir = Path(base_dir)
+    return spec
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as TOML would give it: dicts, lists and plain numbers (spec objects dumped, arrays listed)."""
+    if isinstance(value, BaseModel):
+        return value.model_dump(mode="python", exclude_unset=True)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist"):  # NumPy arrays and scalars
+        return value.tolist()
+    return value
+
+
+def scene_data(scene: SceneSpec) -> dict:
+    """A scene as JSON-ready data that :func:`scene_from_data` turns back into the same scene."""
+    return {"name": scene.name, "base_dir": str(scene.base_dir), "source": scene.source,
+            "scene": scene.model_dump(mode="json", exclude_unset=True)}
+
+
+def scene_from_data(data: dict) -> SceneSpec:
+    """The inverse of :func:`scene_data`."""
+    spec = parse_scene(data["scene"], data["source"])
+    spec._name, spec._base_dir = data["name"], Path(data["base_dir"])
+    return spec
+
+
 # ----------------------------------------------------------------------------- error text
 
 def _format_error(err: dict, data: dict) -> str:

@@ -11,8 +11,8 @@ import math
 import time
 import warnings
 import weakref
-from dataclasses import dataclass, field
-from typing import Callable, Dict, Optional
+from dataclasses import dataclass, field, replace
+from typing import Callable, Dict, Optional, Protocol
 
 import numpy as np
 
@@ -98,7 +98,31 @@ class RunResult:
 
 
 class Diverged(Exception):
-    pass
+    """The state went NaN/Inf or beyond the watchdog's bounds; the message names time, body, node and cause."""
+
+
+class Recorder(Protocol):
+    """What :meth:`Simulation.run` and :meth:`Simulation.step` hand their records to (every method optional
+    but ``frame``): the output writer (:class:`~softbody.io.writer.RunWriter`), a test, a sweep.
+
+    ``frame(index, t, x, v, energy)``: a frame's node positions and velocities (n, 3) float64 in
+    simulation order, and the energies (kinetic, gravity, elastic, contact, dissipated; J).
+    ``probe_rows(rows)``: (t, probe name, (6,) x and v) samples.  ``rigid_rows(rows)``: (t,
+    rigid body name, (13,) x, q, v, w) samples.
+    """
+
+    def frame(self, index: int, t: float, x: np.ndarray, v: np.ndarray, energy: np.ndarray) -> None: ...
+
+    def probe_rows(self, rows) -> None: ...
+
+    def rigid_rows(self, rows) -> None: ...
+
+
+def ti_vector(a: np.ndarray, dtype):
+    """A Taichi vector of ``a`` in ``dtype``, for writing one element of a vector field."""
+    import taichi as ti
+
+    return ti.Vector([float(q) for q in a], dt=dtype)
 
 
 class Watchdog:
@@ -263,9 +287,10 @@ class Simulation:
         self.integrator.warmup()
         self.energy(0, 0.0)
         #: steps and frames done; ``run`` starts from here (0 unless :meth:`step` ran or a snapshot was loaded)
-        self.step = self.frame = 0
+        self.steps_done = self.frame = 0
         self._started = False  # frame 0 and the t = 0 samples are recorded
         self._clear_records()
+        self._movable = {c.name for c in self.model.colliders if c.moving}
         self.setup_s = time.perf_counter() - t0
 
     def restart(self, dt=None) -> None:
@@ -280,7 +305,7 @@ class Simulation:
         f.node_pen_max.fill(0)
         f.node_dissipated.fill(0)
         self.integrator.reset()
-        self.step = self.frame = 0
+        self.steps_done = self.frame = 0
         if self.rigid is not None:
             self.rigid.reset()
         self._started = False
@@ -296,7 +321,7 @@ class Simulation:
         continues bit for bit.
         """
         it = self.integrator
-        arrays = {"counters": np.array([self.step, self.frame, it.src, it.primed], dtype=np.int64)}
+        arrays = {"counters": np.array([self.steps_done, self.frame, it.src, it.primed], dtype=np.int64)}
         arrays.update({name: fld.to_numpy() for name, fld in self._snapshot_fields().items()})
         if self.rigid is not None:
             arrays.update(self.rigid.carried_arrays())
@@ -310,9 +335,9 @@ class Simulation:
         fill((fld, arrays[name]) for name, fld in self._snapshot_fields().items())
         if self.rigid is not None:
             self.rigid.load_carried(arrays)
-        self.step, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
+        self.steps_done, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
         it.primed = bool(primed)
-        self._started = self.step > 0
+        self._started = self.steps_done > 0
         self._clear_records()
 
     def _snapshot_fields(self) -> dict:
@@ -339,7 +364,7 @@ class Simulation:
         """The current :class:`~softbody.state.State` (a copy, float64, in the user's node numbering)."""
         x, v = self.fields.state(self.integrator.src)
         model = self.model
-        out = State(t=self.step * self.timing.dt, step=self.step, node_x=model.to_user(x), node_v=model.to_user(v),
+        out = State(t=self.steps_done * self.timing.dt, step=self.steps_done, node_x=model.to_user(x), node_v=model.to_user(v),
                     bodies=model.body_rows)
         if self.rigid is not None and self.rigid.nb:
             out.rigid_x, out.rigid_q, out.rigid_v, out.rigid_w = (a.copy() for a in self.rigid.state())
@@ -370,22 +395,56 @@ class Simulation:
         if "rigid_x" in shapes:
             self.rigid.set_state(state.rigid_x, state.rigid_q, state.rigid_v, state.rigid_w)
 
-    def step(self, n: int = 1) -> State:
+    def step(self, n: int = 1, recorder: Optional["Recorder"] = None) -> State:
         """Advance ``n`` steps of ``timing.dt`` and return the new :meth:`state`.
 
         Probes and rigid-body rows are recorded as in :meth:`run` (:attr:`probes`,
-        :attr:`rigids`); ``step(1)`` called n times gives the bits of ``run`` over n steps.  The
-        run's duration does not stop it.  A state that went NaN/Inf or beyond the watchdog's
-        bounds raises :class:`Diverged`.
+        :attr:`rigids`) and handed to ``recorder`` too; ``step(1)`` called n times gives the bits
+        of ``run`` over n steps.  The run's duration does not stop it.  A state that went
+        NaN/Inf or beyond the watchdog's bounds raises :class:`Diverged`.
         """
         n = int(n)
         if n < 0:
             raise ValueError(f"step: n must be >= 0, got {n}")
-        self._advance(n)
+        self._advance(n, recorder)
         state = self.state()
-        self._guard().check(self.model.from_user(state.node_x), self.model.from_user(state.node_v), state.t, self.step)
+        self._guard().check(self.model.from_user(state.node_x), self.model.from_user(state.node_v), state.t, self.steps_done)
         self._check_rigid(state.t)
         return state
+
+    def write_frame(self, recorder: "Recorder", index: Optional[int] = None) -> None:
+        """Hand the current state to ``recorder.frame`` (e.g. a :class:`~softbody.io.writer.RunWriter`).
+
+        ``index`` defaults to the number of the frame the run would write now (step / steps per frame).
+        """
+        x, v = self.fields.state(self.integrator.src)
+        t = self.steps_done * self.timing.dt
+        index = self.steps_done // self.timing.steps_per_frame if index is None else index
+        recorder.frame(index, t, x, v, self.energy(self.integrator.src, t))
+
+    def move_collider(self, name: str, center=None, velocity=None) -> None:
+        """Script a moving collider: put its centre at ``center`` (m) now and/or give it ``velocity`` (m/s).
+
+        Only colliders that the scene sets moving (a ``velocity`` or ``angular_velocity``) can be
+        moved: a still one is compiled without motion.  Its orientation follows its angular velocity.
+        """
+        model, t = self.model, self.steps_done * self.timing.dt
+        names = [c.name for c in model.colliders]
+        if name not in names:
+            raise KeyError(f"no collider named {name!r}; colliders: {', '.join(names) or 'none'}")
+        ci = names.index(name)
+        col = model.colliders[ci]
+        if name not in self._movable:
+            raise ValueError(f"collider {name!r} is still in the scene, so it is compiled without motion; give it a "
+                             "velocity in the scene (it may be tiny) to move it from a script")
+        now, _ = col.pose(t)
+        center = now if center is None else np.asarray(center, dtype=np.float64).reshape(3)
+        v = col.v if velocity is None else np.asarray(velocity, dtype=np.float64).reshape(3)
+        model.colliders[ci] = replace(col, c0=center - v * t, v=v)
+        if model.n_nodes:
+            fr = self.fields.col_c0.dtype
+            self.fields.col_c0[ci] = ti_vector(model.colliders[ci].c0, fr)
+            self.fields.col_v[ci] = ti_vector(v, fr)
 
     @property
     def probes(self) -> Dict[str, np.ndarray]:
@@ -410,25 +469,26 @@ class Simulation:
     def _check_rigid(self, t: float) -> None:
         bad = self.rigid.non_finite() if self.rigid is not None else None
         if bad is not None:
-            raise Diverged(f"diverged at t = {t:.6g} s (step {self.step}): rigid body {bad!r}: position or velocity "
+            raise Diverged(f"diverged at t = {t:.6g} s (step {self.steps_done}): rigid body {bad!r}: position or velocity "
                            "is NaN/Inf; likely cause: impulse.beta too close to 1/dt or dt too large for the contact "
                            "speeds")
 
-    def _record_initial(self, observer) -> None:
-        """Frame 0, the probes and rigid rows at t = 0 (once, before the first step)."""
+    def _record_initial(self, observer, frame: bool) -> None:
+        """The probes and rigid rows at t = 0, and frame 0 with ``frame`` (once, before the first step)."""
+        self._started = True
         model, src = self.model, self.integrator.src
         if self.rigid is not None:
             self._emit_rigid([(0.0, self.rigid.state())], observer)
         x, v = self.fields.state(src)
         self._emit_probes([(0.0, n, np.concatenate([x[model.probe_node[p]], v[model.probe_node[p]]]))
                            for p, n in enumerate(model.probe_names)], observer)
-        if observer is not None:
+        if frame and observer is not None:
             observer.frame(0, 0.0, x, v, self.energy(src, 0.0))
 
     def _emit_probes(self, rows, observer) -> None:
         for t, name, s in rows:
             self._probe_rows[name].append((t, *s))
-        if observer is not None and rows:
+        if getattr(observer, "probe_rows", None) is not None and rows:
             observer.probe_rows(rows)
 
     def _emit_rigid(self, samples, observer) -> None:
@@ -448,14 +508,13 @@ class Simulation:
         how the steps are grouped into calls.
         """
         tm, fields, rigid = self.timing, self.fields, self.rigid
-        if self.step == 0 and not self._started:
-            self._record_initial(observer)
-        self._started = True
+        if self.steps_done == 0 and not self._started:
+            self._record_initial(observer, frame=False)  # the caller writes frames (write_frame)
         spf, per, dt = tm.steps_per_frame, self.launch_steps, tm.dt
         names, slot_of, every = self.model.probe_names, fields.probe_slot_of, tm.probe_every
-        end, wall = self.step + n, 0.0
-        while self.step < end:
-            step = self.step
+        end, wall = self.steps_done + n, 0.0
+        while self.steps_done < end:
+            step = self.steps_done
             frame_start = (step // spf) * spf
             launch = frame_start + ((step - frame_start) // per) * per
             count = min(end, launch + per, frame_start + spf) - step
@@ -470,7 +529,7 @@ class Simulation:
                                    for s in range(count) if (step + s + 1) % every == 0
                                    for p, name in enumerate(names)], observer)
             wall += time.perf_counter() - start
-            self.step = step + count
+            self.steps_done = step + count
         return wall
 
     def run(self, observer=None, progress: Optional[Callable[[float, float, int], None]] = None,
@@ -487,25 +546,25 @@ class Simulation:
         samples of this call (:attr:`probes` holds them all since the start).
         """
         tm, model, fields = self.timing, self.model, self.fields
-        step0, frame, spf = self.step, self.frame, tm.steps_per_frame
+        step0, frame, spf = self.steps_done, self.frame, tm.steps_per_frame
         first = ({n: len(r) for n, r in self._probe_rows.items()}, {n: len(r) for n, r in self._rigid_rows.items()})
-        if self.step == 0 and not self._started:
-            self._advance(0, observer)  # frame 0
+        if self.steps_done == 0 and not self._started:
+            self._record_initial(observer, frame=True)
         summary = self.summary_base()
         status, message, wall = "ok", "", 0.0
-        while self.step < tm.total_steps:
+        while self.steps_done < tm.total_steps:
             if should_stop is not None and should_stop():
-                status, message = "interrupted", f"interrupted at t = {self.step * tm.dt:.6g} s (step {self.step})"
+                status, message = "interrupted", f"interrupted at t = {self.steps_done * tm.dt:.6g} s (step {self.steps_done})"
                 break
-            wall += self._advance(min((self.step // spf + 1) * spf, tm.total_steps) - self.step, observer)
+            wall += self._advance(min((self.steps_done // spf + 1) * spf, tm.total_steps) - self.steps_done, observer)
             start = time.perf_counter()
             x, v = fields.state(self.integrator.src)
             wall += time.perf_counter() - start
             frame += 1
-            t = self.step * tm.dt
+            t = self.steps_done * tm.dt
             try:
                 if watchdog:
-                    self._guard().check(x, v, t, self.step)
+                    self._guard().check(x, v, t, self.steps_done)
                     self._check_rigid(t)
             except Diverged as e:
                 status, message = "diverged", str(e)
@@ -514,14 +573,14 @@ class Simulation:
                 observer.frame(frame, t, x, v, self.energy(self.integrator.src, t))
             self.frame = frame
             if progress is not None:
-                progress(t, self.settings.duration, self.step * model.n_nodes)
+                progress(t, self.settings.duration, self.steps_done * model.n_nodes)
             if checkpoint is not None:
                 checkpoint()
         pen = fields.node_pen_max.to_numpy()
         summary.update(self.integrator.stats())
         if self.rigid is not None:
             summary.update(self.rigid.stats())
-        steps = self.step
+        steps = self.steps_done
         summary.update(steps=steps, frames=frame + 1 if status != "diverged" else frame, sim_wall_s=wall,
                        node_steps_per_s=(steps - step0) * model.n_nodes / wall if wall > 0 else 0.0,
                        max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)

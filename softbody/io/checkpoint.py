@@ -106,7 +106,7 @@ class Checkpointer:
 
     @property
     def t(self) -> float:
-        return self.sim.step * self.sim.timing.dt
+        return self.sim.steps_done * self.sim.timing.dt
 
     def __call__(self) -> None:
         if self.t >= self.next * (1 - 1e-9):
@@ -116,7 +116,7 @@ class Checkpointer:
     def write(self) -> None:
         """Write a checkpoint of the state after the last complete frame."""
         sim = self.sim
-        meta = {"scene": sim.model.settings.fingerprint, "dt": sim.timing.dt, "step": sim.step, "frame": sim.frame,
+        meta = {"scene": sim.model.settings.fingerprint, "dt": sim.timing.dt, "step": sim.steps_done, "frame": sim.frame,
                 "t": self.t, "writer": self.writer.state()}
         self.bytes = save(self.writer.out, sim.snapshot(), meta)
         self.written += 1

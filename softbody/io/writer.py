@@ -46,8 +46,10 @@ class RunWriter:
         self.plane_extent = max(2.0 * float(span), 1.0)
         self.node_springs = np.bincount(model.spring_ij.ravel(), minlength=model.n_nodes)
         self.static_files = {}
+        #: colliders written every frame: those that move (fixed at the start, whatever a script does later)
+        self.moving = {c.name for c in model.colliders if c.moving}
         for c in model.colliders:
-            if not c.moving:
+            if c.name not in self.moving:
                 name = f"frames/{c.name}.vtu"
                 pts, tris = world_surface(c, self.plane_extent, 0.0)
                 write_vtu(self.out / name, pts, {"triangle": tris})
@@ -64,7 +66,7 @@ class RunWriter:
             write_vtu(self.out / name, out(x[sl]), body.cells, {"velocity": out(v[sl]), "stretch": out(stretch[sl])})
             parts.append((name, body.name))
         for c in self.model.colliders:
-            if c.moving:
+            if c.name in self.moving:
                 name = f"frames/{c.name}_{index:05d}.vtu"
                 pts, tris = world_surface(c, self.plane_extent, t)
                 write_vtu(self.out / name, pts, {"triangle": tris})

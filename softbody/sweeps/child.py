@@ -20,14 +20,17 @@ from ..io.tables import write_json
 def run_task(task: dict) -> dict:
     """Run one task and return ``{"status", "message", "metrics"}``."""
     from ..runner import run
-    from ..scene import SceneError, load_scene
+    from ..scene import SceneError, load_scene, scene_from_data
     from .metrics import parse_metric
 
     sys.path[:0] = task["sys_path"]
     metrics = {name: math.nan for name in task["metrics"]}
     warnings.simplefilter("ignore")  # a dt above the limit is the point of some sweeps
     try:
-        spec = load_scene(task["scene"], task["overrides"])
+        data = task.get("scene_data")
+        if data is not None and "invalid" in data:
+            raise SceneError(data["invalid"])
+        spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
         result = run(spec, out=task["out"], quiet=True)
     except SceneError as e:
         return {"status": "invalid", "message": str(e), "metrics": metrics}

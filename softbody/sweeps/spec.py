@@ -12,11 +12,11 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ..scene import SceneError, apply_overrides, parse_scene, read_toml
+from ..scene import SceneError, SceneSpec, apply_overrides, make_scene, parse_scene, read_toml, scene_data
 from .metrics import parse_metric
 
 TOP_KEYS = ("description", "scene", "repeat", "set", "grid", "zip", "random", "metrics")
@@ -66,6 +66,10 @@ class SweepSpec:
         Every run, in expansion order.
     parameters : list of str
         The varied key paths (the table's parameter columns), plus ``repeat`` when repeating.
+    scenes : dict, optional
+        Run id -> the run's scene as :func:`~softbody.scene.scene_data`, or ``{"invalid": message}``
+        when the scene function refused its parameters; set for a sweep of a Python function
+        (:func:`sweep_function`), whose ``scene`` and ``fixed`` are then unused.
     """
 
     path: Path
@@ -74,6 +78,7 @@ class SweepSpec:
     metrics: Dict[str, str]
     runs: List[Run] = field(default_factory=list)
     parameters: List[str] = field(default_factory=list)
+    scenes: Optional[Dict[str, dict]] = None
 
     @property
     def name(self) -> str:
@@ -157,6 +162,44 @@ def load_sweep(path) -> SweepSpec:
     runs = [Run(f"{n:0{width}d}", params) for n, params in enumerate(combos)]
     parameters = keys + (["repeat"] if repeat > 1 else [])
     return SweepSpec(path=path, scene=scene, fixed=fixed, metrics=metrics, runs=runs, parameters=parameters)
+
+
+def sweep_function(make: Callable[..., Any], grid: Optional[dict] = None, zip: Optional[dict] = None,
+                   metrics: Optional[dict] = None, repeat: int = 1, name: Optional[str] = None) -> SweepSpec:
+    """A sweep whose run scenes come from ``make(**params)``: a SceneSpec, or a dict of scene tables.
+
+    ``grid`` and ``zip`` map ``make``'s argument names to lists of values and combine as in a
+    sweep file; ``metrics`` maps column names to metric texts.  ``make`` is called here, once a
+    run, and each run's scene travels to its process as data.  A :class:`SceneError` from
+    ``make`` (or from the scene it returns) makes that run a row with status ``invalid``.
+    """
+    name = name or getattr(make, "__name__", "sweep").strip("<>") or "sweep"
+    src = f"<sweep {name!r}>"
+    grid, zipped = _lists(dict(grid or {}), src, "grid"), _lists(dict(zip or {}), src, "zip")
+    if len({len(v) for v in zipped.values()}) > 1:
+        raise SweepError(f"{src}: zip: every list must have the same length")
+    if not isinstance(repeat, int) or isinstance(repeat, bool) or repeat < 1:
+        raise SweepError(f"{src}: repeat: must be an integer >= 1, got {repeat!r}")
+    parsed = {}
+    for key, text in (metrics or {}).items():
+        try:
+            parsed[key] = parse_metric(text).text
+        except ValueError as e:
+            raise SweepError(f"{src}: metrics.{key}: {e}") from None
+    combos = _expand(grid, zipped, {}, repeat)
+    width = max(4, len(str(len(combos) - 1)))
+    runs = [Run(f"{n:0{width}d}", params) for n, params in enumerate(combos)]
+    scenes = {}
+    for run in runs:
+        try:
+            made = make(**{k: v for k, v in run.params.items() if k != "repeat"})
+            made = made if isinstance(made, SceneSpec) else make_scene(f"{name}_{run.id}", **made)
+            scenes[run.id] = scene_data(made)
+        except SceneError as e:
+            scenes[run.id] = {"invalid": str(e)}
+    parameters = list(grid) + list(zipped) + (["repeat"] if repeat > 1 else [])
+    return SweepSpec(path=Path(f"{name}.py").resolve(), scene=Path(), fixed=[], metrics=parsed, runs=runs,
+                     parameters=parameters, scenes=scenes)
 
 
 def _known(data: dict, allowed, src: str, where: str) -> None:
