@@ -1,8 +1,10 @@
 """Run examples/three_responses.toml under the penalty, impulse and projection responses and chart them.
 
-Usage: ``python examples/three_responses.py [--dt DT] [--beta BETA]``; writes
-``docs/img/three_responses.png`` and prints, per method, the lowest point of the cube's bottom
-corner (its deepest penetration), the peak of its first rebound and its final height.
+Usage: ``python examples/three_responses.py [--dt DT] [--beta BETA] [--png FILE | --update-docs]``;
+writes the chart to ``out/three_responses/three_responses.png`` (``--png FILE`` elsewhere;
+``--update-docs`` overwrites the tracked ``docs/img/three_responses.png`` the README shows) and
+prints, per method, the lowest point of the cube's bottom corner (its deepest penetration), the
+peak of its first rebound and its final height.  The runs go to ``out/three_responses_<method>/``.
 """
 import argparse
 from pathlib import Path
@@ -16,6 +18,8 @@ import softbody  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 METHODS = ("penalty", "impulse", "projection")
+DEFAULT_PNG = ROOT / "out/three_responses/three_responses.png"
+DOCS_PNG = ROOT / "docs/img/three_responses.png"  # tracked: only with --update-docs
 
 
 def trajectories(dt=None, beta=None):
@@ -34,12 +38,22 @@ def trajectories(dt=None, beta=None):
     return out
 
 
-def main():
+def parse_args(argv=None):
+    """The command line; ``args.png`` is the chart's path (a :class:`~pathlib.Path`)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dt", type=float, default=None)
-    ap.add_argument("--beta", type=float, default=None)
-    ap.add_argument("--png", default=str(ROOT / "docs/img/three_responses.png"))
-    args = ap.parse_args()
+    ap.add_argument("--dt", type=float, default=None, help="time step override (s)")
+    ap.add_argument("--beta", type=float, default=None, help="impulse.beta override (1/s)")
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument("--png", type=Path, help=f"chart file (default {DEFAULT_PNG.relative_to(ROOT)})")
+    where.add_argument("--update-docs", action="store_true",
+                       help=f"overwrite the tracked {DOCS_PNG.relative_to(ROOT)} (the README's chart)")
+    args = ap.parse_args(argv)
+    args.png = args.png if args.png is not None else DOCS_PNG if args.update_docs else DEFAULT_PNG
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
     runs = trajectories(args.dt, args.beta)
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True)
     for ax, method in zip(axes, METHODS):
@@ -56,7 +70,9 @@ def main():
     axes[0].legend(loc="upper right")
     fig.suptitle("A jelly cube dropped on the floor under each collision response")
     fig.tight_layout()
+    args.png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.png, dpi=110)
+    print(f"chart -> {args.png}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,8 @@
 """Write the small meshes the examples use, each in a different file format.
 
-    python meshes/make_meshes.py          # writes next to this script
+    python meshes/make_meshes.py               # writes out/meshes/ (in the repository)
+    python meshes/make_meshes.py --out meshes  # overwrites the tracked files next to this script
+    python meshes/make_meshes.py --out DIR     # anywhere else
 
 - ``icosphere.stl``: unit sphere, icosahedron subdivided twice (162 vertices, 320 triangles);
   STL stores every triangle's corners, so loading it exercises the welding.
@@ -10,6 +12,7 @@
 - ``blob.ply``: a closed bunny-like blob (an icosphere subdivided three times with its radius
   shaped into a body, a head and two ears), about 1 m long.
 """
+import argparse
 import itertools
 from pathlib import Path
 
@@ -17,6 +20,7 @@ import meshio
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+DEFAULT_OUT = HERE.parent / "out" / "meshes"  # the tracked meshes (HERE) only with --out meshes
 
 
 def icosphere(subdivisions: int):
@@ -87,7 +91,18 @@ def blob():
     return pts, f
 
 
-def main():
+def parse_args(argv=None):
+    """The command line; ``args.out`` is the folder to write (a :class:`~pathlib.Path`)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                    help="folder for the meshes (default out/meshes of the repository; "
+                         "--out meshes overwrites the tracked files)")
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    out = parse_args(argv).out
+    out.mkdir(parents=True, exist_ok=True)
     for name, (pts, cells), kind, options in [
             ("icosphere.stl", icosphere(2), "triangle", {"binary": False}), ("torus.obj", torus(), "quad", {}),
             ("cube_tets.msh", tet_cube(), "tetra", {"file_format": "gmsh22", "binary": False}),
@@ -95,9 +110,9 @@ def main():
         tags = [np.ones(len(cells), np.int32)]  # Gmsh wants physical and geometrical tags per cell
         mesh = meshio.Mesh(pts, [(kind, cells.astype(np.int32))],
                            cell_data={"gmsh:physical": tags, "gmsh:geometrical": tags} if kind == "tetra" else {})
-        path = HERE / name
+        path = out / name
         meshio.write(path, mesh, **options)
-        print(f"{path.name}: {len(pts)} vertices, {len(cells)} {kind} cells, {path.stat().st_size / 1024:.0f} KiB")
+        print(f"{path}: {len(pts)} vertices, {len(cells)} {kind} cells, {path.stat().st_size / 1024:.0f} KiB")
 
 
 if __name__ == "__main__":

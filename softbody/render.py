@@ -3,24 +3,29 @@
 The renderer reads only the files a run wrote (``<scene>.pvd`` and ``frames/*.vtu``); the
 physics never imports it.  Rendering is off-screen pyvista (EGL where no display is set).
 Datasets with point data ``velocity`` are soft bodies, coloured by speed (|velocity|, m/s) or
-by ``stretch`` (the mean spring strain l / l0 - 1 at each node) with a scalar bar; the others
-are colliders, drawn grey.  One camera serves every frame: it looks at the bounds of the whole
-animation (bodies and colliders over all frames, flat shapes such as floor planes left out of
-the fit), with +y up, as scenes are y-up.
+by ``stretch`` (the mean spring strain l / l0 - 1 at each node) with a scalar bar, or, with
+``color = "body"``, each in a colour of its own with a legend naming the bodies.  Rigid bodies
+(the names the run's ``rigids.csv`` lists) always take a colour of their own; the rest are
+colliders, drawn neutral blue-grey.  Body colours come from Okabe and Ito's colour-blind-safe
+palette, in the order the bodies appear in the ``.pvd`` (soft ones, then rigid ones), so a body
+keeps its colour from one colour mode to the next.  One camera serves every frame: it looks at
+the bounds of the whole animation (bodies and colliders over all frames, flat shapes such as
+floor planes left out of the fit), with +y up, as scenes are y-up.
 """
 from __future__ import annotations
 
+import csv
 import math
 import os
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
 
-from .runner import Progress
+from .progress import Progress
 
 if not os.environ.get("DISPLAY"):  # off-screen through EGL, without probing for an X server
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
@@ -28,13 +33,17 @@ if not os.environ.get("DISPLAY"):  # off-screen through EGL, without probing for
 #: camera name -> (direction from the scene's centre to the camera, view-up)
 CAMERAS = {"iso": ((1.0, 0.8, 1.4), (0.0, 1.0, 0.0)), "front": ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
            "side": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "top": ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0))}
-#: colour mode -> (point array, colour map, scalar bar title)
+#: colour mode -> (point array, colour map, scalar bar title); "body": a palette colour per body
 COLORS = {"speed": ("speed", "viridis", "speed (m/s)"), "stretch": ("stretch", "coolwarm", "stretch (l/l0 - 1)"),
-          "none": (None, None, None)}
+          "none": (None, None, None), "body": (None, None, None)}
 MOVIE_SUFFIXES = (".mp4", ".gif")
 BACKGROUND = "white"
-BODY_COLOR = "sandybrown"
+BODY_COLOR = "sandybrown"  # soft bodies with color = "none"
 COLLIDER_COLOR = "#8f9aa8"  # blue-grey: apart from the white middle of the stretch map
+#: Okabe & Ito's colour-blind-safe palette (orange, sky blue, bluish green, yellow, blue,
+#: vermillion, reddish purple, black): rigid bodies, and soft ones with color = "body", in turn
+PALETTE = ("#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#000000")
+LEGEND_ROWS = 20  # at most this many bodies named in the legend, then "+ N more"
 VIEW_ANGLE = 30.0  # degrees, vertical
 
 
@@ -45,7 +54,8 @@ class RenderError(ValueError):
 @dataclass(frozen=True)
 class RenderOptions:
     """How to draw: ``camera`` (a name of :data:`CAMERAS` or a direction (x, y, z) towards the
-    camera), ``color`` (a key of :data:`COLORS`) and ``size`` (width, height) in pixels."""
+    camera), ``color`` (a key of :data:`COLORS`: ``"speed"``, ``"stretch"``, ``"none"`` or
+    ``"body"``) and ``size`` (width, height) in pixels."""
 
     camera: object = "iso"
     color: str = "speed"
@@ -113,6 +123,38 @@ def read_series(pvd) -> List[Frame]:
     return [frames[t] for t in sorted(frames)]
 
 
+def rigid_names(pvd) -> Set[str]:
+    """Names of the rigid bodies of the run that wrote ``pvd``: those its ``rigids.csv`` (next to
+    the ``.pvd``) lists at its first time; empty without one.  A rigid body's frames carry no
+    point data, so this is what tells it from a moving collider."""
+    names: Set[str] = set()
+    try:
+        with open(Path(pvd).parent / "rigids.csv", newline="") as f:
+            rows = csv.reader(f)
+            header = next(rows)
+            ti, ni = header.index("t"), header.index("name")
+            first = None
+            for row in rows:
+                if first is None:
+                    first = row[ti]
+                elif row[ti] != first:
+                    break
+                names.add(row[ni])
+    except (OSError, StopIteration, ValueError, IndexError):
+        return set()
+    return names
+
+
+def body_colors(frames: List[Frame], soft: Set[str], rigid: Set[str]) -> Dict[str, str]:
+    """Body name -> a :data:`PALETTE` colour, in turn in the order the bodies first appear."""
+    order: List[str] = []
+    for frame in frames:
+        for _, name in frame.parts:
+            if (name in soft or name in rigid) and name not in order:
+                order.append(name)
+    return {name: PALETTE[i % len(PALETTE)] for i, name in enumerate(order)}
+
+
 def _read(file: Path, color: Optional[str]):
     import pyvista as pv
 
@@ -139,17 +181,20 @@ def _is_flat(mesh) -> bool:
     return extent.min() <= 1e-9 * max(extent.max(), 1e-300)
 
 
-def scan(frames: List[Frame], color: Optional[str]):
-    """Bounds (2, 3) of everything drawn and fitted over all frames, and the colour range."""
+def scan(frames: List[Frame], color: Optional[str], soft: Optional[Set[str]] = None):
+    """Bounds (2, 3) of everything drawn and fitted over all frames, and the colour range;
+    the names of the soft bodies (datasets with ``velocity``) are added to ``soft``."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     vmin, vmax = np.inf, -np.inf
     seen = set()
     for frame in frames:
-        for file, _ in frame.parts:
+        for file, name in frame.parts:
             if file in seen:  # a static collider is listed in every frame
                 continue
             seen.add(file)
             mesh = _read(file, color)
+            if soft is not None and _is_body(mesh):
+                soft.add(name)
             if mesh.n_points and (_is_body(mesh) or not _is_flat(mesh)):
                 pts = np.asarray(mesh.points)
                 lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
@@ -218,13 +263,19 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
         raise RenderError(f"--movie {movie}: expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
     frames = read_series(pvd)
     array, cmap, title = COLORS[options.color]
-    bounds, clim = scan(frames, array)
+    soft: Set[str] = set()
+    bounds, clim = scan(frames, array, soft)
+    rigid = rigid_names(pvd) - soft
+    colors = body_colors(frames, soft, rigid)
+    by_body = options.color == "body"
 
     plotter = pv.Plotter(off_screen=True, window_size=list(options.size))
     plotter.set_background(BACKGROUND)
     plotter.camera.view_angle = VIEW_ANGLE
     plotter.camera_position = fit_camera(bounds, options.camera, options.size)
     shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
+    if by_body and colors:
+        _legend(plotter, colors)
 
     pngs: List[Path] = []
     writer = None
@@ -247,7 +298,8 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
                     shown[name].copy_from(mesh)
                 else:
                     shown[name] = mesh
-                    _add(plotter, mesh, array, cmap, title, clim)
+                    color = colors.get(name) if by_body or name in rigid else None
+                    _add(plotter, mesh, color, array, cmap, title, clim)
             plotter.renderer.reset_camera_clipping_range()
             plotter.render()
             image = plotter.screenshot(return_img=True)
@@ -268,16 +320,45 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     return RenderResult(pngs=pngs, movie=movie, frames=len(frames), seconds=time.perf_counter() - start)
 
 
-def _add(plotter, mesh, array, cmap, title, clim) -> None:
+def _add(plotter, mesh, color, array, cmap, title, clim) -> None:
+    """Draw one dataset: in ``color`` if given (a rigid body, or any body with color = "body"),
+    else a collider grey, a soft body by ``array`` (or sandy brown without one)."""
     if not _is_body(mesh):
-        plotter.add_mesh(mesh, color=COLLIDER_COLOR)
-    elif array is None:
-        plotter.add_mesh(mesh, color=BODY_COLOR, line_width=4, point_size=10, render_points_as_spheres=True)
+        plotter.add_mesh(mesh, color=color or COLLIDER_COLOR)
+    elif color is not None or array is None:
+        plotter.add_mesh(mesh, color=color or BODY_COLOR, line_width=4, point_size=10, render_points_as_spheres=True)
     else:
         plotter.add_mesh(mesh, scalars=array, cmap=cmap, clim=clim, line_width=4, point_size=10,
                          render_points_as_spheres=True,
                          scalar_bar_args={"title": title, "color": "black", "vertical": False, "position_x": 0.3,
                                           "position_y": 0.02, "width": 0.4, "height": 0.08, "fmt": "%.3g", "n_labels": 3})
+
+
+def _legend(plotter, colors: Dict[str, str]) -> None:
+    """A legend in the top right corner naming each body (black text) beside a swatch of its colour."""
+    import pyvista as pv
+
+    names = list(colors)
+    if len(names) > LEGEND_ROWS:
+        rows = [(n, colors[n]) for n in names[:LEGEND_ROWS - 1]] + [(f"+ {len(names) - LEGEND_ROWS + 1} more", "white")]
+    else:
+        rows = [(n, colors[n]) for n in names]
+    w, h = plotter.window_size
+    row = min(max(16.0, 0.04 * h), 0.9 * h / len(rows))  # pixels a line: readable in small pictures too
+    longest = max(len(name) for name, _ in rows)
+    width, height = min(row * (1.5 + 0.6 * longest), 0.4 * w) / w, row * len(rows) / h
+    legend = plotter.add_legend([list(r) for r in rows], bcolor="white", size=(width, height), face="rectangle",
+                                background_opacity=0.8)
+    for i, (_, color) in enumerate(rows):  # the swatch carries the colour, so the text can stay black
+        swatch = pv.wrap(legend.GetEntrySymbol(i)).copy()
+        swatch.cell_data["rgb"] = np.tile(np.array(pv.Color(color).int_rgb, dtype=np.uint8), (swatch.n_cells, 1))
+        swatch.cell_data.active_scalars_name = "rgb"
+        legend.SetEntrySymbol(i, swatch)
+        legend.SetEntryColor(i, -1.0, -1.0, -1.0)
+    legend.SetScalarVisibility(True)
+    legend.GetEntryTextProperty().SetColor(0.0, 0.0, 0.0)
+    legend.SetPosition(1.0 - width - 0.02, 1.0 - height - 0.02)  # pyvista's loc places by the height
+    legend.SetPosition2(width, height)
 
 
 def _frame_rate(frames: List[Frame]) -> float:

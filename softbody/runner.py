@@ -7,51 +7,13 @@ from __future__ import annotations
 
 import math
 import signal
-import sys
-import time
 from pathlib import Path
 from typing import Iterable, Optional, Union
 
+from .progress import Progress
 from .scene import SceneError, SceneSpec, load_scene
 
 EXIT = {"ok": 0, "diverged": 3, "interrupted": 130}
-
-
-class Progress:
-    """A one-line progress bar on stderr: simulated time, ETA and node-steps/s.
-
-    Shown only for runs that last longer than ``after`` seconds of wall time.  ``show`` draws
-    any task's bar (used by the renderer); calling the object reports a simulation's.
-    """
-
-    def __init__(self, stream=sys.stderr, after: float = 1.0):
-        self.stream, self.after = stream, after
-        self.start = time.perf_counter()
-        self.last = 0.0
-        self.shown = False
-        self.tty = getattr(stream, "isatty", lambda: False)()
-
-    def __call__(self, t: float, duration: float, node_steps: int) -> None:
-        done = min(t / duration, 1.0) if duration > 0 else 1.0
-        self.show(done, f"t = {t:.3f}/{duration:g} s", node_steps, "node-steps")
-
-    def show(self, done: float, what: str, count: float, unit: str) -> None:
-        """Draw the bar at fraction ``done`` with the text ``what`` and the rate ``count`` ``unit``/s."""
-        now = time.perf_counter()
-        elapsed = now - self.start
-        if elapsed < self.after or (now - self.last < (0.2 if self.tty else 5.0) and done < 1.0):
-            return
-        self.last = now
-        eta = elapsed * (1 - done) / done if done > 0 else float("inf")
-        bar = "#" * int(30 * done)
-        line = f"[{bar:<30}] {what}  ETA {eta:5.1f} s  {count / elapsed:.3g} {unit}/s"
-        self.stream.write(("\r" + line) if self.tty else line + "\n")
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown and self.tty:
-            self.stream.write("\n")
 
 
 class _StopFlag:
@@ -121,7 +83,7 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     sim = Simulation(spec, arch=arch, fresh_runtime=True)
     meta = None
     if resume:
-        arrays, meta = checkpoint.load(out_dir, spec)
+        arrays, meta = checkpoint.load(out_dir, sim.model.settings.fingerprint)
         if meta["dt"] != sim.timing.dt:
             raise checkpoint.CheckpointError(f"{out_dir / checkpoint.NPZ}: written with dt = {meta['dt']:.6g} s, "
                                              f"this run has dt = {sim.timing.dt:.6g} s; run without --resume")

@@ -121,3 +121,144 @@ def test_camera_fits_the_whole_box():
 
 def test_parse_size():
     assert parse_size("1280x720") == (1280, 720)
+
+
+RIGID_SCENE = """
+[simulation]
+duration = 0.1
+frame_rate = 30
+[[collider]]
+name = "floor"
+shape = "plane"
+[[collider]]
+name = "block"
+shape = "box"
+center = [0.5, 0.15, 0.0]
+half_extents = [0.15, 0.15, 0.15]
+angular_velocity = [0.0, 0.5, 0.0]  # a moving collider: per-frame files without point data, as a rigid body's
+[[rigid]]
+name = "ball"
+shape = "sphere"
+radius = 0.15
+mass = 1.0
+position = [-0.5, 0.15, 0.0]
+"""
+
+TWO_SHEETS = """
+[simulation]
+duration = 0.1
+frame_rate = 30
+gravity = [0, 0, 0]
+[[body]]
+name = "left"
+type = "cloth"
+origin = [-1.0, 0.2, 0.0]
+size = [0.8, 0.8]
+resolution = [6, 6]
+plane = "xy"
+pin = "edge_top"
+[[body]]
+name = "right"
+type = "cloth"
+origin = [0.2, 0.2, 0.0]
+size = [0.8, 0.8]
+resolution = [6, 6]
+plane = "xy"
+pin = "edge_top"
+"""
+
+
+def pixel(pvd, point, camera, size):
+    """(row, column) where ``point`` lands in a render of ``pvd`` from ``camera`` at ``size`` (w, h)."""
+    from softbody.render import VIEW_ANGLE, read_series, scan
+
+    bounds = scan(read_series(pvd), None)[0]
+    position, focal, up = fit_camera(bounds, camera, size)
+    view = np.subtract(focal, position)
+    view /= np.linalg.norm(view)
+    right = np.cross(view, up)
+    right /= np.linalg.norm(right)
+    screen_up = np.cross(right, view)
+    rel = np.subtract(point, position)
+    depth = rel @ view
+    tan_v = np.tan(np.radians(VIEW_ANGLE / 2))
+    x, y = rel @ right / depth / (tan_v * size[0] / size[1]), rel @ screen_up / depth / tan_v
+    return int(round((1 - y) / 2 * size[1])), int(round((1 + x) / 2 * size[0]))
+
+
+def chroma(rgb):
+    return int(rgb.max() - rgb.min())
+
+
+@pytest.fixture(scope="module")
+def rigid_run(tmp_path_factory):
+    """A rigid ball beside a turning box collider, run with ``--render`` and its report printed."""
+    out = tmp_path_factory.mktemp("rigid")
+    (out / "ball.toml").write_text(RIGID_SCENE)
+    r = softbody("run", out / "ball.toml", "--out", out / "run", "--render", "--size", "160x120")
+    assert r.returncode == 0, r.stderr
+    return out / "run", r.stderr
+
+
+def test_run_render_says_where_the_pictures_went(rigid_run):
+    run, stderr = rigid_run
+    line = [l for l in stderr.splitlines() if l.startswith("rendered")]
+    assert len(line) == 1, stderr
+    assert str(run / "png" / "ball_*.png") in line[0] and str(run / "ball.mp4") in line[0]
+    assert (run / "png" / "ball_00000.png").is_file() and (run / "ball.mp4").is_file()
+
+
+def test_run_render_quiet_prints_nothing(run_dir):
+    r = softbody("run", run_dir.parent / "drop.toml", "--out", run_dir.parent / "quiet", "--quiet", "--render",
+                 "--size", "64x48", "--set", "simulation.duration=0.05")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
+@pytest.mark.parametrize("color", ["speed", "none", "body"])
+def test_rigid_bodies_are_coloured_apart_from_colliders(rigid_run, tmp_path, color):
+    run, _ = rigid_run
+    size = (320, 240)
+    r = softbody("render", run / "ball.pvd", "--png", tmp_path, "--size", "320x240", "--camera", "front",
+                 "--color", color)
+    assert r.returncode == 0, r.stderr
+    image = imageio.imread(tmp_path / "ball_00000.png").astype(int)
+    ball = image[pixel(run / "ball.pvd", (-0.5, 0.15, 0.0), "front", size)]
+    block = image[pixel(run / "ball.pvd", (0.5, 0.15, 0.0), "front", size)]
+    assert block.mean() < 240 and chroma(block) < 40, block  # the collider: neutral blue-grey, not background
+    assert chroma(ball) > 80, ball  # the rigid body: a palette colour
+    assert np.abs(ball - block).sum() > 120, (ball, block)
+
+
+@pytest.fixture(scope="module")
+def sheets_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sheets")
+    (out / "sheets.toml").write_text(TWO_SHEETS)
+    r = softbody("run", out / "sheets.toml", "--out", out / "run", "--quiet")
+    assert r.returncode == 0, r.stderr
+    return out / "run"
+
+
+def test_color_body_gives_each_body_its_colour_and_a_legend(sheets_run, tmp_path):
+    from softbody.render import PALETTE
+
+    images = {}
+    for color in ("body", "none"):
+        r = softbody("render", sheets_run / "sheets.pvd", "--png", tmp_path / color, "--size", "320x240",
+                     "--camera", "front", "--color", color)
+        assert r.returncode == 0, r.stderr
+        images[color] = imageio.imread(tmp_path / color / "sheets_00000.png").astype(int)
+    size = (320, 240)
+    image = images["body"]
+    left = image[pixel(sheets_run / "sheets.pvd", (-0.6, 0.6, 0.0), "front", size)]
+    right = image[pixel(sheets_run / "sheets.pvd", (0.6, 0.6, 0.0), "front", size)]
+    assert np.abs(left - right).sum() > 120, (left, right)
+    for seen, hex_ in ((left, PALETTE[0]), (right, PALETTE[1])):  # lit versions of the palette's first two
+        want = np.array([int(hex_[i:i + 2], 16) for i in (1, 3, 5)])
+        cos = seen @ want / (np.linalg.norm(seen) * np.linalg.norm(want))
+        assert cos > 0.98, (seen, want)
+    corner = (slice(0, 60), slice(220, 320))  # the legend, top right; the sheets lie lower and to the left
+    assert (images["none"][corner] == 255).all()
+    legend = images["body"][corner]
+    assert (legend.sum(axis=2) < 200).sum() > 30  # black text
+    assert all((np.abs(legend - np.array([int(h[i:i + 2], 16) for i in (1, 3, 5)])).sum(axis=2) < 30).sum() > 4
+               for h in PALETTE[:2])  # a swatch of each body's colour

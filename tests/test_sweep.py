@@ -231,3 +231,57 @@ def test_softbody_sweep_is_the_function_even_after_the_package_is_imported():
     import softbody.sweeps.execute  # noqa: F401  (the package is softbody.sweeps, so no clash)
 
     assert softbody.sweep is sweep
+
+
+def _tick_labels(axis):
+    """The drawn tick labels of one axis inside its view, as (text, window box)."""
+    lo, hi = sorted(axis.get_view_interval())
+    return [(t.label1.get_text(), t.label1.get_window_extent()) for t in axis.get_major_ticks() + axis.get_minor_ticks()
+            if t.label1.get_visible() and t.label1.get_text() and lo <= t.get_loc() <= hi]
+
+
+@pytest.mark.parametrize("lo, hi", [(101.0, 109.0), (3.1, 4.4), (0.055, 0.2), (200.0, 1600.0), (2e-3, 3e-2),
+                                    (1e-3, 5e-2), (1e-5, 9e-4), (1e-9, 0.2), (1e-30, 1.0)])
+def test_log_axis_tick_labels_do_not_overlap(lo, hi):
+    """A log axis of any span gets at least two tick labels, none running into the next."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from softbody.sweeps.charts import PlotSpec, figure
+
+    x = np.geomspace(lo, hi, 7)
+    df = pd.DataFrame({"x": x, "y": x[::-1] * 1e-3, "status": "ok"})
+    fig = figure(df, PlotSpec(x="x", y="y", log="xy"))
+    try:
+        fig.canvas.draw()
+        ax = fig.axes[0]
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            labels = _tick_labels(axis)
+            assert len(labels) >= 2, (name, labels)
+            start, end = ("x0", "x1") if name == "x" else ("y0", "y1")
+            boxes = sorted((box for _, box in labels), key=lambda b: getattr(b, start))
+            for a, b in zip(boxes, boxes[1:]):
+                assert getattr(a, end) + 2 <= getattr(b, start), (name, [text for text, _ in labels])
+    finally:
+        plt.close(fig)
+
+
+def test_chart_axes_carry_units():
+    import matplotlib.pyplot as plt
+
+    from softbody.sweeps.charts import PlotSpec, axis_label, figure
+
+    df = pd.DataFrame({"body.jelly.stiffness": [200.0, 400.0, 800.0], "max_penetration": [0.01, 0.02, 0.03],
+                       "status": "ok"})
+    fig = figure(df, PlotSpec(x="body.jelly.stiffness", y="max_penetration"))
+    try:
+        assert fig.axes[0].get_xlabel() == "body.jelly.stiffness (N/m)"
+        assert fig.axes[0].get_ylabel() == "max_penetration (m)"
+    finally:
+        plt.close(fig)
+    assert axis_label("pen", {"pen": "max_penetration"}) == "pen (m)"  # a metric named freely
+    assert axis_label("simulation.dt") == "simulation.dt (s)" and axis_label("wall_s") == "wall_s (s)"
+    assert axis_label("collider.floor.damping") == "collider.floor.damping (N s/m)"
+    assert axis_label("tip", {"tip": "probe.tip.speed.max"}) == "tip (m/s)"
+    for plain in ("restitution", "error", "simulation.integrator", "body.sheet.resolution", "collider.floor.friction"):
+        assert axis_label(plain) == plain  # no unit, or none known

@@ -13,22 +13,28 @@ import os
 import signal
 import time
 from pathlib import Path
-from typing import Iterable, Optional, Union
+from typing import Any, Callable, Iterable, Optional, Union
 
-from .spec import Run, SweepError, SweepSpec, load_sweep, toml_value
+from .spec import Run, SweepError, SweepSpec, load_sweep, sweep_function, toml_value
 
-__all__ = ["Run", "SweepError", "SweepSpec", "load_sweep", "sweep", "toml_value"]
+__all__ = ["Run", "SweepError", "SweepSpec", "load_sweep", "sweep", "sweep_function", "toml_value"]
 
 
-def sweep(path: Union[str, Path], out: Optional[Union[str, Path]] = None, workers: Optional[int] = None,
-          scheduler: Optional[str] = None, resume: bool = False, plots: Iterable[str] = (),
-          progress: bool = False):
-    """Run every run of a sweep file and return the results table.
+def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, Path]] = None,
+          workers: Optional[int] = None, scheduler: Optional[str] = None, resume: bool = False,
+          plots: Iterable[str] = (), progress: bool = False, *, grid: Optional[dict] = None,
+          zip: Optional[dict] = None, metrics: Optional[dict] = None, repeat: int = 1, name: Optional[str] = None):
+    """Run every run of a sweep file, or of a Python scene function over a grid, and return the results table.
 
     Parameters
     ----------
-    path : str or Path
-        The sweep file (TOML).
+    path : str, Path or callable
+        The sweep file (TOML); or a function ``make(**params)`` returning a scene
+        (:func:`softbody.make_scene` or a dict of scene tables) for each combination of
+        ``grid`` and ``zip`` (argument name -> list of values), with ``metrics`` (column ->
+        metric text, as in a sweep file's ``[metrics]``), ``repeat`` and ``name`` (default the
+        function's name).  The function runs in this process; each run's scene goes to its own
+        process as data.
     out : str or Path, optional
         Output folder (default ``out/<sweep>``): ``results.csv``, ``results.parquet``, the
         charts and ``runs/<id>/`` for each run.
@@ -62,12 +68,24 @@ def sweep(path: Union[str, Path], out: Optional[Union[str, Path]] = None, worker
     >>> import softbody
     >>> df = softbody.sweep("examples/sweeps/integrator_dt.toml", out="out/integrator_dt")
     >>> df.groupby("simulation.integrator")["error"].min()  # doctest: +SKIP
+
+    A sweep over a Python function:
+
+    >>> def drop(k):
+    ...     return softbody.make_scene("drop", simulation={"duration": 0.2}, body=[{"type": "rope",
+    ...         "start": [0, 1, 0], "end": [1, 1, 0], "nodes": 8, "stiffness": k, "pin": "start"}])
+    >>> df = softbody.sweep(drop, grid={"k": [100.0, 400.0]}, out="out/drop")  # doctest: +SKIP
     """
     from . import table
     from .charts import parse_plot, plot
     from .execute import completed_row, executor, task_for
 
-    spec = load_sweep(path)
+    if callable(path):
+        spec = sweep_function(path, grid=grid, zip=zip, metrics=metrics, repeat=repeat, name=name)
+    elif grid is not None or zip is not None or metrics is not None:
+        raise SweepError("sweep: grid, zip and metrics go with a scene function; a sweep file has its own")
+    else:
+        spec = load_sweep(path)
     out = Path(out) if out is not None else Path("out") / spec.name
     try:
         charts = [parse_plot(p, table.columns(spec)) for p in plots]
@@ -109,7 +127,7 @@ def sweep(path: Union[str, Path], out: Optional[Union[str, Path]] = None, worker
     if interrupted:
         raise KeyboardInterrupt
     for chart in charts:
-        plot(df, chart, chart.path(out))
+        plot(df, chart, chart.path(out), metrics=spec.metrics)
     return df
 
 
@@ -117,7 +135,7 @@ class _RunBar:
     """The run's progress bar, counting runs (and those not ok) instead of simulated time."""
 
     def __init__(self, total: int, skipped: int):
-        from ..runner import Progress
+        from ..progress import Progress
 
         self.total, self.done, self.new, self.bad = total, skipped, 0, 0
         self.progress = Progress(after=0.0)

@@ -1,0 +1,46 @@
+"""The one-line progress bar on stderr shared by runs, renders and sweeps."""
+from __future__ import annotations
+
+import sys
+import time
+
+
+class Progress:
+    """A one-line progress bar on stderr: simulated time, ETA and node-steps/s (simulated s/s
+    for a scene of rigid bodies only).
+
+    Shown only for runs that last longer than ``after`` seconds of wall time.  ``show`` draws
+    any task's bar (used by the renderer); calling the object reports a simulation's.
+    """
+
+    def __init__(self, stream=sys.stderr, after: float = 1.0):
+        self.stream, self.after = stream, after
+        self.start = time.perf_counter()
+        self.last = 0.0
+        self.shown = False
+        self.tty = getattr(stream, "isatty", lambda: False)()
+
+    def __call__(self, t: float, duration: float, node_steps: int) -> None:
+        done = min(t / duration, 1.0) if duration > 0 else 1.0
+        if node_steps:
+            self.show(done, f"t = {t:.3f}/{duration:g} s", node_steps, "node-steps")
+        else:  # rigid bodies only: no soft nodes to count
+            self.show(done, f"t = {t:.3f}/{duration:g} s", t, "simulated s")
+
+    def show(self, done: float, what: str, count: float, unit: str) -> None:
+        """Draw the bar at fraction ``done`` with the text ``what`` and the rate ``count`` ``unit``/s."""
+        now = time.perf_counter()
+        elapsed = now - self.start
+        if elapsed < self.after or (now - self.last < (0.2 if self.tty else 5.0) and done < 1.0):
+            return
+        self.last = now
+        eta = elapsed * (1 - done) / done if done > 0 else float("inf")
+        bar = "#" * int(30 * done)
+        line = f"[{bar:<30}] {what}  ETA {eta:5.1f} s  {count / elapsed:.3g} {unit}/s"
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown and self.tty:
+            self.stream.write("\n")
