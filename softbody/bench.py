@@ -1,9 +1,10 @@
-"""``softbody bench``: the shared cloth benchmark of BENCHMARK.md, timed side by side.
+"""``softbody bench``: the shared cloth benchmark (docs/benchmark.md), timed side by side.
 
 For each size it times, in one process and one run:
 
-- ``softbody``: the scene ``examples/benchmark_cloth.toml`` through the real engine (gathered CSR
-  forces fused with symplectic Euler, serial or parallel by size), stepping only (no output);
+- ``softbody``: the scene ``softbody/scenes/benchmark_cloth.toml`` (shipped in the package) through
+  the real engine (gathered CSR forces fused with symplectic Euler, serial or parallel by size),
+  stepping only (no output);
 - ``softbody + sphere/floor``: the same cloth with a sphere and a floor;
 - ``softbody + self-collision``: the same cloth with node-node contact on (radius 0.05 m);
 - ``taichi scatter``: a naive Taichi version, one parallel loop over springs with atomic adds and
@@ -14,19 +15,29 @@ For each size it times, in one process and one run:
 Reported: ms per frame (16 substeps) after compilation and WARMUP_S seconds of warm-up frames,
 the fastest of REPEATS runs from the initial state (the last one's state is checked), node-steps
 per second, and set-up seconds (model, fields, compilation).
+
+The benchmark fixes dt at 1/960 s (16 substeps of a 1/60 s frame).  That is above softbody's own
+stability estimate for this cloth (about 0.8 ms: the Gershgorin bound puts omega_max at 490 rad/s,
+while the cloth's real highest frequency at rest is about 317 rad/s), so ``Simulation`` would warn
+(StabilityWarning) about a dt the benchmark does not let the user change.  The warning is silenced
+for the benchmark's own scene only; the output states the fixed dt and the estimate instead, and
+the physics check against NumPy shows the runs stay stable.
 """
 from __future__ import annotations
 
 import json
 import time
+import warnings
 from dataclasses import asdict, dataclass
+from importlib import resources
 from pathlib import Path
 from typing import List, Optional
 
 import numpy as np
 
 FRAMES, SUBSTEPS, FRAME_DT = 60, 16, 1.0 / 60
-BENCH_SCENE = Path(__file__).resolve().parents[1] / "examples" / "benchmark_cloth.toml"
+#: the benchmark scene, package data (a pathlib.Path for a package installed as files, as pip does)
+BENCH_SCENE = resources.files(__package__) / "scenes" / "benchmark_cloth.toml"
 
 
 @dataclass
@@ -40,10 +51,20 @@ class BenchRow:
     mean_y: float
     frames: int
     bytes_per_node: float = float("nan")
+    #: s, softbody's stability estimate for the scene (the benchmark's dt is fixed at 1/960 s regardless)
+    dt_limit: float = float("nan")
+
+
+def load_bench_scene(overrides=()):
+    """The benchmark scene with ``overrides`` applied (see :func:`scene_overrides`)."""
+    from .scene import load_scene
+
+    with resources.as_file(BENCH_SCENE) as path:
+        return load_scene(path, overrides)
 
 
 def cloth_arrays(dim: int):
-    """BENCHMARK.md's cloth as plain arrays: positions, springs (i, j), rest lengths, pinned mask."""
+    """The benchmark's cloth as plain arrays: positions, springs (i, j), rest lengths, pinned mask."""
     from .build.cloth import grid_pairs
 
     idx = np.arange(dim * dim)
@@ -101,11 +122,13 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
                    self_collision: bool = False):
     import taichi as ti
 
-    from .scene import load_scene
-    from .simulation import Simulation
+    from .simulation import Simulation, StabilityWarning
 
     t0 = time.perf_counter()
-    sim = Simulation(load_scene(BENCH_SCENE, scene_overrides(dim, colliders, self_collision)), arch=arch)
+    with warnings.catch_warnings():
+        # dt = 1/960 s is the benchmark's, above the (conservative) estimate: stated in the output instead
+        warnings.simplefilter("ignore", StabilityWarning)
+        sim = Simulation(load_bench_scene(scene_overrides(dim, colliders, self_collision)), arch=arch)
     setup = time.perf_counter() - t0
     integ, h = sim.integrator, sim.timing.dt
     assert sim.timing.steps_per_frame == SUBSTEPS
@@ -124,7 +147,7 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody")
     return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
-                    sim.fields.nbytes() / (dim * dim))
+                    sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
 
 
 def bench_numpy(dim: int, frames: int = FRAMES):
@@ -241,6 +264,11 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
         for r in here[1:]:
             log(f"{'':<5}{r.variant} / softbody: {r.ms_per_frame / base.ms_per_frame:.2f}x time")
         rows += here
+    limits = [r.dt_limit for r in rows if np.isfinite(r.dt_limit)]
+    if limits:
+        log(f"dt = 1/{round(SUBSTEPS / FRAME_DT)} s ({SUBSTEPS} substeps a frame), fixed by the benchmark: above softbody's "
+            f"stability estimate for these scenes ({1e3 * min(limits):.3g} to {1e3 * max(limits):.3g} ms, a conservative "
+            f"bound),\nso its dt warning is not shown; the physics check against NumPy tests the result")
     return rows
 
 
@@ -267,12 +295,9 @@ def plot(rows: List[BenchRow], path: Path) -> None:
     for variant in dict.fromkeys(r.variant for r in rows):
         pts = [(r.nodes, r.ms_per_frame) for r in rows if r.variant == variant]
         ax.loglog(*zip(*pts), "o-", label=variant)
-    peers = {"warp CPU (BENCHMARK.md)": [2.8, 7.9, 31], "Newton semi-implicit (BENCHMARK.md)": [4.1, 10.7, 41]}
-    for name, ms in peers.items():
-        ax.loglog([32 ** 2, 64 ** 2, 128 ** 2], ms, "s--", alpha=0.5, label=name)
     ax.set_xlabel("nodes")
     ax.set_ylabel("ms per frame (16 substeps)")
-    ax.set_title("Shared cloth benchmark on this 2-core machine (lower is better)", fontsize=10)
+    ax.set_title("Shared cloth benchmark, every variant timed in one run (lower is better)", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

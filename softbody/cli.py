@@ -12,9 +12,12 @@ import argparse
 import sys
 import warnings
 
+from . import __version__
+
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="softbody", description="Soft-body and cloth simulation on Taichi kernels.")
+    p.add_argument("--version", action="version", version=f"softbody {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scene file and write its VTK animation")
     r.add_argument("scene", help="scene file (.toml), see docs/scene-format.md")
@@ -43,13 +46,13 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--bend-stiffness", type=float, help="add bend springs with this stiffness (N/m), as a shell would")
     i.add_argument("--fill-resolution", type=int, metavar="N",
                    help='build as fill = "lattice" with N lattice nodes along the longest side')
-    b = sub.add_parser("bench", help="time the shared cloth benchmark (BENCHMARK.md) against NumPy and naive Taichi")
+    b = sub.add_parser("bench", help="time the shared cloth benchmark (docs/benchmark.md) against NumPy and naive Taichi")
     b.add_argument("--sizes", default="32,64,128,256", help="cloth dims, comma separated (default 32,64,128,256)")
     b.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     b.add_argument("--plot", metavar="FILE", help="draw ms/frame against node count (PNG)")
     b.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
 
-    va = sub.add_parser("validate", help="run the VALIDATION.md cases for every integrator, with charts")
+    va = sub.add_parser("validate", help="run the oracle cases of docs/validation.md for every integrator, with charts")
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
     va.add_argument("--quick", action="store_true", help="fewer dt values (what the tests run)")
 
@@ -69,7 +72,8 @@ def _render_options(p) -> None:
 
     p.add_argument("--camera", default="iso", help=f"{', '.join(CAMERAS)} or a direction x,y,z towards the camera "
                                                    "(default iso; +y is up)")
-    p.add_argument("--color", choices=tuple(COLORS), default="speed", help="colour soft bodies by (default speed)")
+    p.add_argument("--color", choices=tuple(COLORS), default="speed",
+                   help="colour soft bodies by (default speed); body: each body its own colour, with a legend")
     p.add_argument("--size", default="1280x720", help="picture size WxH in pixels (default 1280x720)")
 
 
@@ -185,12 +189,45 @@ def _run(args) -> int:
     if result.status != "ok":
         print(f"{'error' if result.status == 'diverged' else 'stopped'}: {result.message}", file=sys.stderr)
     if not args.quiet or result.status != "ok":
-        print(f"{s['scene']}: {s['status']}, {s['frames']} frames, {s['steps']} steps of dt = {s['dt']:.4g} s, "
-              f"{s['nodes']} nodes, {s['springs']} springs; setup {s['setup_s']:.2f} s, "
-              f"run {s['sim_wall_s']:.2f} s ({s['node_steps_per_s']:.3g} node-steps/s); "
-              f"max penetration {s['max_penetration']:.3g} m -> {s['pvd']}", file=sys.stderr)
+        print(run_report(s), file=sys.stderr)
+    if args.render and not args.quiet:
+        rendered = render_report(s)
+        if rendered:
+            print(rendered, file=sys.stderr)
     from .runner import EXIT
     return EXIT[result.status]
+
+
+def run_report(s: dict) -> str:
+    """The one-line report of a run's ``summary``: soft-body figures (nodes, springs, node-steps/s,
+    penetration) when it has soft nodes, rigid ones (bodies, joints, contacts per step) when it has
+    rigid bodies, both for a mixed scene."""
+    soft, rigid = s.get("nodes", 0) > 0, s.get("rigid_bodies", 0) > 0
+    parts = []
+    if soft or not rigid:
+        parts.append(f"{s['nodes']} nodes, {s['springs']} springs")
+    if rigid:
+        n, j = s["rigid_bodies"], s.get("rigid_joints", 0)
+        joints = f", {j} joint{'s' * (j != 1)}" if j else ""
+        parts.append(f"{n} rigid bod{'ies' if n != 1 else 'y'}{joints} ({s['rigid_contacts_mean']:.3g} contacts "
+                     f"per step, at most {s['rigid_contacts_max']})")
+    text = (f"{s['scene']}: {s['status']}, {s['frames']} frames, {s['steps']} steps of dt = {s['dt']:.4g} s, "
+            f"{', '.join(parts)}; setup {s['setup_s']:.2f} s, run {s['sim_wall_s']:.2f} s")
+    if soft or not rigid:
+        text += f" ({s['node_steps_per_s']:.3g} node-steps/s); max penetration {s['max_penetration']:.3g} m"
+    return f"{text} -> {s['pvd']}"
+
+
+def render_report(s: dict) -> str:
+    """Where ``softbody run --render`` put the pictures (``OUT/png/<scene>_*.png``, ``OUT/<scene>.mp4``),
+    or "" when nothing was rendered."""
+    from pathlib import Path
+
+    stem = Path(s["pvd"]).stem
+    png_dir, movie = Path(s["out_dir"]) / "png", Path(s["out_dir"]) / f"{stem}.mp4"
+    if not png_dir.is_dir():
+        return ""
+    return f"rendered: pictures {png_dir / (stem + '_*.png')}, movie {movie}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,4 +1,4 @@
-"""Explicit stability estimate from the Gershgorin bound (VALIDATION.md section 5).
+"""Explicit stability estimate from the Gershgorin bound (docs/validation.md section 5).
 
 For node i: K_i = 2 sum_j k_ij + k_contact and C_i = 2 sum_j c_ij + c_contact, so the highest
 frequency of the mesh is bounded by omega_max^2 <= max_i K_i / m_i.  k_contact is the stiffest

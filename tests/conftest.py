@@ -1,10 +1,54 @@
+import json
+import os
 import sys
+from importlib import metadata
 from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 ROOT = Path(__file__).resolve().parents[1]
+
+# The tests start `python -m softbody ...` with cwd=ROOT; `-m` would put that folder first on the
+# child's sys.path, so it would import the checkout, not the installed package.  PYTHONSAFEPATH
+# (Python >= 3.11) stops that in every child process the tests start.
+os.environ["PYTHONSAFEPATH"] = "1"
+
+
+def _editable_dir(dist):
+    """The folder an editable install points to (its direct_url.json), or None for any other install."""
+    text = dist.read_text("direct_url.json")
+    info = json.loads(text) if text else {}
+    if info.get("dir_info", {}).get("editable") and info.get("url", "").startswith("file:"):
+        return Path(unquote(urlparse(info["url"]).path)).resolve()
+    return None
+
+
+def editable_checkouts():
+    """Folders that an editable install of the softbody distribution points to (resolved)."""
+    return {d for d in map(_editable_dir, metadata.distributions(name="softbody")) if d is not None}
+
+
+def pytest_configure(config):
+    """Fail the session when the tests would test the source tree instead of the installed package."""
+    import softbody
+
+    here = Path(softbody.__file__).resolve().parent
+    if here != ROOT / "softbody" or ROOT in editable_checkouts():
+        return  # the installed package, or an editable install of this very checkout
+    installed = []
+    for dist in metadata.distributions(name="softbody"):
+        init = Path(dist.locate_file("softbody/__init__.py"))
+        if _editable_dir(dist) is not None:
+            installed.append(f"an editable install of {_editable_dir(dist)}")
+        elif init.is_file() and init.resolve().parent != here:
+            installed.append(str(init.parent))
+    raise pytest.UsageError(
+        f"softbody was imported from the checkout ({here}), not from the installed package "
+        f"({'; '.join(installed) or 'softbody is not installed'}), so the tests would not test what pip installs. "
+        "Run the environment's pytest from any folder (`.venv/bin/pytest`, as .ci/run does; `python -m pytest` "
+        "puts the current folder first on sys.path), or install this checkout editable (`pip install -e .`).")
 
 
 def simulate(data: dict):

@@ -1,4 +1,4 @@
-"""VALIDATION.md section 3: static extensions of a hanging spring chain."""
+"""docs/validation.md section 3: static extensions of a hanging spring chain."""
 import numpy as np
 import pytest
 

@@ -115,3 +115,126 @@ def test_bench_agrees_with_numpy(tmp_path):
     assert set(rows) == {"softbody", "softbody + sphere/floor", "softbody + self-collision", "taichi scatter", "numpy"}
     assert abs(rows["softbody"]["mean_y"] / rows["numpy"]["mean_y"] - 1) < 1e-3
     assert rows["softbody"]["mean_y"] < -0.5  # it fell
+
+
+def test_render_and_runner_import_without_a_circle():
+    """The progress bar lives in softbody.progress: the renderer loads without the runner, and all share one."""
+    code = ("import sys, softbody.render as r; assert 'softbody.runner' not in sys.modules, 'render imports runner'; "
+            "import softbody.progress as p, softbody.runner as run; assert r.Progress is p.Progress is run.Progress")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+
+
+CLOTH = """
+[simulation]
+duration = 0.1
+[[body]]
+name = "sheet"
+type = "cloth"
+origin = [0, 0, 0]
+size = [1, 1]
+resolution = [4, 4]
+"""
+ROPE = """
+[simulation]
+duration = 0.1
+[[body]]
+name = "rope"
+type = "rope"
+start = [0, 0, 0]
+end = [1, 0, 0]
+nodes = 5
+"""
+
+
+@pytest.mark.parametrize("text, one, many", [
+    (CLOTH, 'pin = "corners"', 'pin = ["corners"]'),
+    (CLOTH, 'pin = "edge_top"', 'pin = ["edge_top"]'),
+    (ROPE, 'pin = "start"', 'pin = ["start"]'),
+    (ROPE, "pin = 2", "pin = [2]"),
+])
+def test_a_single_pin_is_a_list_of_one(tmp_path, text, one, many):
+    from softbody.build import build_body
+    from softbody.scene import load_scene
+
+    pinned = []
+    for k, pin in enumerate((one, many)):
+        path = tmp_path / f"s{k}.toml"
+        path.write_text(text + pin + "\n")
+        scene = load_scene(path)
+        assert scene.body[0].pin == load_scene(tmp_path / "s0.toml").body[0].pin
+        pinned.append(build_body(scene, 0).node_pinned)
+    assert pinned[0].any() and (pinned[0] == pinned[1]).all()
+
+
+def test_a_single_pin_name_from_the_command_line(tmp_path):
+    scene = tmp_path / "cloth.toml"
+    scene.write_text(CLOTH)
+    r = softbody("run", scene, "--out", tmp_path / "out", "--quiet", "--set", "body.sheet.pin=corners")
+    assert r.returncode == 0, r.stderr
+    r = softbody("run", scene, "--out", tmp_path / "out", "--quiet", "--set", "body.sheet.pin=corner")
+    assert r.returncode == 2 and "body[0].pin[0]: unknown pin name 'corner'; allowed: corners" in r.stderr, r.stderr
+
+
+SUMMARY = {"scene": "s", "status": "ok", "frames": 31, "steps": 250, "dt": 4e-3, "nodes": 0, "springs": 0,
+           "setup_s": 0.4, "sim_wall_s": 1.25, "node_steps_per_s": 0.0, "max_penetration": 0.0, "pvd": "out/s/s.pvd"}
+RIGID = {"rigid_bodies": 6, "rigid_joints": 0, "rigid_iterations": 30, "rigid_contacts_mean": 12.5,
+         "rigid_contacts_max": 20, "rigid_contact_s": 0.1, "rigid_solve_s": 0.2}
+
+
+def test_report_of_rigid_soft_and_mixed_runs():
+    from softbody.cli import run_report
+
+    rigid = run_report({**SUMMARY, **RIGID})
+    assert "6 rigid bodies (12.5 contacts per step, at most 20)" in rigid and "250 steps" in rigid
+    assert "run 1.25 s" in rigid and "nodes" not in rigid and "node-steps" not in rigid and "penetration" not in rigid
+    soft = run_report({**SUMMARY, "nodes": 64, "springs": 112, "node_steps_per_s": 1.6e4, "max_penetration": 2e-3})
+    assert "64 nodes, 112 springs" in soft and "1.6e+04 node-steps/s" in soft and "max penetration 0.002 m" in soft
+    assert "rigid" not in soft
+    mixed = run_report({**SUMMARY, **RIGID, "rigid_bodies": 1, "rigid_joints": 2, "nodes": 64, "springs": 112})
+    assert "64 nodes, 112 springs, 1 rigid body, 2 joints (12.5 contacts per step" in mixed and "penetration" in mixed
+
+
+def test_rigid_only_run_reports_rigid_figures(tmp_path):
+    r = softbody("run", ROOT / "examples" / "box_stack.toml", "--out", tmp_path, "--set", "simulation.duration=0.1")
+    assert r.returncode == 0, r.stderr
+    line = [l for l in r.stderr.splitlines() if l.startswith("box_stack: ok")]
+    assert len(line) == 1, r.stderr
+    assert "6 rigid bodies (" in line[0] and "contacts per step" in line[0] and "25 steps" in line[0]
+    assert "nodes" not in line[0] and "node-steps" not in r.stderr and "penetration" not in line[0]
+
+
+def _script(path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # meshio sizing up an ASCII STL
+def test_make_meshes_writes_out_unless_told_to_overwrite_the_tracked_files(tmp_path):
+    import meshio
+
+    make = _script(ROOT / "meshes" / "make_meshes.py")
+    assert make.parse_args([]).out == ROOT / "out" / "meshes"
+    assert str(make.parse_args(["--out", "meshes"]).out) == "meshes"
+    names = ("icosphere.stl", "torus.obj", "cube_tets.msh", "blob.ply")
+    tracked = {f: (ROOT / "meshes" / f).read_bytes() for f in names}
+    r = subprocess.run([sys.executable, ROOT / "meshes" / "make_meshes.py", "--out", tmp_path], capture_output=True,
+                       text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+    for name, data in tracked.items():
+        assert (ROOT / "meshes" / name).read_bytes() == data  # untouched
+        new, old = meshio.read(tmp_path / name), meshio.read(ROOT / "meshes" / name)
+        np.testing.assert_allclose(new.points, old.points, atol=1e-6)  # the same meshes, freshly written
+
+
+def test_three_responses_charts_into_out_unless_told_to_update_the_docs():
+    responses = _script(ROOT / "examples" / "three_responses.py")
+    assert responses.parse_args([]).png == ROOT / "out" / "three_responses" / "three_responses.png"
+    assert responses.parse_args(["--update-docs"]).png == ROOT / "docs" / "img" / "three_responses.png"
+    assert responses.parse_args(["--png", "x.png"]).png.name == "x.png"
+    with pytest.raises(SystemExit):
+        responses.parse_args(["--png", "x.png", "--update-docs"])

@@ -1,4 +1,4 @@
-"""VALIDATION.md section 2: penalty contact as a clipped linear spring-dashpot, and friction."""
+"""docs/validation.md section 2: penalty contact as a clipped linear spring-dashpot, and friction."""
 import math
 
 import numpy as np
@@ -43,7 +43,7 @@ def test_contact_time_matches_force_ends_formula(zeta):
 
 
 def test_force_ends_values_from_validation_table():
-    # the oracle itself, against the numbers quoted in VALIDATION.md
+    # the oracle itself, against the numbers quoted in docs/validation.md section 2
     assert force_ends_restitution(0.1)[0] == pytest.approx(0.7441, abs=1e-4)
     assert force_ends_restitution(0.2)[0] == pytest.approx(0.5717, abs=1e-4)
     assert force_ends_restitution(0.5)[0] == pytest.approx(0.2984, abs=1e-4)

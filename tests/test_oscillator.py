@@ -1,4 +1,4 @@
-"""VALIDATION.md section 1: one node on a spring to a pinned node, no gravity."""
+"""docs/validation.md section 1: one node on a spring to a pinned node, no gravity."""
 import math
 
 import numpy as np

@@ -1,6 +1,6 @@
 """The impulse path (issue 5): rigid bodies, contacts, the sequential-impulse solver, joints, coupling.
 
-Known answers from VALIDATION.md sections 4 and 5, in f64.
+Known answers of docs/validation.md sections 4 and 5, in f64.
 """
 import math
 

@@ -1,4 +1,4 @@
-"""``softbody validate``: the oracle cases of VALIDATION.md for every integrator, with charts.
+"""``softbody validate``: the oracle cases of docs/validation.md for every integrator, with charts.
 
 Writes ``validation.csv`` / ``validation.json`` (case, method, dt, error, tolerance, pass, note)
 and the PNG charts ``work_precision.png``, ``stability.png``, ``energy.png``, ``contact.png``.

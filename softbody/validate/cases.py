@@ -1,4 +1,4 @@
-"""The oracle cases of VALIDATION.md, run for every integrator over a range of dt.
+"""The oracle cases of docs/validation.md, run for every integrator over a range of dt.
 
 Each case returns table rows (case, method, dt, error, tolerance, pass) and the data its chart
 needs.  One :class:`~softbody.simulation.Simulation` is built per case and method and restarted

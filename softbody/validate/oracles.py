@@ -1,4 +1,4 @@
-"""Known answers from VALIDATION.md, written once: used by ``softbody validate`` and the tests."""
+"""Known answers of docs/validation.md, written once: used by ``softbody validate`` and the tests."""
 import math
 
 import numpy as np
