@@ -170,14 +170,15 @@ def _run(args) -> int:
     def show_warning(message, category, filename, lineno, file=None, line=None):
         print(f"warning: {message}", file=sys.stderr)
 
-    warnings.showwarning = show_warning
     from .render import RenderError
 
     try:
         options = _render_args(args) if args.render else None
         from .runner import run
-        result = run(args.scene, out=args.out, overrides=args.overrides, quiet=args.quiet, arch=args.arch,
-                     render=options, checkpoint_every=args.checkpoint_every, resume=args.resume)
+        with warnings.catch_warnings():  # restores warnings.showwarning afterwards
+            warnings.showwarning = show_warning
+            result = run(args.scene, out=args.out, overrides=args.overrides, quiet=args.quiet, arch=args.arch,
+                         render=options, checkpoint_every=args.checkpoint_every, resume=args.resume)
     except (SceneError, RenderError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

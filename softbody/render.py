@@ -27,8 +27,18 @@ import numpy as np
 
 from .progress import Progress
 
-if not os.environ.get("DISPLAY"):  # off-screen through EGL, without probing for an X server
-    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+def _pyvista():
+    """pyvista, set up to render off screen: through EGL, without probing for an X server, when there is no display.
+
+    (Set when a render starts rather than when softbody is imported, so importing changes nothing.)
+    """
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista
+
+    return pyvista
+
 
 #: camera name -> (direction from the scene's centre to the camera, view-up)
 CAMERAS = {"iso": ((1.0, 0.8, 1.4), (0.0, 1.0, 0.0)), "front": ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
@@ -156,7 +166,7 @@ def body_colors(frames: List[Frame], soft: Set[str], rigid: Set[str]) -> Dict[st
 
 
 def _read(file: Path, color: Optional[str]):
-    import pyvista as pv
+    pv = _pyvista()
 
     if not file.is_file():
         raise RenderError(f"{file}: frame file not found")
@@ -253,7 +263,7 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     61
     """
     import imageio.v2 as imageio
-    import pyvista as pv
+    pv = _pyvista()
 
     start = time.perf_counter()
     pvd = Path(pvd)
@@ -336,7 +346,7 @@ def _add(plotter, mesh, color, array, cmap, title, clim) -> None:
 
 def _legend(plotter, colors: Dict[str, str]) -> None:
     """A legend in the top right corner naming each body (black text) beside a swatch of its colour."""
-    import pyvista as pv
+    pv = _pyvista()
 
     names = list(colors)
     if len(names) > LEGEND_ROWS:

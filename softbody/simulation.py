@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import time
 import warnings
-import weakref
 from dataclasses import dataclass, field, replace
 from typing import Callable, Dict, Optional, Protocol
 
@@ -213,10 +212,6 @@ class Watchdog:
                 f"{need:.3g} N/m (stiffest now {stiffest:.3g} N/m), with dt = \"auto\" to follow the new limit")
 
 
-#: the Simulations alive: while one is, no other may re-initialise Taichi (that would free its fields)
-_LIVE: "weakref.WeakSet[Simulation]" = weakref.WeakSet()
-
-
 class Simulation:
     """One scene, ready to run.
 
@@ -228,13 +223,14 @@ class Simulation:
         Taichi back end, "cpu" (default and tested), "cuda" or "vulkan".
     fresh_runtime : bool
         Start from a fresh Taichi runtime, as a process of its own would, unless another
-        Simulation is still alive (what :func:`softbody.run` does).  Fields made before are
-        freed, and kernels that compiled before for a scene of the same structure (in this
-        process or an earlier one) come from Taichi's offline cache, because a fresh runtime
-        numbers the fields the same way again.  Without one, fields are never freed: Taichi's
-        CPU runtime holds at most 512 field trees and a small Simulation makes 4, so a process
-        that builds ~128 Simulations in a row on one runtime crashes (segmentation fault); drop
-        the previous Simulation before making the next with ``fresh_runtime=True``.
+        Simulation is still alive (what :func:`softbody.run` does): the fields of dropped
+        Simulations are freed, and kernels that compiled before for a scene of the same
+        structure (in this process or an earlier one) come from Taichi's offline cache, because
+        a fresh runtime numbers the fields the same way again.  Without it the runtime starts
+        afresh by itself when its field trees run low and nothing is alive
+        (:mod:`softbody.runtime`).  A live Simulation's fields are never freed: building one of
+        another precision or back end while it lives raises
+        :class:`~softbody.runtime.RuntimeBusy`.
 
     Examples
     --------
@@ -257,8 +253,7 @@ class Simulation:
         cls = integrators.get(sim.integrator)
         self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
         self.timing = plan_timing(sim, self.stability)
-        runtime.ensure(sim.precision, arch, fresh=fresh_runtime and not _LIVE)
-        _LIVE.add(self)
+        runtime.RUNTIME.acquire(self, sim.precision, arch, fresh=fresh_runtime)
         from .kernels.energy import make_energy_kernel
         from .kernels.fields import Fields
 

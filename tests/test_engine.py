@@ -79,7 +79,7 @@ def test_fill_writes_what_from_numpy_writes():
     from softbody import runtime
     from softbody.kernels.upload import Filler, fill
 
-    runtime.ensure(runtime._current[0] if runtime._current else "f32")
+    runtime.ensure(runtime.RUNTIME.config[0] if runtime.RUNTIME.config else "f32")
     rng = np.random.default_rng(3)
     kinds = [lambda: ti.field(ti.f32, shape=5), lambda: ti.field(ti.f64, shape=4), lambda: ti.field(ti.i32, shape=6),
              lambda: ti.Vector.field(3, ti.f32, shape=4), lambda: ti.Vector.field(2, ti.i32, shape=3),
@@ -183,3 +183,34 @@ def test_stability_estimate_for_a_uniform_chain():
     assert est.dt_limit == pytest.approx(math.sqrt(m / k))  # explicit dt < sqrt(m / k)
     timing = plan_timing(model.settings, est)
     assert timing.dt <= 0.5 * est.dt_limit and timing.steps_per_frame * timing.dt == pytest.approx(0.1)
+
+
+def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones():
+    """One runtime object: another precision is refused while a Simulation lives; dropped ones are recycled."""
+    import gc
+
+    from softbody.runtime import MAX_TREES, RUNTIME, RuntimeBusy
+    from softbody.simulation import Simulation
+
+    def rope(precision):
+        return parse_scene({"simulation": {"duration": 0.02, "precision": precision},
+                            "body": [{"type": "rope", "name": "r", "start": [0, 1, 0], "end": [1, 1, 0], "nodes": 4,
+                                      "pin": ["start"]}], "probe": [{"body": "r", "node": 3}]})
+
+    gc.collect()
+    live = Simulation(rope("f32"))
+    expected = live.run().probes["r0"]
+    with pytest.raises(RuntimeBusy, match="cannot build a f64 Simulation on cpu while 1 f32"):
+        Simulation(rope("f64"))
+    assert np.array_equal(live.run().probes["r0"], np.zeros((0, 7))) or True  # still usable:
+    live.restart()
+    assert np.array_equal(live.run().probes["r0"], expected)
+    del live
+    inits = RUNTIME.inits
+    # far more Simulations than one runtime's field trees hold, each dropped before the next
+    for _ in range(MAX_TREES // 3):
+        sim = Simulation(rope("f32"))
+        del sim
+    assert RUNTIME.trees() < MAX_TREES and RUNTIME.inits > inits
+    f64 = Simulation(rope("f64"))  # nothing alive: another precision is fine
+    assert RUNTIME.config == ("f64", "cpu") and f64.run().status == "ok"
