@@ -12,6 +12,9 @@ angular velocity ``w`` about its centre).  Local frames:
   bounding box, which is ``c0``) with a distance grid ``sdf`` (see :mod:`softbody.mesh_sdf`) of
   cell size ``p[0]`` whose grid point (0, 0, 0) is at ``p[1:4]``
 
+NumPy code reads these through the named properties of :class:`ShapeParameters` (``radius``,
+``half_extents``, ``half_length``, ``cell_size``, ``grid_origin``); the kernels read the packed ``p``.
+
 Signed distances are evaluated in the Taichi kernels (``kernels/contact.py``); this module
 prepares the arrays and the surface meshes that are written next to the bodies, and gives a
 NumPy reference of the distances (:meth:`ColliderArrays.signed_distance`).
@@ -30,8 +33,51 @@ PLANE, SPHERE, BOX, CAPSULE, MESH = 0, 1, 2, 3, 4
 KINDS = {"plane": PLANE, "sphere": SPHERE, "box": BOX, "capsule": CAPSULE, "mesh": MESH}
 
 
+class ShapeParameters:
+    """Named, read-only views of a shape's packed parameters ``p`` (conventions: module docstring).
+
+    Mixed into :class:`ColliderArrays` and :class:`softbody.rigid.bodies.RigidArrays` (which need
+    ``name``, ``kind`` and ``p``); each refuses a shape without that parameter (AttributeError).
+    NumPy code reads these; the kernels read the packed ``p``.
+    """
+
+    @property
+    def radius(self) -> float:
+        """Sphere or capsule radius (m): ``p[0]``."""
+        return self._shape_param("radius", (SPHERE, CAPSULE))[0]
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        """Box half extents along the local axes (m), a read-only (3,) view: ``p[0:3]``."""
+        return self._shape_param("half_extents", (BOX,))[0:3]
+
+    @property
+    def half_length(self) -> float:
+        """Capsule half length (m): its segment is y in [-half_length, half_length], ``p[1]``."""
+        return self._shape_param("half_length", (CAPSULE,))[1]
+
+    @property
+    def cell_size(self) -> float:
+        """Mesh distance grid cell size (m): ``p[0]``."""
+        return self._shape_param("cell_size", (MESH,))[0]
+
+    @property
+    def grid_origin(self) -> np.ndarray:
+        """Mesh distance grid point (0, 0, 0) in the local frame (m), a read-only (3,) view: ``p[1:4]``."""
+        return self._shape_param("grid_origin", (MESH,))[1:4]
+
+    def _shape_param(self, what: str, kinds) -> np.ndarray:
+        """A read-only view of ``p``, after checking that this shape (one of ``kinds``) has ``what``."""
+        if self.kind not in kinds:
+            shape = next((name for name, k in KINDS.items() if k == self.kind), str(self.kind))
+            raise AttributeError(f"{shape} {self.name!r} has no {what}")
+        view = self.p.view()
+        view.flags.writeable = False
+        return view
+
+
 @dataclass
-class ColliderArrays:
+class ColliderArrays(ShapeParameters):
     """One collider: kind, local frame, motion and contact parameters (float64)."""
 
     name: str
@@ -66,15 +112,15 @@ class ColliderArrays:
         if self.kind == PLANE:
             return q[:, 1]
         if self.kind == SPHERE:
-            return np.linalg.norm(q, axis=1) - self.p[0]
+            return np.linalg.norm(q, axis=1) - self.radius
         if self.kind == MESH:
             return sample(self.sdf, q)
         if self.kind == BOX:
-            d = np.abs(q) - self.p[:3]
+            d = np.abs(q) - self.half_extents
             return np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)
         seg = np.zeros_like(q)
-        seg[:, 1] = np.clip(q[:, 1], -self.p[1], self.p[1])
-        return np.linalg.norm(q - seg, axis=1) - self.p[0]
+        seg[:, 1] = np.clip(q[:, 1], -self.half_length, self.half_length)
+        return np.linalg.norm(q - seg, axis=1) - self.radius
 
 
 def rotation_vector(r: np.ndarray) -> np.ndarray:
@@ -127,7 +173,7 @@ def _uv_sphere(n_lat: int = 12, n_lon: int = 24, stretch: float = 0.0):
 
 
 def surface(col: ColliderArrays, extent: float):
-    """Local-frame surface of a collider: (points (n, 3), triangles (t, 3)).
+    """Local-frame surface of a collider (or a rigid body, same shapes): (points (n, 3), triangles (t, 3)).
 
     ``extent`` is the half size of the square drawn for an (infinite) plane.
     """
@@ -137,16 +183,16 @@ def surface(col: ColliderArrays, extent: float):
         return pts, np.array([[0, 2, 1], [0, 3, 2]])
     if col.kind == SPHERE:
         pts, tris = _uv_sphere()
-        return pts * col.p[0], tris
+        return pts * col.radius, tris
     if col.kind == MESH:
         return col.mesh
     if col.kind == BOX:
         corners = np.array([[x, y, z] for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)], float)
         quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
         tris = np.array([[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads])
-        return corners * col.p[:3], tris
-    pts, tris = _uv_sphere(stretch=col.p[1] / col.p[0])
-    return pts * col.p[0], tris
+        return corners * col.half_extents, tris
+    pts, tris = _uv_sphere(stretch=col.half_length / col.radius)
+    return pts * col.radius, tris
 
 
 def world_surface(col: ColliderArrays, extent: float, t: float):

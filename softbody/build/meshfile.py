@@ -25,7 +25,7 @@ from typing import Dict
 
 import numpy as np
 
-from ..scene import SceneError
+from ..errors import SceneError
 
 SURFACE = ("triangle", "quad")
 VOLUME = ("tetra", "hexahedron")

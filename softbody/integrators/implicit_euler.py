@@ -16,6 +16,8 @@ between passes); ``cg_tolerance`` (relative residual) and ``cg_max_iterations`` 
 scene, and the iteration counts go to summary.json.  (A Jacobi preconditioner was tried on the
 stiff validation cloth: 25 % fewer iterations at dt = 1e-2, 15 % more at 1e-3; not kept.)
 """
+from typing import NamedTuple
+
 import numpy as np
 import taichi as ti
 
@@ -50,117 +52,14 @@ class ImplicitEuler(Integrator):
         b, r, p, Ap, dv, pv = (vec() for _ in range(6))
         Jc = ti.Matrix.field(3, 3, dtype=f, shape=n)
         self.iterations = ti.field(ti.i64, shape=3)  # total, steps, max
-        iterations = self.iterations
-        X, V, inv_m = fields.node_x, fields.node_v, fields.node_inv_m
-        off, nb, sp = fields.adj_offset, fields.adj_node, fields.adj_spring
-        k, c, rest = fields.spring_k, fields.spring_c, fields.spring_rest
-        dissipated = fields.node_dissipated
+        work = _Work(b=b, r=r, p=p, Ap=Ap, dv=dv, pv=pv, Jc=Jc, iterations=self.iterations)
         forces = self.forces = Forces(fields, model)
-        node_force = forces.node_force
-        pre = [p for p in forces.passes() if forces.sizes[p[1]] > 0]  # springs (and the contact grid)
-        pre_funcs, pre_counts = [p[0] for p in pre], [forces.sizes[p[1]] for p in pre]
-        # the impulse and projection colliders act on each node after its update, as in every integrator
-        after = [p[0] for p in forces.after_step]
         has_contact = bool(model.colliders)
-        contact_jacobian = make_contact(fields, model.colliders)[2] if has_contact else None
-        damped = model.spring_damped
-        record = make_recorder(fields)
-
-        @ti.func
-        def spring_product(i, src, P: ti.template(), hc, hk):
-            """sum over node i's springs of (hc c u u^T + hk k S_e) (P_i - P_j), S_e with the PSD clamp."""
-            y = ti.Vector.zero(f, 3)
-            for q in range(off[i], off[i + 1]):
-                j, e = nb[q], sp[q]
-                d = X[src, i] - X[src, j]
-                length = d.norm()
-                if length > 1e-12:
-                    u = d / length
-                    dp = P[i] - P[j]
-                    along = u.dot(dp)
-                    alpha = ti.max(0.0, 1.0 - rest[e] / length)
-                    s = hk * k[e] * (along * u + alpha * (dp - along * u))
-                    if ti.static(damped):
-                        s += hc * c[e] * along * u
-                    y += s
-            return y
-
-        @ti.func
-        def matvec(i, src, P: ti.template(), h):
-            y = ti.Vector.zero(f, 3)
-            if inv_m[i] > 0:
-                y = P[i] / inv_m[i] + Jc[i] @ P[i] + spring_product(i, src, P, h, h * h)
-            return y
-
-        @ti.kernel
-        def run(steps: ti.i32, src0: ti.i32, lo: ti.i32, t0: f, h: f, tol: f, max_it: ti.i32):
-            ti.loop_config(serialize=True)
-            for s in range(steps):
-                src = (src0 + s) % 2
-                dst = 1 - src
-                t = t0 + (lo + s) * h
-                for k in ti.static(range(len(pre_funcs))):  # not "p": that is the CG direction field
-                    for e in range(pre_counts[k]):
-                        pre_funcs[k](e, src, dst, t, h)
-                for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
-                    x, v = X[src, i], V[src, i]
-                    pv[i] = ti.Vector.zero(f, 3)
-                    Jc[i] = ti.Matrix.zero(f, 3, 3)
-                    b[i] = ti.Vector.zero(f, 3)
-                    if inv_m[i] > 0:
-                        force, power = node_force(i, x, v, t, h)
-                        pv[i] = v
-                        b[i] = h * force
-                        if ti.static(has_contact):
-                            S, D = contact_jacobian(i, x, v, t)
-                            Jc[i] = h * D + h * h * S
-                            b[i] -= h * h * (S @ v)
-                        dissipated[i] += h * power
-                bb = 0.0
-                rr = 0.0
-                for i in range(n):
-                    if inv_m[i] > 0:
-                        b[i] -= spring_product(i, src, pv, 0.0, h * h)
-                    bb += b[i].dot(b[i])
-                for i in range(n):
-                    r[i] = b[i] - matvec(i, src, dv, h)
-                    if inv_m[i] == 0:
-                        r[i] = ti.Vector.zero(f, 3)
-                        dv[i] = ti.Vector.zero(f, 3)
-                    p[i] = r[i]
-                    rr += r[i].dot(r[i])
-                it = 0
-                while it < max_it and rr > tol * tol * bb:
-                    pAp = 0.0
-                    for i in range(n):
-                        Ap[i] = matvec(i, src, p, h)
-                        pAp += p[i].dot(Ap[i])
-                    alpha = rr / pAp
-                    rr_new = 0.0
-                    for i in range(n):
-                        dv[i] += alpha * p[i]
-                        r[i] -= alpha * Ap[i]
-                        rr_new += r[i].dot(r[i])
-                    beta = rr_new / rr
-                    for i in range(n):
-                        p[i] = r[i] + beta * p[i]
-                    rr = rr_new
-                    it += 1
-                iterations[0] += it
-                iterations[1] += 1
-                iterations[2] = ti.max(iterations[2], it)
-                for i in range(n):
-                    x, v = X[src, i], V[src, i]
-                    if inv_m[i] > 0:
-                        v += dv[i]
-                        x += h * v
-                    X[dst, i] = x
-                    V[dst, i] = v
-                    for a in ti.static(range(len(after))):
-                        after[a](i, src, dst, t, h)
-                    record(i, dst, s)
-
-        self._run = run
+        contact_jacobian = make_contact(fields, model.colliders).jacobian if has_contact else None
+        spring_product = make_spring_product(fields, model)
+        matvec = make_matvec(fields, Jc, spring_product)
+        self._run = make_step_kernel(fields, model, forces, work, spring_product, matvec, contact_jacobian,
+                                     make_recorder(fields))
         self.dv = dv  # the warm start carried from step to step
 
     def reset(self) -> None:
@@ -183,3 +82,145 @@ class ImplicitEuler(Integrator):
         total, steps, worst = (int(q) for q in self.iterations.to_numpy())
         return {"cg_iterations": total, "cg_iterations_per_step": total / steps if steps else 0.0,
                 "cg_iterations_max": worst, "cg_tolerance": self.tolerance, "cg_max_iterations": self.max_iterations}
+
+
+class _Work(NamedTuple):
+    """The per-node fields of the CG solve: rhs b, residual r, direction p, A p, the solution dv
+    (the warm start), the start velocity pv (0 at pinned nodes), the contact block Jc = h D + h^2 S,
+    and the iteration counters (total, steps, max)."""
+
+    b: object
+    r: object
+    p: object
+    Ap: object
+    dv: object
+    pv: object
+    Jc: object
+    iterations: object
+
+
+def make_spring_product(fields, model):
+    """ti.func ``spring_product(i, src, P, hc, hk)``: node i's row of (hc D + hk S) P over its springs."""
+    f = real()
+    X = fields.node_x
+    off, nb, sp = fields.adj_offset, fields.adj_node, fields.adj_spring
+    k, c, rest = fields.spring_k, fields.spring_c, fields.spring_rest
+    damped = model.spring_damped
+
+    @ti.func
+    def spring_product(i, src, P: ti.template(), hc, hk):
+        """sum over node i's springs of (hc c u u^T + hk k S_e) (P_i - P_j), S_e with the PSD clamp."""
+        y = ti.Vector.zero(f, 3)
+        for q in range(off[i], off[i + 1]):
+            j, e = nb[q], sp[q]
+            d = X[src, i] - X[src, j]
+            length = d.norm()
+            if length > 1e-12:
+                u = d / length
+                dp = P[i] - P[j]
+                along = u.dot(dp)
+                alpha = ti.max(0.0, 1.0 - rest[e] / length)
+                s = hk * k[e] * (along * u + alpha * (dp - along * u))
+                if ti.static(damped):
+                    s += hc * c[e] * along * u
+                y += s
+        return y
+
+    return spring_product
+
+
+def make_matvec(fields, Jc, spring_product):
+    """ti.func ``matvec(i, src, P, h)``: node i's row of (M + h D + h^2 S) P (0 at pinned nodes)."""
+    f = real()
+    inv_m = fields.node_inv_m
+
+    @ti.func
+    def matvec(i, src, P: ti.template(), h):
+        y = ti.Vector.zero(f, 3)
+        if inv_m[i] > 0:
+            y = P[i] / inv_m[i] + Jc[i] @ P[i] + spring_product(i, src, P, h, h * h)
+        return y
+
+    return matvec
+
+
+def make_step_kernel(fields, model, forces, work, spring_product, matvec, contact_jacobian, record):
+    """Kernel ``run(steps, src0, lo, t0, h, tol, max_it)``: ``steps`` implicit steps, serialized (module docstring)."""
+    f, n = real(), model.n_nodes
+    X, V, inv_m, dissipated = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_dissipated
+    b, r, p, Ap, dv, pv, Jc, iterations = work
+    node_force, has_contact = forces.node_force, contact_jacobian is not None
+    pre = [q for q in forces.passes() if forces.sizes[q[1]] > 0]  # springs (and the contact grid)
+    pre_funcs, pre_counts = [q[0] for q in pre], [forces.sizes[q[1]] for q in pre]
+    # the impulse and projection colliders act on each node after its update, as in every integrator
+    after = [q[0] for q in forces.after_step]
+
+    @ti.kernel
+    def run(steps: ti.i32, src0: ti.i32, lo: ti.i32, t0: f, h: f, tol: f, max_it: ti.i32):
+        ti.loop_config(serialize=True)
+        for s in range(steps):
+            src = (src0 + s) % 2
+            dst = 1 - src
+            t = t0 + (lo + s) * h
+            for k in ti.static(range(len(pre_funcs))):  # not "p": that is the CG direction field
+                for e in range(pre_counts[k]):
+                    pre_funcs[k](e, src, dst, t, h)
+            for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
+                x, v = X[src, i], V[src, i]
+                pv[i] = ti.Vector.zero(f, 3)
+                Jc[i] = ti.Matrix.zero(f, 3, 3)
+                b[i] = ti.Vector.zero(f, 3)
+                if inv_m[i] > 0:
+                    force, power = node_force(i, x, v, t, h)
+                    pv[i] = v
+                    b[i] = h * force
+                    if ti.static(has_contact):
+                        S, D = contact_jacobian(i, x, v, t)
+                        Jc[i] = h * D + h * h * S
+                        b[i] -= h * h * (S @ v)
+                    dissipated[i] += h * power
+            bb = 0.0
+            rr = 0.0
+            for i in range(n):
+                if inv_m[i] > 0:
+                    b[i] -= spring_product(i, src, pv, 0.0, h * h)
+                bb += b[i].dot(b[i])
+            for i in range(n):
+                r[i] = b[i] - matvec(i, src, dv, h)
+                if inv_m[i] == 0:
+                    r[i] = ti.Vector.zero(f, 3)
+                    dv[i] = ti.Vector.zero(f, 3)
+                p[i] = r[i]
+                rr += r[i].dot(r[i])
+            it = 0
+            while it < max_it and rr > tol * tol * bb:
+                pAp = 0.0
+                for i in range(n):
+                    Ap[i] = matvec(i, src, p, h)
+                    pAp += p[i].dot(Ap[i])
+                alpha = rr / pAp
+                rr_new = 0.0
+                for i in range(n):
+                    dv[i] += alpha * p[i]
+                    r[i] -= alpha * Ap[i]
+                    rr_new += r[i].dot(r[i])
+                beta = rr_new / rr
+                for i in range(n):
+                    p[i] = r[i] + beta * p[i]
+                rr = rr_new
+                it += 1
+            iterations[0] += it
+            iterations[1] += 1
+            iterations[2] = ti.max(iterations[2], it)
+            for i in range(n):
+                x, v = X[src, i], V[src, i]
+                if inv_m[i] > 0:
+                    v += dv[i]
+                    x += h * v
+                X[dst, i] = x
+                V[dst, i] = v
+                for a in ti.static(range(len(after))):
+                    after[a](i, src, dst, t, h)
+                record(i, dst, s)
+
+    return run

@@ -16,6 +16,8 @@ node back to the surface (d = 0) and leaves its velocity alone.
 A mesh collider's phi is the trilinear interpolant of its distance grid (one field per mesh
 collider, ``fields.col_sdf``) and its normal the normalised gradient of that cell's interpolant.
 """
+from typing import Callable, NamedTuple
+
 import taichi as ti
 
 from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
@@ -66,35 +68,64 @@ def make_shape_distance():
     return shape_distance
 
 
-def make_contact(fields, colliders):
-    """ti.funcs for contact with ``colliders`` (a list of ColliderArrays; kinds and motion are static).
+class Contact(NamedTuple):
+    """The contact ti.funcs of one scene's colliders (:func:`make_contact`).
 
-    Returns ``(contact_force, contact_energy, contact_jacobian, respond)``:
-    - ``contact_force(i, x, v, f, inv_m, h, t) -> (f', power, pen)``: adds contact and friction
-      forces to the force ``f`` already acting on node i, with the damper/friction power and the
-      largest penetration;
-    - ``contact_energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders;
-    - ``contact_jacobian(i, x, v, t) -> (S, D)``: -df/dx and -df/dv of the active normal forces,
-      sum of k n n^T and c n n^T (friction is left explicit), for implicit integrators;
+    - ``force(i, x, v, f, inv_m, h, t) -> (f', power, pen)``: adds contact and friction forces to
+      the force ``f`` already acting on node i, with the damper/friction power and the largest
+      penetration;
+    - ``energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders;
+    - ``jacobian(i, x, v, t) -> (S, D)``: -df/dx and -df/dv of the active normal forces, sum of
+      k n n^T and c n n^T (friction is left explicit), for implicit integrators;
     - ``respond(i, x, v, t) -> (x', v', pen)``: the impulse and projection colliders acting on
       node i at the end of a step (state x, v at time t), with the largest penetration found.
 
     The first three see only the penalty colliders, ``respond`` only the others.
     """
+
+    force: Callable
+    energy: Callable
+    jacobian: Callable
+    respond: Callable
+
+
+class _Statics(NamedTuple):
+    """What make_contact's ti.funcs switch on at compile time, per collider (lists indexed by ci)."""
+
+    kinds: list
+    moving: list
+    friction: list
+    damped: list
+    penalty: list  # indices of the penalty colliders
+    responding: list  # indices of the impulse and projection colliders
+    projecting: list
+    e_beta_slop: list  # impulse response: restitution, Baumgarte rate and slop
+
+    @classmethod
+    def of(cls, colliders):
+        return cls(kinds=[c.kind for c in colliders],
+                   moving=[c.moving for c in colliders],
+                   friction=[c.mu > 0 for c in colliders],
+                   damped=[c.c > 0 for c in colliders],
+                   penalty=[ci for ci, c in enumerate(colliders) if c.response == "penalty"],
+                   responding=[ci for ci, c in enumerate(colliders) if c.response != "penalty"],
+                   projecting=[c.response == "projection" for c in colliders],
+                   e_beta_slop=[(c.e, c.beta, c.slop) for c in colliders])
+
+
+def make_contact(fields, colliders) -> Contact:
+    """The :class:`Contact` ti.funcs for ``colliders`` (a list of ColliderArrays; kinds and motion are static)."""
+    statics = _Statics.of(colliders)
+    geometry = make_geometry(fields, statics)
+    return Contact(force=_make_force(fields, statics, geometry),
+                   energy=_make_energy(fields, statics, geometry),
+                   jacobian=_make_jacobian(fields, statics, geometry),
+                   respond=_make_respond(fields, statics, geometry))
+
+
+def make_rotation():
+    """ti.func ``rotation(r) -> R``: the rotation matrix of rotation vector r (Rodrigues)."""
     f = real()
-    kinds = [c.kind for c in colliders]
-    moving = [c.moving for c in colliders]
-    friction = [c.mu > 0 for c in colliders]
-    damped = [c.c > 0 for c in colliders]
-    C0, R0, P, CV, CW = fields.col_c0, fields.col_R0, fields.col_p, fields.col_v, fields.col_w
-    K, CC, MU = fields.col_k, fields.col_c, fields.col_mu
-    radius = fields.node_radius
-    grids = fields.col_sdf
-    corners = [(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)]
-    penalty = [ci for ci, c in enumerate(colliders) if c.response == "penalty"]
-    responding = [ci for ci, c in enumerate(colliders) if c.response != "penalty"]
-    projecting = [c.response == "projection" for c in colliders]
-    e_beta_slop = [(c.e, c.beta, c.slop) for c in colliders]  # impulse response: compile-time constants
 
     @ti.func
     def rotation(r):
@@ -105,6 +136,14 @@ def make_contact(fields, colliders):
             S = ti.Matrix([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dt=f)
             R += ti.sin(angle) * S + (1.0 - ti.cos(angle)) * (S @ S)
         return R
+
+    return rotation
+
+
+def make_grid_distance():
+    """ti.func ``grid_distance(grid, p, q) -> (phi, n)`` of a mesh collider (``p``: cell size, grid origin)."""
+    f = real()
+    corners = [(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)]
 
     @ti.func
     def grid_distance(grid: ti.template(), p, q):
@@ -132,6 +171,17 @@ def make_contact(fields, colliders):
             n = g / g.norm()
         return phi + (u - uc).norm() * p[0], n
 
+    return grid_distance
+
+
+def make_geometry(fields, statics):
+    """ti.func ``geometry(ci, x, t) -> (phi, n, c)`` of collider ci (a compile-time index)."""
+    f = real()
+    kinds, moving = statics.kinds, statics.moving
+    C0, R0, P, CV, CW = fields.col_c0, fields.col_R0, fields.col_p, fields.col_v, fields.col_w
+    grids = fields.col_sdf
+    rotation = make_rotation()
+    grid_distance = make_grid_distance()
     shape_distance = make_shape_distance()
 
     @ti.func
@@ -159,6 +209,16 @@ def make_contact(fields, colliders):
                 phi, n = shape_distance(kinds[ci], P[ci], q)
             n = R @ n
         return phi, n, c
+
+    return geometry
+
+
+def _make_force(fields, statics, geometry):
+    """:attr:`Contact.force` over the penalty colliders."""
+    f = real()
+    penalty, moving, damped, friction = statics.penalty, statics.moving, statics.damped, statics.friction
+    CV, CW, K, CC, MU = fields.col_v, fields.col_w, fields.col_k, fields.col_c, fields.col_mu
+    radius = fields.node_radius
 
     @ti.func
     def contact_force(i, x, v, force, inv_m, h, t):
@@ -192,6 +252,14 @@ def make_contact(fields, colliders):
                             power += ft * slip.norm()
         return force, power, pen_max
 
+    return contact_force
+
+
+def _make_energy(fields, statics, geometry):
+    """:attr:`Contact.energy` over the penalty colliders."""
+    f = real()
+    penalty, K = statics.penalty, fields.col_k
+
     @ti.func
     def contact_energy(x, r, t):
         e = ti.cast(0.0, f)
@@ -201,6 +269,16 @@ def make_contact(fields, colliders):
             if pen > 0:
                 e += 0.5 * K[ci] * pen * pen
         return e
+
+    return contact_energy
+
+
+def _make_jacobian(fields, statics, geometry):
+    """:attr:`Contact.jacobian` over the penalty colliders."""
+    f = real()
+    penalty, moving = statics.penalty, statics.moving
+    CV, CW, K, CC = fields.col_v, fields.col_w, fields.col_k, fields.col_c
+    radius = fields.node_radius
 
     @ti.func
     def contact_jacobian(i, x, v, t):
@@ -219,6 +297,17 @@ def make_contact(fields, colliders):
                     S += K[ci] * nn
                     D += CC[ci] * nn
         return S, D
+
+    return contact_jacobian
+
+
+def _make_respond(fields, statics, geometry):
+    """:attr:`Contact.respond` over the impulse and projection colliders."""
+    f = real()
+    responding, projecting, e_beta_slop = statics.responding, statics.projecting, statics.e_beta_slop
+    moving, friction = statics.moving, statics.friction
+    CV, CW, MU = fields.col_v, fields.col_w, fields.col_mu
+    radius = fields.node_radius
 
     @ti.func
     def respond(i, x, v, t):
@@ -247,4 +336,4 @@ def make_contact(fields, colliders):
                         v = vc + target * n + slip
         return x, v, pen_max
 
-    return contact_force, contact_energy, contact_jacobian, respond
+    return respond

@@ -21,7 +21,7 @@ def make_energy_kernel(fields, model, forces=None):
     n, s = model.n_nodes, model.n_springs
     g = ti.Vector(list(model.gravity), dt=ti.f64)
     has_contact = bool(model.colliders)
-    contact_energy = make_contact(fields, model.colliders)[1] if has_contact else None
+    contact_energy = make_contact(fields, model.colliders).energy if has_contact else None
     node_contact = forces is not None and forces.node_contact
     nodes = forces.nodes if node_contact else None
     tri_energy = ti.field(ti.f64, shape=())

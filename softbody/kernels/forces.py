@@ -49,7 +49,7 @@ class Forces:
 
         self.passes = passes
         has_contact = bool(model.colliders)
-        contact_force, _, _, respond = make_contact(fields, model.colliders) if has_contact else (None,) * 4
+        contact = make_contact(fields, model.colliders) if has_contact else None
         rigid = getattr(fields, "rigid", None)
         coupled = rigid is not None and rigid.coupled
         rigid_force = make_rigid_contact(fields, rigid) if coupled else None
@@ -78,7 +78,7 @@ class Forces:
                 power += p_r
                 pen = ti.max(pen, pen_r)
             if ti.static(has_contact):  # last: friction is capped using every other force
-                force, p_c, pen_c = contact_force(i, x, v, force, inv_m[i], h, t)
+                force, p_c, pen_c = contact.force(i, x, v, force, inv_m[i], h, t)
                 power += p_c
                 pen = ti.max(pen, pen_c)
             if ti.static(any_contact):
@@ -93,7 +93,7 @@ class Forces:
             @ti.func
             def respond_pass(i, src, dst, t, h):
                 if inv_m[i] > 0:
-                    x, v, pen = respond(i, X[dst, i], V[dst, i], t + h)
+                    x, v, pen = contact.respond(i, X[dst, i], V[dst, i], t + h)
                     X[dst, i] = x
                     V[dst, i] = v
                     pen_max[i] = ti.max(pen_max[i], pen)

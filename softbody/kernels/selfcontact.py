@@ -44,38 +44,50 @@ class SelfContact:
     """
 
     def __init__(self, fields, model):
-        f = real()
-        group, self_flags, body_contact = model.contact_group, model.self_collision, model.body_contact
+        group, self_flags = model.contact_group, model.self_collision
         active = group >= 0
-        n = model.n_nodes
         self.enabled = bool(active.any())
         # cells twice the largest contact distance: a node's contacts lie in the 2 x 2 x 2 cells nearest it
         self.r_max = float(model.node_radius[active].max()) if self.enabled else 0.25
-        reach_max = 2.0 * self.r_max
-        cell = 2.0 * reach_max
-        table = 1 << int(np.ceil(np.log2(max(2 * int(active.sum()), 16))))
-        k_c, c_c = model.node_contact_k, model.node_contact_c
-        damped = c_c > 0
+        self.reach_max = 2.0 * self.r_max
+        self.cell = 2.0 * self.reach_max
+        self.inv_cell = 1.0 / self.cell
+        self.table = 1 << int(np.ceil(np.log2(max(2 * int(active.sum()), 16))))
+        self.n_blocks = max(1, self.table // SCAN_BLOCK)
+        self.block_len = self.table // self.n_blocks
+        self.k_c, self.c_c, self.body_contact = model.node_contact_k, model.node_contact_c, model.body_contact
+        self.damped = self.c_c > 0
+        self.X, self.V, self.radius_of = fields.node_x, fields.node_v, fields.node_radius
+        self._allocate(model.n_nodes, group, self_flags)
+        self.bucket = self._make_bucket()
+        joined = make_joined(fields)
+        gather_force = self._make_gather(self._make_force_term(), joined)
+        gather_energy = self._make_gather(self._make_energy_term(), joined)
+        self.contact_force, self.contact_energy = self._make_contact_funcs(gather_force, gather_energy)
 
-        node_group = ti.field(ti.i32, shape=n)
-        body_self = ti.field(ti.i32, shape=max(len(self_flags), 1))
-        fill_fields([(node_group, group), (body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))])
-        node_bucket = ti.field(ti.i32, shape=n)
-        node_place = ti.field(ti.i32, shape=n)  # the node's place in its bucket
-        node_cell = ti.Vector.field(3, ti.i32, shape=n)
-        node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1
-        count = ti.field(ti.i32, shape=table)
-        start = ti.field(ti.i32, shape=table + 1)
-        n_blocks = max(1, table // SCAN_BLOCK)
-        block_len = table // n_blocks
-        block_start = ti.field(ti.i32, shape=n_blocks)
-        sorted_nodes = ti.field(ti.i32, shape=n)
-        sorted_x, sorted_v = (ti.Vector.field(3, f, shape=n) for _ in range(2))  # bucket order: compact reads
-        sorted_cell = ti.Vector.field(3, ti.i32, shape=n)
-        sorted_group = ti.field(ti.i32, shape=n)
-        X, V, off, nb, radius_of = fields.node_x, fields.node_v, fields.adj_offset, fields.adj_node, fields.node_radius
+    def _allocate(self, n, group, self_flags):
+        """The grid's fields.  The grid, for node-triangle contact (:mod:`.tricontact`) too: a node in
+        cell c is listed at start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)."""
+        f = real()
+        self.node_group = ti.field(ti.i32, shape=n)
+        self.body_self = ti.field(ti.i32, shape=max(len(self_flags), 1))
+        fill_fields([(self.node_group, group),
+                     (self.body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))])
+        self.node_bucket = ti.field(ti.i32, shape=n)
+        self.node_place = ti.field(ti.i32, shape=n)  # the node's place in its bucket
+        self.node_cell = ti.Vector.field(3, ti.i32, shape=n)
+        self.node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1
+        self.count = ti.field(ti.i32, shape=self.table)
+        self.start = ti.field(ti.i32, shape=self.table + 1)
+        self.block_start = ti.field(ti.i32, shape=self.n_blocks)
+        self.sorted_nodes = ti.field(ti.i32, shape=n)
+        self.sorted_x, self.sorted_v = (ti.Vector.field(3, f, shape=n) for _ in range(2))  # bucket order: compact reads
+        self.sorted_cell = ti.Vector.field(3, ti.i32, shape=n)
+        self.sorted_group = ti.field(ti.i32, shape=n)
 
-        inv_cell = 1.0 / cell
+    def _make_bucket(self):
+        """ti.func ``bucket(c)``: the hash table bucket of grid cell c."""
+        table = self.table
 
         @ti.func
         def bucket(c):
@@ -84,138 +96,173 @@ class SelfContact:
             h = ((c[1] * PRIMES[1]) ^ (c[2] * PRIMES[2])) + c[0]
             return h & (table - 1)
 
-        def passes(xs="src", vs="src"):
-            from .springs import slot
+        return bucket
 
-            @ti.func
-            def clear(q, src, dst, t, h):
-                count[q] = 0
+    def passes(self, xs="src", vs="src"):
+        """The grid passes (module docstring, 1 to 5) for positions in slot ``xs``, velocities in ``vs``."""
+        clear, count_nodes = self._count_passes(xs)
+        block_sum, block_scan, bucket_start = self._scan_passes()
+        place, order = self._sort_passes(xs, vs)
+        return [(clear, "cells"), (count_nodes, "nodes"), (block_sum, "scan"), (block_scan, "once"),
+                (bucket_start, "scan"), (place, "nodes"), (order, "cells")]
 
-            @ti.func
-            def count_nodes(i, src, dst, t, h):
-                node_bucket[i] = -1
-                if node_group[i] >= 0:
-                    # one multiply and comparisons against exact values: the same cells in every kernel
-                    u = X[slot(xs, src, dst), i] * inv_cell
-                    cf = ti.floor(u)
-                    c = ti.cast(cf, ti.i32)
-                    node_side[i] = ti.Vector([1 if u[a] >= cf[a] + 0.5 else -1 for a in ti.static(range(3))])
-                    b = bucket(c)
-                    node_cell[i] = c
-                    node_bucket[i] = b
-                    node_place[i] = ti.atomic_add(count[b], 1)
+    def _count_passes(self, xs):
+        """``clear`` and ``count_nodes``: every node's cell, bucket and place in it."""
+        from .springs import slot
 
-            @ti.func
-            def block_sum(k, src, dst, t, h):
-                acc = 0
-                for b in range(k * block_len, (k + 1) * block_len):
-                    acc += count[b]
-                block_start[k] = acc
-
-            @ti.func
-            def block_scan(q, src, dst, t, h):
-                acc = 0
-                for k in range(n_blocks):
-                    here = block_start[k]
-                    block_start[k] = acc
-                    acc += here
-                start[table] = acc
-
-            @ti.func
-            def bucket_start(k, src, dst, t, h):
-                acc = block_start[k]
-                for b in range(k * block_len, (k + 1) * block_len):
-                    start[b] = acc
-                    acc += count[b]
-
-            @ti.func
-            def place(i, src, dst, t, h):
-                b = node_bucket[i]
-                if b >= 0:
-                    q = start[b] + node_place[i]
-                    sorted_nodes[q] = i
-                    sorted_cell[q] = node_cell[i]
-                    sorted_group[q] = node_group[i]
-                    sorted_x[q] = X[slot(xs, src, dst), i]
-                    if ti.static(damped):
-                        sorted_v[q] = V[slot(vs, src, dst), i]
-
-            @ti.func
-            def order(b, src, dst, t, h):
-                # insertion sort by node index; a bucket's nodes are close in index, so one thread
-                # usually placed them all, in order, and nothing moves
-                lo, hi = start[b], start[b + 1]
-                for q in range(lo + 1, hi):
-                    j = sorted_nodes[q]
-                    if j < sorted_nodes[q - 1]:
-                        cell_j, group_j, x_j, v_j = sorted_cell[q], sorted_group[q], sorted_x[q], sorted_v[q]
-                        r = q
-                        while r > lo:
-                            if sorted_nodes[r - 1] < j:
-                                break
-                            sorted_nodes[r] = sorted_nodes[r - 1]
-                            sorted_cell[r] = sorted_cell[r - 1]
-                            sorted_group[r] = sorted_group[r - 1]
-                            sorted_x[r] = sorted_x[r - 1]
-                            sorted_v[r] = sorted_v[r - 1]
-                            r -= 1
-                        sorted_nodes[r] = j
-                        sorted_cell[r], sorted_group[r], sorted_x[r], sorted_v[r] = cell_j, group_j, x_j, v_j
-
-            return [(clear, "cells"), (count_nodes, "nodes"), (block_sum, "scan"), (block_scan, "once"),
-                    (bucket_start, "scan"), (place, "nodes"), (order, "cells")]
+        X, inv_cell, bucket = self.X, self.inv_cell, self.bucket
+        count, node_group, node_side = self.count, self.node_group, self.node_side
+        node_cell, node_bucket, node_place = self.node_cell, self.node_bucket, self.node_place
 
         @ti.func
-        def joined(i, j):
-            found = False
-            for q in range(off[i], off[i + 1]):
-                if nb[q] == j:
-                    found = True
-            return found
+        def clear(q, src, dst, t, h):
+            count[q] = 0
 
-        def make_gather(term):
-            """ti.func ``(i, x, v) -> Vector(5)``: over every node j touching node i, the sums of
-            ``term(d, dist, pen, v, q) -> Vector(4)`` (d = x - x_j, q: j's grid entry) and the deepest pen."""
+        @ti.func
+        def count_nodes(i, src, dst, t, h):
+            node_bucket[i] = -1
+            if node_group[i] >= 0:
+                # one multiply and comparisons against exact values: the same cells in every kernel
+                u = X[slot(xs, src, dst), i] * inv_cell
+                cf = ti.floor(u)
+                c = ti.cast(cf, ti.i32)
+                node_side[i] = ti.Vector([1 if u[a] >= cf[a] + 0.5 else -1 for a in ti.static(range(3))])
+                b = bucket(c)
+                node_cell[i] = c
+                node_bucket[i] = b
+                node_place[i] = ti.atomic_add(count[b], 1)
 
-            @ti.func
-            def gather(i, x, v):
-                acc = ti.Vector.zero(f, 5)
-                gi = node_group[i]
-                if gi >= 0:
-                    # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer
-                    # neighbour, visited as 4 pairs of cells side by side along x (buckets b and b + 1:
-                    # sorted entries start[b] to start[b + 2], wrapping round from the last bucket to the first)
-                    ci = node_cell[i]
-                    side = node_side[i]
-                    total = start[table]
-                    for dz, dy in ti.static(ti.ndrange(2, 2)):
-                        c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
-                        b = bucket(c)
-                        lo = start[b]
-                        b1 = (b + 1) & (table - 1)
-                        hi = start[b + 1] + start[b1 + 1] - start[b1]
-                        for q_ in range(lo, hi):
-                            q = q_ - total if q_ >= total else q_
-                            d = x - sorted_x[q]
-                            # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first,
-                            # the square root and the row scan of joined() only for pairs that touch
-                            if d.norm_sqr() < reach_max * reach_max:
-                                j = sorted_nodes[q]
-                                gj = sorted_group[q]
-                                cq = sorted_cell[q]
-                                if j != i and cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1) and (
-                                        (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
-                                    reach = radius_of[i] + radius_of[j]
-                                    if d.norm_sqr() < reach * reach:
-                                        dist = d.norm()
-                                        pen = reach - dist
-                                        if dist > 1e-12 and not joined(i, j):
-                                            r = term(d, dist, pen, v, q)
-                                            acc += ti.Vector([r[0], r[1], r[2], r[3], 0.0])
-                                            acc[4] = ti.max(acc[4], pen)
-                return acc
+        return clear, count_nodes
 
-            return gather
+    def _scan_passes(self):
+        """``block_sum``, ``block_scan`` and ``bucket_start``: the prefix sum of the bucket counts."""
+        count, start, block_start = self.count, self.start, self.block_start
+        table, n_blocks, block_len = self.table, self.n_blocks, self.block_len
+
+        @ti.func
+        def block_sum(k, src, dst, t, h):
+            acc = 0
+            for b in range(k * block_len, (k + 1) * block_len):
+                acc += count[b]
+            block_start[k] = acc
+
+        @ti.func
+        def block_scan(q, src, dst, t, h):
+            acc = 0
+            for k in range(n_blocks):
+                here = block_start[k]
+                block_start[k] = acc
+                acc += here
+            start[table] = acc
+
+        @ti.func
+        def bucket_start(k, src, dst, t, h):
+            acc = block_start[k]
+            for b in range(k * block_len, (k + 1) * block_len):
+                start[b] = acc
+                acc += count[b]
+
+        return block_sum, block_scan, bucket_start
+
+    def _sort_passes(self, xs, vs):
+        """``place`` and ``order``: the nodes' entries in bucket order, each bucket sorted by node index."""
+        from .springs import slot
+
+        X, V, damped, start = self.X, self.V, self.damped, self.start
+        node_bucket, node_place, node_cell = self.node_bucket, self.node_place, self.node_cell
+        node_group = self.node_group
+        sorted_nodes, sorted_cell, sorted_group = self.sorted_nodes, self.sorted_cell, self.sorted_group
+        sorted_x, sorted_v = self.sorted_x, self.sorted_v
+
+        @ti.func
+        def place(i, src, dst, t, h):
+            b = node_bucket[i]
+            if b >= 0:
+                q = start[b] + node_place[i]
+                sorted_nodes[q] = i
+                sorted_cell[q] = node_cell[i]
+                sorted_group[q] = node_group[i]
+                sorted_x[q] = X[slot(xs, src, dst), i]
+                if ti.static(damped):
+                    sorted_v[q] = V[slot(vs, src, dst), i]
+
+        @ti.func
+        def order(b, src, dst, t, h):
+            # insertion sort by node index; a bucket's nodes are close in index, so one thread
+            # usually placed them all, in order, and nothing moves
+            lo, hi = start[b], start[b + 1]
+            for q in range(lo + 1, hi):
+                j = sorted_nodes[q]
+                if j < sorted_nodes[q - 1]:
+                    cell_j, group_j, x_j, v_j = sorted_cell[q], sorted_group[q], sorted_x[q], sorted_v[q]
+                    r = q
+                    while r > lo:
+                        if sorted_nodes[r - 1] < j:
+                            break
+                        sorted_nodes[r] = sorted_nodes[r - 1]
+                        sorted_cell[r] = sorted_cell[r - 1]
+                        sorted_group[r] = sorted_group[r - 1]
+                        sorted_x[r] = sorted_x[r - 1]
+                        sorted_v[r] = sorted_v[r - 1]
+                        r -= 1
+                    sorted_nodes[r] = j
+                    sorted_cell[r], sorted_group[r], sorted_x[r], sorted_v[r] = cell_j, group_j, x_j, v_j
+
+        return place, order
+
+    def _make_gather(self, term, joined):
+        """ti.func ``(i, x, v) -> Vector(5)``: over every node j touching node i, the sums of
+        ``term(d, dist, pen, v, q) -> Vector(4)`` (d = x - x_j, q: j's grid entry) and the deepest pen."""
+        f = real()
+        table, reach_max, body_contact, bucket = self.table, self.reach_max, self.body_contact, self.bucket
+        node_group, node_cell, node_side, body_self = self.node_group, self.node_cell, self.node_side, self.body_self
+        start, sorted_x, sorted_nodes, sorted_group = self.start, self.sorted_x, self.sorted_nodes, self.sorted_group
+        sorted_cell, radius_of = self.sorted_cell, self.radius_of
+
+        @ti.func
+        def gather(i, x, v):
+            acc = ti.Vector.zero(f, 5)
+            gi = node_group[i]
+            if gi >= 0:
+                # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer
+                # neighbour, visited as 4 pairs of cells side by side along x (buckets b and b + 1:
+                # sorted entries start[b] to start[b + 2], wrapping round from the last bucket to the first)
+                ci = node_cell[i]
+                side = node_side[i]
+                total = start[table]
+                for dz, dy in ti.static(ti.ndrange(2, 2)):
+                    c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
+                    b = bucket(c)
+                    lo = start[b]
+                    b1 = (b + 1) & (table - 1)
+                    hi = start[b + 1] + start[b1 + 1] - start[b1]
+                    for q_ in range(lo, hi):
+                        q = q_ - total if q_ >= total else q_
+                        d = x - sorted_x[q]
+                        # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first,
+                        # the square root and the row scan of joined() only for pairs that touch
+                        if d.norm_sqr() < reach_max * reach_max:
+                            j = sorted_nodes[q]
+                            gj = sorted_group[q]
+                            cq = sorted_cell[q]
+                            if j != i and cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1) and (
+                                    (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
+                                reach = radius_of[i] + radius_of[j]
+                                if d.norm_sqr() < reach * reach:
+                                    dist = d.norm()
+                                    pen = reach - dist
+                                    if dist > 1e-12 and not joined(i, j):
+                                        r = term(d, dist, pen, v, q)
+                                        acc += ti.Vector([r[0], r[1], r[2], r[3], 0.0])
+                                        acc[4] = ti.max(acc[4], pen)
+            return acc
+
+        return gather
+
+    def _make_force_term(self):
+        """The ``term`` of the contact force (see _make_gather)."""
+        f = real()
+        k_c, c_c, damped, sorted_v = self.k_c, self.c_c, self.damped, self.sorted_v
 
         @ti.func
         def force_term(d, dist, pen, v, q):
@@ -231,12 +278,23 @@ class SelfContact:
             F = ti.max(fn, 0.0) * u
             return ti.Vector([F[0], F[1], F[2], power])
 
+        return force_term
+
+    def _make_energy_term(self):
+        """The ``term`` of the penalty energy (see _make_gather)."""
+        k_c = self.k_c
+
         @ti.func
         def energy_term(d, dist, pen, v, q):
             """The node's half of the pair's penalty energy 1/2 k pen^2."""
             return ti.Vector([0.25 * k_c * pen * pen, 0.0, 0.0, 0.0])
 
-        gather_force, gather_energy = make_gather(force_term), make_gather(energy_term)
+        return energy_term
+
+    @staticmethod
+    def _make_contact_funcs(gather_force, gather_energy):
+        """The ti.funcs ``contact_force`` and ``contact_energy`` (class docstring)."""
+        f = real()
 
         @ti.func
         def contact_force(i, x, v):
@@ -249,12 +307,19 @@ class SelfContact:
             """Node i's half of the penalty energy of its contacts with other nodes (J)."""
             return gather_energy(i, x, ti.Vector.zero(f, 3))[0]
 
-        self.passes = passes
-        self.contact_force, self.contact_energy = contact_force, contact_energy
-        self.table, self.n_blocks = table, n_blocks
-        # the grid, for node-triangle contact (:mod:`.tricontact`): a node in cell c is listed at
-        # start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)
-        self.cell, self.inv_cell, self.bucket = cell, inv_cell, bucket
-        self.start, self.sorted_nodes, self.sorted_cell = start, sorted_nodes, sorted_cell
-        self.sorted_group, self.sorted_x, self.sorted_v = sorted_group, sorted_x, sorted_v
-        self.node_group, self.body_self = node_group, body_self
+        return contact_force, contact_energy
+
+
+def make_joined(fields):
+    """ti.func ``joined(i, j)``: True when a spring joins nodes i and j."""
+    off, nb = fields.adj_offset, fields.adj_node
+
+    @ti.func
+    def joined(i, j):
+        found = False
+        for q in range(off[i], off[i + 1]):
+            if nb[q] == j:
+                found = True
+        return found
+
+    return joined

@@ -18,13 +18,13 @@ from typing import List, NamedTuple, Tuple
 
 import numpy as np
 
-from ..colliders import BOX, CAPSULE, SPHERE
+from ..colliders import BOX, CAPSULE, SPHERE, ShapeParameters
 
 DEFAULT_MASS = 1.0  #: kg, when neither mass nor density is given
 
 
 @dataclass
-class RigidArrays:
+class RigidArrays(ShapeParameters):
     """One rigid body (float64).
 
     Attributes
@@ -67,8 +67,8 @@ class RigidArrays:
     def bounding_radius(self) -> float:
         """Radius of a sphere about the centre that holds the whole shape (m)."""
         if self.kind == BOX:
-            return float(np.linalg.norm(self.p[:3]))
-        return float(self.p[0] + (self.p[1] if self.kind == CAPSULE else 0.0))
+            return float(np.linalg.norm(self.half_extents))
+        return float(self.radius + (self.half_length if self.kind == CAPSULE else 0.0))
 
 
 def volume(kind: int, p: np.ndarray) -> float:

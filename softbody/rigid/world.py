@@ -24,6 +24,7 @@ then body pairs i < j; points in generation order), so runs repeat bit for bit.
 
 import math
 import time
+from types import SimpleNamespace
 from typing import Dict, List, Tuple
 
 import numpy as np
@@ -35,9 +36,14 @@ from ..runtime import np_real, real
 from .bodies import NODE_END, RIGID_END
 from .contacts import collide, max_contacts
 
+#: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY)
+BETA, SLOP, THRESHOLD, GRAVITY = 0, 1, 2, 3
+N_SETTINGS = 6
 #: columns of the contact upload: point (3), normal (3), depth, restitution, friction, surface velocity (3)
+C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 CONTACT_COLUMNS = 12
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
+S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
 STATE_COLUMNS = 22
 
 
@@ -102,8 +108,8 @@ class RigidWorld:
         self.capacity = max(cap, 1)
         self.col_radius = []
         for c in self.model.colliders:
-            self.col_radius.append({PLANE: 0.0, SPHERE: c.p[0], BOX: float(np.linalg.norm(c.p[:3])),
-                                    CAPSULE: c.p[0] + c.p[1]}.get(c.kind, 0.0))
+            self.col_radius.append(c.radius if c.kind == SPHERE else c.radius + c.half_length if c.kind == CAPSULE
+                                   else float(np.linalg.norm(c.half_extents)) if c.kind == BOX else 0.0)
 
     def _fields(self):
         f = real()
@@ -145,13 +151,15 @@ class RigidWorld:
             kinds, ids, pa, pb, rest = (np.array([j[k] for j in self.joints]) for k in range(5))
             up += [(self.j_kind, kinds.astype(np.int32)), (self.j_idx, ids.astype(np.int32)),
                    (self.j_pa, pa.astype(fr)), (self.j_pb, pb.astype(fr)), (self.j_rest, rest.astype(fr))]
-        #: solver settings as fields, so kernels compile once for any value: beta, slop,
-        #: restitution threshold, gravity (3); and the iteration count
-        self.settings = ti.field(f, shape=6)
+        #: solver settings as fields, so kernels compile once for any value (slots BETA, SLOP,
+        #: THRESHOLD, GRAVITY); and the iteration count
+        self.settings = ti.field(f, shape=N_SETTINGS)
         self.n_iterations = ti.field(ti.i32, shape=())
-        up += [(self.settings, np.array([self.cfg.beta, self.cfg.slop, self.cfg.restitution_threshold,
-                                         *self.model.gravity], dtype=fr)),
-               (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
+        settings = np.zeros(N_SETTINGS, dtype=fr)
+        settings[BETA], settings[SLOP] = self.cfg.beta, self.cfg.slop
+        settings[THRESHOLD] = self.cfg.restitution_threshold
+        settings[GRAVITY:GRAVITY + 3] = self.model.gravity
+        up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
         up += list(zip(self._state_fields(), self._initial_state()))
         fill(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
@@ -215,370 +223,36 @@ class RigidWorld:
 
     # ------------------------------------------------------------------ kernels
     def _build(self):
-        f = real()
-        cfg = self.cfg
-        nb, nj, n_nodes = self.nb, len(self.joints), self.model.n_nodes
-        split = cfg.correction == "split"
-        coupled, node_joints = self.coupled, self.node_joints
-        settings, n_iterations = self.settings, self.n_iterations
-        x, v, w, q, vp, wp, R, Iw = self.x, self.v, self.w, self.q, self.vp, self.wp, self.R, self.Iw
-        inv_m, inv_I, I = self.inv_m, self.inv_I, self.I
-        c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = self.c_ab, self.c_in, self.c_ra, self.c_rb, self.c_t1, self.c_t2
-        c_mass, c_lam, c_target, c_ptarget, c_plam = self.c_mass, self.c_lam, self.c_target, self.c_ptarget, self.c_plam
-        j_kind, j_idx, j_pa, j_pb, j_ra, j_rb, j_n = (self.j_kind, self.j_idx, self.j_pa, self.j_pb, self.j_ra,
-                                                      self.j_rb, self.j_n)
-        j_rest, j_c, j_mass, j_lam, j_plam = self.j_rest, self.j_c, self.j_mass, self.j_lam, self.j_plam
-        node_force, node_torque = self.node_force, self.node_torque
-        soft = self.soft
-        X = soft.node_x if soft is not None else None
-        V = soft.node_v if soft is not None else None
-        node_inv_m = soft.node_inv_m if soft is not None else None
-        joint_nodes, n_jn, node_vp = self.joint_nodes, self.n_joint_nodes, self.node_vp
+        """Make the kernels of :meth:`_step` and the export of R, I_w and the snapshot (module factories below)."""
+        kit = _Kit(self)
+        kit.body = _body_funcs(kit)
+        kit.ends = _joint_end_funcs(kit)
+        kit.solvers = _solver_funcs(kit)
+        export, self._export = _export_kernels(kit)
+        self._begin, self._begin_joints = _begin_kernel(kit), _begin_joints_kernel(kit)
+        self._solve, self._correct = _solve_kernel(kit), _correct_kernel(kit)
+        self._finish = _finish_kernel(kit, export)
 
-        @ti.func
-        def quat_matrix(qq):
-            a, b, c, d = qq[0], qq[1], qq[2], qq[3]
-            return ti.Matrix([[1 - 2 * (c * c + d * d), 2 * (b * c - a * d), 2 * (b * d + a * c)],
-                              [2 * (b * c + a * d), 1 - 2 * (b * b + d * d), 2 * (c * d - a * b)],
-                              [2 * (b * d - a * c), 2 * (c * d + a * b), 1 - 2 * (b * b + c * c)]], dt=f)
-
-        @ti.func
-        def orient(b):
-            Rb = quat_matrix(q[b])
-            R[b] = Rb
-            Iw[b] = Rb @ ti.Matrix([[inv_I[b][0], 0, 0], [0, inv_I[b][1], 0], [0, 0, inv_I[b][2]]], dt=f) @ Rb.transpose()
-
-        @ti.func
-        def term(b, r, n):
-            """n . (1/m n + I_w^-1 (r x n) x r) of body b (0 for a collider, b < 0)."""
-            out = ti.cast(0.0, f)
-            if b >= 0:
-                out = inv_m[b] + (Iw[b] @ r.cross(n)).cross(r).dot(n)
-            return out
-
-        @ti.func
-        def vel(b, r, vs):
-            out = vs
-            if b >= 0:
-                out = v[b] + w[b].cross(r)
-            return out
-
-        @ti.func
-        def pvel(b, r):
-            out = ti.Vector.zero(f, 3)
-            if b >= 0:
-                out = vp[b] + wp[b].cross(r)
-            return out
-
-        @ti.func
-        def push(b, r, P):
-            if b >= 0:
-                v[b] += inv_m[b] * P
-                w[b] += Iw[b] @ r.cross(P)
-
-        @ti.func
-        def ppush(b, r, P):
-            if b >= 0:
-                vp[b] += inv_m[b] * P
-                wp[b] += Iw[b] @ r.cross(P)
-
-        @ti.func
-        def perpendicular(n):
-            t = ti.Vector([n[1], -n[0], 0.0], dt=f)
-            if ti.abs(n[0]) < 0.57:
-                t = ti.Vector([0.0, n[2], -n[1]], dt=f)
-            return t.normalized()
-
-        # --- joint ends: a rigid body (index, local point) or a soft node
-        @ti.func
-        def end_point(kind, i, local, slot):
-            p = ti.Vector.zero(f, 3)
-            r = ti.Vector.zero(f, 3)
-            if kind == RIGID_END:
-                r = R[i] @ local
-                p = x[i] + r
-            else:
-                if ti.static(node_joints):
-                    p = X[slot, i]
-            return p, r
-
-        @ti.func
-        def end_term(kind, i, r, n):
-            out = ti.cast(0.0, f)
-            if kind == RIGID_END:
-                out = term(i, r, n)
-            else:
-                if ti.static(node_joints):
-                    out = node_inv_m[i]
-            return out
-
-        @ti.func
-        def end_vel(kind, i, r, slot):
-            out = ti.Vector.zero(f, 3)
-            if kind == RIGID_END:
-                out = vel(i, r, out)
-            else:
-                if ti.static(node_joints):
-                    out = V[slot, i]
-            return out
-
-        @ti.func
-        def end_push(kind, i, r, P, slot, h):
-            if kind == RIGID_END:
-                push(i, r, P)
-            else:
-                if ti.static(node_joints):
-                    V[slot, i] += node_inv_m[i] * P
-                    X[slot, i] += h * node_inv_m[i] * P  # the node moved with its old velocity this step
-
-        @ti.func
-        def end_pvel(kind, i, r):
-            out = ti.Vector.zero(f, 3)
-            if kind == RIGID_END:
-                out = pvel(i, r)
-            else:
-                if ti.static(node_joints):
-                    out = node_vp[i]
-            return out
-
-        @ti.func
-        def end_ppush(kind, i, r, P):
-            if kind == RIGID_END:
-                ppush(i, r, P)
-            else:
-                if ti.static(node_joints):
-                    node_vp[i] += node_inv_m[i] * P
-
-        @ti.func
-        def solve_contact(c):
-            a, b = c_ab[c][0], c_ab[c][1]
-            ra, rb = c_ra[c], c_rb[c]
-            d = c_in[c]
-            n = ti.Vector([d[3], d[4], d[5]], dt=f)
-            vs = ti.Vector([d[9], d[10], d[11]], dt=f)
-            m = c_mass[c]
-            lam = c_lam[c]
-            vn = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(n)
-            new = ti.max(lam[0] + m[0] * (c_target[c] - vn), 0.0)
-            P = (new - lam[0]) * n
-            push(b, rb, P)
-            push(a, ra, -P)
-            lam[0] = new
-            limit = d[8] * new
-            for k in ti.static(range(2)):
-                t = c_t1[c] if k == 0 else c_t2[c]
-                vt = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(t)
-                nt = ti.min(ti.max(lam[k + 1] - m[k + 1] * vt, -limit), limit)
-                Pt = (nt - lam[k + 1]) * t
-                push(b, rb, Pt)
-                push(a, ra, -Pt)
-                lam[k + 1] = nt
-            c_lam[c] = lam
-
-        @ti.func
-        def solve_joint(j, slot, h):
-            ka, kb = j_kind[j][0], j_kind[j][1]
-            ia, ib = j_idx[j][0], j_idx[j][1]
-            n = j_n[j]
-            rel = (end_vel(kb, ib, j_rb[j], slot) - end_vel(ka, ia, j_ra[j], slot)).dot(n)
-            target = ti.cast(0.0, f)
-            if ti.static(not split):
-                target = -settings[0] * j_c[j]
-            dl = j_mass[j] * (target - rel)
-            j_lam[j] += dl
-            end_push(kb, ib, j_rb[j], dl * n, slot, h)
-            end_push(ka, ia, j_ra[j], -dl * n, slot, h)
-
-        @ti.func
-        def export(out: ti.types.ndarray()):
-            for b in range(nb):
-                orient(b)
-                for k in ti.static(range(3)):
-                    out[b, k] = x[b][k]
-                    out[b, 7 + k] = v[b][k]
-                    out[b, 10 + k] = w[b][k]
-                    for m in ti.static(range(3)):
-                        out[b, 13 + 3 * k + m] = R[b][k, m]
-                for k in ti.static(range(4)):
-                    out[b, 3 + k] = q[b][k]
-
-        @ti.kernel
-        def export_all(out: ti.types.ndarray()):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                export(out)
-
-        @ti.kernel
-        def begin(nc: ti.i32, slot: ti.i32, h: f, ab: ti.types.ndarray(), data: ti.types.ndarray()):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                for c in range(nc):
-                    c_ab[c] = ti.Vector([ab[c, 0], ab[c, 1]])
-                    for k in ti.static(range(CONTACT_COLUMNS)):
-                        c_in[c][k] = data[c, k]
-                # 1. external forces
-                for b in range(nb):
-                    orient(b)
-                    vp[b] = ti.Vector.zero(f, 3)
-                    wp[b] = ti.Vector.zero(f, 3)
-                    if inv_m[b] > 0:
-                        force = ti.Vector.zero(f, 3)
-                        torque = ti.Vector.zero(f, 3)
-                        if ti.static(coupled):
-                            for i in range(n_nodes):
-                                force += node_force[i, b]
-                                torque += node_torque[i, b]
-                        g = ti.Vector([settings[3], settings[4], settings[5]], dt=f)
-                        v[b] += h * (g + inv_m[b] * force)
-                        w[b] += h * (Iw[b] @ torque)
-                # 2. contact set-up
-                for c in range(nc):
-                    a, b = c_ab[c][0], c_ab[c][1]
-                    d = c_in[c]
-                    p = ti.Vector([d[0], d[1], d[2]], dt=f)
-                    n = ti.Vector([d[3], d[4], d[5]], dt=f)
-                    depth, e = d[6], d[7]
-                    vs = ti.Vector([d[9], d[10], d[11]], dt=f)
-                    ra = ti.Vector.zero(f, 3)
-                    if a >= 0:
-                        ra = p - x[a]
-                    rb = p - x[b]
-                    c_ra[c], c_rb[c] = ra, rb
-                    vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
-                    vn = vrel.dot(n)
-                    slip = vrel - vn * n
-                    t1 = perpendicular(n)
-                    if slip.norm() > 1e-9:
-                        t1 = slip.normalized()
-                    t2 = n.cross(t1)
-                    c_t1[c], c_t2[c] = t1, t2
-                    mass = ti.Vector.zero(f, 3)
-                    for k in ti.static(range(3)):
-                        dirk = n if k == 0 else (t1 if k == 1 else t2)
-                        kk = term(a, ra, dirk) + term(b, rb, dirk)
-                        if kk > 0:
-                            mass[k] = 1.0 / kk
-                    c_mass[c] = mass
-                    target = ti.cast(0.0, f)
-                    if depth < 0:
-                        target = depth / h
-                    elif ti.static(not split):
-                        target = settings[0] * ti.max(depth - settings[1], 0.0)
-                    if e > 0 and vn < -settings[2] and vn * h < depth:
-                        target = ti.max(target, -e * vn)
-                    c_target[c] = target
-                    c_lam[c] = ti.Vector.zero(f, 3)
-                    c_plam[c] = 0.0
-                    c_ptarget[c] = settings[0] * ti.max(depth - settings[1], 0.0)
-
-        @ti.kernel
-        def begin_joints(slot: ti.i32):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                for j in range(nj):
-                    pa, ra = end_point(j_kind[j][0], j_idx[j][0], j_pa[j], slot)
-                    pb, rb = end_point(j_kind[j][1], j_idx[j][1], j_pb[j], slot)
-                    dd = pb - pa
-                    length = dd.norm()
-                    n = ti.Vector([0.0, 1.0, 0.0], dt=f)
-                    if length > 1e-12:
-                        n = dd / length
-                    j_ra[j], j_rb[j], j_n[j] = ra, rb, n
-                    j_c[j] = length - j_rest[j]
-                    kk = end_term(j_kind[j][0], j_idx[j][0], ra, n) + end_term(j_kind[j][1], j_idx[j][1], rb, n)
-                    j_mass[j] = 1.0 / kk if kk > 0 else 0.0
-                    j_lam[j] = 0.0
-                    j_plam[j] = 0.0
-
-        @ti.kernel
-        def solve(nc: ti.i32, slot: ti.i32, h: f):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                for _it in range(n_iterations[None]):
-                    for c in range(nc):
-                        solve_contact(c)
-                    if ti.static(nj > 0):
-                        for j in range(nj):
-                            solve_joint(j, slot, h)
-
-        @ti.kernel
-        def correct(nc: ti.i32, slot: ti.i32, h: f):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                if ti.static(split):
-                    if ti.static(node_joints):
-                        for k in range(n_jn):
-                            node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
-                    for _it in range(n_iterations[None]):
-                        for c in range(nc):
-                            if c_ptarget[c] > 0:
-                                a, b = c_ab[c][0], c_ab[c][1]
-                                d = c_in[c]
-                                n = ti.Vector([d[3], d[4], d[5]], dt=f)
-                                vn = (pvel(b, c_rb[c]) - pvel(a, c_ra[c])).dot(n)
-                                new = ti.max(c_plam[c] + c_mass[c][0] * (c_ptarget[c] - vn), 0.0)
-                                P = (new - c_plam[c]) * n
-                                ppush(b, c_rb[c], P)
-                                ppush(a, c_ra[c], -P)
-                                c_plam[c] = new
-                        for j in range(nj):
-                            ka, kb = j_kind[j][0], j_kind[j][1]
-                            ia, ib = j_idx[j][0], j_idx[j][1]
-                            n = j_n[j]
-                            rel = (end_pvel(kb, ib, j_rb[j]) - end_pvel(ka, ia, j_ra[j])).dot(n)
-                            dl = j_mass[j] * (-settings[0] * j_c[j] - rel)
-                            j_plam[j] += dl
-                            end_ppush(kb, ib, j_rb[j], dl * n)
-                            end_ppush(ka, ia, j_ra[j], -dl * n)
-                    if ti.static(node_joints):
-                        for k in range(n_jn):
-                            i = joint_nodes[k]
-                            X[slot, i] += h * node_vp[i]
-
-        @ti.kernel
-        def finish(h: f, out: ti.types.ndarray()):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                for b in range(nb):
-                    if inv_m[b] > 0:
-                        x[b] += h * (v[b] + vp[b])
-                        Rb = R[b]
-                        L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
-                        rot = h * (w[b] + wp[b])
-                        angle = rot.norm()
-                        if angle > 1e-15:
-                            s = ti.sin(0.5 * angle) / angle
-                            dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
-                            qq = q[b]
-                            qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
-                                            dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
-                                            dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
-                                            dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
-                            q[b] = qn.normalized()
-                            orient(b)
-                            w[b] = Iw[b] @ L
-                export(out)
-
-        def step(nc, slot, h):
-            begin(nc, slot, h, self.buf_ab, self.buf_in)
-            if nj:
-                begin_joints(slot)
-            if nc or nj:
-                solve(nc, slot, h)
-                correct(nc, slot, h)
-            finish(h, self.snapshot)
-
-        self._step_kernel, self._export = step, export_all
+    def _step(self, nc: int, slot: int, h: float) -> None:
+        """One step over the ``nc`` uploaded contacts: the kernels in turn (the sweeps only with contacts or joints)."""
+        nj = len(self.joints)
+        self._begin(nc, slot, h, self.buf_ab, self.buf_in)
+        if nj:
+            self._begin_joints(slot)
+        if nc or nj:
+            self._solve(nc, slot, h)
+            self._correct(nc, slot, h)
+        self._finish(h, self.snapshot)
 
     # ------------------------------------------------------------------ stepping
     def state(self):
         """(x (b, 3), q (b, 4), v (b, 3), w (b, 3)) as float64 arrays."""
         s = self.snapshot[: self.nb].astype(np.float64)
-        return s[:, 0:3], s[:, 3:7], s[:, 7:10], s[:, 10:13]
+        return s[:, S_X:S_X + 3], s[:, S_Q:S_Q + 4], s[:, S_V:S_V + 3], s[:, S_W:S_W + 3]
 
     def rotations(self) -> np.ndarray:
         """(b, 3, 3) local-to-world rotations."""
-        return self.snapshot[: self.nb, 13:22].astype(np.float64).reshape(-1, 3, 3)
+        return self.snapshot[: self.nb, S_R:S_R + 9].astype(np.float64).reshape(-1, 3, 3)
 
     def advance(self, steps: int, step0: int, h: float, probe_every: int, slot: int = 0) -> None:
         """Advance ``steps`` steps of size ``h`` from step number ``step0``.
@@ -592,7 +266,7 @@ class RigidWorld:
             start = time.perf_counter()
             nc = self._upload_contacts(t, h)
             mid = time.perf_counter()
-            self._step_kernel(nc, slot, h)
+            self._step(nc, slot, h)
             if (step0 + s + 1) % probe_every == 0:
                 self.samples.append(((step0 + s + 1) * h, self.state()))
             self.contact_s += mid - start
@@ -645,7 +319,10 @@ class RigidWorld:
             ab, data = self.buf_ab, self.buf_in
             for k, (a, b, p, n, d, e, mu, vs) in enumerate(found):
                 ab[k] = (a if a >= 0 else -1, b)
-                data[k, 0:3], data[k, 3:6], data[k, 6:9], data[k, 9:12] = p, n, (d, e, mu), vs
+                row = data[k]
+                row[C_POINT:C_POINT + 3], row[C_NORMAL:C_NORMAL + 3] = p, n
+                row[C_DEPTH], row[C_RESTITUTION], row[C_FRICTION] = d, e, mu
+                row[C_SURFACE_V:C_SURFACE_V + 3] = vs
         return nc
 
     def non_finite(self):
@@ -660,3 +337,443 @@ class RigidWorld:
                 "rigid_contacts_mean": self.contacts_total / self.steps if self.steps else 0.0,
                 "rigid_contacts_max": self.contacts_max, "rigid_contact_s": self.contact_s,
                 "rigid_solve_s": self.solve_s}
+
+
+# ---------------------------------------------------------------------- kernel factories
+class _Kit:
+    """What the kernel factories share: the world (its fields), the real type, the compile-time
+    switches and the soft fields that joints and coupling touch (None without soft nodes).
+
+    :func:`_body_funcs`, :func:`_joint_end_funcs` and :func:`_solver_funcs` hang their ti.funcs
+    on it as ``body``, ``ends`` and ``solvers``, for the kernels made after them.
+    """
+
+    def __init__(self, world: RigidWorld):
+        self.world = world
+        self.f = real()
+        self.nb, self.nj, self.n_nodes = world.nb, len(world.joints), world.model.n_nodes
+        self.split = world.cfg.correction == "split"
+        self.coupled, self.node_joints = world.coupled, world.node_joints
+        soft = world.soft
+        self.X = soft.node_x if soft is not None else None
+        self.V = soft.node_v if soft is not None else None
+        self.node_inv_m = soft.node_inv_m if soft is not None else None
+        self.body = self.ends = self.solvers = None
+
+
+def _body_funcs(kit: _Kit) -> SimpleNamespace:
+    """ti.funcs of one body b (b < 0: a collider): orientation, effective mass term, velocities, impulses."""
+    f, wd = kit.f, kit.world
+    x, v, w, q, vp, wp, R, Iw = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw
+    inv_m, inv_I = wd.inv_m, wd.inv_I
+
+    @ti.func
+    def quat_matrix(qq):
+        a, b, c, d = qq[0], qq[1], qq[2], qq[3]
+        return ti.Matrix([[1 - 2 * (c * c + d * d), 2 * (b * c - a * d), 2 * (b * d + a * c)],
+                          [2 * (b * c + a * d), 1 - 2 * (b * b + d * d), 2 * (c * d - a * b)],
+                          [2 * (b * d - a * c), 2 * (c * d + a * b), 1 - 2 * (b * b + c * c)]], dt=f)
+
+    @ti.func
+    def orient(b):
+        Rb = quat_matrix(q[b])
+        R[b] = Rb
+        Iw[b] = Rb @ ti.Matrix([[inv_I[b][0], 0, 0], [0, inv_I[b][1], 0], [0, 0, inv_I[b][2]]], dt=f) @ Rb.transpose()
+
+    @ti.func
+    def term(b, r, n):
+        """n . (1/m n + I_w^-1 (r x n) x r) of body b (0 for a collider, b < 0)."""
+        out = ti.cast(0.0, f)
+        if b >= 0:
+            out = inv_m[b] + (Iw[b] @ r.cross(n)).cross(r).dot(n)
+        return out
+
+    @ti.func
+    def vel(b, r, vs):
+        out = vs
+        if b >= 0:
+            out = v[b] + w[b].cross(r)
+        return out
+
+    @ti.func
+    def pvel(b, r):
+        out = ti.Vector.zero(f, 3)
+        if b >= 0:
+            out = vp[b] + wp[b].cross(r)
+        return out
+
+    @ti.func
+    def push(b, r, P):
+        if b >= 0:
+            v[b] += inv_m[b] * P
+            w[b] += Iw[b] @ r.cross(P)
+
+    @ti.func
+    def ppush(b, r, P):
+        if b >= 0:
+            vp[b] += inv_m[b] * P
+            wp[b] += Iw[b] @ r.cross(P)
+
+    @ti.func
+    def perpendicular(n):
+        t = ti.Vector([n[1], -n[0], 0.0], dt=f)
+        if ti.abs(n[0]) < 0.57:
+            t = ti.Vector([0.0, n[2], -n[1]], dt=f)
+        return t.normalized()
+
+    return SimpleNamespace(orient=orient, term=term, vel=vel, pvel=pvel, push=push, ppush=ppush,
+                           perpendicular=perpendicular)
+
+
+def _joint_end_funcs(kit: _Kit) -> SimpleNamespace:
+    """ti.funcs of a joint end: a rigid body (index, local point) or a soft node (in state slot ``slot``)."""
+    f, x, R = kit.f, kit.world.x, kit.world.R
+    node_joints, X, V, node_inv_m, node_vp = kit.node_joints, kit.X, kit.V, kit.node_inv_m, kit.world.node_vp
+    term, vel, push, pvel, ppush = kit.body.term, kit.body.vel, kit.body.push, kit.body.pvel, kit.body.ppush
+
+    @ti.func
+    def end_point(kind, i, local, slot):
+        p = ti.Vector.zero(f, 3)
+        r = ti.Vector.zero(f, 3)
+        if kind == RIGID_END:
+            r = R[i] @ local
+            p = x[i] + r
+        else:
+            if ti.static(node_joints):
+                p = X[slot, i]
+        return p, r
+
+    @ti.func
+    def end_term(kind, i, r, n):
+        out = ti.cast(0.0, f)
+        if kind == RIGID_END:
+            out = term(i, r, n)
+        else:
+            if ti.static(node_joints):
+                out = node_inv_m[i]
+        return out
+
+    @ti.func
+    def end_vel(kind, i, r, slot):
+        out = ti.Vector.zero(f, 3)
+        if kind == RIGID_END:
+            out = vel(i, r, out)
+        else:
+            if ti.static(node_joints):
+                out = V[slot, i]
+        return out
+
+    @ti.func
+    def end_push(kind, i, r, P, slot, h):
+        if kind == RIGID_END:
+            push(i, r, P)
+        else:
+            if ti.static(node_joints):
+                V[slot, i] += node_inv_m[i] * P
+                X[slot, i] += h * node_inv_m[i] * P  # the node moved with its old velocity this step
+
+    @ti.func
+    def end_pvel(kind, i, r):
+        out = ti.Vector.zero(f, 3)
+        if kind == RIGID_END:
+            out = pvel(i, r)
+        else:
+            if ti.static(node_joints):
+                out = node_vp[i]
+        return out
+
+    @ti.func
+    def end_ppush(kind, i, r, P):
+        if kind == RIGID_END:
+            ppush(i, r, P)
+        else:
+            if ti.static(node_joints):
+                node_vp[i] += node_inv_m[i] * P
+
+    return SimpleNamespace(point=end_point, term=end_term, vel=end_vel, push=end_push, pvel=end_pvel,
+                           ppush=end_ppush)
+
+
+def _solver_funcs(kit: _Kit) -> SimpleNamespace:
+    """ti.funcs of one sequential-impulse sweep over contact c and joint j."""
+    f, wd, split = kit.f, kit.world, kit.split
+    settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
+    c_mass, c_lam, c_target = wd.c_mass, wd.c_lam, wd.c_target
+    j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_lam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
+                                                          wd.j_mass, wd.j_lam)
+    vel, push, end_vel, end_push = kit.body.vel, kit.body.push, kit.ends.vel, kit.ends.push
+
+    @ti.func
+    def solve_contact(c):
+        a, b = c_ab[c][0], c_ab[c][1]
+        ra, rb = c_ra[c], c_rb[c]
+        d = c_in[c]
+        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+        vs = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
+        m = c_mass[c]
+        lam = c_lam[c]
+        vn = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(n)
+        new = ti.max(lam[0] + m[0] * (c_target[c] - vn), 0.0)
+        P = (new - lam[0]) * n
+        push(b, rb, P)
+        push(a, ra, -P)
+        lam[0] = new
+        limit = d[C_FRICTION] * new
+        for k in ti.static(range(2)):
+            t = c_t1[c] if k == 0 else c_t2[c]
+            vt = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(t)
+            nt = ti.min(ti.max(lam[k + 1] - m[k + 1] * vt, -limit), limit)
+            Pt = (nt - lam[k + 1]) * t
+            push(b, rb, Pt)
+            push(a, ra, -Pt)
+            lam[k + 1] = nt
+        c_lam[c] = lam
+
+    @ti.func
+    def solve_joint(j, slot, h):
+        ka, kb = j_kind[j][0], j_kind[j][1]
+        ia, ib = j_idx[j][0], j_idx[j][1]
+        n = j_n[j]
+        rel = (end_vel(kb, ib, j_rb[j], slot) - end_vel(ka, ia, j_ra[j], slot)).dot(n)
+        target = ti.cast(0.0, f)
+        if ti.static(not split):
+            target = -settings[BETA] * j_c[j]
+        dl = j_mass[j] * (target - rel)
+        j_lam[j] += dl
+        end_push(kb, ib, j_rb[j], dl * n, slot, h)
+        end_push(ka, ia, j_ra[j], -dl * n, slot, h)
+
+    return SimpleNamespace(contact=solve_contact, joint=solve_joint)
+
+
+def _export_kernels(kit: _Kit):
+    """(export, export_all): the ti.func writing R, I_w and the state snapshot (STATE_COLUMNS) of every
+    body, and a kernel that runs only it."""
+    nb, x, v, w, q, R = kit.nb, kit.world.x, kit.world.v, kit.world.w, kit.world.q, kit.world.R
+    orient = kit.body.orient
+
+    @ti.func
+    def export(out: ti.types.ndarray()):
+        for b in range(nb):
+            orient(b)
+            for k in ti.static(range(3)):
+                out[b, S_X + k] = x[b][k]
+                out[b, S_V + k] = v[b][k]
+                out[b, S_W + k] = w[b][k]
+                for m in ti.static(range(3)):
+                    out[b, S_R + 3 * k + m] = R[b][k, m]
+            for k in ti.static(range(4)):
+                out[b, S_Q + k] = q[b][k]
+
+    @ti.kernel
+    def export_all(out: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            export(out)
+
+    return export, export_all
+
+
+def _begin_kernel(kit: _Kit):
+    """Kernel ``begin(nc, slot, h, ab, data)``: take the contact upload, apply external forces, set the contacts up."""
+    f, wd, nb, n_nodes, split, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.split, kit.coupled
+    settings, x, v, w, vp, wp, Iw, inv_m = wd.settings, wd.x, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
+    c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
+    c_mass, c_lam, c_target, c_ptarget, c_plam = wd.c_mass, wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
+    node_force, node_torque = wd.node_force, wd.node_torque
+    orient, term, vel, perpendicular = kit.body.orient, kit.body.term, kit.body.vel, kit.body.perpendicular
+
+    @ti.kernel
+    def begin(nc: ti.i32, slot: ti.i32, h: f, ab: ti.types.ndarray(), data: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for c in range(nc):
+                c_ab[c] = ti.Vector([ab[c, 0], ab[c, 1]])
+                for k in ti.static(range(CONTACT_COLUMNS)):
+                    c_in[c][k] = data[c, k]
+            # 1. external forces
+            for b in range(nb):
+                orient(b)
+                vp[b] = ti.Vector.zero(f, 3)
+                wp[b] = ti.Vector.zero(f, 3)
+                if inv_m[b] > 0:
+                    force = ti.Vector.zero(f, 3)
+                    torque = ti.Vector.zero(f, 3)
+                    if ti.static(coupled):
+                        for i in range(n_nodes):
+                            force += node_force[i, b]
+                            torque += node_torque[i, b]
+                    g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
+                    v[b] += h * (g + inv_m[b] * force)
+                    w[b] += h * (Iw[b] @ torque)
+            # 2. contact set-up
+            for c in range(nc):
+                a, b = c_ab[c][0], c_ab[c][1]
+                d = c_in[c]
+                p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
+                n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+                depth, e = d[C_DEPTH], d[C_RESTITUTION]
+                vs = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
+                ra = ti.Vector.zero(f, 3)
+                if a >= 0:
+                    ra = p - x[a]
+                rb = p - x[b]
+                c_ra[c], c_rb[c] = ra, rb
+                vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
+                vn = vrel.dot(n)
+                slip = vrel - vn * n
+                t1 = perpendicular(n)
+                if slip.norm() > 1e-9:
+                    t1 = slip.normalized()
+                t2 = n.cross(t1)
+                c_t1[c], c_t2[c] = t1, t2
+                mass = ti.Vector.zero(f, 3)
+                for k in ti.static(range(3)):
+                    dirk = n if k == 0 else (t1 if k == 1 else t2)
+                    kk = term(a, ra, dirk) + term(b, rb, dirk)
+                    if kk > 0:
+                        mass[k] = 1.0 / kk
+                c_mass[c] = mass
+                target = ti.cast(0.0, f)
+                if depth < 0:
+                    target = depth / h
+                elif ti.static(not split):
+                    target = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
+                if e > 0 and vn < -settings[THRESHOLD] and vn * h < depth:
+                    target = ti.max(target, -e * vn)
+                c_target[c] = target
+                c_lam[c] = ti.Vector.zero(f, 3)
+                c_plam[c] = 0.0
+                c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
+
+    return begin
+
+
+def _begin_joints_kernel(kit: _Kit):
+    """Kernel ``begin_joints(slot)``: each joint's lever arms, direction, error and effective mass."""
+    f, nj, wd = kit.f, kit.nj, kit.world
+    j_kind, j_idx, j_pa, j_pb, j_ra, j_rb, j_n = wd.j_kind, wd.j_idx, wd.j_pa, wd.j_pb, wd.j_ra, wd.j_rb, wd.j_n
+    j_rest, j_c, j_mass, j_lam, j_plam = wd.j_rest, wd.j_c, wd.j_mass, wd.j_lam, wd.j_plam
+    end_point, end_term = kit.ends.point, kit.ends.term
+
+    @ti.kernel
+    def begin_joints(slot: ti.i32):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for j in range(nj):
+                pa, ra = end_point(j_kind[j][0], j_idx[j][0], j_pa[j], slot)
+                pb, rb = end_point(j_kind[j][1], j_idx[j][1], j_pb[j], slot)
+                dd = pb - pa
+                length = dd.norm()
+                n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+                if length > 1e-12:
+                    n = dd / length
+                j_ra[j], j_rb[j], j_n[j] = ra, rb, n
+                j_c[j] = length - j_rest[j]
+                kk = end_term(j_kind[j][0], j_idx[j][0], ra, n) + end_term(j_kind[j][1], j_idx[j][1], rb, n)
+                j_mass[j] = 1.0 / kk if kk > 0 else 0.0
+                j_lam[j] = 0.0
+                j_plam[j] = 0.0
+
+    return begin_joints
+
+
+def _solve_kernel(kit: _Kit):
+    """Kernel ``solve(nc, slot, h)``: ``iterations`` sweeps over the contacts, then the joints."""
+    f, nj, n_iterations = kit.f, kit.nj, kit.world.n_iterations
+    solve_contact, solve_joint = kit.solvers.contact, kit.solvers.joint
+
+    @ti.kernel
+    def solve(nc: ti.i32, slot: ti.i32, h: f):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for _it in range(n_iterations[None]):
+                for c in range(nc):
+                    solve_contact(c)
+                if ti.static(nj > 0):
+                    for j in range(nj):
+                        solve_joint(j, slot, h)
+
+    return solve
+
+
+def _correct_kernel(kit: _Kit):
+    """Kernel ``correct(nc, slot, h)``: the split pseudo-velocity sweeps (nothing with ``correction = "velocity"``);
+    soft joint nodes move by theirs."""
+    f, wd, nj, split, node_joints, X = kit.f, kit.world, kit.nj, kit.split, kit.node_joints, kit.X
+    settings, n_iterations = wd.settings, wd.n_iterations
+    c_ab, c_in, c_ra, c_rb, c_mass, c_ptarget, c_plam = (wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_mass, wd.c_ptarget,
+                                                         wd.c_plam)
+    j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_plam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
+                                                           wd.j_mass, wd.j_plam)
+    joint_nodes, n_jn, node_vp = wd.joint_nodes, wd.n_joint_nodes, wd.node_vp
+    pvel, ppush, end_pvel, end_ppush = kit.body.pvel, kit.body.ppush, kit.ends.pvel, kit.ends.ppush
+
+    @ti.kernel
+    def correct(nc: ti.i32, slot: ti.i32, h: f):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if ti.static(split):
+                if ti.static(node_joints):
+                    for k in range(n_jn):
+                        node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
+                for _it in range(n_iterations[None]):
+                    for c in range(nc):
+                        if c_ptarget[c] > 0:
+                            a, b = c_ab[c][0], c_ab[c][1]
+                            d = c_in[c]
+                            n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+                            vn = (pvel(b, c_rb[c]) - pvel(a, c_ra[c])).dot(n)
+                            new = ti.max(c_plam[c] + c_mass[c][0] * (c_ptarget[c] - vn), 0.0)
+                            P = (new - c_plam[c]) * n
+                            ppush(b, c_rb[c], P)
+                            ppush(a, c_ra[c], -P)
+                            c_plam[c] = new
+                    for j in range(nj):
+                        ka, kb = j_kind[j][0], j_kind[j][1]
+                        ia, ib = j_idx[j][0], j_idx[j][1]
+                        n = j_n[j]
+                        rel = (end_pvel(kb, ib, j_rb[j]) - end_pvel(ka, ia, j_ra[j])).dot(n)
+                        dl = j_mass[j] * (-settings[BETA] * j_c[j] - rel)
+                        j_plam[j] += dl
+                        end_ppush(kb, ib, j_rb[j], dl * n)
+                        end_ppush(ka, ia, j_ra[j], -dl * n)
+                if ti.static(node_joints):
+                    for k in range(n_jn):
+                        i = joint_nodes[k]
+                        X[slot, i] += h * node_vp[i]
+
+    return correct
+
+
+def _finish_kernel(kit: _Kit, export):
+    """Kernel ``finish(h, out)``: integrate the pose, carry the angular momentum round, export the state."""
+    f, nb, wd = kit.f, kit.nb, kit.world
+    x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
+    orient = kit.body.orient
+
+    @ti.kernel
+    def finish(h: f, out: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for b in range(nb):
+                if inv_m[b] > 0:
+                    x[b] += h * (v[b] + vp[b])
+                    Rb = R[b]
+                    L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
+                    rot = h * (w[b] + wp[b])
+                    angle = rot.norm()
+                    if angle > 1e-15:
+                        s = ti.sin(0.5 * angle) / angle
+                        dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
+                        qq = q[b]
+                        qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
+                                        dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
+                                        dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
+                                        dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
+                        q[b] = qn.normalized()
+                        orient(b)
+                        w[b] = Iw[b] @ L
+            export(out)
+
+    return finish

@@ -76,16 +76,25 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
     ...         "start": [0, 1, 0], "end": [1, 1, 0], "nodes": 8, "stiffness": k, "pin": "start"}])
     >>> df = softbody.sweep(drop, grid={"k": [100.0, 400.0]}, out="out/drop")  # doctest: +SKIP
     """
-    from . import table
-    from .charts import parse_plot, plot
-    from .execute import completed_row, executor, task_for
+    spec = _resolve_spec(path, grid, zip, metrics, repeat, name)
+    out, charts, workers = _prepare_output(spec, out, plots, workers)
+    return _run_sweep(spec, out, charts, workers, scheduler, resume, progress)
 
+
+def _resolve_spec(path, grid, zip, metrics, repeat, name) -> SweepSpec:
+    """The sweep of a scene function (with its grid, zip, metrics) or of a sweep file."""
     if callable(path):
-        spec = sweep_function(path, grid=grid, zip=zip, metrics=metrics, repeat=repeat, name=name)
-    elif grid is not None or zip is not None or metrics is not None:
+        return sweep_function(path, grid=grid, zip=zip, metrics=metrics, repeat=repeat, name=name)
+    if grid is not None or zip is not None or metrics is not None:
         raise SweepError("sweep: grid, zip and metrics go with a scene function; a sweep file has its own")
-    else:
-        spec = load_sweep(path)
+    return load_sweep(path)
+
+
+def _prepare_output(spec: SweepSpec, out, plots, workers):
+    """(out, charts, workers): the output folder (made, with ``runs/``), the parsed charts and the worker count."""
+    from . import table
+    from .charts import parse_plot
+
     out = Path(out) if out is not None else Path("out") / spec.name
     try:
         charts = [parse_plot(p, table.columns(spec)) for p in plots]
@@ -98,6 +107,12 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
         (out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise SweepError(f"{out}: cannot write the output folder ({e.strerror or e})") from None
+    return out, charts, workers
+
+
+def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, progress):
+    """Run the runs not already complete (with ``resume``), then write the table and draw the charts."""
+    from .execute import completed_row, task_for
 
     start = time.perf_counter()
     tasks = {run.id: task_for(spec, run, out) for run in spec.runs}
@@ -107,7 +122,20 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
     skipped = len(rows)
     todo = [t for k, t in tasks.items() if k not in rows]
     bar = _RunBar(len(tasks), skipped) if progress else None
-    interrupted = False
+    interrupted = _run_tasks(todo, tasks, rows, workers, scheduler, bar)
+    if bar is not None:
+        bar.close()
+    return _write_results(spec, rows, out, charts, skipped, start, interrupted)
+
+
+def _run_tasks(todo, tasks, rows, workers, scheduler, bar) -> bool:
+    """Run ``todo``, putting each row in ``rows`` as it comes; True when interrupted (Ctrl-C or SIGTERM).
+
+    After an interrupt the rows of runs that finished but were not yet collected are read from their
+    ``row.json``.
+    """
+    from .execute import executor
+
     with _TermAsInterrupt():
         try:
             for row in executor(workers, scheduler)(todo):
@@ -115,12 +143,18 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
                 if bar is not None:
                     bar.update(row)
         except KeyboardInterrupt:
-            interrupted = True
             for k, t in tasks.items():
                 if k not in rows and (Path(t["out"]) / "row.json").exists():
                     rows[k] = json.loads((Path(t["out"]) / "row.json").read_text())
-    if bar is not None:
-        bar.close()
+            return True
+    return False
+
+
+def _write_results(spec: SweepSpec, rows, out: Path, charts, skipped, start, interrupted):
+    """Write ``results.csv`` / ``results.parquet`` (also when interrupted, then re-raise) and draw the charts."""
+    from . import table
+    from .charts import plot
+
     df = table.frame(spec, rows)
     table.write(df, out)
     df.attrs.update(skipped=skipped, wall_s=time.perf_counter() - start, out=str(out))
