@@ -267,10 +267,7 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
 
     start = time.perf_counter()
     pvd = Path(pvd)
-    if options.color not in COLORS:
-        raise RenderError(f"--color {options.color!r}: expected one of {', '.join(COLORS)}")
-    if movie is not None and Path(movie).suffix.lower() not in MOVIE_SUFFIXES:
-        raise RenderError(f"--movie {movie}: expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
+    _check(options, movie)
     frames = read_series(pvd)
     array, cmap, title = COLORS[options.color]
     soft: Set[str] = set()
@@ -288,16 +285,11 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
         _legend(plotter, colors)
 
     pngs: List[Path] = []
-    writer = None
     if png_dir is not None:
         png_dir = Path(png_dir)
         png_dir.mkdir(parents=True, exist_ok=True)
-    if movie is not None:
-        movie = Path(movie)
-        movie.parent.mkdir(parents=True, exist_ok=True)
-        fps = _frame_rate(frames)
-        writer = (imageio.get_writer(movie, fps=fps, macro_block_size=2) if movie.suffix.lower() == ".mp4"
-                  else imageio.get_writer(movie, mode="I", duration=1000.0 / fps, loop=0))
+    movie = Path(movie) if movie is not None else None
+    writer = _movie_writer(movie, _frame_rate(frames)) if movie is not None else None
     stem = pvd.stem
     bar = Progress() if progress else None
     try:
@@ -328,6 +320,24 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
             writer.close()
         plotter.close()
     return RenderResult(pngs=pngs, movie=movie, frames=len(frames), seconds=time.perf_counter() - start)
+
+
+def _check(options: RenderOptions, movie) -> None:
+    """A bad colour mode or movie suffix is a RenderError (one line), before anything is read."""
+    if options.color not in COLORS:
+        raise RenderError(f"--color {options.color!r}: expected one of {', '.join(COLORS)}")
+    if movie is not None and Path(movie).suffix.lower() not in MOVIE_SUFFIXES:
+        raise RenderError(f"--movie {movie}: expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
+
+
+def _movie_writer(movie: Path, fps: float):
+    """An imageio writer: MP4 through imageio-ffmpeg (H.264), or a looping GIF."""
+    import imageio.v2 as imageio
+
+    movie.parent.mkdir(parents=True, exist_ok=True)
+    if movie.suffix.lower() == ".mp4":
+        return imageio.get_writer(movie, fps=fps, macro_block_size=2)
+    return imageio.get_writer(movie, mode="I", duration=1000.0 / fps, loop=0)
 
 
 def _add(plotter, mesh, color, array, cmap, title, clim) -> None:

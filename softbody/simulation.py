@@ -1,9 +1,10 @@
-"""The frame loop: substeps, probes, energies, the divergence watchdog and observers.
+"""The driver: timing, stepping from Python, the frame loop, the divergence watchdog and recorders.
 
-A :class:`Simulation` owns the Taichi state of one scene.  ``run`` advances frame by frame
-(one kernel launch per frame for small scenes), hands every frame to an observer (the output
-writer, a test, a sweep) and stops early on divergence or when asked to.  Physics never
-imports ``io``: output is an observer passed in from outside.
+A :class:`Simulation` builds the :class:`~softbody.model.Model` of one scene and its
+:class:`~softbody.solver.Solver`.  ``step(n)``, ``state()`` and ``set_state()`` drive it from a
+script; ``run`` advances frame by frame to the end of the scene, hands every frame to a
+:class:`Recorder` (the output writer, a test, a sweep) and stops early on divergence or when
+asked to.  Physics never imports ``io``: output is a recorder passed in from outside.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field, replace
-from typing import Callable, Dict, Optional, Protocol
+from typing import TYPE_CHECKING, Callable, Dict, Optional, Protocol
 
 import numpy as np
 
@@ -19,11 +20,9 @@ from .model import Model, Settings
 from .state import State
 from .stability import StabilityEstimate, estimate
 
-#: up to this many nodes a frame runs as one serialized kernel; above, as team kernels on every
-#: CPU thread (see integrators.base.team_kernel).  Measured here on the benchmark cloth, serial vs
-#: team ms/frame: 256 nodes 0.27 vs 0.25-0.30, 400 0.40 vs 0.38-0.42, 576 0.57 vs 0.43-0.55,
-#: 1024 1.00 vs 0.65-0.77, 4096 3.95 vs 2.25.
-SERIAL_MAX_NODES = 500
+if TYPE_CHECKING:  # the scene is handed to Model.from_scene and kept for the caller, never read here
+    from .scene import SceneSpec
+
 #: steps one run may take (duration / dt): beyond it a typo in dt or stiffness would run for days
 MAX_STEPS = 1e9
 
@@ -249,38 +248,14 @@ class Simulation:
         self.settings = sim = self.model.settings
         from . import runtime  # noqa: I001  (first: it imports Taichi quietly)
         from . import integrators  # Taichi is imported only once a simulation is made
+        from .solver import Solver
 
         cls = integrators.get(sim.integrator)
         self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
         self.timing = plan_timing(sim, self.stability)
         runtime.RUNTIME.acquire(self, sim.precision, arch, fresh=fresh_runtime)
-        from .kernels.energy import make_energy_kernel
-        from .kernels.fields import Fields
-
-        #: probe samples one kernel launch can hold; longer frames take several launches
-        self.launch_steps = self.timing.steps_per_frame
-        mode = sim.execution
-        self.serial = mode == "serial" or (mode == "auto" and self.model.n_nodes <= SERIAL_MAX_NODES)
-        #: the rigid world (``[[rigid]]``, ``[[joint]]``), stepped after the soft bodies; None without
-        self.rigid = None
-        if not self.model.n_nodes:
-            self.fields = self.integrator = _NoNodes()
-            self.energy = self.fields.energy
-        else:
-            self.fields = Fields(self.model, self.launch_steps, cls.slots, cls.scratch)
-        if self.model.rigid_bodies or self.model.joints:
-            from .rigid.world import RigidWorld
-
-            self.rigid = RigidWorld(self.model, self.fields if self.model.n_nodes else None, self.timing.dt)
-            if self.rigid.substeps:  # the two hand over after every step
-                self.launch_steps = 1
-        if self.model.n_nodes:
-            self.fields.rigid = self.rigid  # read by the node force pass (kernels/rigid_contact.py)
-            self.integrator = cls(self.fields, self.model, self.serial, sim)
-            self.energy = make_energy_kernel(self.fields, self.model, self.integrator.forces)
-        self.serial = self.integrator.serial
-        self.integrator.warmup()
-        self.energy(0, 0.0)
+        #: integrator, forces and rigid world: what advances the state (:class:`~softbody.solver.Solver`)
+        self.solver = Solver(self.model, cls, self.timing)
         #: steps and frames done; ``run`` starts from here (0 unless :meth:`step` ran or a snapshot was loaded)
         self.steps_done = self.frame = 0
         self._started = False  # frame 0 and the t = 0 samples are recorded
@@ -295,14 +270,8 @@ class Simulation:
         with _w.catch_warnings():
             _w.simplefilter("ignore", StabilityWarning)
             self.timing = plan_timing(self.settings, self.stability, dt)
-        f = self.fields
-        f.set_state(self.model.node_x, self.model.node_v, 0)
-        f.node_pen_max.fill(0)
-        f.node_dissipated.fill(0)
-        self.integrator.reset()
+        self.solver.reset()
         self.steps_done = self.frame = 0
-        if self.rigid is not None:
-            self.rigid.reset()
         self._started = False
         self._clear_records()
 
@@ -317,33 +286,26 @@ class Simulation:
         """
         it = self.integrator
         arrays = {"counters": np.array([self.steps_done, self.frame, it.src, it.primed], dtype=np.int64)}
-        arrays.update({name: fld.to_numpy() for name, fld in self._snapshot_fields().items()})
-        if self.rigid is not None:
-            arrays.update(self.rigid.carried_arrays())
+        arrays.update(self.solver.carried_arrays())
         return arrays
 
     def load_snapshot(self, arrays: Dict[str, np.ndarray]) -> None:
         """Restore a :meth:`snapshot`; the next :meth:`run` continues from its step and frame."""
-        from .kernels.upload import fill
-
         it = self.integrator
-        fill((fld, arrays[name]) for name, fld in self._snapshot_fields().items())
-        if self.rigid is not None:
-            self.rigid.load_carried(arrays)
+        self.solver.load_carried(arrays)
         self.steps_done, self.frame, it.src, primed = (int(c) for c in arrays["counters"])
         it.primed = bool(primed)
         self._started = self.steps_done > 0
         self._clear_records()
 
-    def _snapshot_fields(self) -> dict:
-        """The soft bodies' Taichi fields a snapshot holds, by name (none without soft nodes)."""
-        if not self.model.n_nodes:
-            return {}
-        f = self.fields
-        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
-                  "node_dissipated": f.node_dissipated}
-        fields.update({f"carried/{name}": fld for name, fld in self.integrator.carried_fields().items()})
-        return fields
+    # the solver's parts, by the names the rest of the package knows them
+    fields = property(lambda self: self.solver.fields, doc="the soft bodies' Taichi fields (kernels.fields.Fields)")
+    integrator = property(lambda self: self.solver.integrator, doc="the time integrator (integrators.base.Integrator)")
+    rigid = property(lambda self: self.solver.rigid, doc="the rigid world (rigid.world.RigidWorld), None without one")
+    energy = property(lambda self: self.solver.energy, doc="energy(src, t) -> (5,) J: kinetic, gravity, elastic, "
+                                                            "contact, dissipated")
+    serial = property(lambda self: self.solver.serial, doc="True when a frame runs as one serialized kernel")
+    launch_steps = property(lambda self: self.solver.launch_steps, doc="steps one kernel launch takes at most")
 
     def summary_base(self) -> dict:
         sim, tm = self.settings, self.timing
@@ -514,9 +476,8 @@ class Simulation:
             launch = frame_start + ((step - frame_start) // per) * per
             count = min(end, launch + per, frame_start + spf) - step
             start = time.perf_counter()
-            self.integrator.advance(count, step, dt, step - launch)
+            self.solver.advance(count, step, dt, step - launch, every)
             if rigid is not None:
-                rigid.advance(count, step, dt, every, self.integrator.src)
                 self._emit_rigid(rigid.samples, observer)
             if names:
                 buf = fields.probe_buf.to_numpy()  # the download waits for the kernels
@@ -587,43 +548,3 @@ class Simulation:
 #: the stability estimate of a scene without soft nodes: no explicit limit
 NO_NODES_STABILITY = StabilityEstimate(omega_max=0.0, zeta=0.0, dt_limit=math.inf, limiting_body="", limiting_node=0,
                                        body_omega_max={})
-
-
-class _NoNodes:
-    """Fields, integrator and energy kernel of a scene without soft nodes (rigid bodies only)."""
-
-    serial = True
-    src = 0
-    primed = False
-
-    class _Empty:
-        @staticmethod
-        def to_numpy():
-            return np.zeros(0)
-
-        def fill(self, value):
-            pass
-
-    node_pen_max = node_dissipated = _Empty()
-    probe_slot_of = np.zeros(0, dtype=np.int64)
-
-    def state(self, buf: int):
-        return np.zeros((0, 3)), np.zeros((0, 3))
-
-    def set_state(self, x, v, buf: int) -> None:
-        pass
-
-    def energy(self, src: int, t: float) -> np.ndarray:
-        return np.zeros(5)
-
-    def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
-        pass
-
-    def reset(self) -> None:
-        pass
-
-    def warmup(self) -> None:
-        pass
-
-    def stats(self) -> dict:
-        return {}

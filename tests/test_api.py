@@ -87,7 +87,8 @@ def test_move_collider_steers_a_moving_collider_and_refuses_a_still_one():
     sim.move_collider("ball", center=[2.0, 0.0, 0.0], velocity=[0.0, 0.0, 0.0])
     c, _ = sim.model.colliders[0].pose(sim.steps_done * sim.timing.dt)
     assert np.allclose(c, [2.0, 0.0, 0.0])
-    still = softbody.Simulation(softbody.make_scene("s", simulation={"duration": 0.1}, body=drape().body,
+    still = softbody.Simulation(softbody.make_scene("s", simulation={"duration": 0.1, "precision": "f64"},
+                                                    body=drape().body,
                                                     collider=[{"shape": "plane"}]))
     with pytest.raises(ValueError, match="compiled without motion"):
         still.move_collider("plane0", center=[0, 1, 0])
