@@ -107,12 +107,32 @@ class Springs:
                 np.concatenate(self.rest), np.concatenate(self.kind))
 
 
-#: named pins a builder understands: name -> function(spec) -> node indices
-PinNames = Dict[str, Callable[[object], np.ndarray]]
+#: named pins a builder understands: name -> node indices
+PinNames = Dict[str, np.ndarray]
 
-#: body type -> builder(spec) -> (positions, springs, cells, named pins, per-node masses or None,
-#: per-node velocities or None)
-BUILDERS: Dict[str, Callable] = {}
+
+@dataclass
+class Built:
+    """What a builder makes of a body spec, before :func:`build_body` checks and completes it.
+
+    x : (n, 3) node positions (m), in the user's numbering; springs : :class:`Springs`
+    cells : meshio cell type -> connectivity, for output; pins : pin name -> node indices
+    masses, velocities : per-node values when the spec lists them, else None (the spec's total
+    mass or node_mass, and its velocity, apply); reorder : store the nodes in a spatial order
+    (mesh bodies: neighbours close in memory), keeping the user's numbering outside
+    """
+
+    x: np.ndarray
+    springs: Springs
+    cells: Dict[str, np.ndarray]
+    pins: PinNames = field(default_factory=dict)
+    masses: Optional[list] = None
+    velocities: Optional[list] = None
+    reorder: bool = False
+
+
+#: body type -> builder(spec, scene, where) -> Built
+BUILDERS: Dict[str, Callable[..., Built]] = {}
 
 
 def register(kind: str):
@@ -127,12 +147,12 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
     spec = scene.body[index]
     where = f"body[{index}]"
     out = BUILDERS[spec.type](spec, scene, where)
-    x = np.asarray(out["x"], dtype=np.float64).reshape(-1, 3)
+    x = np.asarray(out.x, dtype=np.float64).reshape(-1, 3)
     n = len(x)
     if not np.isfinite(x).all():
         raise scene.error(where, "node positions must be finite numbers")
 
-    ij, k, c, rest, kind = out["springs"].arrays()
+    ij, k, c, rest, kind = out.springs.arrays()
     if len(ij):
         bad = np.flatnonzero((ij < 0).any(1) | (ij >= n).any(1))
         if len(bad):
@@ -148,7 +168,7 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
             raise scene.error(f"{where}.springs[{zero[0]}]", f"zero-length spring: nodes {i} and {j} coincide; "
                               "move them apart or give a rest length > 0 m")
 
-    masses = out.get("masses")
+    masses = out.masses
     if masses is not None:
         if len(masses) != n:
             raise scene.error(f"{where}.masses", f"needs one mass per node ({n}), got {len(masses)}")
@@ -159,14 +179,14 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
         m = np.full(n, (spec.mass if spec.mass is not None else 1.0) / n)
 
     v = np.tile(np.asarray(spec.velocity, dtype=np.float64), (n, 1))
-    velocities = out.get("velocities")
+    velocities = out.velocities
     if velocities is not None:
         if len(velocities) != n:
             raise scene.error(f"{where}.velocities", f"needs one velocity per node ({n}), got {len(velocities)}")
         v = np.asarray(velocities, dtype=np.float64).reshape(n, 3)
 
     pinned = np.zeros(n, dtype=bool)
-    names: PinNames = out.get("pins", {})
+    names: PinNames = out.pins
     for p, entry in enumerate(spec.pin):
         if isinstance(entry, str):
             if entry not in names:
@@ -179,14 +199,14 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
             pinned[entry] = True
     v[pinned] = 0.0
 
-    order = spatial_order(x) if out.get("reorder") else None
+    order = spatial_order(x) if out.reorder else None
     if order is not None:  # neighbours close in memory; everything user-facing keeps the user's numbering
         x, v, m, pinned, ij = x[order], v[order], m[order], pinned[order], inverse_permutation(order)[ij]
         by_node = np.lexsort((ij.max(axis=1), ij.min(axis=1)))  # the spring pass then walks the nodes in order
         ij, k, c, rest, kind = ij[by_node], k[by_node], c[by_node], rest[by_node], kind[by_node]
     return BodyArrays(name=spec.name, node_x=x, node_v=v, node_m=m, node_pinned=pinned, spring_ij=ij,
                       spring_k=k, spring_c=c, spring_rest=rest, spring_kind=kind,
-                      cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out["cells"].items() if len(cv)},
+                      cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out.cells.items() if len(cv)},
                       radius=float(spec.radius), order=order)
 
 

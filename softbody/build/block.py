@@ -7,7 +7,7 @@ import itertools
 
 import numpy as np
 
-from . import Springs, register
+from . import Built, Springs, register
 
 
 def lattice_pairs(res, d) -> np.ndarray:
@@ -55,4 +55,4 @@ def build_block(spec, scene, where):
     nx, ny = res[0], res[1]
     hexes = np.stack([c, c + 1, c + 1 + nx, c + nx,
                       c + nx * ny, c + 1 + nx * ny, c + 1 + nx + nx * ny, c + nx + nx * ny], axis=1)
-    return {"x": x, "springs": springs, "cells": {"hexahedron": hexes}}
+    return Built(x=x, springs=springs, cells={"hexahedron": hexes})

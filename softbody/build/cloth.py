@@ -5,7 +5,7 @@ springs every second node along each axis; shear and bend exist only when the sc
 """
 import numpy as np
 
-from . import Springs, register
+from . import Built, Springs, register
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -47,4 +47,4 @@ def build_cloth(spec, scene, where):
         "corner_top_left": idx[[-1], [0]], "corner_top_right": idx[[-1], [-1]],
         "edge_bottom": idx[0, :], "edge_top": idx[-1, :], "edge_left": idx[:, 0], "edge_right": idx[:, -1],
     }
-    return {"x": x, "springs": springs, "cells": {"triangle": tris}, "pins": pins}
+    return Built(x=x, springs=springs, cells={"triangle": tris}, pins=pins)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..colliders import euler_xyz
-from . import Springs, register
+from . import Built, Springs, register
 from .block import lattice_points, lattice_springs
 from .meshfile import Mesh, MeshError, face_edges, load_mesh
 
@@ -55,7 +55,7 @@ def build_mesh(spec, scene, where):
             x = np.concatenate([x, lattice_x])
     except MeshError as e:
         raise scene.error(f"{where}.file", str(e)) from None
-    return {"x": x, "springs": springs, "cells": mesh.cells, "reorder": True}
+    return Built(x=x, springs=springs, cells=mesh.cells, reorder=True)
 
 
 def transform(points: np.ndarray, scale, rotate, translate) -> np.ndarray:

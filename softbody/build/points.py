@@ -1,7 +1,7 @@
 """`points` bodies: nodes and springs listed one by one."""
 import numpy as np
 
-from . import SPRING_KINDS, Springs, register
+from . import SPRING_KINDS, Built, Springs, register
 
 
 @register("points")
@@ -12,5 +12,5 @@ def build_points(spec, scene, where):
     params = np.array([s[2:] for s in full], dtype=np.float64).reshape(-1, 3)
     springs = Springs(ij=[ij], k=[params[:, 0]], c=[params[:, 1]], rest=[params[:, 2]],
                       kind=[np.full(len(ij), SPRING_KINDS.index("user"), dtype=np.int8)])
-    return {"x": x, "springs": springs, "masses": spec.masses, "velocities": spec.velocities,
-            "cells": {"vertex": np.arange(len(x)).reshape(-1, 1), "line": ij}}
+    return Built(x=x, springs=springs, masses=spec.masses, velocities=spec.velocities,
+                 cells={"vertex": np.arange(len(x)).reshape(-1, 1), "line": ij})

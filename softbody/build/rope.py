@@ -1,7 +1,7 @@
 """`rope` bodies: a straight chain of nodes from `start` to `end`."""
 import numpy as np
 
-from . import Springs, register
+from . import Built, Springs, register
 
 
 @register("rope")
@@ -12,5 +12,5 @@ def build_rope(spec, scene, where):
     pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)
     springs = Springs()
     springs.add(pairs, spec.stiffness, spec.damping, "structural")
-    return {"x": x, "springs": springs, "cells": {"line": pairs},
-            "pins": {"start": np.array([0]), "end": np.array([n - 1])}}
+    return Built(x=x, springs=springs, cells={"line": pairs},
+                 pins={"start": np.array([0]), "end": np.array([n - 1])})
