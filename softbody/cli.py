@@ -46,11 +46,19 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--bend-stiffness", type=float, help="add bend springs with this stiffness (N/m), as a shell would")
     i.add_argument("--fill-resolution", type=int, metavar="N",
                    help='build as fill = "lattice" with N lattice nodes along the longest side')
-    b = sub.add_parser("bench", help="time the shared cloth benchmark (docs/benchmark.md) against NumPy and naive Taichi")
+    b = sub.add_parser("bench", help="time the shared cloth benchmark (docs/benchmark.md) against NumPy and naive Taichi; "
+                                             "--rigid: rigid bodies against pybullet")
     b.add_argument("--sizes", default="32,64,128,256", help="cloth dims, comma separated (default 32,64,128,256)")
     b.add_argument("--json", metavar="FILE", help="write the rows as JSON")
-    b.add_argument("--plot", metavar="FILE", help="draw ms/frame against node count (PNG)")
+    b.add_argument("--plot", metavar="FILE", help="draw ms/frame against node count (PNG; --rigid: ms/step against bodies)")
     b.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
+    b.add_argument("--rigid", action="store_true",
+                   help="time the rigid-body impulse path instead: box pyramids (--rows) and the snooker break, "
+                        "beside pybullet when installed (docs/benchmark.md)")
+    b.add_argument("--rows", default="10,20", help="with --rigid: pyramid rows, comma separated (default 10,20)")
+    b.add_argument("--duration", type=float, default=1.0, metavar="SECONDS",
+                   help="with --rigid: simulated seconds per scene (default 1)")
+    b.add_argument("--no-peers", action="store_true", help="with --rigid: leave out pybullet even when installed")
 
     va = sub.add_parser("validate", help="run the oracle cases of docs/validation.md for every integrator, with charts")
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
@@ -114,12 +122,28 @@ def _bench(args) -> int:
     """Exit 0 when softbody's physics agrees with the NumPy reference, 1 otherwise."""
     from .bench import main as bench_main, parse_sizes
 
+    if args.rigid:
+        return _bench_rigid(args)
     try:
         sizes = parse_sizes(args.sizes)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return bench_main(sizes, args.json, args.plot, arch=args.arch)
+
+
+def _bench_rigid(args) -> int:
+    """Exit 0 when every rigid scene ran, 1 when one did not finish (diverged), 2 for bad options."""
+    from .bench import main_rigid, parse_rows
+
+    try:
+        rows = parse_rows(args.rows)
+        if not args.duration > 0:
+            raise ValueError(f"--duration: give a simulated time in seconds above 0; got {args.duration:g}")
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return main_rigid(rows, args.duration, args.json, args.plot, arch=args.arch, peers=not args.no_peers)
 
 
 def _validate(args) -> int:
