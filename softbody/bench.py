@@ -26,6 +26,7 @@ the physics check against NumPy shows the runs stay stable.
 from __future__ import annotations
 
 import json
+import math
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -411,7 +412,7 @@ def bench_rigid_softbody(scene, label: str, resting: bool, arch: str = "cpu") ->
     return RigidBenchRow("softbody", label, s["rigid_bodies"], steps, s["dt"], nc, ms,
                          1e3 * ms / nc if nc > 0 else float("nan"),
                          _drift(result.rigids, names) if resting else float("nan"), setup,
-                         1e3 * s["rigid_contact_s"] / steps, 1e3 * s["rigid_solve_s"] / steps)
+                         1e3 * s.get("rigid_contact_s", math.nan) / steps, 1e3 * s.get("rigid_solve_s", math.nan) / steps)
 
 
 def have_pybullet() -> bool:
