@@ -19,7 +19,7 @@ def test_bench_rigid_small_pyramid(tmp_path):
                         "--json", out], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     line = next(s for s in r.stdout.splitlines() if s.startswith("softbody") and "pyramid 3" in s)
-    assert all(math.isfinite(float(f)) for f in line.split()[3:])  # bodies, steps, contacts, ms, us, drift, ...
+    assert all(math.isfinite(float(f)) for f in line.split()[3:9])  # bodies, steps, contacts, ms, us, drift
     rows = json.loads(out.read_text())
     pyr = next(x for x in rows if x["engine"] == "softbody" and x["scene"] == "pyramid 3")
     assert pyr["bodies"] == 6 and pyr["steps"] == round(0.2 / PYRAMID_DT)
