@@ -1,0 +1,472 @@
+"""Contact generation in Taichi: the pair tests of :mod:`.contacts` as ti.funcs.
+
+:func:`make_narrow` returns ``collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin) -> (count, P, N, D)``:
+the contacts of shape a (kind ``ka``, parameters ``pa`` (4), centre ``ca``, rotation ``Ra``) and
+shape b, at most :data:`MAX_POINTS`, as rows of ``P`` (points, 4 x 3), ``N`` (normals, 4 x 3)
+and entries of ``D`` (depths, 4).  The conventions and choices are those of
+:func:`.contacts.collide`, which stays the NumPy reference: normals from a to b, depth > 0 for
+overlap, points midway between the surfaces, contacts kept down to depth -margin, the same
+preference of face over edge axes (``EDGE_REL``, ``EDGE_ABS``) in box-box, the same clipping and
+4-point reduction, and the points in the same order.
+
+Only the pairs of kinds a scene can meet are compiled (``pairs``), so a scene of boxes on a
+plane does not pay for the capsule tests.  :func:`batch_kernel` runs ``collide`` over arrays of
+poses, for tests.
+"""
+
+from types import SimpleNamespace
+
+import taichi as ti
+
+from ..colliders import BOX, CAPSULE, PLANE, SPHERE
+from .contacts import EDGE_ABS, EDGE_REL
+
+#: the most contacts one pair gives
+MAX_POINTS = 4
+#: every pair of kinds (sorted) that has a test
+ALL_PAIRS = frozenset({(PLANE, SPHERE), (PLANE, BOX), (PLANE, CAPSULE), (SPHERE, SPHERE), (SPHERE, BOX),
+                       (SPHERE, CAPSULE), (BOX, BOX), (BOX, CAPSULE), (CAPSULE, CAPSULE)})
+#: clipped polygon buffer: 4 corners, one more vertex at most per side plane
+_POLY = 8
+
+
+def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
+    """ti.funcs of contact generation in real type ``f``, compiled for the sorted kind pairs in ``pairs``."""
+    pairs = frozenset(tuple(sorted(p)) for p in pairs) & ALL_PAIRS
+    V3 = ti.types.vector(3, f)
+
+    @ti.func
+    def sgn(x):
+        out = ti.cast(0.0, f)
+        if x > 0:
+            out = 1.0
+        elif x < 0:
+            out = -1.0
+        return out
+
+    @ti.func
+    def column(R, i):
+        return ti.Vector([R[0, i], R[1, i], R[2, i]], dt=f)
+
+    @ti.func
+    def row(M, k):
+        return ti.Vector([M[k, 0], M[k, 1], M[k, 2]], dt=f)
+
+    @ti.func
+    def set_row(M, k, v):
+        for m in ti.static(range(3)):
+            M[k, m] = v[m]
+        return M
+
+    @ti.func
+    def sphere_sphere(ca, ra, cb, rb):
+        d = cb - ca
+        dist = d.norm()
+        n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+        if dist > 1e-12:
+            n = d / dist
+        depth = ra + rb - dist
+        return ca + n * (ra - 0.5 * depth), n, depth
+
+    @ti.func
+    def segment(p, c, R):
+        y = column(R, 1)
+        return c - y * p[1], c + y * p[1]
+
+    @ti.func
+    def closest_on_segment(x, s0, s1):
+        d = s1 - s0
+        t = ti.min(ti.max((x - s0).dot(d) / d.dot(d), 0.0), 1.0)
+        return s0 + t * d
+
+    @ti.func
+    def segments_closest(p1, q1, p2, q2):
+        """Closest points of segments p1q1 and p2q2 (Ericson 5.1.9), as :func:`.contacts._segments_closest`."""
+        d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+        a, e, ff = d1.dot(d1), d2.dot(d2), d2.dot(r)
+        c, b = d1.dot(r), d1.dot(d2)
+        denom = a * e - b * b
+        s = ti.cast(0.0, f)
+        if denom > 1e-12 * a * e:
+            s = ti.min(ti.max((b * ff - c * e) / denom, 0.0), 1.0)
+        t = (b * s + ff) / e
+        if t < 0.0:
+            t = 0.0
+            s = ti.min(ti.max(-c / a, 0.0), 1.0)
+        elif t > 1.0:
+            t = 1.0
+            s = ti.min(ti.max((b - c) / a, 0.0), 1.0)
+        return p1 + d1 * s, p2 + d2 * t
+
+    @ti.func
+    def sphere_box(ca, r, cb, R, h):
+        """(point, normal from the sphere into the box, depth) of a sphere (centre ca, radius r) and a box."""
+        q = R.transpose() @ (ca - cb)
+        inside = ti.abs(q[0]) <= h[0] and ti.abs(q[1]) <= h[1] and ti.abs(q[2]) <= h[2]
+        out_local = ti.Vector.zero(f, 3)
+        closest = q
+        depth = ti.cast(0.0, f)
+        if inside:  # centre inside the box: leave through the nearest face
+            ax = 0
+            gap = h[0] - ti.abs(q[0])
+            for k in ti.static(range(1, 3)):
+                g = h[k] - ti.abs(q[k])
+                if g < gap:
+                    gap = g
+                    ax = k
+            s = 1.0 if q[ax] >= 0 else -1.0
+            out_local[ax] = s
+            closest[ax] = s * h[ax]
+            depth = r + gap
+        else:
+            closest = ti.min(ti.max(q, -h), h)
+            diff = q - closest
+            dist = diff.norm()
+            out_local = diff / dist
+            depth = r - dist
+        n = -(R @ out_local)
+        on_box = cb + R @ closest
+        return on_box - 0.5 * depth * n, n, depth
+
+    @ti.func
+    def separation(d, L, Ra, ha, Rb, hb):
+        return (ti.abs(d.dot(L)) - ha.dot(ti.abs(Ra.transpose() @ L))
+                - hb.dot(ti.abs(Rb.transpose() @ L)))
+
+    @ti.func
+    def clip(poly, cnt, normal, offset):
+        """Sutherland-Hodgman: the part of polygon (poly, cnt) with normal . x <= offset."""
+        out = ti.Matrix.zero(f, _POLY, 3)
+        m = 0
+        for i in range(cnt):
+            s = row(poly, i)
+            e = row(poly, (i + 1) % cnt)
+            ds, de = normal.dot(s) - offset, normal.dot(e) - offset
+            if ds <= 0 and m < _POLY:
+                out = set_row(out, m, s)
+                m += 1
+            if ((ds < 0 and 0 < de) or (de < 0 and 0 < ds)) and m < _POLY:
+                out = set_row(out, m, s + (e - s) * (ds / (ds - de)))
+                m += 1
+        return out, m
+
+    @ti.func
+    def face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin):
+        """Contacts of box (hi, ci, Ri) against face ``axis`` of box (hr, cr, Rr), normals from ref to inc."""
+        na = column(Rr, axis)
+        n = na
+        if na.dot(ci - cr) < 0:
+            n = -na
+        dots = Ri.transpose() @ n
+        j = 0
+        for k in ti.static(range(1, 3)):
+            if ti.abs(dots[k]) > ti.abs(dots[j]):
+                j = k
+        centre = ci - sgn(dots[j]) * hi[j] * column(Ri, j)
+        k = 0 if j != 0 else 1
+        l = 2 if j != 2 else 1
+        u, w = hi[k] * column(Ri, k), hi[l] * column(Ri, l)
+        poly = ti.Matrix.zero(f, _POLY, 3)
+        poly = set_row(poly, 0, centre + u + w)
+        poly = set_row(poly, 1, centre - u + w)
+        poly = set_row(poly, 2, centre - u - w)
+        poly = set_row(poly, 3, centre + u - w)
+        cnt = 4
+        m0 = 0 if axis != 0 else 1  # the side planes: the other two axes in turn, + then - (as the reference)
+        m1 = 2 if axis != 2 else 1
+        for side in range(4):
+            if cnt > 0:
+                m = m0 if side < 2 else m1
+                normal = column(Rr, m)
+                if side % 2 == 1:
+                    normal = -normal
+                poly, cnt = clip(poly, cnt, normal, normal.dot(cr) + hr[m])
+        face = n.dot(cr) + hr[axis]
+        # the clipped points within the margin (at most 8), then the reduction to 4
+        Q = ti.Matrix.zero(f, _POLY, 3)
+        dq = ti.Vector.zero(f, _POLY)
+        nq = 0
+        for i in range(cnt):
+            p = row(poly, i)
+            dep = face - n.dot(p)
+            if dep > -margin:
+                Q = set_row(Q, nq, p)
+                dq[nq] = dep
+                nq += 1
+        keep = ti.Vector.zero(ti.i32, _POLY)
+        if nq <= MAX_POINTS:
+            for i in range(nq):
+                keep[i] = 1
+        else:
+            i0 = 0
+            for i in range(1, nq):
+                if dq[i] > dq[i0]:
+                    i0 = i
+            p0 = row(Q, i0)
+            i1 = 0
+            best = (row(Q, 0) - p0).norm()
+            for i in range(1, nq):
+                dist = (row(Q, i) - p0).norm()
+                if dist > best:
+                    best = dist
+                    i1 = i
+            e1 = row(Q, i1) - p0
+            i2, i3 = 0, 0
+            amax = e1.cross(row(Q, 0) - p0).dot(n)
+            amin = amax
+            for i in range(1, nq):
+                area = e1.cross(row(Q, i) - p0).dot(n)
+                if area > amax:
+                    amax = area
+                    i2 = i
+                if area < amin:
+                    amin = area
+                    i3 = i
+            keep[i0] = 1
+            keep[i1] = 1
+            keep[i2] = 1
+            keep[i3] = 1
+        P = ti.Matrix.zero(f, MAX_POINTS, 3)
+        N = ti.Matrix.zero(f, MAX_POINTS, 3)
+        D = ti.Vector.zero(f, MAX_POINTS)
+        out = 0
+        for i in range(nq):
+            if keep[i] and out < MAX_POINTS:
+                P = set_row(P, out, row(Q, i) + 0.5 * dq[i] * n)
+                N = set_row(N, out, n)
+                D[out] = dq[i]
+                out += 1
+        return out, P, N, D
+
+    @ti.func
+    def edge_contact(ca, Ra, ha, cb, Rb, hb, sep, i, j, L0):
+        L = L0
+        if L.dot(cb - ca) < 0:
+            L = -L0
+        ea, eb = ca, cb
+        for k in ti.static(range(3)):
+            if k != i:
+                ea += ha[k] * sgn(column(Ra, k).dot(L)) * column(Ra, k)
+            if k != j:
+                eb -= hb[k] * sgn(column(Rb, k).dot(L)) * column(Rb, k)
+        ai, bj = ha[i] * column(Ra, i), hb[j] * column(Rb, j)
+        xa, xb = segments_closest(ea - ai, ea + ai, eb - bj, eb + bj)
+        return 0.5 * (xa + xb), L, -sep
+
+    @ti.func
+    def box_box(pa, ca, Ra, pb, cb, Rb, margin):
+        ha = ti.Vector([pa[0], pa[1], pa[2]], dt=f)
+        hb = ti.Vector([pb[0], pb[1], pb[2]], dt=f)
+        d = cb - ca
+        ia, ib = 0, 0
+        sa = separation(d, column(Ra, 0), Ra, ha, Rb, hb)
+        sb = separation(d, column(Rb, 0), Ra, ha, Rb, hb)
+        for k in ti.static(range(1, 3)):
+            s = separation(d, column(Ra, k), Ra, ha, Rb, hb)
+            if s > sa:
+                sa = s
+                ia = k
+            s2 = separation(d, column(Rb, k), Ra, ha, Rb, hb)
+            if s2 > sb:
+                sb = s2
+                ib = k
+        face_best = ti.max(sa, sb)
+        cnt = 0
+        P = ti.Matrix.zero(f, MAX_POINTS, 3)
+        N = ti.Matrix.zero(f, MAX_POINTS, 3)
+        D = ti.Vector.zero(f, MAX_POINTS)
+        if face_best <= margin:
+            apart = False
+            has_edge = False
+            e_sep = ti.cast(0.0, f)
+            e_i, e_j = 0, 0
+            e_L = ti.Vector.zero(f, 3)
+            for ij in range(9):
+                i, j = ij // 3, ij % 3
+                if not apart:
+                    L = column(Ra, i).cross(column(Rb, j))
+                    norm = L.norm()
+                    if norm >= 1e-6:
+                        Ln = L / norm
+                        s = separation(d, Ln, Ra, ha, Rb, hb)
+                        if s > margin:
+                            apart = True
+                        elif (s > face_best + EDGE_REL * ti.abs(face_best) + EDGE_ABS
+                              and (not has_edge or s > e_sep)):
+                            has_edge = True
+                            e_sep, e_i, e_j, e_L = s, i, j, Ln
+            if not apart:
+                if has_edge:
+                    p, n, dep = edge_contact(ca, Ra, ha, cb, Rb, hb, e_sep, e_i, e_j, e_L)
+                    P = set_row(P, 0, p)
+                    N = set_row(N, 0, n)
+                    D[0] = dep
+                    cnt = 1
+                else:  # a face of b when it separates more, else a face of a (one inlined copy of the clipping)
+                    use_b = sb > sa + EDGE_ABS
+                    hr, cr, Rr, hi, ci, Ri, axis = ha, ca, Ra, hb, cb, Rb, ia
+                    if use_b:
+                        hr, cr, Rr, hi, ci, Ri, axis = hb, cb, Rb, ha, ca, Ra, ib
+                    cnt, P, N, D = face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin)
+                    if use_b:
+                        N = -N
+        return cnt, P, N, D
+
+    @ti.func
+    def collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin):
+        """Contacts of shapes a and b (normals from a to b): (count, P, N, D), as :func:`.contacts.collide`."""
+        # the tests take the lower kind first; the normals turn round when a and b swap
+        k0, p0, c0, R0, k1, p1, c1, R1 = ka, pa, ca, Ra, kb, pb, cb, Rb
+        flip = ka > kb
+        if flip:
+            k0, p0, c0, R0, k1, p1, c1, R1 = kb, pb, cb, Rb, ka, pa, ca, Ra
+        cnt = 0
+        P = ti.Matrix.zero(f, MAX_POINTS, 3)
+        N = ti.Matrix.zero(f, MAX_POINTS, 3)
+        D = ti.Vector.zero(f, MAX_POINTS)
+        if ti.static((PLANE, SPHERE) in pairs):
+            if k0 == PLANE and k1 == SPHERE:
+                n = column(R0, 1)
+                r = p1[0]
+                depth = r - (c1 - c0).dot(n)
+                P = set_row(P, 0, c1 - n * (r - 0.5 * depth))
+                N = set_row(N, 0, n)
+                D[0] = depth
+                cnt = 1
+        if ti.static((PLANE, BOX) in pairs):
+            if k0 == PLANE and k1 == BOX:
+                n = column(R0, 1)
+                h = ti.Vector([p1[0], p1[1], p1[2]], dt=f)
+                corners = ti.Matrix.zero(f, 8, 3)
+                dc = ti.Vector.zero(f, 8)
+                for k in ti.static(range(8)):
+                    local = ti.Vector([h[0] if k & 1 else -h[0], h[1] if k & 2 else -h[1],
+                                       h[2] if k & 4 else -h[2]], dt=f)
+                    x = R1 @ local + c1
+                    corners = set_row(corners, k, x)
+                    dc[k] = -(x - c0).dot(n)
+                used = ti.Vector.zero(ti.i32, 8)
+                for m in range(MAX_POINTS):  # deepest first, the lower corner first on a tie
+                    best = -1
+                    for k in range(8):
+                        if not used[k] and (best < 0 or dc[k] > dc[best]):
+                            best = k
+                    used[best] = 1
+                    if dc[best] > -margin:
+                        P = set_row(P, cnt, row(corners, best) + 0.5 * dc[best] * n)
+                        N = set_row(N, cnt, n)
+                        D[cnt] = dc[best]
+                        cnt += 1
+        if ti.static((PLANE, CAPSULE) in pairs):
+            if k0 == PLANE and k1 == CAPSULE:
+                n = column(R0, 1)
+                r = p1[0]
+                s0, s1 = segment(p1, c1, R1)
+                for k in ti.static(range(2)):
+                    s = s0 if k == 0 else s1
+                    depth = r - (s - c0).dot(n)
+                    P = set_row(P, k, s - n * (r - 0.5 * depth))
+                    N = set_row(N, k, n)
+                    D[k] = depth
+                cnt = 2
+        if ti.static((SPHERE, SPHERE) in pairs):
+            if k0 == SPHERE and k1 == SPHERE:
+                p, n, depth = sphere_sphere(c0, p0[0], c1, p1[0])
+                P = set_row(P, 0, p)
+                N = set_row(N, 0, n)
+                D[0] = depth
+                cnt = 1
+        if ti.static((SPHERE, BOX) in pairs):
+            if k0 == SPHERE and k1 == BOX:
+                p, n, depth = sphere_box(c0, p0[0], c1, R1, ti.Vector([p1[0], p1[1], p1[2]], dt=f))
+                P = set_row(P, 0, p)
+                N = set_row(N, 0, n)
+                D[0] = depth
+                cnt = 1
+        if ti.static((SPHERE, CAPSULE) in pairs):
+            if k0 == SPHERE and k1 == CAPSULE:
+                s0, s1 = segment(p1, c1, R1)
+                p, n, depth = sphere_sphere(c0, p0[0], closest_on_segment(c0, s0, s1), p1[0])
+                P = set_row(P, 0, p)
+                N = set_row(N, 0, n)
+                D[0] = depth
+                cnt = 1
+        if ti.static((BOX, BOX) in pairs):
+            if k0 == BOX and k1 == BOX:
+                cnt, P, N, D = box_box(p0, c0, R0, p1, c1, R1, margin)
+        if ti.static((BOX, CAPSULE) in pairs):
+            if k0 == BOX and k1 == CAPSULE:
+                s0, s1 = segment(p1, c1, R1)
+                sc = closest_on_segment(c0, s0, s1)
+                h = ti.Vector([p0[0], p0[1], p0[2]], dt=f)
+                for k in range(3):  # the end points, then the axis point nearest the box centre, each once
+                    s = s0
+                    fresh = 1
+                    if k == 1:
+                        s = s1
+                        if (s - s0).norm() <= 1e-9:
+                            fresh = 0
+                    elif k == 2:
+                        s = sc
+                        if (s - s0).norm() <= 1e-9 or (s - s1).norm() <= 1e-9:
+                            fresh = 0
+                    if fresh:
+                        p, n, depth = sphere_box(s, p1[0], c0, R0, h)
+                        P = set_row(P, cnt, p)
+                        N = set_row(N, cnt, -n)
+                        D[cnt] = depth
+                        cnt += 1
+        if ti.static((CAPSULE, CAPSULE) in pairs):
+            if k0 == CAPSULE and k1 == CAPSULE:
+                a0, a1 = segment(p0, c0, R0)
+                b0, b1 = segment(p1, c1, R1)
+                xa, xb = segments_closest(a0, a1, b0, b1)
+                p, n, depth = sphere_sphere(xa, p0[0], xb, p1[0])
+                P = set_row(P, 0, p)
+                N = set_row(N, 0, n)
+                D[0] = depth
+                cnt = 1
+        # keep those within the margin, in order; normals from a to b
+        out = 0
+        Po = ti.Matrix.zero(f, MAX_POINTS, 3)
+        No = ti.Matrix.zero(f, MAX_POINTS, 3)
+        Do = ti.Vector.zero(f, MAX_POINTS)
+        for k in range(cnt):
+            if D[k] > -margin:
+                Po = set_row(Po, out, row(P, k))
+                nk = row(N, k)
+                if flip:
+                    nk = -nk
+                No = set_row(No, out, nk)
+                Do[out] = D[k]
+                out += 1
+        return out, Po, No, Do
+
+    return SimpleNamespace(collide=collide, column=column, row=row, V3=V3)
+
+
+def batch_kernel(f, pairs=ALL_PAIRS):
+    """Kernel ``run(kinds (n, 2) i32, params (n, 2, 4), centres (n, 2, 3), rotations (n, 2, 3, 3), margins (n),
+    counts (n) i32, points (n, 4, 3), normals (n, 4, 3), depths (n, 4))``: :func:`make_narrow`'s collide per row."""
+    narrow = make_narrow(f, pairs)
+    collide = narrow.collide
+
+    @ti.kernel
+    def run(kinds: ti.types.ndarray(), params: ti.types.ndarray(), centres: ti.types.ndarray(),
+            rotations: ti.types.ndarray(), margins: ti.types.ndarray(), counts: ti.types.ndarray(),
+            points: ti.types.ndarray(), normals: ti.types.ndarray(), depths: ti.types.ndarray()):
+        for r in range(kinds.shape[0]):
+            p = [ti.Vector([params[r, s, 0], params[r, s, 1], params[r, s, 2], params[r, s, 3]], dt=f)
+                 for s in ti.static(range(2))]
+            c = [ti.Vector([centres[r, s, 0], centres[r, s, 1], centres[r, s, 2]], dt=f) for s in ti.static(range(2))]
+            R = [ti.Matrix([[rotations[r, s, i, j] for j in ti.static(range(3))] for i in ti.static(range(3))], dt=f)
+                 for s in ti.static(range(2))]
+            cnt, P, N, D = collide(kinds[r, 0], p[0], c[0], R[0], kinds[r, 1], p[1], c[1], R[1], margins[r])
+            counts[r] = cnt
+            for k in ti.static(range(MAX_POINTS)):
+                depths[r, k] = D[k]
+                for m in ti.static(range(3)):
+                    points[r, k, m] = P[k, m]
+                    normals[r, k, m] = N[k, m]
+
+    return run
