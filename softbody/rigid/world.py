@@ -5,7 +5,7 @@ A step of size h:
 1. every dynamic body takes gravity and the reaction of the soft nodes pushing on it
    (force and torque, :mod:`softbody.kernels.rigid_contact`): v += h (g + F / m),
    w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T of this step;
-2. contacts (NumPy, :mod:`.contacts`) are solved by sequential impulses on
+2. contacts (one Taichi kernel, :mod:`.broad` and :mod:`.narrow`) are solved by sequential impulses on
    C = (x_b + r_b - x_a - r_a) . n: accumulated lambda_n clamped to [0, inf), two friction
    directions (t1 along the slip) with |lambda_t| <= mu lambda_n, and the velocity target
    - -e v_n when the approach speed exceeds ``restitution_threshold`` and the bodies touch within
@@ -34,14 +34,18 @@ from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
 from .bodies import NODE_END, RIGID_END
+from .broad import make_generate
 from .contacts import collide, max_contacts
 
 #: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY)
 BETA, SLOP, THRESHOLD, GRAVITY = 0, 1, 2, 3
 N_SETTINGS = 6
-#: columns of the contact upload: point (3), normal (3), depth, restitution, friction, surface velocity (3)
+#: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution, friction, surface velocity (3)
 C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 CONTACT_COLUMNS = 12
+#: the contact capacity: at most this many contacts a body (plus 4 a collider-body pair, and
+#: never more than every candidate pair's most); a step that finds more stops with an error
+CONTACTS_PER_BODY = 16
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
 S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
 STATE_COLUMNS = 22
@@ -105,10 +109,11 @@ class RigidWorld:
         self.col_pairs = [(ci, idx[self.dynamic]) for ci in range(len(self.model.colliders))]
         cap = sum(max_contacts(self.bodies[i].kind, self.bodies[j].kind) for i, j in zip(self.pair_i, self.pair_j))
         cap += sum(max_contacts(self.model.colliders[ci].kind, self.bodies[b].kind) for ci, bs in self.col_pairs for b in bs)
-        self.capacity = max(cap, 1)
-        self.col_radius = []
+        bound = 64 + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
+        self.capacity = max(min(cap, bound), 1)
+        self.col_radius_list = []
         for c in self.model.colliders:
-            self.col_radius.append(c.radius if c.kind == SPHERE else c.radius + c.half_length if c.kind == CAPSULE
+            self.col_radius_list.append(c.radius if c.kind == SPHERE else c.radius + c.half_length if c.kind == CAPSULE
                                    else float(np.linalg.norm(c.half_extents)) if c.kind == BOX else 0.0)
 
     def _fields(self):
@@ -163,10 +168,63 @@ class RigidWorld:
         up += list(zip(self._state_fields(), self._initial_state()))
         fill(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
-        self.buf_ab = np.full((cap, 2), -1, dtype=np.int32)
-        self.buf_in = np.zeros((cap, CONTACT_COLUMNS), dtype=fr)
+        self._contact_fields()
         #: the state after the last step (read without a download): see STATE_COLUMNS
         self.snapshot = np.zeros((nb, STATE_COLUMNS), dtype=fr)
+
+    def _contact_fields(self):
+        """The shapes and candidate pairs that contact generation (broad.make_generate) reads.
+
+        Pairs in the sweep order: collider-body pairs (a = -1 - collider), then body pairs i < j.
+        """
+        f, fr, B, cols = real(), np_real(), self.bodies, self.model.colliders
+        pa = [-1 - ci for ci, bs in self.col_pairs for _ in bs] + [int(i) for i in self.pair_i]
+        pb = [int(b) for _, bs in self.col_pairs for b in bs] + [int(j) for j in self.pair_j]
+        pe = [B[b].restitution for _, bs in self.col_pairs for b in bs]
+        pe += [max(B[i].restitution, B[j].restitution) for i, j in zip(self.pair_i, self.pair_j)]
+        pmu = [B[b].friction for _, bs in self.col_pairs for b in bs]
+        pmu += [math.sqrt(B[i].friction * B[j].friction) for i, j in zip(self.pair_i, self.pair_j)]
+        self.n_pairs, self.n_col = len(pa), len(cols)
+        kinds = [cols[-1 - a].kind if a < 0 else B[a].kind for a in pa]
+        self.kind_pairs = {tuple(sorted((k, B[b].kind))) for k, b in zip(kinds, pb)}
+        np_, nb, nc = max(self.n_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
+        self.pr_a, self.pr_b = ti.field(ti.i32, shape=np_), ti.field(ti.i32, shape=np_)
+        self.pr_e, self.pr_mu = ti.field(f, shape=np_), ti.field(f, shape=np_)
+        self.b_kind, self.b_radius = ti.field(ti.i32, shape=nb), ti.field(f, shape=nb)
+        self.b_p = ti.Vector.field(4, dtype=f, shape=nb)
+        self.col_kind, self.col_radius = ti.field(ti.i32, shape=nc), ti.field(f, shape=nc)
+        self.col_p = ti.Vector.field(4, dtype=f, shape=nc)
+        self.col_c0, self.col_v, self.col_w, self.col_c = (ti.Vector.field(3, dtype=f, shape=nc) for _ in range(4))
+        self.col_R0, self.col_R = (ti.Matrix.field(3, 3, dtype=f, shape=nc) for _ in range(2))
+        self.n_contacts = ti.field(ti.i32, shape=())
+        up = []
+        if self.n_pairs:
+            up += [(self.pr_a, np.array(pa, dtype=np.int32)), (self.pr_b, np.array(pb, dtype=np.int32)),
+                   (self.pr_e, np.array(pe, dtype=fr)), (self.pr_mu, np.array(pmu, dtype=fr))]
+        if self.nb:
+            up += [(self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
+                   (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
+        if up:
+            fill(up)
+        self._colliders_seen = None
+        self._upload_colliders()
+
+    def _upload_colliders(self):
+        """Collider kinds, shapes and motion into the fields contact generation reads (again after a
+        scripted move: Simulation.move_collider replaces the model's entry)."""
+        cols = self.model.colliders
+        if not self.n_col or (self._colliders_seen is not None
+                              and all(a is b for a, b in zip(self._colliders_seen, cols))):
+            return
+        fr = np_real()
+        fill([(self.col_kind, np.array([c.kind for c in cols], dtype=np.int32)),
+              (self.col_radius, np.array(self.col_radius_list, dtype=fr)),
+              (self.col_p, np.array([c.p for c in cols], dtype=fr)),
+              (self.col_c0, np.array([c.c0 for c in cols], dtype=fr)),
+              (self.col_R0, np.array([c.R0 for c in cols], dtype=fr)),
+              (self.col_v, np.array([c.v for c in cols], dtype=fr)),
+              (self.col_w, np.array([c.w for c in cols], dtype=fr))])
+        self._colliders_seen = list(cols)
 
     def _state_fields(self):
         return self.x, self.q, self.v, self.w
@@ -232,11 +290,25 @@ class RigidWorld:
         self._begin, self._begin_joints = _begin_kernel(kit), _begin_joints_kernel(kit)
         self._solve, self._correct = _solve_kernel(kit), _correct_kernel(kit)
         self._finish = _finish_kernel(kit, export)
+        self._generate = make_generate(self, kit.f, self.kind_pairs) if self.n_pairs else None
+
+    def _find_contacts(self, t: float, h: float) -> int:
+        """Generate this step's contacts into the contact fields (one kernel); their number."""
+        if self._generate is None:
+            return 0
+        self._upload_colliders()
+        self._generate(t, h, self.cfg.margin)
+        nc = int(self.n_contacts[None])
+        if nc > self.capacity:
+            raise RuntimeError(f"rigid contacts: {nc} contacts at t = {t:.6g} s exceed the capacity of {self.capacity} "
+                               f"({CONTACTS_PER_BODY} a body, 4 a collider-body pair; softbody/rigid/world.py "
+                               "CONTACTS_PER_BODY); the bodies are packed more densely than that allows")
+        return nc
 
     def _step(self, nc: int, slot: int, h: float) -> None:
-        """One step over the ``nc`` uploaded contacts: the kernels in turn (the sweeps only with contacts or joints)."""
+        """One step over the ``nc`` generated contacts: the kernels in turn (the sweeps only with contacts or joints)."""
         nj = len(self.joints)
-        self._begin(nc, slot, h, self.buf_ab, self.buf_in)
+        self._begin(nc, slot, h)
         if nj:
             self._begin_joints(slot)
         if nc or nj:
@@ -264,7 +336,7 @@ class RigidWorld:
         for s in range(steps):
             t = (step0 + s) * h
             start = time.perf_counter()
-            nc = self._upload_contacts(t, h)
+            nc = self._find_contacts(t, h)
             mid = time.perf_counter()
             self._step(nc, slot, h)
             if (step0 + s + 1) % probe_every == 0:
@@ -276,7 +348,19 @@ class RigidWorld:
             self.contacts_max = max(self.contacts_max, nc)
 
     def contacts(self, t: float, h: float):
-        """Contacts at time ``t`` of the current state: list of (a, b, point, normal, depth, e, mu, v_surface).
+        """The contacts the kernel generates at time ``t`` for a step ``h`` from the current state, as
+        :meth:`reference_contacts` lists them (for tests and inspection; the next step makes its own)."""
+        nc = self._find_contacts(t, h)
+        if not nc:
+            return []
+        ab, data = self.c_ab.to_numpy()[:nc], self.c_in.to_numpy()[:nc].astype(np.float64)
+        return [(int(a), int(b), d[C_POINT:C_POINT + 3], d[C_NORMAL:C_NORMAL + 3], float(d[C_DEPTH]),
+                 float(d[C_RESTITUTION]), float(d[C_FRICTION]), d[C_SURFACE_V:C_SURFACE_V + 3])
+                for (a, b), d in zip(ab, data)]
+
+    def reference_contacts(self, t: float, h: float):
+        """Contacts at time ``t`` of the current state by the NumPy reference (:func:`.contacts.collide`, float64):
+        list of (a, b, point, normal, depth, e, mu, v_surface), in the kernel's order.
 
         ``a`` is a body index, or -1 - c for collider c (then ``v_surface`` is its surface velocity).
         """
@@ -290,12 +374,12 @@ class RigidWorld:
         for ci, bs in self.col_pairs:
             col = self.model.colliders[ci]
             cc, Rc = col.pose(t)
-            cspeed = float(np.linalg.norm(col.v) + np.linalg.norm(col.w) * self.col_radius[ci])
+            cspeed = float(np.linalg.norm(col.v) + np.linalg.norm(col.w) * self.col_radius_list[ci])
             margin = margin0 + (speed[bs] + cspeed) * h
             if col.kind == PLANE:
                 near = (x[bs] - cc) @ Rc[:, 1] < rad[bs] + margin
             else:
-                near = np.linalg.norm(x[bs] - cc, axis=1) < rad[bs] + self.col_radius[ci] + margin
+                near = np.linalg.norm(x[bs] - cc, axis=1) < rad[bs] + self.col_radius_list[ci] + margin
             for b, m in zip(bs[near], margin[near]):
                 for p, n, d in collide((col.kind, col.p, cc, Rc), (B[b].kind, B[b].p, x[b], Rs[b]), m):
                     vs = col.v + np.cross(col.w, p - cc)
@@ -311,19 +395,6 @@ class RigidWorld:
                 for p, n, d in collide((B[i].kind, B[i].p, x[i], Rs[i]), (B[j].kind, B[j].p, x[j], Rs[j]), m):
                     out.append((int(i), int(j), p, n, d, e, mu, zero))
         return out
-
-    def _upload_contacts(self, t: float, h: float) -> int:
-        found = self.contacts(t, h)
-        nc = len(found)
-        if nc:
-            ab, data = self.buf_ab, self.buf_in
-            for k, (a, b, p, n, d, e, mu, vs) in enumerate(found):
-                ab[k] = (a if a >= 0 else -1, b)
-                row = data[k]
-                row[C_POINT:C_POINT + 3], row[C_NORMAL:C_NORMAL + 3] = p, n
-                row[C_DEPTH], row[C_RESTITUTION], row[C_FRICTION] = d, e, mu
-                row[C_SURFACE_V:C_SURFACE_V + 3] = vs
-        return nc
 
     def non_finite(self):
         """Name of the first body whose state is NaN/Inf, or None."""
@@ -575,7 +646,7 @@ def _export_kernels(kit: _Kit):
 
 
 def _begin_kernel(kit: _Kit):
-    """Kernel ``begin(nc, slot, h, ab, data)``: take the contact upload, apply external forces, set the contacts up."""
+    """Kernel ``begin(nc, slot, h)``: apply external forces, set up the ``nc`` generated contacts."""
     f, wd, nb, n_nodes, split, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.split, kit.coupled
     settings, x, v, w, vp, wp, Iw, inv_m = wd.settings, wd.x, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
     c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
@@ -584,13 +655,9 @@ def _begin_kernel(kit: _Kit):
     orient, term, vel, perpendicular = kit.body.orient, kit.body.term, kit.body.vel, kit.body.perpendicular
 
     @ti.kernel
-    def begin(nc: ti.i32, slot: ti.i32, h: f, ab: ti.types.ndarray(), data: ti.types.ndarray()):
+    def begin(nc: ti.i32, slot: ti.i32, h: f):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            for c in range(nc):
-                c_ab[c] = ti.Vector([ab[c, 0], ab[c, 1]])
-                for k in ti.static(range(CONTACT_COLUMNS)):
-                    c_in[c][k] = data[c, k]
             # 1. external forces
             for b in range(nb):
                 orient(b)
