@@ -11,6 +11,11 @@ batch of fields made between kernel launches is a tree; a small Simulation makes
 - when the field trees run low and nothing is alive, it starts afresh by itself, so a script may
   build and drop Simulations in a loop for as long as it likes; with too many alive at once it
   refuses with one line instead of crashing.
+
+On a CPU the runtime starts :func:`cpu_threads` threads: the environment variable
+``SOFTBODY_THREADS`` when it is set (a whole number, at least 1), else Taichi's default (every
+core).  A sweep sets it in each run's process to max(1, cores // workers), so that N runs side by
+side do not start N times as many threads as there are cores.
 """
 from __future__ import annotations
 
@@ -44,6 +49,25 @@ ARCHS = ("cpu", "cuda", "vulkan")
 MAX_TREES = 512
 #: trees kept free for one more Simulation: a scene with every feature makes about 12
 TREES_PER_SIMULATION = 32
+
+
+#: environment variable: threads of the CPU runtime (unset: one a core)
+THREADS_ENV = "SOFTBODY_THREADS"
+
+
+def cpu_threads():
+    """Threads the CPU runtime starts: ``SOFTBODY_THREADS`` when set, else None (Taichi's default, one
+    a core).  A value that is not a whole number of at least 1 is a ValueError naming the variable."""
+    text = os.environ.get(THREADS_ENV, "").strip()
+    if not text:
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"{THREADS_ENV}: give a whole number of threads, at least 1; got {text!r}")
+    return n
 
 
 class RuntimeBusy(RuntimeError):
@@ -131,9 +155,11 @@ class Runtime:
         # fast_math off: with it LLVM may fuse a * b - c * d into an FMA one way in the serialized kernel
         # and the other way in the parallel one (seen in node-triangle contact), so the two would not
         # agree bit for bit; IEEE arithmetic costs nothing measurable on the benchmark cloth
+        threads = cpu_threads()  # read before ti.init, so a bad value leaves the runtime as it was
+        extra = {"cpu_max_num_threads": threads} if threads else {}
         with contextlib.redirect_stdout(io.StringIO()):
             ti.init(arch=getattr(ti, arch), default_fp=fp, default_ip=ti.i32, offline_cache=True, random_seed=0,
-                    fast_math=False, log_level=ti.WARN)
+                    fast_math=False, log_level=ti.WARN, **extra)
         self.config = (precision, arch)
         self.inits += 1
 

@@ -5,10 +5,15 @@ stdout and stderr), ``result.json`` (written by the run) and ``row.json`` (its t
 last: a run is complete once ``row.json`` exists).  The executors differ only in where
 :func:`execute` is called: a thread pool whose threads each wait on one child process, or Dask
 tasks on the cluster's workers (which must see the same ``OUT`` folder and have softbody installed).
+
+Local runs share the machine's cores: each child gets ``SOFTBODY_THREADS`` = max(1, cores // workers)
+in its environment (unless the sweep's own environment sets it), so its Taichi runtime starts that
+many threads instead of one a core (:func:`softbody.runtime.cpu_threads`).
 """
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -38,21 +43,31 @@ def task_for(spec: SweepSpec, run: Run, out: Path) -> dict:
     return task
 
 
-def execute(task: dict) -> dict:
+def child_threads(workers: int) -> int:
+    """Taichi threads for each of ``workers`` runs side by side on this machine: max(1, cores // workers)."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def execute(task: dict, threads=None) -> dict:
     """Run one task in a fresh Python process and return its table row (also written as row.json).
 
-    A child that dies without a result (killed, out of memory) gives a ``failed`` row with its
-    exit code and the last line it printed.
+    ``threads``: the child's ``SOFTBODY_THREADS`` (Taichi CPU threads), unless this process's
+    environment already sets it; None leaves the child's default (one a core).  A child that dies
+    without a result (killed, out of memory) gives a ``failed`` row with its exit code and the last
+    line it printed.
     """
     out = Path(task["out"])
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
     write_json(out / "task.json", task)
+    env = None
+    if threads is not None and "SOFTBODY_THREADS" not in os.environ:
+        env = {**os.environ, "SOFTBODY_THREADS": str(int(threads))}
     start = time.perf_counter()
     with open(out / "log.txt", "w") as log:
         child = subprocess.Popen([sys.executable, "-m", "softbody.sweeps.child", str(out / "task.json")],
-                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
         with _running_lock:
             _running[child.pid] = child
         try:
@@ -97,7 +112,8 @@ def run_local(tasks: List[dict], workers: int) -> Iterator[dict]:
     """Rows as the runs finish, ``workers`` child processes at a time."""
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="softbody-sweep")
     try:
-        futures = [pool.submit(execute, t) for t in tasks]
+        threads = child_threads(workers)
+        futures = [pool.submit(execute, t, threads) for t in tasks]
         for fut in as_completed(futures):
             yield fut.result()
     finally:
