@@ -235,3 +235,71 @@ def test_restart_counts_contacts_afresh():
     for key in ("rigid_contacts_mean", "rigid_contacts_max"):
         assert again[key] == first[key]
     assert sim.rigid.steps == round(0.3 / 1e-3)
+
+
+# ----------------------------------------------------------------------------- contacts in kernels (issue 14)
+
+def pile(precision="f64"):
+    """Boxes, spheres and capsules over a plane, beside a moving, turning box collider."""
+    rng = np.random.default_rng(3)
+    rigid = []
+    for k in range(12):
+        x = [rng.uniform(-0.6, 0.6), 0.35 + 0.45 * k // 3, rng.uniform(-0.6, 0.6)]
+        q = rng.normal(size=4)
+        kind = k % 3
+        if kind == 0:
+            rigid.append(box(f"b{k}", x, [0.2, 0.15, 0.25], q=list(q / np.linalg.norm(q)), mu=0.6))
+        elif kind == 1:
+            rigid.append(sphere(f"s{k}", x, r=0.18, mu=0.4, e=0.3))
+        else:
+            rigid.append({"name": f"c{k}", "shape": "capsule", "radius": 0.1, "length": 0.4, "mass": 1.0,
+                          "position": x, "orientation": list(q / np.linalg.norm(q)), "friction": 0.5})
+    data = scene(rigid, 0.25, 1 / 240, gravity=(0, -G, 0),
+                 collider=[{"shape": "plane"}, {"shape": "box", "center": [0.9, 0.3, 0], "half_extents": [0.1, 0.3, 1.0],
+                                                 "velocity": [-0.5, 0, 0], "angular_velocity": [0, 0.8, 0]}])
+    data["simulation"]["precision"] = precision
+    return data
+
+
+def test_kernel_contacts_match_the_numpy_reference_in_a_pile():
+    from softbody.simulation import Simulation
+
+    sim = Simulation(parse_scene(pile()))
+    h = sim.timing.dt
+    seen = set()
+    for _ in range(4):
+        t = sim.steps_done * h
+        got, want = sim.rigid.contacts(t, h), sim.rigid.reference_contacts(t, h)
+        assert len(got) == len(want)
+        for g, w in zip(got, want):
+            assert g[:2] == w[:2]
+            for a, b in zip(g[2:], w[2:]):
+                np.testing.assert_allclose(a, b, atol=1e-9)
+            seen.add((g[0] < 0, g[1]))
+        sim.step(15)
+    assert len(seen) > 8 and any(a for a, _ in seen)  # collider and body pairs both met
+
+
+def test_rigid_runs_repeat_bit_for_bit_in_f32():
+    from softbody.simulation import Simulation
+
+    runs = []
+    for _ in range(2):
+        sim = Simulation(parse_scene(pile("f32")))
+        sim.run()
+        runs.append(b"".join(np.ascontiguousarray(a).tobytes() for a in sim.rigid.state()))
+        assert sim.rigid.stats()["rigid_contacts_max"] > 10
+    assert runs[0] == runs[1]
+
+
+def test_contact_overflow_stops_with_a_clear_error(monkeypatch):
+    from softbody.rigid import world
+    from softbody.simulation import Simulation
+
+    monkeypatch.setattr(world, "CONTACTS_BASE", 0)
+    monkeypatch.setattr(world, "CONTACTS_PER_BODY", 0)
+    data = scene([box("base", [0, 0, 0], [0.5, 0.5, 0.5], fixed=True), box("top", [0, 0.999, 0], [0.5, 0.5, 0.5])],
+                 0.01, 1e-3, gravity=(0, -G, 0))
+    sim = Simulation(parse_scene(data))
+    with pytest.raises(RuntimeError, match=r"4 contacts .* exceed the capacity of 1"):
+        sim.run()

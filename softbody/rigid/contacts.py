@@ -15,8 +15,9 @@ and keeps at most 4 points (the deepest, the farthest from it, then the two span
 triangles on either side); an edge axis gives one point, midway between the closest points of the
 two edges.  Contact points lie midway between the two surfaces.
 
-This runs in NumPy because scenes hold tens of bodies at most, so the O(pairs) loop is cheap next
-to a kernel launch, and the pair tests branch far more than Taichi kernels like.
+The steps generate their contacts in Taichi (:mod:`.narrow`, :mod:`.broad`), with the same
+conventions and choices; this module stays as their float64 reference, for tests and
+:meth:`.world.RigidWorld.reference_contacts`, and :func:`max_contacts` sizes the contact capacity.
 """
 from __future__ import annotations
 

@@ -43,9 +43,9 @@ N_SETTINGS = 6
 #: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution, friction, surface velocity (3)
 C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 CONTACT_COLUMNS = 12
-#: the contact capacity: at most this many contacts a body (plus 4 a collider-body pair, and
+#: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
 #: never more than every candidate pair's most); a step that finds more stops with an error
-CONTACTS_PER_BODY = 16
+CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
 S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
 STATE_COLUMNS = 22
@@ -109,7 +109,7 @@ class RigidWorld:
         self.col_pairs = [(ci, idx[self.dynamic]) for ci in range(len(self.model.colliders))]
         cap = sum(max_contacts(self.bodies[i].kind, self.bodies[j].kind) for i, j in zip(self.pair_i, self.pair_j))
         cap += sum(max_contacts(self.model.colliders[ci].kind, self.bodies[b].kind) for ci, bs in self.col_pairs for b in bs)
-        bound = 64 + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
+        bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
         self.capacity = max(min(cap, bound), 1)
         self.col_radius_list = []
         for c in self.model.colliders:
@@ -301,7 +301,7 @@ class RigidWorld:
         nc = int(self.n_contacts[None])
         if nc > self.capacity:
             raise RuntimeError(f"rigid contacts: {nc} contacts at t = {t:.6g} s exceed the capacity of {self.capacity} "
-                               f"({CONTACTS_PER_BODY} a body, 4 a collider-body pair; softbody/rigid/world.py "
+                               f"({CONTACTS_BASE} + {CONTACTS_PER_BODY} a body + 4 a collider-body pair; softbody/rigid/world.py "
                                "CONTACTS_PER_BODY); the bodies are packed more densely than that allows")
         return nc
 
