@@ -101,6 +101,46 @@ class SpringSetSpec(_Strict):
     damping: float = _unit("N s/m", default=0.0, ge=0)
 
 
+class _Material(_Strict):
+    damping_time: float = _unit("s (each spring's damping c = k x damping_time: a Kelvin-Voigt loss, "
+                                "the same at every resolution)", default=0.0, ge=0)
+
+
+class RopeMaterial(_Material):
+    """A rope in physical units: mass per length and axial stiffness EA."""
+
+    linear_density: float = _unit("kg/m", gt=0)
+    axial_stiffness: float = _unit("N (EA: Young's modulus x cross-section)", gt=0)
+
+
+class ClothMaterial(_Material):
+    """A sheet in physical units: mass per area and stretch modulus (Young's modulus x thickness)."""
+
+    areal_density: float = _unit("kg/m^2", gt=0)
+    stretch_modulus: float = _unit("N/m (Young's modulus x thickness; Poisson ratio 1/3 implied)", gt=0)
+
+
+class SolidMaterial(_Material):
+    """A solid in physical units: density and Young's modulus."""
+
+    density: float = _unit("kg/m^3", gt=0)
+    young_modulus: float = _unit("Pa (Poisson ratio 0.35 implied by the lattice)", gt=0)
+
+
+#: keys that a ``material`` replaces: the per-spring and per-node raw values
+_RAW_KEYS = ("stiffness", "damping", "mass", "node_mass", "shear")
+
+
+def _material_alone(spec):
+    """A body with ``material`` takes its springs and masses from it: raw values beside it are refused."""
+    if getattr(spec, "material", None) is not None:
+        given = [k for k in _RAW_KEYS if k in spec.model_fields_set]
+        if given:
+            raise ValueError(f"material sets the springs and masses; remove {', '.join(given)} (or remove "
+                             "material to give raw per-spring values)")
+    return spec
+
+
 class _BodyBase(_Strict):
     name: Optional[str] = None
     mass: Optional[float] = _unit("kg (total)", default=None, gt=0)
@@ -149,6 +189,9 @@ class RopeSpec(_BodyBase):
     start: Vec3 = _unit("m")
     end: Vec3 = _unit("m")
     nodes: int = Field(ge=2)
+    material: Optional[RopeMaterial] = None
+
+    _material = model_validator(mode="after")(_material_alone)
 
 
 class ClothSpec(_BodyBase):
@@ -159,6 +202,9 @@ class ClothSpec(_BodyBase):
     plane: Literal["xy", "yx", "xz", "zx", "yz", "zy"] = "xz"
     shear: Optional[SpringSetSpec] = None
     bend: Optional[SpringSetSpec] = None
+    material: Optional[ClothMaterial] = None
+
+    _material = model_validator(mode="after")(_material_alone)
 
     @field_validator("size")
     @classmethod
@@ -173,6 +219,9 @@ class BlockSpec(_BodyBase):
     origin: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
     size: Vec3 = _unit("m")
     resolution: Annotated[List[Annotated[int, Field(ge=2)]], Field(min_length=3, max_length=3)]
+    material: Optional[SolidMaterial] = None
+
+    _material = model_validator(mode="after")(_material_alone)
 
     @field_validator("size")
     @classmethod

@@ -91,11 +91,12 @@ class Springs:
     kind: list = field(default_factory=list)
     rest: list = field(default_factory=list)  # None entries: rest = initial length
 
-    def add(self, pairs: np.ndarray, k: float, c: float, kind: str) -> None:
+    def add(self, pairs: np.ndarray, k, c, kind: str) -> None:
+        """Springs joining ``pairs``; ``k`` and ``c`` are one value for all, or one a pair."""
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         self.ij.append(pairs)
-        self.k.append(np.full(len(pairs), k))
-        self.c.append(np.full(len(pairs), c))
+        self.k.append(np.broadcast_to(np.asarray(k, dtype=np.float64), (len(pairs),)).copy())
+        self.c.append(np.broadcast_to(np.asarray(c, dtype=np.float64), (len(pairs),)).copy())
         self.kind.append(np.full(len(pairs), SPRING_KINDS.index(kind), dtype=np.int8))
         self.rest.append(np.full(len(pairs), np.nan))
 
@@ -129,6 +130,27 @@ class Built:
     masses: Optional[list] = None
     velocities: Optional[list] = None
     reorder: bool = False
+
+
+def lumped_masses(density: float, spacing, counts) -> np.ndarray:
+    """Node masses of a regular grid of ``counts`` nodes a side, ``spacing`` apart, of a material of ``density``.
+
+    Each node carries the mass of the cells around it (trapezoidal weights: half a cell at a face,
+    a quarter at an edge of a sheet), so the total is density times the body's length, area or
+    volume, and a chain's weight sits where a continuous one's does at any resolution.
+    Nodes are numbered with the first axis fastest, as the grid builders number them.
+    """
+    w = np.ones(1)
+    for n, h in zip(counts, spacing):
+        axis = np.full(n, float(h))
+        axis[[0, -1]] *= 0.5
+        w = np.multiply.outer(axis, w).ravel()  # the later axis varies slowest
+    return density * w
+
+
+def kelvin_voigt(k, material) -> float:
+    """Spring damping c (N s/m) of a spring of stiffness ``k`` in ``material``: k x damping_time."""
+    return k * material.damping_time
 
 
 #: body type -> builder(spec, scene, where) -> Built

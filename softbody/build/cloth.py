@@ -5,7 +5,7 @@ springs every second node along each axis; shear and bend exist only when the sc
 """
 import numpy as np
 
-from . import Built, Springs, register
+from . import Built, Springs, kelvin_voigt, lumped_masses, register
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -28,8 +28,12 @@ def build_cloth(spec, scene, where):
     x[:, _AXIS[spec.plane[1]]] += w.ravel()
 
     springs = Springs()
-    springs.add(np.concatenate([grid_pairs(nx, ny, 1, 0), grid_pairs(nx, ny, 0, 1)]),
-                spec.stiffness, spec.damping, "structural")
+    masses = None
+    if spec.material is not None:
+        masses = _material_springs(springs, spec.material, nx, ny, a / (nx - 1), b / (ny - 1))
+    else:
+        springs.add(np.concatenate([grid_pairs(nx, ny, 1, 0), grid_pairs(nx, ny, 0, 1)]),
+                    spec.stiffness, spec.damping, "structural")
     if spec.shear is not None:
         springs.add(np.concatenate([grid_pairs(nx, ny, 1, 1), grid_pairs(nx, ny, -1, 1)]),
                     spec.shear.stiffness, spec.shear.damping, "shear")
@@ -47,4 +51,32 @@ def build_cloth(spec, scene, where):
         "corner_top_left": idx[[-1], [0]], "corner_top_right": idx[[-1], [-1]],
         "edge_bottom": idx[0, :], "edge_top": idx[-1, :], "edge_left": idx[:, 0], "edge_right": idx[:, -1],
     }
-    return Built(x=x, springs=springs, cells={"triangle": tris}, pins=pins)
+    return Built(x=x, springs=springs, cells={"triangle": tris}, pins=pins, masses=masses)
+
+
+def _cells_beside(row: np.ndarray, n: int) -> np.ndarray:
+    """The share (1 inside, 1/2 on the border) of the two cells beside an edge in row ``row`` of ``n`` rows."""
+    return 0.5 * ((row > 0).astype(float) + (row < n - 1))
+
+
+def _material_springs(springs: Springs, mat, nx: int, ny: int, hx: float, hy: float) -> np.ndarray:
+    """Structural and shear springs of a sheet of stretch modulus Y; returns the node masses.
+
+    A square lattice with edge springs k_a and both diagonals k_d stores the strain energy
+    1/2 k_a (e_xx^2 + e_yy^2) + 1/2 k_d (e_xx + e_yy)^2 + 2 k_d e_xy^2 per unit area, an isotropic
+    sheet when k_a = 2 k_d, with Lame constants lambda = mu = k_d: Young's modulus 8 k_d / 3 and
+    Poisson ratio 1/3.  So k_a = 3 Y / 4 and k_d = 3 Y / 8 on square cells, whatever their size;
+    on cells of aspect ratio hx / hy the edge springs scale by the width they stand for (exact
+    along the axes, the shear response approximate).  An edge spring on the border of the sheet
+    stands for one cell instead of two, so it gets half the stiffness.
+    """
+    Y = mat.stretch_modulus
+    kd = 0.375 * Y * (hx * hx + hy * hy) / (2 * hx * hy)
+    along_x, along_y = grid_pairs(nx, ny, 1, 0), grid_pairs(nx, ny, 0, 1)
+    # an edge spring stands for the cells on both its sides: on the sheet's border only one
+    kx = 0.75 * Y * hy / hx * _cells_beside(along_x[:, 0] // nx, ny)
+    ky = 0.75 * Y * hx / hy * _cells_beside(along_y[:, 0] % nx, nx)
+    for pairs, k, kind in ((along_x, kx, "structural"), (along_y, ky, "structural"),
+                           (np.concatenate([grid_pairs(nx, ny, 1, 1), grid_pairs(nx, ny, -1, 1)]), kd, "shear")):
+        springs.add(pairs, k, kelvin_voigt(k, mat), kind)
+    return lumped_masses(mat.areal_density, [hx, hy], [nx, ny])

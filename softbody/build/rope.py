@@ -1,7 +1,12 @@
-"""`rope` bodies: a straight chain of nodes from `start` to `end`."""
+"""`rope` bodies: a straight chain of nodes from `start` to `end`.
+
+With ``material`` (linear density, EA) the segments of length h get k = EA / h and each node the
+mass of the half segments beside it, so a rope hanging under its own weight stretches by
+lambda g L^2 / (2 EA) at any node count (docs/materials.md).
+"""
 import numpy as np
 
-from . import Built, Springs, register
+from . import Built, Springs, kelvin_voigt, lumped_masses, register
 
 
 @register("rope")
@@ -11,6 +16,13 @@ def build_rope(spec, scene, where):
     x = (1 - t) * np.asarray(spec.start) + t * np.asarray(spec.end)
     pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)
     springs = Springs()
-    springs.add(pairs, spec.stiffness, spec.damping, "structural")
-    return Built(x=x, springs=springs, cells={"line": pairs},
+    masses = None
+    if spec.material is None:
+        springs.add(pairs, spec.stiffness, spec.damping, "structural")
+    else:  # k = EA / h for segments of length h; the mass of half a segment either side of a node
+        mat, h = spec.material, float(np.linalg.norm(np.subtract(spec.end, spec.start))) / (n - 1)
+        k = mat.axial_stiffness / h
+        springs.add(pairs, k, kelvin_voigt(k, mat), "structural")
+        masses = lumped_masses(mat.linear_density, [h], [n])
+    return Built(x=x, springs=springs, cells={"line": pairs}, masses=masses,
                  pins={"start": np.array([0]), "end": np.array([n - 1])})

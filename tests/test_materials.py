@@ -1,0 +1,91 @@
+"""Materials in physical units give the same body at every resolution (docs/materials.md).
+
+Each case hangs a body under its own weight, pinned at the top (or stands it on its pinned base),
+and lets implicit Euler settle it; the static answer of the continuum is known:
+
+- rope of linear density lambda and axial stiffness EA: the tip drops lambda g L^2 / (2 EA);
+- a narrow strip of areal density rho_A and stretch modulus Y: the bottom edge drops
+  rho_A g L^2 / (2 Y) (uniaxial stress; the clamped top edge stiffens it slightly);
+- a column of density rho and Young's modulus E on its pinned base: the top sinks
+  rho g H^2 / (2 E) (uniaxial stress; the pinned base stiffens it slightly).
+"""
+import numpy as np
+import pytest
+
+import softbody
+from softbody.model import Model
+from softbody.scene import SceneError
+
+G = 9.81
+SETTLE = {"duration": 3.0, "integrator": "implicit_euler", "dt": 0.01, "precision": "f64"}
+
+
+def settled(body, rest=1e-9):
+    """(initial, final) node positions in the user's numbering once the body has come to rest."""
+    sim = softbody.Simulation(softbody.make_scene("m", simulation=SETTLE, body=[body]))
+    sim.run()
+    state = sim.state()
+    assert np.abs(state.node_v).max() < rest  # at rest
+    return sim.model.to_user(sim.model.node_x), state.node_x
+
+
+def rope(nodes, **keys):
+    return {"type": "rope", "name": "r", "start": [0, 0, 0], "end": [0, -1.0, 0], "nodes": nodes, "pin": "start",
+            **keys}
+
+
+@pytest.mark.parametrize("nodes", [5, 11, 41])
+def test_rope_stretch_is_the_same_at_every_node_count(nodes):
+    lam, EA = 0.1, 50.0
+    x0, x = settled(rope(nodes, material={"linear_density": lam, "axial_stiffness": EA, "damping_time": 0.05}))
+    drop = x0[-1, 1] - x[-1, 1]
+    assert drop == pytest.approx(lam * G * 1.0 / (2 * EA), rel=0.01)
+
+
+def test_rope_at_equal_spring_stiffness_changes_with_the_node_count():
+    """What a material fixes: the same per-spring k is a softer rope the more segments it has."""
+    drops = []
+    for nodes in (5, 41):
+        x0, x = settled(rope(nodes, stiffness=200.0, damping=0.5, mass=0.1), rest=0.5)  # nearly: the soft one still sways a little
+        drops.append(x0[-1, 1] - x[-1, 1])
+    assert drops[1] > 5 * drops[0]
+
+
+@pytest.mark.parametrize("rows,cols", [(11, 2), (21, 3), (41, 5)])
+def test_strip_stretch_matches_the_stretch_modulus(rows, cols):
+    rho_a, Y, L = 0.1, 100.0, 1.0
+    x0, x = settled({"type": "cloth", "name": "s", "origin": [0, -L, 0], "size": [0.1, L], "resolution": [cols, rows],
+                     "plane": "xy", "pin": "edge_top",
+                     "material": {"areal_density": rho_a, "stretch_modulus": Y, "damping_time": 0.05}})
+    drop = (x0[:cols, 1] - x[:cols, 1]).mean()  # the bottom edge is the first row
+    assert drop == pytest.approx(rho_a * G * L * L / (2 * Y), rel=0.015)
+
+
+@pytest.mark.parametrize("across", [3, 5])
+def test_column_sinks_by_its_youngs_modulus(across):
+    rho, E, H, a = 100.0, 1e5, 1.0, 0.2
+    up = int(round((across - 1) * H / a)) + 1  # cubic cells
+    base = [(l * up) * across + i for l in range(across) for i in range(across)]
+    x0, x = settled({"type": "block", "name": "b", "size": [a, H, a], "resolution": [across, up, across], "pin": base,
+                     "material": {"density": rho, "young_modulus": E, "damping_time": 0.002}})
+    top = x0[:, 1] > H - 1e-9
+    assert (x0[top, 1] - x[top, 1]).mean() == pytest.approx(rho * G * H * H / (2 * E), rel=0.04)
+
+
+def test_material_masses_add_up_and_raw_keys_are_refused():
+    scene = softbody.make_scene("m", simulation={"duration": 1.0}, body=[
+        rope(7, material={"linear_density": 0.3, "axial_stiffness": 10.0}),
+        {"type": "cloth", "size": [1.0, 2.0], "resolution": [4, 6], "material": {"areal_density": 0.2,
+                                                                                 "stretch_modulus": 10.0}},
+        {"type": "block", "size": [0.5, 0.2, 0.1], "resolution": [3, 3, 2], "material": {"density": 500.0,
+                                                                                        "young_modulus": 1e4}}])
+    model = Model.from_scene(scene)
+    masses = [b.node_m.sum() for b in model.bodies]
+    assert masses == pytest.approx([0.3, 0.4, 500.0 * 0.01])
+    with pytest.raises(SceneError, match=r"body\[0\]: material sets the springs and masses; remove stiffness, mass"):
+        softbody.make_scene("m", simulation={"duration": 1.0},
+                            body=[rope(5, stiffness=3.0, mass=1.0, material={"linear_density": 0.1,
+                                                                             "axial_stiffness": 5.0})])
+    with pytest.raises(SceneError, match=r"body\[0\]\.material\.young_modulus: unknown key"):
+        softbody.make_scene("m", simulation={"duration": 1.0},
+                            body=[rope(5, material={"linear_density": 0.1, "young_modulus": 5.0})])
