@@ -9,24 +9,34 @@ For each size it times, in one process and one run:
 - ``softbody + self-collision``: the same cloth with node-node contact on (radius 0.05 m);
 - ``taichi scatter``: a naive Taichi version, one parallel loop over springs with atomic adds and
   one over nodes per substep, as most Taichi cloth demos are written;
-- ``numpy``: a vectorised NumPy version (also the physics check: mean y after 60 frames must agree
-  with softbody's within 1e-3 relative).
+- ``numpy``: a vectorised NumPy version;
+- with ``peers`` (``python -m softbody.bench --peers``): ``warp`` (NVIDIA warp's CPU device, two kernels
+  of our own: springs with atomic adds, then integrate) and ``newton`` (Newton's ModelBuilder and
+  SolverSemiImplicit), each where installed (``pip install '.[peers]'``), said and skipped otherwise.
+
+Every row is checked: its mean y must agree within REL_TOL (1e-3) relative with a reference run of
+the same number of frames (an untimed NumPy run of the plain cloth, or of the cloth with the sphere
+and floor under softbody's contact law; above REF_MAX, softbody's own plain run); a mismatch is one
+line naming the variant and exit code 1.
 
 Reported: ms per frame (16 substeps) after compilation and WARMUP_S seconds of warm-up frames,
 the fastest of REPEATS runs from the initial state (the last one's state is checked), node-steps
-per second, and set-up seconds (model, fields, compilation).
+per second, set-up seconds (model, fields, compilation), and bytes and flops per node-step counted
+from the kernels (:func:`traffic`) with the GB/s and GFLOP/s they make, beside this machine's stream
+copy bandwidth and matrix-product rate measured in the same run (:func:`machine_limits`).
 
 The benchmark fixes dt at 1/960 s (16 substeps of a 1/60 s frame).  That is above softbody's own
 stability estimate for this cloth (about 0.8 ms: the Gershgorin bound puts omega_max at 490 rad/s,
 while the cloth's real highest frequency at rest is about 317 rad/s), so ``Simulation`` would warn
 (StabilityWarning) about a dt the benchmark does not let the user change.  The warning is silenced
 for the benchmark's own scene only; the output states the fixed dt and the estimate instead, and
-the physics check against NumPy shows the runs stay stable.
+the physics checks show the runs stay stable.
 """
 from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -54,6 +64,24 @@ class BenchRow:
     bytes_per_node: float = float("nan")
     #: s, softbody's stability estimate for the scene (the benchmark's dt is fixed at 1/960 s regardless)
     dt_limit: float = float("nan")
+    #: the reference this row's mean y is checked against, run for the same number of frames: "numpy",
+    #: "numpy + colliders", "softbody" (above REF_MAX), or "" when none; ``check``: "ok", "failed",
+    #: "reference" (the row is the reference) or "unchecked"
+    ref: str = ""
+    ref_mean_y: float = float("nan")
+    check: str = "unchecked"
+    #: bytes read and written and flops per node-step, counted from the kernels (:func:`traffic`);
+    #: NaN where not counted (NumPy, self-collision)
+    bytes_per_node_step: float = float("nan")
+    flops_per_node_step: float = float("nan")
+    #: achieved: bytes_per_node_step x node_steps_per_s (GB/s), flops likewise (GFLOP/s)
+    gb_per_s: float = float("nan")
+    gflop_per_s: float = float("nan")
+    #: this machine's limits, measured once in the same run (:func:`machine_limits`): a stream copy of
+    #: large arrays with a Taichi kernel on every thread (GB/s, bytes read + written) and NumPy's f32
+    #: matrix product (GFLOP/s)
+    stream_gb_per_s: float = float("nan")
+    matmul_gflop_per_s: float = float("nan")
 
 
 def load_bench_scene(overrides=()):
@@ -151,9 +179,19 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
                     sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
 
 
-def bench_numpy(dim: int, frames: int = FRAMES):
-    """Vectorised NumPy symplectic Euler in float32, the physics reference."""
-    t0 = time.perf_counter()
+def collider_arrays(dim: int):
+    """The sphere and floor of ``scene_overrides(dim, colliders=True)`` as plain values:
+    (centre, radius) of the sphere, the floor's height, and the stiffness, damping and friction both have."""
+    size = 0.1 * (dim - 1)
+    return (np.array([size / 2, -0.3 * size, 0.6 * size]), 0.25 * size), -0.7 * size, (1e4, 1.0, 0.3)
+
+
+def numpy_cloth(dim: int, colliders: bool = False):
+    """The benchmark cloth in vectorised NumPy, float32 symplectic Euler; with ``colliders``, the sphere
+    and floor with softbody's penalty law (docs/benchmark.md): penetration d = -phi (node radius 0),
+    f_n = k d - c v.n when positive, then Coulomb friction against the slip after the step, capped at
+    the force that stops it in the step (the sphere first, then the floor, each capped using every
+    force before it).  Returns ``(step, reset, mean_y)``: one frame, back to the start, mean height."""
     x0, pairs, rest, pinned = cloth_arrays(dim)
     x = x0.astype(np.float32)
     v = np.zeros_like(x)
@@ -163,6 +201,37 @@ def bench_numpy(dim: int, frames: int = FRAMES):
     g = np.array([0, -9.81, 0], np.float32)
     free = (~pinned)[:, None].astype(np.float32)
     n = len(x)
+    f32 = np.float32
+    if colliders:
+        (centre, radius), floor_y, (ck, cc, mu) = collider_arrays(dim)
+        centre, radius, floor_y, ck, cc, mu = (f32(a) if np.ndim(a) == 0 else a.astype(f32)
+                                               for a in (centre, radius, floor_y, ck, cc, mu))
+        inv_m = free[:, 0] / m
+
+    def contact(force):
+        for kind in ("sphere", "floor"):
+            if kind == "sphere":
+                r = x - centre
+                dist = np.sqrt(np.einsum("ij,ij->i", r, r))
+                phi, nrm = dist - radius, r / np.maximum(dist, f32(1e-12))[:, None]
+            else:
+                phi, nrm = x[:, 1] - floor_y, np.broadcast_to(np.array([0, 1, 0], f32), x.shape)
+            pen = -phi
+            vn = np.einsum("ij,ij->i", v, nrm)
+            fn = ck * pen - cc * vn
+            on = (pen > 0) & (fn > 0) & (free[:, 0] > 0)
+            if not on.any():
+                continue
+            fn = np.where(on, fn, f32(0))
+            force = force + fn[:, None] * nrm
+            trial = v + (h * inv_m)[:, None] * force
+            trial_t = trial - np.einsum("ij,ij->i", trial, nrm)[:, None] * nrm
+            speed = np.sqrt(np.einsum("ij,ij->i", trial_t, trial_t))
+            slip = on & (speed > 0)
+            cap = np.divide(speed, h * inv_m, out=np.full(n, np.inf, f32), where=slip)
+            ft = np.where(slip, np.minimum(mu * fn, cap), f32(0))
+            force = force - (ft / np.where(slip, speed, f32(1)))[:, None] * trial_t
+        return force
 
     def substep():
         nonlocal x, v
@@ -174,7 +243,11 @@ def bench_numpy(dim: int, frames: int = FRAMES):
         force = np.zeros_like(x)
         for a in range(3):
             force[:, a] = np.bincount(j, f[:, a], n) - np.bincount(i, f[:, a], n)
-        v = v + free * (h * (force / m + g))
+        if colliders:
+            force = (force + m * g).astype(f32)
+            v = v + free * (h * (contact(force) / m))
+        else:
+            v = v + free * (h * (force / m + g))
         x = x + h * v
 
     def step():
@@ -185,9 +258,29 @@ def bench_numpy(dim: int, frames: int = FRAMES):
         nonlocal x, v
         x, v = x0.astype(np.float32), np.zeros_like(x)
 
+    return step, reset, lambda: float(x[:, 1].mean())
+
+
+def bench_numpy(dim: int, frames: int = FRAMES):
+    """Vectorised NumPy symplectic Euler in float32 (:func:`numpy_cloth`), timed like the others."""
+    t0 = time.perf_counter()
+    step, reset, mean_y = numpy_cloth(dim)
     setup = time.perf_counter() - t0
     spf = _timed(step, frames, lambda: None, reset)
-    return BenchRow("numpy", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, float(x[:, 1].mean()), frames)
+    n = dim * dim
+    return BenchRow("numpy", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, mean_y(), frames)
+
+
+def numpy_reference(dim: int, frame_counts, colliders: bool = False) -> dict:
+    """{frames: mean y after that many frames} from one untimed NumPy run of the cloth (and colliders)."""
+    step, _reset, mean_y = numpy_cloth(dim, colliders)
+    out, done = {}, 0
+    for want in sorted(set(frame_counts)):
+        while done < want:
+            step()
+            done += 1
+        out[want] = mean_y()
+    return out
 
 
 def bench_scatter(dim: int, frames: int = FRAMES):
@@ -244,46 +337,379 @@ def bench_scatter(dim: int, frames: int = FRAMES):
                     float(X.to_numpy()[:, 1].mean()), frames)
 
 
-def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128, log=print) -> List[BenchRow]:
-    """Time every variant at every size; NumPy only up to ``numpy_max`` (it is slow)."""
+# ---------------------------------------------------------------------------------------------
+# peers (bench --peers): the same cloth in warp (own kernels) and in Newton (SolverSemiImplicit), when
+# installed (pip install '.[peers]'); both on the CPU, in this process, timed as the variants above
+# ---------------------------------------------------------------------------------------------
+
+#: the peers, in table order, and the module each needs
+PEERS = {"warp": "warp", "newton": "newton"}
+
+
+def have_peer(name: str) -> bool:
+    """``name`` ("warp" or "newton") can be imported here."""
+    import importlib.util
+
+    return importlib.util.find_spec(PEERS[name]) is not None
+
+
+def _warp():
+    """warp, initialised quietly, its CPU the default device."""
+    import contextlib
+    import io
+    import os
+    import sys
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:  # warp's native library says on fd 2 that there is no CUDA driver: the CPU is all it is asked for
+        with open(os.devnull, "w") as null, contextlib.redirect_stdout(io.StringIO()):
+            os.dup2(null.fileno(), 2)
+            import warp as wp
+
+            wp.config.log_level = wp.LOG_WARNING  # no banner, no "Module ... load" lines
+            wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    wp.set_device("cpu")
+    return wp
+
+
+def peer_version(name: str) -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version({"warp": "warp-lang", "newton": "newton"}[name])
+    except metadata.PackageNotFoundError:
+        return "?"
+
+
+_WARP_KERNELS = {}
+
+
+def _warp_kernels(wp):
+    """The two kernels of the warp peer: a scatter pass over springs (atomic adds), then symplectic Euler."""
+    if not _WARP_KERNELS:
+        @wp.kernel
+        def warp_springs(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), ia: wp.array(dtype=wp.int32),
+                         ib: wp.array(dtype=wp.int32), rest: wp.array(dtype=wp.float32), k: wp.float32,
+                         c: wp.float32, f: wp.array(dtype=wp.vec3)):
+            e = wp.tid()
+            a = ia[e]
+            b = ib[e]
+            d = x[a] - x[b]
+            length = wp.length(d)
+            u = d / length
+            fs = u * (k * (length - rest[e]) + c * wp.dot(u, v[a] - v[b]))  # on b; -fs on a
+            wp.atomic_sub(f, a, fs)
+            wp.atomic_add(f, b, fs)
+
+        @wp.kernel
+        def warp_integrate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), f: wp.array(dtype=wp.vec3),
+                           free: wp.array(dtype=wp.float32), inv_m: wp.float32, g: wp.vec3, h: wp.float32):
+            q = wp.tid()
+            v1 = v[q] + free[q] * h * (f[q] * inv_m + g)
+            v[q] = v1
+            x[q] = x[q] + h * v1
+            f[q] = wp.vec3(0.0, 0.0, 0.0)
+
+        _WARP_KERNELS.update(springs=warp_springs, integrate=warp_integrate)
+    return _WARP_KERNELS
+
+
+def bench_warp(dim: int, frames: int = FRAMES) -> BenchRow:
+    """The cloth in NVIDIA warp on its CPU device: one kernel over springs that adds each spring's
+    force to its two nodes with atomics, one that integrates (symplectic Euler, f32), two launches a
+    substep, as warp's own cloth example is written.  Pinned nodes get no velocity change."""
+    t0 = time.perf_counter()
+    wp = _warp()
+    kern = _warp_kernels(wp)
+    x0, pairs, rest0, pinned = cloth_arrays(dim)
+    n, s = len(x0), len(pairs)
+    x = wp.array(x0.astype(np.float32), dtype=wp.vec3)
+    v = wp.zeros(n, dtype=wp.vec3)
+    f = wp.zeros(n, dtype=wp.vec3)
+    ia = wp.array(pairs[:, 0].astype(np.int32), dtype=wp.int32)
+    ib = wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32)
+    rest = wp.array(rest0.astype(np.float32), dtype=wp.float32)
+    free = wp.array((~pinned).astype(np.float32), dtype=wp.float32)
+    h, g = FRAME_DT / SUBSTEPS, wp.vec3(0.0, -9.81, 0.0)
+
+    def step():
+        for _ in range(SUBSTEPS):
+            wp.launch(kern["springs"], dim=s, inputs=[x, v, ia, ib, rest, 1000.0, 10.0, f])
+            wp.launch(kern["integrate"], dim=n, inputs=[x, v, f, free, 10.0, g, h])
+
+    def reset():
+        x.assign(x0.astype(np.float32))
+        v.zero_()
+        f.zero_()
+
+    step()  # compiles (or loads from warp's kernel cache)
+    wp.synchronize()
+    reset()
+    setup = time.perf_counter() - t0
+    spf = _timed(step, frames, wp.synchronize, reset)
+    return BenchRow("warp", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, float(x.numpy()[:, 1].mean()), frames)
+
+
+def bench_newton(dim: int, frames: int = FRAMES) -> BenchRow:
+    """The cloth in Newton on the CPU: ModelBuilder (y up, gravity -9.81) with one particle a node
+    (mass 0 for the two pinned corners, which Newton leaves unmoved) and ``add_spring(i, j, ke=1000,
+    kd=10)`` for every spring (rest length from the start positions), SolverSemiImplicit stepping
+    ``solver.step(state_in, state_out, control, None, dt)`` 16 times a frame with the forces cleared
+    before each.  Newton's damped spring is the benchmark's (k (l - l0) + c u . (v_i - v_j) along u).
+    Particle-particle contact is off (``model.particle_grid = None``); no shapes, no contacts."""
+    t0 = time.perf_counter()
+    wp = _warp()
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        import newton
+
+    x0, pairs, _rest, pinned = cloth_arrays(dim)
+    n = len(x0)
+    builder = newton.ModelBuilder(up_axis=newton.Axis.Y, gravity=(0.0, -9.81, 0.0))
+    for q in range(n):
+        builder.add_particle(tuple(float(c) for c in x0[q]), (0.0, 0.0, 0.0), 0.0 if pinned[q] else 0.1,
+                             radius=0.01)
+    for a, b in pairs:
+        builder.add_spring(int(a), int(b), ke=1000.0, kd=10.0, control=0.0)
+    model = builder.finalize(device="cpu")
+    model.particle_grid = None
+    solver = newton.solvers.SolverSemiImplicit(model)
+    states = [model.state(), model.state()]
+    control = model.control()
+    q0 = states[0].particle_q.numpy().copy()
+    h = FRAME_DT / SUBSTEPS
+
+    def step():
+        for _ in range(SUBSTEPS):
+            a, b = states
+            a.clear_forces()
+            solver.step(a, b, control, None, h)
+            states.reverse()
+
+    def reset():
+        for st in states:
+            st.particle_q.assign(q0)
+            st.particle_qd.zero_()
+            st.clear_forces()
+
+    step()
+    wp.synchronize()
+    reset()
+    setup = time.perf_counter() - t0
+    spf = _timed(step, frames, wp.synchronize, reset)
+    y = float(states[0].particle_q.numpy()[:, 1].mean())
+    return BenchRow("newton", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, y, frames)
+
+
+#: NumPy references (untimed) are run up to this dim; above, the plain softbody run is the reference
+REF_MAX = 256
+#: relative tolerance of every physics check (mean y against the reference of the same frame count)
+REL_TOL = 1e-3
+
+F4 = I4 = 4  # bytes of an f32 and of an i32
+
+
+def traffic(variant: str, nodes: int, springs: int):
+    """(bytes, flops) per node-step of ``variant``'s kernels on a cloth of ``nodes`` nodes and ``springs``
+    springs, counted from the code (docs/benchmark.md, "Bytes and flops"): every array element a pass
+    reads or writes counted once per pass (a read-modify-write twice), f32 and i32 4 bytes; sqrt and
+    division one flop each.  (NaN, NaN) where not counted."""
+    n, s = nodes, springs
+    if variant in ("softbody", "softbody + sphere/floor"):
+        # spring pass: spring_ij (2 i32), k, c, rest, spring_f written (4 f32) per spring; x, v per node
+        # node pass: adj_offset, adj_split, x, v, inv_m, m, node_dissipated (r + w), x', v' per node;
+        #            adj_spring and spring_f (4 f32) per CSR entry, two entries per spring
+        b = s * (2 * I4 + 3 * F4 + 4 * F4) + n * 6 * F4 + n * (2 * I4 + 6 * F4 + 2 * F4 + 2 * F4 + 6 * F4) \
+            + 2 * s * (I4 + 4 * F4)
+        fl = 29 * s + 2 * s * 5 + 21 * n
+        if variant != "softbody":  # node_pen_max read and written; the two distance tests
+            b += n * 2 * F4
+            fl += 20 * n
+        return b / n, fl / n
+    if variant in ("taichi scatter", "warp"):
+        # spring pass: the spring's ends (2 i32) and rest length; x, v read and F added to (r + w) per node
+        # integrate: pinned flag, F read and zeroed, v and x read and written per node
+        b = s * (2 * I4 + F4) + n * (6 * F4 + 6 * F4) + n * (F4 + 6 * F4 + 6 * F4 + 6 * F4)
+        return b / n, (33 * s + (19 if variant == "warp" else 18) * n) / n
+    if variant == "newton":
+        # eval_spring: spring_indices (2 int), rest length, ke, kd per spring; q, qd read, f added to per node
+        # integrate_particles: q, qd, f, inv_mass, flags, world read, q', qd' written; clear_forces writes f
+        b = s * (2 * I4 + 3 * F4) + n * (6 * F4 + 6 * F4) + n * (9 * F4 + 3 * I4 + 6 * F4) + n * 3 * F4
+        return b / n, (33 * s + 28 * n) / n
+    return float("nan"), float("nan")
+
+
+def machine_limits(arch: str = "cpu", elements: int = 1 << 24, log=print):
+    """(stream GB/s, matmul GFLOP/s) of this machine now: the best of 5 copies of an ``elements``-long
+    f32 Taichi field into another (64 MiB each, far above any cache; 8 bytes an element, read and
+    written) on every thread, and the best of 3 NumPy f32 1024 x 1024 matrix products."""
+    import taichi as ti
+
+    a, b = ti.field(ti.f32, shape=elements), ti.field(ti.f32, shape=elements)
+
+    @ti.kernel
+    def fill():
+        for q in a:
+            a[q] = q * 1e-7
+
+    @ti.kernel
+    def copy():
+        for q in a:
+            b[q] = a[q]
+
+    fill()
+    copy()
+    ti.sync()
+    best = float("inf")
+    for _ in range(5):
+        t = time.perf_counter()
+        copy()
+        ti.sync()
+        best = min(best, time.perf_counter() - t)
+    stream = 8 * elements / best / 1e9
+    m = np.random.default_rng(0).random((1024, 1024), dtype=np.float32)
+    m @ m
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        m @ m
+        best = min(best, time.perf_counter() - t)
+    matmul = 2 * 1024 ** 3 / best / 1e9
+    log(f"machine limits measured in this run: stream copy {stream:.1f} GB/s (Taichi, every thread, 2 x 64 MiB), "
+        f"matrix product {matmul:.1f} GFLOP/s (NumPy f32, 1024 x 1024)")
+    return stream, matmul
+
+
+def softbody_reference(dim: int, frames: int, arch: str = "cpu") -> float:
+    """Mean y of the plain cloth through softbody after ``frames`` frames (untimed): the reference above REF_MAX."""
+    from .simulation import Simulation, StabilityWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        sim = Simulation(load_bench_scene(scene_overrides(dim)), arch=arch)
+    integ, h = sim.integrator, sim.timing.dt
+    for fr in range(frames):
+        integ.advance(SUBSTEPS, fr * SUBSTEPS, h)
+    return float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
+
+
+def _reference_kind(variant: str) -> str:
+    return "colliders" if variant == "softbody + sphere/floor" else "plain"
+
+
+def attach_references(here: List[BenchRow], dim: int, arch: str = "cpu", log=print) -> None:
+    """Give every row of one size its reference mean y for its own frame count: NumPy (the plain cloth,
+    or the cloth with the sphere and floor) up to REF_MAX, run untimed; above it, softbody's plain run
+    (60 frames: the softbody row itself; fewer: an untimed softbody run) and no reference for the
+    colliders.  The self-collision variant is checked against the plain cloth: on this scene its
+    contacts do not change the mean height beyond the tolerance."""
+    want = {}
+    for r in here:
+        want.setdefault(_reference_kind(r.variant), set()).add(r.frames)
+    refs = {}
+    if dim <= REF_MAX:
+        for kind, counts in want.items():
+            got = numpy_reference(dim, counts, colliders=kind == "colliders")
+            refs.update({(kind, fr): (y, "numpy" if kind == "plain" else "numpy + colliders") for fr, y in got.items()})
+    else:
+        base = next(r for r in here if r.variant == "softbody")
+        for fr in want.get("plain", ()):
+            y = base.mean_y if fr == base.frames else softbody_reference(dim, fr, arch)
+            refs[("plain", fr)] = (y, "softbody")
+    for r in here:
+        key = (_reference_kind(r.variant), r.frames)
+        if key not in refs:
+            r.ref, r.check = "", "unchecked"
+            continue
+        r.ref_mean_y, r.ref = refs[key]
+        if r.ref == "softbody" and r.variant == "softbody":
+            r.check = "reference"
+        else:
+            rel = abs(r.mean_y - r.ref_mean_y) / abs(r.ref_mean_y)
+            r.check = "ok" if rel <= REL_TOL else "failed"
+
+
+def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128, peers: bool = False,
+              log=print) -> List[BenchRow]:
+    """Time every variant at every size; NumPy only up to ``numpy_max`` (it is slow); warp and Newton
+    too with ``peers`` (each where installed).  Every row is checked against a reference of its own
+    frame count (:func:`attach_references`)."""
     from . import runtime
 
     runtime.ensure("f32", arch)
+    use = []
+    if peers:
+        for name in PEERS:
+            if have_peer(name):
+                use.append(name)
+                log(f"peer {name} {peer_version(name)}: the same cloth on its CPU device, timed in this run")
+            else:
+                log(f"peer {name} is not installed (pip install '.[peers]'): its rows are skipped")
+    stream, matmul = machine_limits(arch, log=log)
     rows: List[BenchRow] = []
-    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}{'mean y':>10}"
-        f"{'B/node':>8}")
+    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'frames':>7}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}"
+        f"{'mean y':>10}{'ref y':>10}{'check':>10}{'B/node':>8}{'B/n-step':>9}{'GB/s':>7}{'GFLOP/s':>8}")
     for dim in sizes:
         short = FRAMES if dim <= 64 else 20  # the slow variants get fewer timed frames at large sizes
         here = [bench_softbody(dim, arch=arch), bench_softbody(dim, colliders=True, arch=arch),
                 bench_softbody(dim, self_collision=True, arch=arch, frames=short), bench_scatter(dim, frames=short)]
         if dim <= numpy_max:
             here.append(bench_numpy(dim))
+        if "warp" in use:
+            here.append(bench_warp(dim, frames=short))
+        if "newton" in use:
+            here.append(bench_newton(dim, frames=short))
+        attach_references(here, dim, arch, log)
+        springs = len(cloth_arrays(dim)[1])
         for r in here:
-            log(f"{r.variant:<26}{r.dim:>5}{r.nodes:>9}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
-                f"{r.setup_s:>9.2f}{r.mean_y:>10.4f}{r.bytes_per_node:>8.0f}")
+            r.bytes_per_node_step, r.flops_per_node_step = traffic(r.variant, r.nodes, springs)
+            r.gb_per_s = r.bytes_per_node_step * r.node_steps_per_s / 1e9
+            r.gflop_per_s = r.flops_per_node_step * r.node_steps_per_s / 1e9
+            r.stream_gb_per_s, r.matmul_gflop_per_s = stream, matmul
+            log(f"{r.variant:<26}{r.dim:>5}{r.nodes:>9}{r.frames:>7}{r.ms_per_frame:>10.2f}"
+                f"{r.node_steps_per_s / 1e6:>15.2f}{r.setup_s:>9.2f}{r.mean_y:>10.4f}{r.ref_mean_y:>10.4f}"
+                f"{r.check:>10}{r.bytes_per_node:>8.0f}{r.bytes_per_node_step:>9.0f}{r.gb_per_s:>7.2f}"
+                f"{r.gflop_per_s:>8.2f}")
         base = here[0]
         for r in here[1:]:
             log(f"{'':<5}{r.variant} / softbody: {r.ms_per_frame / base.ms_per_frame:.2f}x time")
+        for r in here:
+            if r.variant in PEERS:
+                log(f"{'':<5}softbody / {r.variant}: {base.ms_per_frame / r.ms_per_frame:.3f}x time "
+                    f"({base.ms_per_frame:.3g} vs {r.ms_per_frame:.3g} ms/frame)")
         rows += here
+    log(f"GB/s and GFLOP/s: the bytes and flops counted per node-step (docs/benchmark.md) times node-steps/s; "
+        f"this machine's stream copy {stream:.1f} GB/s, matrix product {matmul:.1f} GFLOP/s")
     limits = [r.dt_limit for r in rows if np.isfinite(r.dt_limit)]
     if limits:
         log(f"dt = 1/{round(SUBSTEPS / FRAME_DT)} s ({SUBSTEPS} substeps a frame), fixed by the benchmark: above softbody's "
             f"stability estimate for these scenes ({1e3 * min(limits):.3g} to {1e3 * max(limits):.3g} ms, a conservative "
-            f"bound),\nso its dt warning is not shown; the physics check against NumPy tests the result")
+            f"bound),\nso its dt warning is not shown; the physics checks (every row against a reference run of its "
+            f"frame count) test the result")
     return rows
 
 
 def check_physics(rows: List[BenchRow]) -> List[str]:
-    """Mean y of softbody against the NumPy reference (and the scatter version), 1e-3 relative."""
+    """One line for every row whose mean y differs from its reference's (same frames) by more than REL_TOL
+    relative, and one for every row left without a reference."""
     problems = []
     for r in rows:
-        if r.variant in ("numpy", "taichi scatter") and r.frames == FRAMES:
-            ref = next(b for b in rows if b.variant == "softbody" and b.dim == r.dim)
-            rel = abs(ref.mean_y - r.mean_y) / abs(r.mean_y)
-            if not rel <= 1e-3:
-                problems.append(f"dim {r.dim}: softbody mean y {ref.mean_y:.5f} vs {r.variant} {r.mean_y:.5f} "
-                                f"({rel:.1e} relative, allowed 1e-3)")
+        if r.check == "failed":
+            rel = abs(r.mean_y - r.ref_mean_y) / abs(r.ref_mean_y)
+            problems.append(f"{r.variant} at dim {r.dim}: mean y {r.mean_y:.5f} after {r.frames} frames vs "
+                            f"{r.ref} {r.ref_mean_y:.5f} ({rel:.1e} relative, allowed {REL_TOL:g})")
     return problems
+
+
+def unchecked(rows: List[BenchRow]) -> List[str]:
+    return [f"{r.variant} at dim {r.dim}: no reference above dim {REF_MAX} (not checked)"
+            for r in rows if r.check == "unchecked"]
 
 
 def plot(rows: List[BenchRow], path: Path) -> None:
@@ -306,9 +732,12 @@ def plot(rows: List[BenchRow], path: Path) -> None:
     plt.close(fig)
 
 
-def main(sizes, json_path: Optional[str], plot_path: Optional[str], arch: str = "cpu") -> int:
-    rows = run_bench(sizes, arch=arch)
+def main(sizes, json_path: Optional[str], plot_path: Optional[str], arch: str = "cpu", peers: bool = False) -> int:
+    """Exit code 0 when every checked row agrees with its reference, 1 when one does not."""
+    rows = run_bench(sizes, arch=arch, peers=peers)
     problems = check_physics(rows)
+    for p in unchecked(rows):
+        print(f"note: {p}")
     for p in problems:
         print(f"physics check failed: {p}")
     if json_path:
@@ -561,3 +990,27 @@ def parse_rows(text: str) -> List[int]:
     if not rows or min(rows) < 1 or max(rows) > 100:
         raise ValueError(f"--rows: give pyramid rows between 1 and 100, comma separated (e.g. 10,20); got {text!r}")
     return rows
+
+
+def cli(argv=None) -> int:
+    """``python -m softbody.bench [--sizes ...] [--peers] [--json FILE] [--plot FILE] [--arch ...]``: the cloth
+    bench with ``softbody bench``'s options and ``--peers`` (warp and Newton, where installed)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m softbody.bench", description=cli.__doc__.split(":", 1)[1].strip())
+    ap.add_argument("--sizes", default="32,64,128,256", help="cloth dims, comma separated (default 32,64,128,256)")
+    ap.add_argument("--peers", action="store_true", help="also time warp and Newton on the same cloth, where installed")
+    ap.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    ap.add_argument("--plot", metavar="FILE", help="draw ms/frame against node count (PNG)")
+    ap.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
+    args = ap.parse_args(argv)
+    try:
+        sizes = parse_sizes(args.sizes)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return main(sizes, args.json, args.plot, arch=args.arch, peers=args.peers)
+
+
+if __name__ == "__main__":
+    sys.exit(cli())

@@ -44,6 +44,39 @@ def test_bench_runs_from_another_folder(tmp_path):
     assert all(row["dim"] == 32 and row["frames"] == 60 for row in rows)
     y = {row["variant"]: row["mean_y"] for row in rows}
     assert y["softbody"] == pytest.approx(y["numpy"], rel=1e-3)
+    # every variant checked against a reference run of its own frame count (issue 15, item 5)
+    assert {row["variant"]: row["check"] for row in rows} == {row["variant"]: "ok" for row in rows}
+    assert next(r for r in rows if r["variant"] == "softbody + sphere/floor")["ref"] == "numpy + colliders"
+    # bytes and flops counted per node-step, beside the machine's limits measured in the same run (item 3)
+    plain = next(r for r in rows if r["variant"] == "softbody")
+    assert 400 < plain["bytes_per_node_step"] < 700 and plain["gb_per_s"] > 0 and plain["stream_gb_per_s"] > 0
+
+
+def test_bench_mismatch_is_one_line_naming_the_variant():
+    """A row whose mean y leaves its reference's by more than 1e-3 is one line naming it (exit 1 in main)."""
+    from softbody.bench import BenchRow, check_physics
+
+    good = BenchRow("softbody", 32, 1024, 1.0, 1.0, 0.0, -2.2630, 60, ref="numpy", ref_mean_y=-2.2630, check="ok")
+    bad = BenchRow("warp", 32, 1024, 1.0, 1.0, 0.0, -2.30, 20, ref="numpy", ref_mean_y=-2.2630, check="failed")
+    (line,) = check_physics([good, bad])
+    assert line.startswith("warp at dim 32: mean y -2.30000 after 20 frames vs numpy -2.26300")
+
+
+def test_bench_peers_where_installed(tmp_path):
+    """``python -m softbody.bench --peers``: warp and Newton on the same cloth, checked like the others;
+    a peer that is not installed is said and skipped, never given a figure."""
+    from softbody.bench import have_peer
+
+    r = subprocess.run([sys.executable, "-m", "softbody.bench", "--sizes", "8", "--peers", "--json", "b.json"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    rows = {row["variant"]: row for row in json.loads((tmp_path / "b.json").read_text())}
+    for name in ("warp", "newton"):
+        if have_peer(name):
+            assert rows[name]["check"] == "ok" and rows[name]["ms_per_frame"] > 0
+            assert f"softbody / {name}: " in r.stdout
+        else:
+            assert name not in rows and f"peer {name} is not installed" in r.stdout
 
 
 def test_child_processes_import_the_same_softbody():
