@@ -62,6 +62,19 @@ class Solver:
         self.serial = self.integrator.serial
         self.integrator.warmup()
         self.energy(0, 0.0)
+        if self.rigid is not None:
+            self._warm_rigid(timing.dt)
+
+    def _warm_rigid(self, dt: float) -> None:
+        """Compile (or load) the rigid world's kernels with one step, then put the state back.
+
+        So set-up time holds the compilation and a run's time only the stepping; the step is
+        undone bit for bit (the contacts are made anew every step, so nothing else is left).
+        """
+        saved = self.carried_arrays()
+        rigid = self.rigid
+        rigid._step(rigid._find_contacts(0.0, dt), self.integrator.src, dt)
+        self.load_carried(saved)
 
     def advance(self, steps: int, step0: int, dt: float, lo: int, probe_every: int) -> None:
         """Advance ``steps`` steps from step number ``step0``, ``lo`` steps into the current launch.
