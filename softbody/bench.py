@@ -548,7 +548,7 @@ def traffic(variant: str, nodes: int, springs: int):
 def machine_limits(arch: str = "cpu", elements: int = 1 << 24, log=print):
     """(stream GB/s, matmul GFLOP/s) of this machine now: the best of 5 copies of an ``elements``-long
     f32 Taichi field into another (64 MiB each, far above any cache; 8 bytes an element, read and
-    written) on every thread, and the best of 3 NumPy f32 1024 x 1024 matrix products."""
+    written) on the runtime's threads (SOFTBODY_THREADS), and the best of 3 NumPy f32 1024 x 1024 matrix products."""
     import taichi as ti
 
     a, b = ti.field(ti.f32, shape=elements), ti.field(ti.f32, shape=elements)
@@ -581,7 +581,7 @@ def machine_limits(arch: str = "cpu", elements: int = 1 << 24, log=print):
         m @ m
         best = min(best, time.perf_counter() - t)
     matmul = 2 * 1024 ** 3 / best / 1e9
-    log(f"machine limits measured in this run: stream copy {stream:.1f} GB/s (Taichi, every thread, 2 x 64 MiB), "
+    log(f"machine limits measured in this run: stream copy {stream:.1f} GB/s (Taichi, the runtime's threads, 2 x 64 MiB), "
         f"matrix product {matmul:.1f} GFLOP/s (NumPy f32, 1024 x 1024)")
     return stream, matmul
 
@@ -721,7 +721,8 @@ def plot(rows: List[BenchRow], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for variant in dict.fromkeys(r.variant for r in rows):
         pts = [(r.nodes, r.ms_per_frame) for r in rows if r.variant == variant]
-        ax.loglog(*zip(*pts), "o-", label=variant)
+        peer = variant in PEERS
+        ax.loglog(*zip(*pts), "s--" if peer else "o-", label=f"{variant} (peer)" if peer else variant)
     ax.set_xlabel("nodes")
     ax.set_ylabel("ms per frame (16 substeps)")
     ax.set_title("Shared cloth benchmark, every variant timed in one run (lower is better)", fontsize=10)
