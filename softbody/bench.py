@@ -10,7 +10,7 @@ For each size it times, in one process and one run:
 - ``taichi scatter``: a naive Taichi version, one parallel loop over springs with atomic adds and
   one over nodes per substep, as most Taichi cloth demos are written;
 - ``numpy``: a vectorised NumPy version;
-- with ``peers`` (``python -m softbody.bench --peers``): ``warp`` (NVIDIA warp's CPU device, two kernels
+- with ``peers`` (``softbody bench --peers``): ``warp`` (NVIDIA warp's CPU device, two kernels
   of our own: springs with atomic adds, then integrate) and ``newton`` (Newton's ModelBuilder and
   SolverSemiImplicit), each where installed (``pip install '.[peers]'``), said and skipped otherwise.
 
@@ -991,27 +991,3 @@ def parse_rows(text: str) -> List[int]:
     if not rows or min(rows) < 1 or max(rows) > 100:
         raise ValueError(f"--rows: give pyramid rows between 1 and 100, comma separated (e.g. 10,20); got {text!r}")
     return rows
-
-
-def cli(argv=None) -> int:
-    """``python -m softbody.bench [--sizes ...] [--peers] [--json FILE] [--plot FILE] [--arch ...]``: the cloth
-    bench with ``softbody bench``'s options and ``--peers`` (warp and Newton, where installed)."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="python -m softbody.bench", description=cli.__doc__.split(":", 1)[1].strip())
-    ap.add_argument("--sizes", default="32,64,128,256", help="cloth dims, comma separated (default 32,64,128,256)")
-    ap.add_argument("--peers", action="store_true", help="also time warp and Newton on the same cloth, where installed")
-    ap.add_argument("--json", metavar="FILE", help="write the rows as JSON")
-    ap.add_argument("--plot", metavar="FILE", help="draw ms/frame against node count (PNG)")
-    ap.add_argument("--arch", choices=("cpu", "cuda", "vulkan"), default="cpu", help="Taichi back end (default cpu)")
-    args = ap.parse_args(argv)
-    try:
-        sizes = parse_sizes(args.sizes)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return main(sizes, args.json, args.plot, arch=args.arch, peers=args.peers)
-
-
-if __name__ == "__main__":
-    sys.exit(cli())

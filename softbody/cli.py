@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--duration", type=float, default=1.0, metavar="SECONDS",
                    help="with --rigid: simulated seconds per scene (default 1)")
     b.add_argument("--no-peers", action="store_true", help="with --rigid: leave out pybullet even when installed")
+    b.add_argument("--peers", action="store_true",
+                   help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
+                        "installed (pip install 'softbody[peers]'), and print the ratios")
 
     va = sub.add_parser("validate", help="run the oracle cases of docs/validation.md for every integrator, with charts")
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
@@ -129,7 +132,7 @@ def _bench(args) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    return bench_main(sizes, args.json, args.plot, arch=args.arch)
+    return bench_main(sizes, args.json, args.plot, arch=args.arch, peers=args.peers)
 
 
 def _bench_rigid(args) -> int:

@@ -63,11 +63,11 @@ def test_bench_mismatch_is_one_line_naming_the_variant():
 
 
 def test_bench_peers_where_installed(tmp_path):
-    """``python -m softbody.bench --peers``: warp and Newton on the same cloth, checked like the others;
+    """``softbody bench --peers``: warp and Newton on the same cloth, checked like the others;
     a peer that is not installed is said and skipped, never given a figure."""
     from softbody.bench import have_peer
 
-    r = subprocess.run([sys.executable, "-m", "softbody.bench", "--sizes", "8", "--peers", "--json", "b.json"],
+    r = subprocess.run([sys.executable, "-m", "softbody", "bench", "--sizes", "8", "--peers", "--json", "b.json"],
                        capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     rows = {row["variant"]: row for row in json.loads((tmp_path / "b.json").read_text())}
