@@ -63,6 +63,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
                         "installed (pip install 'softbody[peers]'), and print the ratios")
 
+    c = sub.add_parser("converge", help="run a scene at settings of one key (resolution, nodes, dt) and find the "
+                                         "coarsest within a tolerance of the finest (docs/materials.md)")
+    c.add_argument("scene", help="scene file (.toml)")
+    c.add_argument("--vary", required=True, metavar="KEY=V1,V2,...",
+                   help="the key and its values, coarsest first, the reference last, e.g. body.rope.nodes=5,9,17,33")
+    c.add_argument("--metric", action="append", default=[], metavar="NAME=TEXT",
+                   help="a sweep metric to compare (repeatable), e.g. tip=probe.tip.y.final (docs/sweeps.md)")
+    c.add_argument("--tolerance", type=float, required=True, help="largest acceptable RMS error, in the metrics' units")
+    c.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a scene key in every run (repeatable)")
+    c.add_argument("--out", help="output folder (default out/<scene>_converge)")
+    c.add_argument("--workers", type=int, help="run processes at a time (default: the number of cores)")
+
     va = sub.add_parser("validate", help="run the oracle cases of docs/validation.md for every integrator, with charts")
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
     va.add_argument("--quick", action="store_true", help="fewer dt values (what the tests run)")
@@ -99,7 +112,8 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
-    return {"run": _run, "render": _render, "info": _info, "validate": _validate, "bench": _bench, "sweep": _sweep}[args.command](args)
+    return {"run": _run, "render": _render, "info": _info, "validate": _validate, "bench": _bench, "sweep": _sweep,
+            "converge": _converge}[args.command](args)
 
 
 def _sweep(args) -> int:
@@ -256,6 +270,26 @@ def render_report(s: dict) -> str:
     if not png_dir.is_dir():
         return ""
     return f"rendered: pictures {png_dir / (stem + '_*.png')}, movie {movie}"
+
+
+def _converge(args) -> int:
+    from .sweeps.converge import converge, report
+    from .sweeps.spec import SweepError
+
+    try:
+        metrics = {}
+        for item in args.metric:
+            name, sep, text = item.partition("=")
+            if not sep or not name or not text:
+                raise SweepError(f"--metric {item!r}: expected NAME=TEXT, e.g. tip=probe.tip.y.final")
+            metrics[name] = text
+        result = converge(args.scene, args.vary, metrics, args.tolerance, out=args.out, overrides=args.overrides,
+                          workers=args.workers, progress=True)
+    except SweepError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(report(result, args.vary.partition("=")[0]))
+    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -192,9 +192,11 @@ class Model:
         names = [b.name for b in bodies]
         for k, p in enumerate(scene.probe):
             size = bodies[names.index(p.body)].n_nodes
-            if p.node >= size:
-                raise scene.error(f"probe[{k}].node", f"node {p.node} out of range 0..{size - 1} of body {p.body!r}")
-        probe_node = np.array([offset[names.index(p.body)] + bodies[names.index(p.body)].node(p.node)
+            if not -size <= p.node < size:
+                raise scene.error(f"probe[{k}].node", f"node {p.node} out of range 0..{size - 1} (or -{size}..-1 from "
+                                  f"the end) of body {p.body!r}")
+        probe_node = np.array([offset[names.index(p.body)] + bodies[names.index(p.body)].node(p.node % len(
+            bodies[names.index(p.body)].node_x))
                                for p in scene.probe], dtype=np.int64)
         node_x = cat("node_x")
         rigid_bodies = build_rigids(scene)

@@ -13,8 +13,9 @@ class Progress:
     any task's bar (used by the renderer); calling the object reports a simulation's.
     """
 
-    def __init__(self, stream=sys.stderr, after: float = 1.0):
-        self.stream, self.after = stream, after
+    def __init__(self, stream=None, after: float = 1.0):
+        # sys.stderr as it is now, not as it was at import (a test harness swaps it per test)
+        self.stream, self.after = (stream if stream is not None else sys.stderr), after
         self.start = time.perf_counter()
         self.last = 0.0
         self.shown = False

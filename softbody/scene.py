@@ -420,7 +420,8 @@ class ImpulseSpec(_Strict):
 class ProbeSpec(_Strict):
     name: Optional[str] = None
     body: str
-    node: int = Field(ge=0)
+    #: the node's index in the body; negative counts from the end (-1: the last node, at any resolution)
+    node: int
 
 
 class SceneSpec(_Strict):

@@ -37,7 +37,7 @@ def task_for(spec: SweepSpec, run: Run, out: Path) -> dict:
     """The JSON-ready description of one run that :func:`execute` and the child process read."""
     task = {"run": run.id, "params": run.params, "scene": str(spec.scene), "overrides": spec.fixed + run.overrides(),
             "out": str((out / "runs" / run.id).resolve()), "metrics": spec.metrics,
-            "sys_path": [str(spec.path.parent.resolve())]}
+            "sys_path": [str(spec.path.parent.resolve())] + ([str(spec.scene.parent)] if spec.scenes is None else [])}
     if spec.scenes is not None:  # a sweep of a Python function: the scene itself, no file or overrides
         task.update(scene=None, overrides=[], scene_data=spec.scenes[run.id])
     return task

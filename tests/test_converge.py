@@ -1,0 +1,65 @@
+"""softbody converge: a scene at a series of resolutions, each measured against the finest."""
+import pytest
+from conftest import ROOT  # noqa: F401  (the tests' conftest, for the guard)
+
+from softbody.cli import main
+from softbody.sweeps.converge import converge, parse_vary, spacing
+from softbody.sweeps.spec import SweepError
+
+HANG = """[simulation]
+duration = 3.0
+integrator = "implicit_euler"
+dt = 0.01
+precision = "f64"
+
+[[body]]
+name = "rope"
+type = "rope"
+start = [0.0, 0.0, 0.0]
+end = [0.0, -1.0, 0.0]
+nodes = 9
+pin = "start"
+{springs}
+
+[[probe]]
+name = "tip"
+body = "rope"
+node = -1
+"""
+MATERIAL = "material = { linear_density = 0.1, axial_stiffness = 50.0, damping_time = 0.05 }"
+RAW = "mass = 0.1\nstiffness = 200.0\ndamping = 2.0"
+
+
+def study(tmp_path, springs, name):
+    scene = tmp_path / f"{name}.toml"
+    scene.write_text(HANG.format(springs=springs))
+    return converge(scene, "body.rope.nodes=3,5,9,17", {"tip": "probe.tip.y.final"}, 1e-4, out=tmp_path / name,
+                    workers=2)
+
+
+def test_a_material_rope_is_converged_at_the_coarsest_resolution_and_raw_springs_are_not(tmp_path):
+    material = study(tmp_path, MATERIAL, "material")
+    assert list(material.table["status"]) == ["ok"] * 4
+    assert material.table["error"].max() < 1e-9  # the static stretch is exact at any node count
+    assert material.best["body.rope.nodes"] == 3 and material.chart.exists()
+    raw = study(tmp_path, RAW, "raw")
+    assert raw.best is None  # equal per-spring k: a different rope at every node count
+    errors = list(raw.table["error"])
+    # the drop grows as k h (EA) falls: it never settles to one value, however fine
+    assert errors[0] > errors[1] > errors[2] > 1e-3 and errors[3] == 0.0
+
+
+def test_vary_and_spacing_parse():
+    assert parse_vary("body.sheet.resolution=[9,9],[17,17]") == ("body.sheet.resolution", [[9, 9], [17, 17]])
+    assert spacing("simulation.dt", 1e-3) == 1e-3 and spacing("body.r.nodes", 11) == 0.1
+    with pytest.raises(SweepError, match="at least two values"):
+        parse_vary("body.r.nodes=5")
+
+
+def test_bad_vary_is_one_line_and_exit_2(tmp_path, capsys):
+    scene = tmp_path / "s.toml"
+    scene.write_text(HANG.format(springs=MATERIAL))
+    rc = main(["converge", str(scene), "--vary", "body.rope.nodes", "--metric", "tip=probe.tip.y.final",
+               "--tolerance", "1e-3", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "expected KEY=V1,V2" in err[0]
