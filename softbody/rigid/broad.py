@@ -10,7 +10,9 @@ dynamic body.  Every step the kernel
    half space for a plane;
 3. runs the narrow phase (:mod:`.narrow`) on the pairs that pass and appends their contacts to
    the world's contact fields (``c_ab``, ``c_in``) with a counter, in pair order and, within a
-   pair, in the narrow phase's point order.
+   pair, in the narrow phase's point order; ``c_key`` gets each point's identity (pair index,
+   narrow-phase feature id), so the keys come sorted by pair (what the warm start's search of
+   last step's contacts relies on).
 
 The loop is serialized, so the contact list (and so the whole step) repeats bit for bit; it is
 an all-pairs loop with a bounding-sphere test, cheap next to the solve up to a few hundred bodies.
@@ -37,7 +39,7 @@ def make_generate(wd, f, kind_pairs):
                                                                  wd.col_v, wd.col_w, wd.col_radius)
     col_c, col_R = wd.col_c, wd.col_R
     pr_a, pr_b, pr_e, pr_mu = wd.pr_a, wd.pr_b, wd.pr_e, wd.pr_mu
-    c_ab, c_in, n_contacts = wd.c_ab, wd.c_in, wd.n_contacts
+    c_ab, c_key, c_in, n_contacts = wd.c_ab, wd.c_key, wd.c_in, wd.n_contacts
 
     @ti.func
     def rotation_vector(r):
@@ -83,10 +85,11 @@ def make_generate(wd, f, kind_pairs):
                 else:
                     near = (xb - ca).norm() < rad_a + rad_b + margin
                 if near:
-                    cnt, P, N, D = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
+                    cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
                     for m in range(cnt):
                         if n < cap:
                             c_ab[n] = ti.Vector([a, b])
+                            c_key[n] = ti.Vector([k, F[m]])
                             p = ti.Vector([P[m, 0], P[m, 1], P[m, 2]], dt=f)
                             vs = ti.Vector.zero(f, 3)
                             if a < 0:  # a collider's surface velocity at the point

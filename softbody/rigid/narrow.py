@@ -1,9 +1,11 @@
 """Contact generation in Taichi: the pair tests of :mod:`.contacts` as ti.funcs.
 
-:func:`make_narrow` returns ``collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin) -> (count, P, N, D)``:
+:func:`make_narrow` returns ``collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin) -> (count, P, N, D, F)``:
 the contacts of shape a (kind ``ka``, parameters ``pa`` (4), centre ``ca``, rotation ``Ra``) and
 shape b, at most :data:`MAX_POINTS`, as rows of ``P`` (points, 4 x 3), ``N`` (normals, 4 x 3)
-and entries of ``D`` (depths, 4).  The conventions and choices are those of
+and entries of ``D`` (depths, 4) and ``F`` (feature ids, 4 i32: which corner, end or clipped
+point of the pair it is, the same from step to step while the pair touches alike; see
+:data:`FEATURE_EDGE`).  The conventions and choices are those of
 :func:`.contacts.collide`, which stays the NumPy reference: normals from a to b, depth > 0 for
 overlap, points midway between the surfaces, contacts kept down to depth -margin, the same
 preference of face over edge axes (``EDGE_REL``, ``EDGE_ABS``) in box-box, the same clipping and
@@ -28,6 +30,15 @@ ALL_PAIRS = frozenset({(PLANE, SPHERE), (PLANE, BOX), (PLANE, CAPSULE), (SPHERE,
                        (SPHERE, CAPSULE), (BOX, BOX), (BOX, CAPSULE), (CAPSULE, CAPSULE)})
 #: clipped polygon buffer: 4 corners, one more vertex at most per side plane
 _POLY = 8
+#: feature ids (what names a contact point within its pair from step to step, for warm starting):
+#: 0 for the single point of sphere, capsule-capsule and sphere-capsule pairs; the corner (0-7) for
+#: plane-box; the end (0, 1) for plane-capsule; the end or axis point (0, 1, 2) for box-capsule.
+#: Box-box face clipping: bits 0-7 the lines the point lies on (0-3 the incident face's edges, 4-7
+#: the reference face's side planes; an unclipped incident corner is two edges), then the incident
+#: face (FEATURE_INC, 2 axis + (1 if it faces +axis)), the reference face (FEATURE_REF, 2 axis +
+#: (1 if the normal is -axis)) and FEATURE_B when the reference face is b's; an edge-edge point is
+#: FEATURE_EDGE | (3 i + j) for edge axis i of a and j of b.
+FEATURE_SIDE, FEATURE_INC, FEATURE_REF, FEATURE_B, FEATURE_EDGE = 1 << 4, 8, 11, 1 << 14, 1 << 15
 
 
 def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
@@ -134,34 +145,47 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                 - hb.dot(ti.abs(Rb.transpose() @ L)))
 
     @ti.func
-    def clip(poly, cnt, normal, offset):
-        """Sutherland-Hodgman: the part of polygon (poly, cnt) with normal . x <= offset."""
+    def clip(poly, tags, cnt, normal, offset, side):
+        """Sutherland-Hodgman: the part of polygon (poly, cnt) with normal . x <= offset.
+
+        ``tags`` name the lines each vertex lies on (bits 0-3: the incident face's edges, bits
+        4-7: the side planes): a vertex made on side plane ``side`` lies on the lines its edge's
+        two ends share and on that plane (:data:`FEATURE_SIDE`)."""
         out = ti.Matrix.zero(f, _POLY, 3)
+        otags = ti.Vector.zero(ti.i32, _POLY)
         m = 0
         for i in range(cnt):
             s = row(poly, i)
             e = row(poly, (i + 1) % cnt)
+            ts, te = tags[i], tags[(i + 1) % cnt]
             ds, de = normal.dot(s) - offset, normal.dot(e) - offset
             if ds <= 0 and m < _POLY:
                 out = set_row(out, m, s)
+                otags[m] = ts
                 m += 1
             if ((ds < 0 and 0 < de) or (de < 0 and 0 < ds)) and m < _POLY:
                 out = set_row(out, m, s + (e - s) * (ds / (ds - de)))
+                otags[m] = (ts & te) | (FEATURE_SIDE << side)
                 m += 1
-        return out, m
+        return out, otags, m
 
     @ti.func
     def face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin):
         """Contacts of box (hi, ci, Ri) against face ``axis`` of box (hr, cr, Rr), normals from ref to inc."""
         na = column(Rr, axis)
         n = na
+        ref_face = 2 * axis
         if na.dot(ci - cr) < 0:
             n = -na
+            ref_face += 1
         dots = Ri.transpose() @ n
         j = 0
         for k in ti.static(range(1, 3)):
             if ti.abs(dots[k]) > ti.abs(dots[j]):
                 j = k
+        inc_face = 2 * j
+        if dots[j] > 0:
+            inc_face += 1
         centre = ci - sgn(dots[j]) * hi[j] * column(Ri, j)
         k = 0 if j != 0 else 1
         l = 2 if j != 2 else 1
@@ -171,6 +195,10 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         poly = set_row(poly, 1, centre - u + w)
         poly = set_row(poly, 2, centre - u - w)
         poly = set_row(poly, 3, centre + u - w)
+        tags = ti.Vector([0b1001, 0b0011, 0b0110, 0b1100], dt=ti.i32)  # vertex i ends edges i - 1 and i
+        ptags = ti.Vector.zero(ti.i32, _POLY)
+        for i in ti.static(range(4)):
+            ptags[i] = tags[i]
         cnt = 4
         m0 = 0 if axis != 0 else 1  # the side planes: the other two axes in turn, + then - (as the reference)
         m1 = 2 if axis != 2 else 1
@@ -180,11 +208,12 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                 normal = column(Rr, m)
                 if side % 2 == 1:
                     normal = -normal
-                poly, cnt = clip(poly, cnt, normal, normal.dot(cr) + hr[m])
+                poly, ptags, cnt = clip(poly, ptags, cnt, normal, normal.dot(cr) + hr[m], side)
         face = n.dot(cr) + hr[axis]
         # the clipped points within the margin (at most 8), then the reduction to 4
         Q = ti.Matrix.zero(f, _POLY, 3)
         dq = ti.Vector.zero(f, _POLY)
+        tq = ti.Vector.zero(ti.i32, _POLY)
         nq = 0
         for i in range(cnt):
             p = row(poly, i)
@@ -192,6 +221,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
             if dep > -margin:
                 Q = set_row(Q, nq, p)
                 dq[nq] = dep
+                tq[nq] = ptags[i]
                 nq += 1
         keep = ti.Vector.zero(ti.i32, _POLY)
         if nq <= MAX_POINTS:
@@ -229,14 +259,17 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         P = ti.Matrix.zero(f, MAX_POINTS, 3)
         N = ti.Matrix.zero(f, MAX_POINTS, 3)
         D = ti.Vector.zero(f, MAX_POINTS)
+        F = ti.Vector.zero(ti.i32, MAX_POINTS)
+        faces = (inc_face << FEATURE_INC) | (ref_face << FEATURE_REF)
         out = 0
         for i in range(nq):
             if keep[i] and out < MAX_POINTS:
                 P = set_row(P, out, row(Q, i) + 0.5 * dq[i] * n)
                 N = set_row(N, out, n)
                 D[out] = dq[i]
+                F[out] = tq[i] | faces
                 out += 1
-        return out, P, N, D
+        return out, P, N, D, F
 
     @ti.func
     def edge_contact(ca, Ra, ha, cb, Rb, hb, sep, i, j, L0):
@@ -275,6 +308,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         P = ti.Matrix.zero(f, MAX_POINTS, 3)
         N = ti.Matrix.zero(f, MAX_POINTS, 3)
         D = ti.Vector.zero(f, MAX_POINTS)
+        F = ti.Vector.zero(ti.i32, MAX_POINTS)
         if face_best <= margin:
             apart = False
             has_edge = False
@@ -301,16 +335,19 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                     P = set_row(P, 0, p)
                     N = set_row(N, 0, n)
                     D[0] = dep
+                    F[0] = FEATURE_EDGE | (3 * e_i + e_j)
                     cnt = 1
                 else:  # a face of b when it separates more, else a face of a (one inlined copy of the clipping)
                     use_b = sb > sa + EDGE_ABS
                     hr, cr, Rr, hi, ci, Ri, axis = ha, ca, Ra, hb, cb, Rb, ia
                     if use_b:
                         hr, cr, Rr, hi, ci, Ri, axis = hb, cb, Rb, ha, ca, Ra, ib
-                    cnt, P, N, D = face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin)
+                    cnt, P, N, D, F = face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin)
                     if use_b:
                         N = -N
-        return cnt, P, N, D
+                        for k in ti.static(range(MAX_POINTS)):
+                            F[k] = F[k] | FEATURE_B
+        return cnt, P, N, D, F
 
     @ti.func
     def collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin):
@@ -324,6 +361,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         P = ti.Matrix.zero(f, MAX_POINTS, 3)
         N = ti.Matrix.zero(f, MAX_POINTS, 3)
         D = ti.Vector.zero(f, MAX_POINTS)
+        F = ti.Vector.zero(ti.i32, MAX_POINTS)  # feature ids: 0 unless set below
         if ti.static((PLANE, SPHERE) in pairs):
             if k0 == PLANE and k1 == SPHERE:
                 n = column(R0, 1)
@@ -356,6 +394,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                         P = set_row(P, cnt, row(corners, best) + 0.5 * dc[best] * n)
                         N = set_row(N, cnt, n)
                         D[cnt] = dc[best]
+                        F[cnt] = best  # the corner
                         cnt += 1
         if ti.static((PLANE, CAPSULE) in pairs):
             if k0 == PLANE and k1 == CAPSULE:
@@ -368,6 +407,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                     P = set_row(P, k, s - n * (r - 0.5 * depth))
                     N = set_row(N, k, n)
                     D[k] = depth
+                    F[k] = k  # the end
                 cnt = 2
         if ti.static((SPHERE, SPHERE) in pairs):
             if k0 == SPHERE and k1 == SPHERE:
@@ -393,7 +433,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                 cnt = 1
         if ti.static((BOX, BOX) in pairs):
             if k0 == BOX and k1 == BOX:
-                cnt, P, N, D = box_box(p0, c0, R0, p1, c1, R1, margin)
+                cnt, P, N, D, F = box_box(p0, c0, R0, p1, c1, R1, margin)
         if ti.static((BOX, CAPSULE) in pairs):
             if k0 == BOX and k1 == CAPSULE:
                 s0, s1 = segment(p1, c1, R1)
@@ -415,6 +455,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                         P = set_row(P, cnt, p)
                         N = set_row(N, cnt, -n)
                         D[cnt] = depth
+                        F[cnt] = k  # end 0, end 1, the axis point
                         cnt += 1
         if ti.static((CAPSULE, CAPSULE) in pairs):
             if k0 == CAPSULE and k1 == CAPSULE:
@@ -431,6 +472,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         Po = ti.Matrix.zero(f, MAX_POINTS, 3)
         No = ti.Matrix.zero(f, MAX_POINTS, 3)
         Do = ti.Vector.zero(f, MAX_POINTS)
+        Fo = ti.Vector.zero(ti.i32, MAX_POINTS)
         for k in range(cnt):
             if D[k] > -margin:
                 Po = set_row(Po, out, row(P, k))
@@ -439,8 +481,9 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                     nk = -nk
                 No = set_row(No, out, nk)
                 Do[out] = D[k]
+                Fo[out] = F[k]
                 out += 1
-        return out, Po, No, Do
+        return out, Po, No, Do, Fo
 
     return SimpleNamespace(collide=collide, column=column, row=row, V3=V3)
 
@@ -461,7 +504,7 @@ def batch_kernel(f, pairs=ALL_PAIRS):
             c = [ti.Vector([centres[r, s, 0], centres[r, s, 1], centres[r, s, 2]], dt=f) for s in ti.static(range(2))]
             R = [ti.Matrix([[rotations[r, s, i, j] for j in ti.static(range(3))] for i in ti.static(range(3))], dt=f)
                  for s in ti.static(range(2))]
-            cnt, P, N, D = collide(kinds[r, 0], p[0], c[0], R[0], kinds[r, 1], p[1], c[1], R[1], margins[r])
+            cnt, P, N, D, _F = collide(kinds[r, 0], p[0], c[0], R[0], kinds[r, 1], p[1], c[1], R[1], margins[r])
             counts[r] = cnt
             for k in ti.static(range(MAX_POINTS)):
                 depths[r, k] = D[k]

@@ -36,10 +36,15 @@ from ..runtime import np_real, real
 from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide, max_contacts
+from .narrow import MAX_POINTS
 
-#: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY)
-BETA, SLOP, THRESHOLD, GRAVITY = 0, 1, 2, 3
-N_SETTINGS = 6
+#: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY),
+#: warm-start factor
+BETA, SLOP, THRESHOLD, GRAVITY, WARM = 0, 1, 2, 3, 6
+N_SETTINGS = 7
+#: the factor on last step's impulses that start a persisting contact's solve (0: every step starts from
+#: zero); read when a world is made (a module setting, for measurements and tests: not a scene key)
+WARM_START = 1.0
 #: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution, friction, surface velocity (3)
 C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 CONTACT_COLUMNS = 12
@@ -131,6 +136,11 @@ class RigidWorld:
         self.c_ra, self.c_rb, self.c_t1, self.c_t2 = (vec(cap) for _ in range(4))
         self.c_mass = vec(cap)  # effective masses: normal, t1, t2
         self.c_lam = vec(cap)  # accumulated impulses: normal, t1, t2
+        self.c_key = vec(cap, 2, ti.i32)  # identity: (pair index, narrow-phase feature id), written by broad
+        #: last step's contacts for the warm start: keys (sorted by pair, as generated), impulses
+        #: (normal, then the friction impulse as a world vector) and their number
+        self.o_key, self.o_lam = vec(cap, 2, ti.i32), vec(cap, 4)
+        self.n_old = ti.field(ti.i32, shape=())
         self.c_target, self.c_ptarget, self.c_plam = (ti.field(f, shape=cap) for _ in range(3))
         self.j_kind, self.j_idx = vec(nj, 2, ti.i32), vec(nj, 2, ti.i32)
         self.j_pa, self.j_pb, self.j_ra, self.j_rb, self.j_n = (vec(nj) for _ in range(5))
@@ -164,10 +174,12 @@ class RigidWorld:
         settings[BETA], settings[SLOP] = self.cfg.beta, self.cfg.slop
         settings[THRESHOLD] = self.cfg.restitution_threshold
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
+        settings[WARM] = WARM_START
         up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
         up += list(zip(self._state_fields(), self._initial_state()))
         fill(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
+        self._fill_warm = None  # and one of last step's contacts (o_key, o_lam, n_old)
         self._contact_fields()
         #: the state after the last step (read without a download): see STATE_COLUMNS
         self.snapshot = np.zeros((nb, STATE_COLUMNS), dtype=fr)
@@ -240,6 +252,7 @@ class RigidWorld:
         if self._fill_state is None:
             self._fill_state = Filler(self._state_fields())
         self._fill_state(arrays)
+        self.n_old[None] = 0  # a new state: no contact carries its impulses over
         self._after_state()
 
     def _after_state(self) -> None:
@@ -266,18 +279,27 @@ class RigidWorld:
     def carried_arrays(self) -> Dict[str, np.ndarray]:
         """What carries from one step to the next, for checkpoints (run precision), keyed ``rigid/<name>``.
 
-        Pose and velocities (x, q, v, w) and the contact counters of :meth:`stats`.  Nothing else
-        carries: R and I_w follow from q, and every step starts the accumulated impulses
-        (contacts, joints, pseudo velocities) from zero and regenerates its contacts from the pose.
+        Pose and velocities (x, q, v, w), the contact counters of :meth:`stats`, and last step's
+        contacts that warm-start the next (``warm_key``: pair, feature id; ``warm_lam``: normal
+        impulse and friction impulse as a world vector; ``warm_count``: how many rows hold one).
+        Nothing else carries: R and I_w follow from q, joints and pseudo velocities start from
+        zero every step, and the contacts are regenerated from the pose.
         """
         arrays = {f"rigid/{name}": getattr(self, name).to_numpy() for name in ("x", "q", "v", "w")}
         arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max], dtype=np.int64)
+        arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
+        arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
         return arrays
 
     def load_carried(self, arrays: Dict[str, np.ndarray]) -> None:
-        """Restore :meth:`carried_arrays`; the next :meth:`advance` continues bit for bit."""
+        """Restore :meth:`carried_arrays`; the next :meth:`advance` continues bit for bit (a checkpoint
+        written before warm starting has no ``rigid/warm_*``: its next step starts cold)."""
         self._set_state([arrays[f"rigid/{name}"] for name in ("x", "q", "v", "w")])
         self.steps, self.contacts_total, self.contacts_max = (int(c) for c in arrays["rigid/counters"])
+        if "rigid/warm_count" in arrays:
+            if self._fill_warm is None:
+                self._fill_warm = Filler([self.o_key, self.o_lam, self.n_old])
+            self._fill_warm([arrays["rigid/warm_key"], arrays["rigid/warm_lam"], arrays["rigid/warm_count"]])
 
     # ------------------------------------------------------------------ kernels
     def _build(self):
@@ -314,7 +336,7 @@ class RigidWorld:
         if nc or nj:
             self._solve(nc, slot, h)
             self._correct(nc, slot, h)
-        self._finish(h, self.snapshot)
+        self._finish(nc, h, self.snapshot)
 
     # ------------------------------------------------------------------ stepping
     def state(self):
@@ -651,8 +673,10 @@ def _begin_kernel(kit: _Kit):
     settings, x, v, w, vp, wp, Iw, inv_m = wd.settings, wd.x, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
     c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
     c_mass, c_lam, c_target, c_ptarget, c_plam = wd.c_mass, wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
+    c_key, o_key, o_lam, n_old = wd.c_key, wd.o_key, wd.o_lam, wd.n_old
     node_force, node_torque = wd.node_force, wd.node_torque
     orient, term, vel, perpendicular = kit.body.orient, kit.body.term, kit.body.vel, kit.body.perpendicular
+    push = kit.body.push
 
     @ti.kernel
     def begin(nc: ti.i32, slot: ti.i32, h: f):
@@ -712,6 +736,39 @@ def _begin_kernel(kit: _Kit):
                 c_lam[c] = ti.Vector.zero(f, 3)
                 c_plam[c] = 0.0
                 c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
+            # 3. warm start (after every target is set from the velocities before it): a contact that
+            # was there last step, the same (pair, feature), starts from its impulses, scaled by
+            # settings[WARM], the friction one turned into this step's tangents and clamped
+            if settings[WARM] > 0:
+                n_o = n_old[None]
+                for c in range(nc):
+                    key = c_key[c]
+                    lo, hi = 0, n_o
+                    while lo < hi:  # the first old contact of the pair (old keys are sorted by pair)
+                        mid = (lo + hi) // 2
+                        if o_key[mid][0] < key[0]:
+                            lo = mid + 1
+                        else:
+                            hi = mid
+                    found = -1
+                    for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
+                        if found < 0 and o_key[i][0] == key[0] and o_key[i][1] == key[1]:
+                            found = i
+                    if found >= 0:
+                        a, b = c_ab[c][0], c_ab[c][1]
+                        d = c_in[c]
+                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+                        old = o_lam[found]
+                        t1, t2 = c_t1[c], c_t2[c]
+                        ln = settings[WARM] * ti.max(old[0], 0.0)
+                        Pt = settings[WARM] * ti.Vector([old[1], old[2], old[3]], dt=f)
+                        limit = d[C_FRICTION] * ln
+                        l1 = ti.min(ti.max(Pt.dot(t1), -limit), limit)
+                        l2 = ti.min(ti.max(Pt.dot(t2), -limit), limit)
+                        c_lam[c] = ti.Vector([ln, l1, l2], dt=f)
+                        P = ln * n + l1 * t1 + l2 * t2
+                        push(b, c_rb[c], P)
+                        push(a, c_ra[c], -P)
 
     return begin
 
@@ -814,15 +871,23 @@ def _correct_kernel(kit: _Kit):
 
 
 def _finish_kernel(kit: _Kit, export):
-    """Kernel ``finish(h, out)``: integrate the pose, carry the angular momentum round, export the state."""
+    """Kernel ``finish(nc, h, out)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
+    start, integrate the pose, carry the angular momentum round, export the state."""
     f, nb, wd = kit.f, kit.nb, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
+    c_key, c_lam, c_t1, c_t2, o_key, o_lam, n_old = wd.c_key, wd.c_lam, wd.c_t1, wd.c_t2, wd.o_key, wd.o_lam, wd.n_old
     orient = kit.body.orient
 
     @ti.kernel
-    def finish(h: f, out: ti.types.ndarray()):
+    def finish(nc: ti.i32, h: f, out: ti.types.ndarray()):
         ti.loop_config(serialize=True)
         for _ in range(1):
+            for c in range(nc):
+                lam = c_lam[c]
+                Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
+                o_key[c] = c_key[c]
+                o_lam[c] = ti.Vector([lam[0], Pt[0], Pt[1], Pt[2]], dt=f)
+            n_old[None] = nc
             for b in range(nb):
                 if inv_m[b] > 0:
                     x[b] += h * (v[b] + vp[b])
