@@ -768,8 +768,14 @@ def parse_sizes(text: str) -> List[int]:
 #: restitution, the gap between neighbours in a row (Box2D's 0.125 of an edge) and dt
 PYRAMID_EDGE, PYRAMID_MASS, PYRAMID_FRICTION, PYRAMID_RESTITUTION = 0.5, 1.0, 0.6, 0.0
 PYRAMID_GAP, PYRAMID_DT = 0.125 * PYRAMID_EDGE, 1.0 / 240
-#: the snooker scene, read from the checkout (examples/ is not package data)
-SNOOKER_SCENE = Path(__file__).resolve().parent.parent / "examples" / "snooker_break.toml"
+def _snooker_scene() -> Path:
+    """The snooker scene: ``examples/snooker_break.toml`` below the working folder, else beside the
+    package in a checkout (examples/ is not package data); a path that may not exist."""
+    here = Path("examples") / "snooker_break.toml"
+    return here if here.is_file() else Path(__file__).resolve().parent.parent / "examples" / "snooker_break.toml"
+
+
+SNOOKER_SCENE = _snooker_scene()
 
 
 @dataclass
