@@ -300,6 +300,64 @@ def test_contact_overflow_stops_with_a_clear_error(monkeypatch):
     monkeypatch.setattr(world, "CONTACTS_PER_BODY", 0)
     data = scene([box("base", [0, 0, 0], [0.5, 0.5, 0.5], fixed=True), box("top", [0, 0.999, 0], [0.5, 0.5, 0.5])],
                  0.01, 1e-3, gravity=(0, -G, 0))
-    sim = Simulation(parse_scene(data))
     with pytest.raises(RuntimeError, match=r"4 contacts .* exceed the capacity of 1"):
-        sim.run()
+        Simulation(parse_scene(data)).run()  # set-up's compiling step finds them already
+
+
+# ----------------------------------------------------------------------------- warm starting (issue 14 item 2)
+
+def test_resting_box_warm_start_converges_to_its_weight():
+    """A box on the floor: its four corner contacts persist and start each step from the last step's impulses,
+    so their sum settles at m g dt (to round-off) and the box stays put."""
+    from softbody.simulation import Simulation
+
+    m, dt = 2.0, 1 / 240
+    sim = Simulation(parse_scene(scene([box("box", [0, 0.25, 0], [0.4, 0.25, 0.3], m=m, mu=0.6)], 4.0, dt,
+                                       gravity=(0, -G, 0), collider=[{"shape": "plane"}])))
+    rigid = sim.rigid
+    x0 = rigid.state()[0][0].copy()
+    sums = []
+    for _ in range(4):
+        sim.step(240)
+        n = int(rigid.n_old[None])
+        keys, lam = rigid.o_key.to_numpy()[:n], rigid.o_lam.to_numpy()[:n]
+        assert n == 4 and len({tuple(k) for k in keys}) == 4  # the four bottom corners, one identity each
+        sums.append(lam[:, 0].sum())
+    np.testing.assert_allclose(sums, m * G * dt, rtol=1e-6)
+    assert np.abs(lam[:, 1:].sum(axis=0)).max() < 1e-9  # no net friction on a level floor
+    assert np.linalg.norm(rigid.state()[0][0] - x0) < 1e-3
+
+
+def _tower_drift(n, duration):
+    """max over the boxes of a tower of ``n`` 0.5 m boxes (1 kg, mu 0.6, dt 1/240 s) of |x(end) - x(0)|."""
+    rigid = [box(f"b{k}", [0, 0.25 + 0.5 * k, 0], [0.25, 0.25, 0.25], mu=0.6) for k in range(n)]
+    res = simulate(scene(rigid, duration, 1 / 240, gravity=(0, -G, 0), collider=[{"shape": "plane"}]))
+    return max(float(np.linalg.norm(columns(r)[1][-1] - columns(r)[1][0])) for r in res.rigids.values())
+
+
+def test_warm_start_holds_a_tower_that_creeps_without_it(monkeypatch):
+    from softbody.rigid import world
+
+    assert _tower_drift(6, 4.0) < 2e-3  # about 0.3 mm
+    monkeypatch.setattr(world, "WARM_START", 0.0)  # every step from zero: the same tower creeps apart
+    assert _tower_drift(6, 4.0) > 0.05  # about 0.36 m
+
+
+def test_contact_identities_are_unique_and_every_contact_of_a_resting_pile_carries_over():
+    from softbody.bench import pyramid_scene
+    from softbody.simulation import Simulation
+
+    sim = Simulation(pyramid_scene(3, 1.0))
+    sim.step(10)
+    rigid = sim.rigid
+    n = int(rigid.n_old[None])
+    before = rigid.o_key.to_numpy()[:n]
+    assert n > 0 and len({tuple(k) for k in before}) == n
+    assert (np.diff(before[:, 0]) >= 0).all()  # sorted by pair, as the warm start's search needs
+    for _ in range(10):
+        sim.step(1)
+        # every contact took over one of last step's: by its key, or (a point clipped on flush faces, whose
+        # lines change as the faces shift by round-off) the pair's nearest; none taken twice
+        n = int(rigid.n_old[None])
+        src = rigid.c_src.to_numpy()[:n]
+        assert (src >= 0).all() and len(set(src)) == n

@@ -13,6 +13,11 @@ A step of size h:
    - depth / h for a contact still separated by the gap -depth (it may close, not overshoot),
    - beta max(depth - slop, 0) (Baumgarte) otherwise, with ``correction = "velocity"``;
    ``[[joint]]`` distance constraints (lambda unbounded) in the same sweeps;
+   a contact that persists from the last step (the same pair and narrow-phase feature id:
+   box corner, clipped point, capsule end, ...; else the nearest left of the pair with a like
+   normal) starts from last step's impulses (warm start:
+   lambda_n >= 0, the friction impulse kept as a world vector and projected on this step's
+   tangents, |lambda_t| <= mu lambda_n), so resting stacks converge over steps instead of creeping;
 3. with ``correction = "split"`` (the default) the Baumgarte bias drives separate pseudo
    velocities that move positions only, so depth decays as (1 - beta h)^n and no energy is added;
 4. x += h (v + v_pseudo); q = exp(h (w + w_pseudo) / 2) q, normalised; w = I_w'^-1 (I_w w), so
@@ -39,12 +44,19 @@ from .contacts import collide, max_contacts
 from .narrow import MAX_POINTS
 
 #: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY),
-#: warm-start factor
-BETA, SLOP, THRESHOLD, GRAVITY, WARM = 0, 1, 2, 3, 6
-N_SETTINGS = 7
+#: warm-start factors (all impulses, then friction)
+BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T = 0, 1, 2, 3, 6, 7
+N_SETTINGS = 8
+#: the least cosine between the normals of a contact and last step's one it takes over without a key match
+MATCH_COS = 0.9
 #: the factor on last step's impulses that start a persisting contact's solve (0: every step starts from
 #: zero); read when a world is made (a module setting, for measurements and tests: not a scene key)
 WARM_START = 1.0
+#: a further factor on the carried friction impulses: below 1 so that a self-balancing pattern of
+#: friction impulses (which moves nothing, so the solve never removes it) cannot build up step after
+#: step to the friction limit and let a stack creep (a tower of 10 boxes, 30 s: 1.0 tilts it 1.5 degrees
+#: and moves it 9 mm, 0.9 keeps it within 2.4 mm; the 20-row pyramid, 10 s: 1.2 mm with 1.0, 0.7 mm with 0.9)
+WARM_FRICTION = 0.9
 #: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution, friction, surface velocity (3)
 C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 CONTACT_COLUMNS = 12
@@ -139,8 +151,11 @@ class RigidWorld:
         self.c_key = vec(cap, 2, ti.i32)  # identity: (pair index, narrow-phase feature id), written by broad
         #: last step's contacts for the warm start: keys (sorted by pair, as generated), impulses
         #: (normal, then the friction impulse as a world vector) and their number
-        self.o_key, self.o_lam = vec(cap, 2, ti.i32), vec(cap, 4)
+        #: (normal, then the friction impulse as a world vector), point and normal, and their number
+        self.o_key, self.o_lam, self.o_geo = vec(cap, 2, ti.i32), vec(cap, 4), vec(cap, 6)
         self.n_old = ti.field(ti.i32, shape=())
+        #: scratch of the warm start: the old contact a new one takes over (-1: none), old ones taken
+        self.c_src, self.o_used = ti.field(ti.i32, shape=cap), ti.field(ti.i32, shape=cap)
         self.c_target, self.c_ptarget, self.c_plam = (ti.field(f, shape=cap) for _ in range(3))
         self.j_kind, self.j_idx = vec(nj, 2, ti.i32), vec(nj, 2, ti.i32)
         self.j_pa, self.j_pb, self.j_ra, self.j_rb, self.j_n = (vec(nj) for _ in range(5))
@@ -174,7 +189,7 @@ class RigidWorld:
         settings[BETA], settings[SLOP] = self.cfg.beta, self.cfg.slop
         settings[THRESHOLD] = self.cfg.restitution_threshold
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
-        settings[WARM] = WARM_START
+        settings[WARM], settings[WARM_T] = WARM_START, WARM_FRICTION
         up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
         up += list(zip(self._state_fields(), self._initial_state()))
         fill(up)
@@ -281,13 +296,15 @@ class RigidWorld:
 
         Pose and velocities (x, q, v, w), the contact counters of :meth:`stats`, and last step's
         contacts that warm-start the next (``warm_key``: pair, feature id; ``warm_lam``: normal
-        impulse and friction impulse as a world vector; ``warm_count``: how many rows hold one).
+        impulse and friction impulse as a world vector; ``warm_geo``: point and normal;
+        ``warm_count``: how many rows hold one).
         Nothing else carries: R and I_w follow from q, joints and pseudo velocities start from
         zero every step, and the contacts are regenerated from the pose.
         """
         arrays = {f"rigid/{name}": getattr(self, name).to_numpy() for name in ("x", "q", "v", "w")}
         arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max], dtype=np.int64)
         arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
+        arrays["rigid/warm_geo"] = self.o_geo.to_numpy()
         arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
         return arrays
 
@@ -298,8 +315,8 @@ class RigidWorld:
         self.steps, self.contacts_total, self.contacts_max = (int(c) for c in arrays["rigid/counters"])
         if "rigid/warm_count" in arrays:
             if self._fill_warm is None:
-                self._fill_warm = Filler([self.o_key, self.o_lam, self.n_old])
-            self._fill_warm([arrays["rigid/warm_key"], arrays["rigid/warm_lam"], arrays["rigid/warm_count"]])
+                self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old])
+            self._fill_warm([arrays[f"rigid/warm_{k}"] for k in ("key", "lam", "geo", "count")])
 
     # ------------------------------------------------------------------ kernels
     def _build(self):
@@ -673,10 +690,23 @@ def _begin_kernel(kit: _Kit):
     settings, x, v, w, vp, wp, Iw, inv_m = wd.settings, wd.x, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
     c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
     c_mass, c_lam, c_target, c_ptarget, c_plam = wd.c_mass, wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
-    c_key, o_key, o_lam, n_old = wd.c_key, wd.o_key, wd.o_lam, wd.n_old
+    c_key, c_src, o_key, o_lam, o_geo, o_used = wd.c_key, wd.c_src, wd.o_key, wd.o_lam, wd.o_geo, wd.o_used
+    n_old = wd.n_old
     node_force, node_torque = wd.node_force, wd.node_torque
     orient, term, vel, perpendicular = kit.body.orient, kit.body.term, kit.body.vel, kit.body.perpendicular
     push = kit.body.push
+
+    @ti.func
+    def first_of_pair(k, n_o):
+        """The first of last step's contacts of pair k (old keys are sorted by pair), or where it would be."""
+        lo, hi = 0, n_o
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if o_key[mid][0] < k:
+                lo = mid + 1
+            else:
+                hi = mid
+        return lo
 
     @ti.kernel
     def begin(nc: ti.i32, slot: ti.i32, h: f):
@@ -737,23 +767,47 @@ def _begin_kernel(kit: _Kit):
                 c_plam[c] = 0.0
                 c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
             # 3. warm start (after every target is set from the velocities before it): a contact that
-            # was there last step, the same (pair, feature), starts from its impulses, scaled by
-            # settings[WARM], the friction one turned into this step's tangents and clamped
+            # was there last step starts from its impulses, scaled by settings[WARM], the friction one
+            # turned into this step's tangents and clamped.  It is the old contact of the same (pair,
+            # feature); failing that, the nearest one left of the pair whose normal is alike (a point
+            # clipped on flush faces, whose lines change, and whose place may jump along an edge, as the
+            # faces shift by round-off); each old one at most once
             if settings[WARM] > 0:
                 n_o = n_old[None]
+                for i in range(n_o):
+                    o_used[i] = 0
                 for c in range(nc):
                     key = c_key[c]
-                    lo, hi = 0, n_o
-                    while lo < hi:  # the first old contact of the pair (old keys are sorted by pair)
-                        mid = (lo + hi) // 2
-                        if o_key[mid][0] < key[0]:
-                            lo = mid + 1
-                        else:
-                            hi = mid
+                    lo = first_of_pair(key[0], n_o)
                     found = -1
                     for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
-                        if found < 0 and o_key[i][0] == key[0] and o_key[i][1] == key[1]:
+                        if found < 0 and o_used[i] == 0 and o_key[i][0] == key[0] and o_key[i][1] == key[1]:
                             found = i
+                    if found >= 0:
+                        o_used[found] = 1
+                    c_src[c] = found
+                for c in range(nc):
+                    if c_src[c] < 0:
+                        key = c_key[c]
+                        lo = first_of_pair(key[0], n_o)
+                        d = c_in[c]
+                        p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
+                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+                        found = -1
+                        best = ti.cast(0.0, f)
+                        for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
+                            g = o_geo[i]
+                            if o_used[i] == 0 and o_key[i][0] == key[0]:
+                                dist = (p - ti.Vector([g[0], g[1], g[2]], dt=f)).norm()
+                                alike = n.dot(ti.Vector([g[3], g[4], g[5]], dt=f)) > MATCH_COS
+                                if alike and (found < 0 or dist < best):
+                                    found = i
+                                    best = dist
+                        if found >= 0:
+                            o_used[found] = 1
+                        c_src[c] = found
+                for c in range(nc):
+                    found = c_src[c]
                     if found >= 0:
                         a, b = c_ab[c][0], c_ab[c][1]
                         d = c_in[c]
@@ -761,7 +815,7 @@ def _begin_kernel(kit: _Kit):
                         old = o_lam[found]
                         t1, t2 = c_t1[c], c_t2[c]
                         ln = settings[WARM] * ti.max(old[0], 0.0)
-                        Pt = settings[WARM] * ti.Vector([old[1], old[2], old[3]], dt=f)
+                        Pt = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
                         limit = d[C_FRICTION] * ln
                         l1 = ti.min(ti.max(Pt.dot(t1), -limit), limit)
                         l2 = ti.min(ti.max(Pt.dot(t2), -limit), limit)
@@ -875,7 +929,8 @@ def _finish_kernel(kit: _Kit, export):
     start, integrate the pose, carry the angular momentum round, export the state."""
     f, nb, wd = kit.f, kit.nb, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
-    c_key, c_lam, c_t1, c_t2, o_key, o_lam, n_old = wd.c_key, wd.c_lam, wd.c_t1, wd.c_t2, wd.o_key, wd.o_lam, wd.n_old
+    c_key, c_in, c_lam, c_t1, c_t2 = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2
+    o_key, o_lam, o_geo, n_old = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old
     orient = kit.body.orient
 
     @ti.kernel
@@ -887,6 +942,9 @@ def _finish_kernel(kit: _Kit, export):
                 Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
                 o_key[c] = c_key[c]
                 o_lam[c] = ti.Vector([lam[0], Pt[0], Pt[1], Pt[2]], dt=f)
+                d = c_in[c]
+                o_geo[c] = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2],
+                                      d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
             n_old[None] = nc
             for b in range(nb):
                 if inv_m[b] > 0:
