@@ -153,9 +153,8 @@ class Model:
     @cached_property
     def node_sim_of_user(self) -> np.ndarray:
         """(n,) int64: the simulation index of each node in the user's numbering (bodies in scene order)."""
-        return np.concatenate([np.arange(b.n_nodes) if b.order is None else b.rank for b in self.bodies]
-                              + [np.zeros(0, dtype=np.int64)]).astype(np.int64) + np.repeat(
-            self.body_offset[:-1], [b.n_nodes for b in self.bodies]).astype(np.int64)
+        parts = [o + (np.arange(b.n_nodes) if b.order is None else b.rank) for b, o in zip(self.bodies, self.body_offset)]
+        return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
 
     def to_user(self, a: np.ndarray) -> np.ndarray:
         """Per-node array ``a`` (simulation order) in the user's numbering."""

@@ -116,13 +116,6 @@ class Recorder(Protocol):
     def rigid_rows(self, rows) -> None: ...
 
 
-def ti_vector(a: np.ndarray, dtype):
-    """A Taichi vector of ``a`` in ``dtype``, for writing one element of a vector field."""
-    import taichi as ti
-
-    return ti.Vector([float(q) for q in a], dt=dtype)
-
-
 class Watchdog:
     """Stops a run whose state is NaN/Inf or whose nodes move faster than the scene can explain.
 
@@ -319,7 +312,10 @@ class Simulation:
     # ------------------------------------------------------------------ stepping from Python
     def state(self) -> State:
         """The current :class:`~softbody.state.State` (a copy, float64, in the user's node numbering)."""
-        x, v = self.fields.state(self.integrator.src)
+        return self._state_of(*self.fields.state(self.integrator.src))
+
+    def _state_of(self, x: np.ndarray, v: np.ndarray) -> State:
+        """The State of node arrays ``x``, ``v`` (simulation order) and the rigid world now."""
         model = self.model
         out = State(t=self.steps_done * self.timing.dt, step=self.steps_done, node_x=model.to_user(x), node_v=model.to_user(v),
                     bodies=model.body_rows)
@@ -364,10 +360,11 @@ class Simulation:
         if n < 0:
             raise ValueError(f"step: n must be >= 0, got {n}")
         self._advance(n, recorder)
-        state = self.state()
-        self._guard().check(self.model.from_user(state.node_x), self.model.from_user(state.node_v), state.t, self.steps_done)
-        self._check_rigid(state.t)
-        return state
+        x, v = self.fields.state(self.integrator.src)  # one download serves the watchdog and the State
+        t = self.steps_done * self.timing.dt
+        self._guard().check(x, v, t, self.steps_done)
+        self._check_rigid(t)
+        return self._state_of(x, v)
 
     def write_frame(self, recorder: "Recorder", index: Optional[int] = None) -> None:
         """Hand the current state to ``recorder.frame`` (e.g. a :class:`~softbody.io.writer.RunWriter`).
@@ -398,10 +395,7 @@ class Simulation:
         center = now if center is None else np.asarray(center, dtype=np.float64).reshape(3)
         v = col.v if velocity is None else np.asarray(velocity, dtype=np.float64).reshape(3)
         model.colliders[ci] = replace(col, c0=center - v * t, v=v)
-        if model.n_nodes:
-            fr = self.fields.col_c0.dtype
-            self.fields.col_c0[ci] = ti_vector(model.colliders[ci].c0, fr)
-            self.fields.col_v[ci] = ti_vector(v, fr)
+        self.solver.collider_moved(ci)
 
     @property
     def probes(self) -> Dict[str, np.ndarray]:

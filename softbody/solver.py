@@ -72,9 +72,19 @@ class Solver:
         undone bit for bit (the contacts are made anew every step, so nothing else is left).
         """
         saved = self.carried_arrays()
-        rigid = self.rigid
-        rigid._step(rigid._find_contacts(0.0, dt), self.integrator.src, dt)
+        self.rigid.advance(1, 0, dt, probe_every=1, slot=self.integrator.src)
         self.load_carried(saved)
+        self.rigid.reset_counters()
+
+    def collider_moved(self, ci: int) -> None:
+        """Collider ``ci`` of the model was replaced (a scripted move): copy its centre and velocity to the kernels."""
+        if not self.model.n_nodes:
+            return  # the rigid world reads the model's colliders itself
+        import taichi as ti
+
+        col, f = self.model.colliders[ci], self.fields
+        f.col_c0[ci] = ti.Vector([float(q) for q in col.c0], dt=f.col_c0.dtype)
+        f.col_v[ci] = ti.Vector([float(q) for q in col.v], dt=f.col_v.dtype)
 
     def advance(self, steps: int, step0: int, dt: float, lo: int, probe_every: int) -> None:
         """Advance ``steps`` steps from step number ``step0``, ``lo`` steps into the current launch.

@@ -288,6 +288,10 @@ class RigidWorld:
     def reset(self) -> None:
         """Back to the initial state, with the counters and timers of :meth:`stats` at zero."""
         self._set_state(self._initial_state())
+        self.reset_counters()
+
+    def reset_counters(self) -> None:
+        """The counters and timers of :meth:`stats` at zero (the state stays)."""
         self.contact_s = self.solve_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = 0
 

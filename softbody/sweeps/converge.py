@@ -118,18 +118,28 @@ def _chart(df, key: str, tolerance: float, best, order: float, path: Path) -> Pa
     import matplotlib.pyplot as plt
 
     coarse = df.iloc[:-1][df.iloc[:-1].status == "ok"]
+    shown = coarse[coarse.error > 0]  # a log axis cannot show an exact match
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.loglog(coarse[COST], coarse.error.clip(lower=1e-300), "o-", color="#0072B2")
-    for _, r in coarse.iterrows():
-        ax.annotate(str(r[key]), (r[COST], max(r.error, 1e-300)), xytext=(4, 4), textcoords="offset points", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.plot(shown[COST], shown.error, "o-", color="#0072B2")
+    for _, r in shown.iterrows():
+        ax.annotate(str(r[key]), (r[COST], r.error), xytext=(4, 4), textcoords="offset points", fontsize=8)
+    exact = coarse[coarse.error == 0]
+    if len(exact):
+        names = ", ".join(str(v) for v in exact[key])
+        ax.text(0.02, 0.04, f"equal to the reference to the last digit: {names}", transform=ax.transAxes, fontsize=8)
+        ax.set_xlim(0.5 * coarse[COST].min(), 2 * coarse[COST].max())
     ax.axhline(tolerance, color="#D55E00", ls="--", lw=1, label=f"tolerance {tolerance:g}")
-    if best is not None:
+    if best is not None and best["error"] > 0:
         ax.plot(best[COST], best["error"], "o", ms=12, mfc="none", mec="#D55E00", mew=2,
                 label=f"coarsest within tolerance: {best[key]} ({best[COST]:.3g} s against "
                       f"{df.iloc[-1][COST]:.3g} s for {df.iloc[-1][key]})")
     ax.set_xlabel(f"stepping wall time (s), {COST}")
     ax.set_ylabel(f"RMS error against {df.iloc[-1][key]}")
     title = f"convergence in {key}" + (f": order {order:.2f}" if math.isfinite(order) else "")
+    if best is not None:
+        title += f"; coarsest within tolerance: {best[key]}"
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
