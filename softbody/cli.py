@@ -92,20 +92,26 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _render_options(p) -> None:
-    from .render import CAMERAS, COLORS
+    from .render import CAMERAS, MODES
 
     p.add_argument("--camera", default="iso", help=f"{', '.join(CAMERAS)} or a direction x,y,z towards the camera "
-                                                   "(default iso; +y is up)")
-    p.add_argument("--color", choices=tuple(COLORS), default="speed",
-                   help="colour soft bodies by (default speed); body: each body its own colour, with a legend")
+                                                   "(default iso; named cameras are placed relative to the up)")
+    p.add_argument("--color", default="speed", metavar="ARRAY|" + "|".join(MODES),
+                   help="colour soft bodies by a point array of the frames: speed (default), stretch, velocity, ...; "
+                        "body: each body its own colour, with a legend; none: one colour")
+    p.add_argument("--up", metavar="x|y|z|X,Y,Z", help="the direction shown upwards (default: against the run's "
+                                                       "gravity, +y without gravity)")
     p.add_argument("--size", default="1280x720", help="picture size WxH in pixels (default 1280x720)")
 
 
 def _render_args(args):
     """RenderOptions from the command line; a bad value is a RenderError."""
-    from .render import RenderOptions, parse_camera, parse_size
+    from .render import RenderOptions, parse_camera, parse_size, parse_up
 
-    return RenderOptions(camera=parse_camera(args.camera), color=args.color, size=parse_size(args.size))
+    return RenderOptions(camera=parse_camera(args.camera), color=args.color, size=parse_size(args.size),
+                         up=parse_up(args.up) if args.up is not None else None)
+
+
 def main(argv=None) -> int:
     parser = _parser()
     try:

@@ -1,20 +1,25 @@
 """Pictures of a written run: PNG frames and an MP4 or GIF movie from a ``.pvd`` series.
 
-The renderer reads only the files a run wrote (``<scene>.pvd`` and ``frames/*.vtu``); the
-physics never imports it.  Rendering is off-screen pyvista (EGL where no display is set).
-Datasets with point data ``velocity`` are soft bodies, coloured by speed (|velocity|, m/s) or
-by ``stretch`` (the mean spring strain l / l0 - 1 at each node) with a scalar bar, or, with
-``color = "body"``, each in a colour of its own with a legend naming the bodies.  Rigid bodies
-(the names the run's ``rigids.csv`` lists) always take a colour of their own; the rest are
-colliders, drawn neutral blue-grey.  Body colours come from Okabe and Ito's colour-blind-safe
-palette, in the order the bodies appear in the ``.pvd`` (soft ones, then rigid ones), so a body
-keeps its colour from one colour mode to the next.  One camera serves every frame: it looks at
-the bounds of the whole animation (bodies and colliders over all frames, flat shapes such as
-floor planes left out of the fit), with +y up, as scenes are y-up.
+The renderer reads only the files a run wrote (``<scene>.pvd``, ``frames/*.vtu``, and
+``rigids.csv`` and ``summary.json`` beside them); the physics never imports it.  Rendering is
+off-screen pyvista (EGL where no display is set).  Datasets with point data ``velocity`` are soft
+bodies, coloured by any point array the frames carry (``speed`` = |velocity|, m/s, the default;
+``stretch``, the mean spring strain l / l0 - 1 at each node; a vector array by its length) with a
+scalar bar titled in the array's unit, or, with ``color = "body"``, each in a colour of its own
+with a legend naming the bodies.  Rigid bodies (the names the run's ``rigids.csv`` lists) always
+take a colour of their own; the rest are colliders, drawn neutral grey.  Body colours come from
+Okabe and Ito's colour-blind-safe palette, in the order the bodies appear in the ``.pvd`` (soft
+ones, then rigid ones), so a body keeps its colour from one colour mode to the next.  One camera
+serves every frame: it looks at the bounds of the whole animation (bodies and colliders over all
+frames, flat shapes such as floor planes left out of the fit), with the scene's up on screen:
+-gravity (``summary.json``'s ``gravity``), +y without gravity, or the ``up`` asked for.  The named
+cameras are placed relative to that up as they are for a y-up scene (``front`` looks along -z
+there, along +y for a z-up scene).
 """
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import time
@@ -25,6 +30,7 @@ from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
 
+from .io.pvd import POINT_DATA_UNITS
 from .progress import Progress
 
 
@@ -40,16 +46,21 @@ def _pyvista():
     return pyvista
 
 
-#: camera name -> (direction from the scene's centre to the camera, view-up)
+#: camera name -> (direction from the scene's centre to the camera, view-up), for +y up; for another
+#: up both are turned by the rotation taking +y to it (:func:`up_frame`)
 CAMERAS = {"iso": ((1.0, 0.8, 1.4), (0.0, 1.0, 0.0)), "front": ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
            "side": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "top": ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0))}
-#: colour mode -> (point array, colour map, scalar bar title); "body": a palette colour per body
-COLORS = {"speed": ("speed", "viridis", "speed (m/s)"), "stretch": ("stretch", "coolwarm", "stretch (l/l0 - 1)"),
-          "none": (None, None, None), "body": (None, None, None)}
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+#: colour modes that are not point arrays; any other ``color`` names a point array of the soft bodies
+MODES = ("none", "body")
+#: point array -> colour map, for the arrays softbody writes (others: viridis, coolwarm when they change sign)
+CMAPS = {"speed": "viridis", "stretch": "coolwarm"}
+DIVERGING = ("stretch",)  # always a colour range symmetric about 0 (0 = at rest length)
+COLOR_ARRAY = "_softbody_color"  # the scalars drawn: the asked array, a vector one by its length
 MOVIE_SUFFIXES = (".mp4", ".gif")
 BACKGROUND = "white"
 BODY_COLOR = "sandybrown"  # soft bodies with color = "none"
-COLLIDER_COLOR = "#8f9aa8"  # blue-grey: apart from the white middle of the stretch map
+COLLIDER_COLOR = "#8c8f96"  # neutral grey once lit (the light kit is warm), darker than the stretch map's middle
 #: Okabe & Ito's colour-blind-safe palette (orange, sky blue, bluish green, yellow, blue,
 #: vermillion, reddish purple, black): rigid bodies, and soft ones with color = "body", in turn
 PALETTE = ("#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#000000")
@@ -64,12 +75,14 @@ class RenderError(ValueError):
 @dataclass(frozen=True)
 class RenderOptions:
     """How to draw: ``camera`` (a name of :data:`CAMERAS` or a direction (x, y, z) towards the
-    camera), ``color`` (a key of :data:`COLORS`: ``"speed"``, ``"stretch"``, ``"none"`` or
-    ``"body"``) and ``size`` (width, height) in pixels."""
+    camera), ``color`` (``"speed"``, ``"stretch"`` or any other point array of the soft bodies'
+    frames, ``"none"`` or ``"body"``), ``size`` (width, height) in pixels and ``up`` (a vector
+    shown upwards on screen, or None: the run's -gravity, +y without gravity)."""
 
     camera: object = "iso"
     color: str = "speed"
     size: Tuple[int, int] = (1280, 720)
+    up: Optional[Tuple[float, float, float]] = None
 
 
 @dataclass
@@ -109,6 +122,45 @@ def parse_camera(text: str):
     if len(d) != 3 or not all(map(math.isfinite, d)) or math.hypot(*d) == 0:
         raise RenderError(f"--camera {text!r}: expected one of {', '.join(CAMERAS)} or a non-zero direction x,y,z")
     return d
+
+
+def parse_up(text: str) -> Tuple[float, float, float]:
+    """``x``, ``y``, ``z`` (optionally signed: ``-z``) or ``"x,y,z"``: the direction shown upwards."""
+    sign, axis = (-1.0, text[1:]) if text.startswith("-") else (1.0, text.lstrip("+"))
+    if axis in AXES:
+        return tuple(sign * c for c in AXES[axis])
+    try:
+        d = tuple(float(c) for c in text.split(","))
+    except ValueError:
+        d = ()
+    if len(d) != 3 or not all(map(math.isfinite, d)) or math.hypot(*d) == 0:
+        raise RenderError(f"--up {text!r}: expected x, y, z (or -x, -y, -z) or a non-zero vector x,y,z")
+    return d
+
+
+def run_up(pvd) -> np.ndarray:
+    """The up of the run that wrote ``pvd``: -gravity from its ``summary.json``, normalised; +y
+    where there is no gravity, or no summary saying (a run still going, or written before
+    softbody recorded gravity)."""
+    try:
+        g = np.asarray(json.loads((Path(pvd).parent / "summary.json").read_text())["gravity"], dtype=np.float64)
+    except (OSError, ValueError, KeyError, TypeError):
+        g = np.zeros(3)
+    if g.shape != (3,) or not np.isfinite(g).all() or not np.linalg.norm(g) > 0:
+        return np.array(AXES["y"])
+    return -g / np.linalg.norm(g)
+
+
+def up_frame(up) -> np.ndarray:
+    """The rotation (3, 3) taking +y to the unit vector along ``up`` by the shortest turn (half a turn
+    about x for -y): it places the y-up :data:`CAMERAS` for that up."""
+    u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    c = u[1]
+    if c < -1.0 + 1e-9:
+        return np.diag([1.0, -1.0, -1.0])
+    v = np.cross(AXES["y"], u)
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
 
 
 def read_series(pvd) -> List[Frame]:
@@ -166,6 +218,7 @@ def body_colors(frames: List[Frame], soft: Set[str], rigid: Set[str]) -> Dict[st
 
 
 def _read(file: Path, color: Optional[str]):
+    """The dataset in ``file``; a soft body's gets ``speed`` and, with ``color``, :data:`COLOR_ARRAY`."""
     pv = _pyvista()
 
     if not file.is_file():
@@ -174,12 +227,29 @@ def _read(file: Path, color: Optional[str]):
         mesh = pv.read(file)
     except Exception as e:  # a damaged frame names itself; VTK raises many kinds
         raise RenderError(f"{file}: cannot read frame ({e})") from None
-    if "velocity" in mesh.point_data:
+    if _is_body(mesh):
         mesh.point_data["speed"] = np.linalg.norm(mesh.point_data["velocity"], axis=1)
-        if color == "stretch" and "stretch" not in mesh.point_data:
-            raise RenderError(f"{file}: no point data 'stretch' (written by softbody 0.1 runs and later); "
-                              "use --color speed or none")
+        if color is not None:
+            mesh.point_data[COLOR_ARRAY] = _color_values(mesh, file, color)
     return mesh
+
+
+def _color_values(mesh, file: Path, color: str) -> np.ndarray:
+    """Point array ``color`` of a soft body's dataset, a vector one by its length; a name the
+    dataset lacks is a RenderError naming the arrays it has."""
+    if color not in mesh.point_data:
+        have = sorted(k for k in mesh.point_data.keys() if k != COLOR_ARRAY)
+        raise RenderError(f"--color {color!r}: {file.name} has no point array of that name; the frames carry "
+                          f"{', '.join(have)} (or use --color {' or '.join(MODES)})")
+    values = np.asarray(mesh.point_data[color], dtype=np.float64)
+    return np.linalg.norm(values.reshape(len(values), -1), axis=1) if values.ndim > 1 else values
+
+
+def color_title(color: str, vector: bool) -> str:
+    """The scalar bar's title: the array's name ("name magnitude" for a vector's length) and its unit."""
+    unit = {**POINT_DATA_UNITS, "speed": "m/s"}.get(color)
+    name = f"{color} magnitude" if vector else color
+    return f"{name} ({unit})" if unit else name
 
 
 def _is_body(mesh) -> bool:
@@ -192,11 +262,12 @@ def _is_flat(mesh) -> bool:
 
 
 def scan(frames: List[Frame], color: Optional[str], soft: Optional[Set[str]] = None):
-    """Bounds (2, 3) of everything drawn and fitted over all frames, and the colour range;
-    the names of the soft bodies (datasets with ``velocity``) are added to ``soft``."""
+    """Bounds (2, 3) of everything drawn and fitted over all frames, the colour range (for point
+    array ``color``) and whether that array is a vector; the names of the soft bodies (datasets
+    with ``velocity``) are added to ``soft``."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     vmin, vmax = np.inf, -np.inf
-    seen = set()
+    vector, seen = False, set()
     for frame in frames:
         for file, name in frame.parts:
             if file in seen:  # a static collider is listed in every frame
@@ -209,25 +280,39 @@ def scan(frames: List[Frame], color: Optional[str], soft: Optional[Set[str]] = N
                 pts = np.asarray(mesh.points)
                 lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
             if _is_body(mesh) and color is not None and mesh.n_points:
-                values = mesh.point_data[color]
+                values = mesh.point_data[COLOR_ARRAY]
                 vmin, vmax = min(vmin, float(values.min())), max(vmax, float(values.max()))
+                vector = vector or np.ndim(mesh.point_data[color]) > 1
     if not np.isfinite(lo).all():
         lo, hi = -np.ones(3), np.ones(3)
-    if color == "stretch":
+    return np.stack([lo, hi]), color_range(color, vmin, vmax), vector
+
+
+def color_range(color: Optional[str], vmin: float, vmax: float) -> Tuple[float, float]:
+    """The colour map's range: symmetric about 0 for a :data:`DIVERGING` array or one that changes
+    sign, else from 0 to the values' far end."""
+    if not (math.isfinite(vmin) and math.isfinite(vmax)):
+        return 0.0, 1.0
+    if color in DIVERGING or vmin < 0 < vmax:
         m = max(abs(vmin), abs(vmax), 1e-6)
-        vmin, vmax = -m, m
-    elif color == "speed":
-        vmin, vmax = 0.0, max(vmax, 1e-6)
-    return np.stack([lo, hi]), (vmin, vmax)
+        return -m, m
+    if vmin >= 0:
+        return 0.0, max(vmax, 1e-6)
+    return min(vmin, -1e-6), 0.0
 
 
-def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int]):
-    """(position, focal point, view-up) showing the box ``bounds`` whole from ``camera``."""
-    direction, up = CAMERAS[camera] if isinstance(camera, str) else (camera, (0.0, 1.0, 0.0))
+def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int], up=AXES["y"]):
+    """(position, focal point, view-up) showing the box ``bounds`` whole from ``camera`` with ``up``
+    upwards on screen (a named camera is turned with the up, see :func:`up_frame`)."""
+    turn = up_frame(up)
+    if isinstance(camera, str):
+        direction, up = (turn @ np.asarray(v) for v in CAMERAS[camera])
+    else:
+        direction, up = camera, turn @ np.asarray(AXES["y"])
     d = np.asarray(direction, dtype=np.float64)
     d /= np.linalg.norm(d)
-    if abs(d @ np.asarray(up)) > 0.99:  # looking along y: screen-up is -z
-        up = (0.0, 0.0, -1.0) if d[1] > 0 else (0.0, 0.0, 1.0)
+    if abs(d @ up) > 0.99:  # looking along the up: screen-up is the front's -z (as for the top camera)
+        up = turn @ np.array([0.0, 0.0, -1.0 if d @ up > 0 else 1.0])
     right = np.cross(-d, up)
     right /= np.linalg.norm(right)
     screen_up = np.cross(right, -d)
@@ -239,7 +324,7 @@ def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int]):
     # every corner inside the view frustum: its distance along the view axis covers its offsets
     need = rel @ d + np.maximum(np.abs(rel @ screen_up) / tan_v, np.abs(rel @ right) / tan_h)
     distance = 1.08 * max(float(need.max()), 1e-6)
-    return tuple(centre + distance * d), tuple(centre), tuple(up)
+    return tuple(centre + distance * d), tuple(centre), tuple(float(c) for c in up)
 
 
 def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions(),
@@ -269,9 +354,14 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     pvd = Path(pvd)
     _check(options, movie)
     frames = read_series(pvd)
-    array, cmap, title = COLORS[options.color]
+    array = None if options.color in MODES else options.color
     soft: Set[str] = set()
-    bounds, clim = scan(frames, array, soft)
+    bounds, clim, vector = scan(frames, array, soft)
+    if array is not None and array != "speed" and not soft:
+        raise RenderError(f"--color {array!r}: {pvd.name} has no soft bodies to colour by a point array "
+                          f"(use --color {' or '.join(MODES)})")
+    cmap = CMAPS.get(array, "coolwarm" if clim[0] < 0 else "viridis")
+    title = color_title(array, vector) if array is not None else None
     rigid = rigid_names(pvd) - soft
     colors = body_colors(frames, soft, rigid)
     by_body = options.color == "body"
@@ -279,7 +369,8 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     plotter = pv.Plotter(off_screen=True, window_size=list(options.size))
     plotter.set_background(BACKGROUND)
     plotter.camera.view_angle = VIEW_ANGLE
-    plotter.camera_position = fit_camera(bounds, options.camera, options.size)
+    up = options.up if options.up is not None else run_up(pvd)
+    plotter.camera_position = fit_camera(bounds, options.camera, options.size, up)
     shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
     if by_body and colors:
         _legend(plotter, colors)
@@ -323,9 +414,10 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
 
 
 def _check(options: RenderOptions, movie) -> None:
-    """A bad colour mode or movie suffix is a RenderError (one line), before anything is read."""
-    if options.color not in COLORS:
-        raise RenderError(f"--color {options.color!r}: expected one of {', '.join(COLORS)}")
+    """An empty colour or a bad movie suffix is a RenderError (one line), before anything is read."""
+    if not options.color:
+        raise RenderError(f"--color {options.color!r}: expected a point array (speed, stretch, ...) or "
+                          f"{' or '.join(MODES)}")
     if movie is not None and Path(movie).suffix.lower() not in MOVIE_SUFFIXES:
         raise RenderError(f"--movie {movie}: expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
 
@@ -342,13 +434,13 @@ def _movie_writer(movie: Path, fps: float):
 
 def _add(plotter, mesh, color, array, cmap, title, clim) -> None:
     """Draw one dataset: in ``color`` if given (a rigid body, or any body with color = "body"),
-    else a collider grey, a soft body by ``array`` (or sandy brown without one)."""
+    else a collider grey, a soft body by ``array``'s values (or sandy brown without one)."""
     if not _is_body(mesh):
         plotter.add_mesh(mesh, color=color or COLLIDER_COLOR)
     elif color is not None or array is None:
         plotter.add_mesh(mesh, color=color or BODY_COLOR, line_width=4, point_size=10, render_points_as_spheres=True)
     else:
-        plotter.add_mesh(mesh, scalars=array, cmap=cmap, clim=clim, line_width=4, point_size=10,
+        plotter.add_mesh(mesh, scalars=COLOR_ARRAY, cmap=cmap, clim=clim, line_width=4, point_size=10,
                          render_points_as_spheres=True,
                          scalar_bar_args={"title": title, "color": "black", "vertical": False, "position_x": 0.3,
                                           "position_y": 0.02, "width": 0.4, "height": 0.08, "fmt": "%.3g", "n_labels": 3})

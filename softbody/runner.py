@@ -104,7 +104,8 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
         if progress is not None:
             progress.close()
         result.summary.update(out_dir=str(out_dir), pvd=str(writer.pvd.path), checkpoints=saver.written,
-                              checkpoint_bytes=saver.bytes, resumed_from_step=meta["step"] if meta else 0)
+                              checkpoint_bytes=saver.bytes, resumed_from_step=meta["step"] if meta else 0,
+                              gravity=[float(g) for g in sim.model.gravity])  # the renderer's up
         writer.close(result.summary)
     except OSError as e:
         frames = len({entry[0] for entry in writer.pvd.entries})

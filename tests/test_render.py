@@ -1,4 +1,5 @@
-"""Rendering: pictures are the asked size and show the body, movies hold every frame, bad input is exit 2."""
+"""Rendering: pictures are the asked size and show the body, movies hold every frame, the scene's up is
+up on screen, colours follow the asked point array, bad input is exit 2."""
 import subprocess
 import sys
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from softbody.render import fit_camera, parse_camera, parse_size
+from softbody.render import color_title, fit_camera, parse_camera, parse_size, parse_up, up_frame
 
 SCENE = """
 [simulation]
@@ -93,6 +94,10 @@ def test_vtu_frames_carry_stretch(run_dir):
     (["{pvd}", "--size", "12"], "--size '12': expected WIDTHxHEIGHT"),
     (["{pvd}", "--camera", "1,2"], "--camera '1,2': expected one of iso"),
     (["{pvd}", "--movie", "m.avi"], "--movie m.avi: expected a file ending in .mp4 or .gif"),
+    (["{pvd}", "--up", "w"], "--up 'w': expected x, y, z"),
+    (["{pvd}", "--up", "0,0,0"], "--up '0,0,0': expected x, y, z"),
+    (["{pvd}", "--color", "presure"], "--color 'presure': sheet_00000.vtu has no point array of that name; "
+                                      "the frames carry speed, stretch, velocity (or use --color none or body)"),
 ])
 def test_bad_input_is_one_line_and_exit_2(run_dir, args, message):
     r = softbody("render", *[a.format(pvd=run_dir / "drop.pvd") for a in args])
@@ -101,13 +106,15 @@ def test_bad_input_is_one_line_and_exit_2(run_dir, args, message):
     assert len(lines) == 1 and message in lines[0], r.stderr
 
 
-def test_camera_fits_the_whole_box():
+@pytest.mark.parametrize("up", [(0, 1, 0), (0, 0, 1), (1, 0, 0), (0, -1, 0), (0.3, 0.2, 1.0)])
+def test_camera_fits_the_whole_box(up):
     bounds = np.array([[-1.0, 0.0, -0.5], [3.0, 1.0, 0.5]])
-    for camera in ("iso", "front", "side", "top", parse_camera("1,-2,0.5")):
-        position, focal, up = fit_camera(bounds, camera, (400, 200))
+    u = np.divide(up, np.linalg.norm(up))
+    for camera in ("iso", "front", "side", "top", parse_camera("1,-2,0.5"), tuple(u)):
+        position, focal, view_up = fit_camera(bounds, camera, (400, 200), up)
         view = np.subtract(focal, position)
         view /= np.linalg.norm(view)
-        right = np.cross(view, up)
+        right = np.cross(view, view_up)
         right /= np.linalg.norm(right)
         screen_up = np.cross(right, view)
         corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]]) - position
@@ -116,7 +123,34 @@ def test_camera_fits_the_whole_box():
         assert (depth > 0).all()
         assert (np.abs(corners @ screen_up) / depth <= tan_v).all()
         assert (np.abs(corners @ right) / depth <= 2 * tan_v).all()
-        assert np.dot(screen_up, [0, 1, 0]) > 0 or camera == "top"  # +y is up on screen
+        if camera in ("top", tuple(u)):  # looking down the up
+            assert np.dot(view, u) == pytest.approx(-1)
+        else:
+            upright = u - np.dot(u, view) * view  # the up is up on screen: its projection is the screen's up
+            np.testing.assert_allclose(screen_up, upright / np.linalg.norm(upright), atol=1e-9)
+        if camera == "front":  # looks along -z for y up, along +y for z up
+            assert np.dot(view, up_frame(up) @ [0, 0, -1]) == pytest.approx(1)
+
+
+def test_up_frame_turns_y_to_the_up():
+    for up, front in (((0, 1, 0), (0, 0, 1)), ((0, 0, 1), (0, -1, 0)), ((0, -1, 0), (0, 0, -1))):
+        turn = up_frame(up)
+        np.testing.assert_allclose(turn @ turn.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(turn) == pytest.approx(1)
+        np.testing.assert_allclose(turn @ [0, 1, 0], up, atol=1e-12)
+        np.testing.assert_allclose(turn @ [0, 0, 1], front, atol=1e-12)  # the front camera's side
+
+
+def test_parse_up():
+    assert parse_up("z") == (0, 0, 1) and parse_up("-x") == (-1, 0, 0) and parse_up("+y") == (0, 1, 0)
+    assert parse_up("0,0.5,2") == (0, 0.5, 2)
+
+
+def test_color_titles_carry_units():
+    assert color_title("speed", False) == "speed (m/s)"
+    assert color_title("velocity", True) == "velocity magnitude (m/s)"
+    assert color_title("stretch", False) == "stretch (l/l0 - 1)"
+    assert color_title("pressure", False) == "pressure"  # an array softbody does not write: no unit known
 
 
 def test_parse_size():
@@ -262,3 +296,121 @@ def test_color_body_gives_each_body_its_colour_and_a_legend(sheets_run, tmp_path
     assert (legend.sum(axis=2) < 200).sum() > 30  # black text
     assert all((np.abs(legend - np.array([int(h[i:i + 2], 16) for i in (1, 3, 5)])).sum(axis=2) < 30).sum() > 4
                for h in PALETTE[:2])  # a swatch of each body's colour
+
+
+# A cloth pinned along one edge over a floor slab (a thin box, so the camera fits it whole), once
+# with z up and once the same turned to y up (z-up (x, y, z) is y-up (x, z, -y)).
+Z_UP = """
+[simulation]
+duration = 0.2
+frame_rate = 10
+gravity = [0, 0, -9.81]
+[[body]]
+name = "flap"
+type = "cloth"
+origin = [-0.5, -0.5, 0.5]
+size = [1.0, 1.0]
+resolution = [6, 6]
+plane = "xy"
+pin = "edge_left"
+stiffness = 300.0
+[[collider]]
+name = "floor"
+shape = "box"
+center = [0.0, 0.0, -0.05]
+half_extents = [0.8, 0.8, 0.05]
+"""
+Y_UP = (Z_UP.replace("gravity = [0, 0, -9.81]\n", "").replace("[-0.5, -0.5, 0.5]", "[-0.5, 0.5, -0.5]")
+        .replace('"xy"', '"xz"').replace("[0.0, 0.0, -0.05]", "[0.0, -0.05, 0.0]")
+        .replace("[0.8, 0.8, 0.05]", "[0.8, 0.05, 0.8]"))
+
+
+@pytest.fixture(scope="module")
+def up_runs(tmp_path_factory):
+    """The z-up and y-up flap runs: {"z": run folder, "y": run folder}."""
+    out = tmp_path_factory.mktemp("up")
+    runs = {}
+    for axis, text in (("z", Z_UP), ("y", Y_UP)):
+        (out / f"flap_{axis}.toml").write_text(text)
+        r = softbody("run", out / f"flap_{axis}.toml", "--out", out / axis, "--quiet")
+        assert r.returncode == 0, r.stderr
+        runs[axis] = out / axis
+    return runs
+
+
+def picture(run, tmp_path, *args, frame=2):
+    """Frame ``frame`` of ``softbody render`` of ``run`` (320 x 240, --color none) with ``args``."""
+    pvd = next(run.glob("*.pvd"))
+    png = tmp_path / f"png_{len(list(tmp_path.iterdir()))}"
+    r = softbody("render", pvd, "--png", png, "--size", "320x240", "--color", "none", *args)
+    assert r.returncode == 0, r.stderr
+    return imageio.imread(png / f"{pvd.stem}_{frame:05d}.png").astype(int)
+
+
+def floor_box(image):
+    """(left, top, right, bottom) pixels of the grey floor: neutral grey, darker than the background, and
+    so in a 5 x 5 square around (the cloth is sandy brown; seen edge-on it is a thin line of grey)."""
+    grey = (image.max(axis=2) - image.min(axis=2) <= 5) & (image.mean(axis=2) < 200)
+    inner = grey.copy()
+    h, w = grey.shape
+    for dr in range(-2, 3):
+        for dc in range(-2, 3):
+            inner[2:-2, 2:-2] &= grey[2 + dr:h - 2 + dr, 2 + dc:w - 2 + dc]
+    rows, cols = np.nonzero(inner)
+    assert len(rows) > 500, "no floor in the picture"
+    return np.array([cols.min(), rows.min(), cols.max(), rows.max()])
+
+
+@pytest.mark.parametrize("camera", ["iso", "front"])
+def test_floor_is_horizontal_with_z_up_as_with_y_up(up_runs, tmp_path, camera):
+    boxes = {}
+    for axis, run in up_runs.items():
+        image = picture(run, tmp_path, "--camera", camera)
+        boxes[axis] = floor_box(image)
+        width, height = boxes[axis][2:] - boxes[axis][:2]
+        assert width > (3 if camera == "front" else 1.3) * height, (axis, boxes[axis])
+    assert np.abs(boxes["z"] - boxes["y"]).max() <= 3, boxes  # the same picture, within a few pixels
+
+
+def test_up_overrides_the_gravity(up_runs, tmp_path):
+    run = up_runs["z"]
+    auto, z = picture(run, tmp_path, "--camera", "front"), picture(run, tmp_path, "--camera", "front", "--up", "z")
+    assert np.abs(auto - z).max() <= 2  # the default up is -gravity: +z here
+    left, top, right, bottom = floor_box(picture(run, tmp_path, "--camera", "front", "--up", "y"))
+    assert right - left < 1.5 * (bottom - top), (left, top, right, bottom)  # +y up: the floor faces the camera
+    left, top, right, bottom = floor_box(picture(up_runs["y"], tmp_path, "--camera", "front", "--up", "0,0,1"))
+    assert right - left < 1.5 * (bottom - top), (left, top, right, bottom)
+
+
+def test_color_by_a_vector_array_is_by_its_length(run_dir, tmp_path):
+    """velocity's magnitude is speed: the same colours, only the scalar bar's title differs (in the bottom strip)."""
+    images = {}
+    for color in ("speed", "velocity"):
+        r = softbody("render", run_dir / "drop.pvd", "--png", tmp_path / color, "--size", "320x240", "--color", color)
+        assert r.returncode == 0, r.stderr
+        images[color] = imageio.imread(tmp_path / color / f"drop_{FRAMES - 1:05d}.png").astype(int)
+    differ = np.abs(images["speed"] - images["velocity"]).sum(axis=2) > 0
+    rows = np.nonzero(differ.any(axis=1))[0]
+    assert len(rows) and rows.min() > 240 * 0.75, rows  # the titles differ, nothing above them
+
+
+def test_color_by_any_point_array(run_dir, tmp_path):
+    """A point array softbody does not write ("pressure" = x, m, here) colours the body by its values:
+    a diverging map as it changes sign, blue at -x, red at +x."""
+    import shutil
+
+    import pyvista as pv
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    for vtu in (run / "frames").glob("sheet_*.vtu"):
+        mesh = pv.read(vtu)
+        mesh.point_data["pressure"] = mesh.points[:, 0]
+        mesh.save(vtu)
+    r = softbody("render", run / "drop.pvd", "--png", tmp_path / "png", "--size", "320x240", "--color", "pressure",
+                 "--camera", "top")
+    assert r.returncode == 0, r.stderr
+    image = imageio.imread(tmp_path / "png" / "drop_00000.png").astype(int)
+    west = image[pixel(run / "drop.pvd", (-0.45, 0.6, 0.0), "top", (320, 240))]
+    east = image[pixel(run / "drop.pvd", (0.45, 0.6, 0.0), "top", (320, 240))]
+    assert west[2] - west[0] > 60 and east[0] - east[2] > 60, (west, east)
