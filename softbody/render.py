@@ -3,9 +3,9 @@
 The renderer reads only the files a run wrote (``<scene>.pvd``, ``frames/*.vtu``, and
 ``rigids.csv`` and ``summary.json`` beside them); the physics never imports it.  Rendering is
 off-screen pyvista (EGL where no display is set).  Datasets with point data ``velocity`` are soft
-bodies, coloured by any point array the frames carry (``speed`` = |velocity|, m/s, the default;
-``stretch``, the mean spring strain l / l0 - 1 at each node; a vector array by its length) with a
-scalar bar titled in the array's unit, or, with ``color = "body"``, each in a colour of its own
+bodies, coloured by any point array the frames carry (``speed``, velocity's magnitude in m/s, the
+default; ``stretch``, the mean spring strain l / l0 - 1 at each node; any vector array by its
+magnitude) with a scalar bar titled in the array's unit, or, with ``color = "body"``, each in a colour of its own
 with a legend naming the bodies.  Rigid bodies (the names the run's ``rigids.csv`` lists) always
 take a colour of their own; the rest are colliders, drawn neutral grey.  Body colours come from
 Okabe and Ito's colour-blind-safe palette, in the order the bodies appear in the ``.pvd`` (soft
@@ -327,6 +327,36 @@ def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int], up=AXES["y"]):
     return tuple(centre + distance * d), tuple(centre), tuple(float(c) for c in up)
 
 
+@dataclass
+class Look:
+    """How a series is drawn: the bounds to fit (2, 3), the point array soft bodies are coloured by
+    (or None), its colour map, range and scalar bar title, the body colours, the rigid bodies' names
+    and whether every body takes its own colour."""
+
+    bounds: np.ndarray
+    array: Optional[str]
+    cmap: str
+    clim: Tuple[float, float]
+    title: Optional[str]
+    colors: Dict[str, str]
+    rigid: Set[str]
+    by_body: bool
+
+
+def _look(pvd: Path, frames: List[Frame], color: str) -> Look:
+    """The :class:`Look` of ``frames`` for the colour mode or point array ``color`` (read through once)."""
+    array = None if color in MODES else color
+    soft: Set[str] = set()
+    bounds, clim, vector = scan(frames, array, soft)
+    if array is not None and array != "speed" and not soft:
+        raise RenderError(f"--color {array!r}: {pvd.name} has no soft bodies to colour by a point array "
+                          f"(use --color {' or '.join(MODES)})")
+    rigid = rigid_names(pvd) - soft
+    return Look(bounds=bounds, array=array, cmap=CMAPS.get(array, "coolwarm" if clim[0] < 0 else "viridis"),
+                clim=clim, title=color_title(array, vector) if array is not None else None,
+                colors=body_colors(frames, soft, rigid), rigid=rigid, by_body=color == "body")
+
+
 def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions(),
            progress: bool = False) -> RenderResult:
     """Render every frame of a ``.pvd`` series to PNGs in ``png_dir`` and/or a ``movie``.
@@ -354,26 +384,16 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     pvd = Path(pvd)
     _check(options, movie)
     frames = read_series(pvd)
-    array = None if options.color in MODES else options.color
-    soft: Set[str] = set()
-    bounds, clim, vector = scan(frames, array, soft)
-    if array is not None and array != "speed" and not soft:
-        raise RenderError(f"--color {array!r}: {pvd.name} has no soft bodies to colour by a point array "
-                          f"(use --color {' or '.join(MODES)})")
-    cmap = CMAPS.get(array, "coolwarm" if clim[0] < 0 else "viridis")
-    title = color_title(array, vector) if array is not None else None
-    rigid = rigid_names(pvd) - soft
-    colors = body_colors(frames, soft, rigid)
-    by_body = options.color == "body"
+    look = _look(pvd, frames, options.color)
 
     plotter = pv.Plotter(off_screen=True, window_size=list(options.size))
     plotter.set_background(BACKGROUND)
     plotter.camera.view_angle = VIEW_ANGLE
     up = options.up if options.up is not None else run_up(pvd)
-    plotter.camera_position = fit_camera(bounds, options.camera, options.size, up)
+    plotter.camera_position = fit_camera(look.bounds, options.camera, options.size, up)
     shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
-    if by_body and colors:
-        _legend(plotter, colors)
+    if look.by_body and look.colors:
+        _legend(plotter, look.colors)
 
     pngs: List[Path] = []
     if png_dir is not None:
@@ -386,13 +406,12 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     try:
         for n, frame in enumerate(frames):
             for file, name in frame.parts:
-                mesh = _read(file, array)
+                mesh = _read(file, look.array)
                 if name in shown:
                     shown[name].copy_from(mesh)
                 else:
                     shown[name] = mesh
-                    color = colors.get(name) if by_body or name in rigid else None
-                    _add(plotter, mesh, color, array, cmap, title, clim)
+                    _add(plotter, mesh, look.colors.get(name) if look.by_body or name in look.rigid else None, look)
             plotter.renderer.reset_camera_clipping_range()
             plotter.render()
             image = plotter.screenshot(return_img=True)
@@ -432,17 +451,17 @@ def _movie_writer(movie: Path, fps: float):
     return imageio.get_writer(movie, mode="I", duration=1000.0 / fps, loop=0)
 
 
-def _add(plotter, mesh, color, array, cmap, title, clim) -> None:
+def _add(plotter, mesh, color, look: "Look") -> None:
     """Draw one dataset: in ``color`` if given (a rigid body, or any body with color = "body"),
-    else a collider grey, a soft body by ``array``'s values (or sandy brown without one)."""
+    else a collider grey, a soft body by ``look.array``'s values (or sandy brown without one)."""
     if not _is_body(mesh):
         plotter.add_mesh(mesh, color=color or COLLIDER_COLOR)
-    elif color is not None or array is None:
+    elif color is not None or look.array is None:
         plotter.add_mesh(mesh, color=color or BODY_COLOR, line_width=4, point_size=10, render_points_as_spheres=True)
     else:
-        plotter.add_mesh(mesh, scalars=COLOR_ARRAY, cmap=cmap, clim=clim, line_width=4, point_size=10,
+        plotter.add_mesh(mesh, scalars=COLOR_ARRAY, cmap=look.cmap, clim=look.clim, line_width=4, point_size=10,
                          render_points_as_spheres=True,
-                         scalar_bar_args={"title": title, "color": "black", "vertical": False, "position_x": 0.3,
+                         scalar_bar_args={"title": look.title, "color": "black", "vertical": False, "position_x": 0.3,
                                           "position_y": 0.02, "width": 0.4, "height": 0.08, "fmt": "%.3g", "n_labels": 3})
 
 
