@@ -89,6 +89,44 @@ def test_vtu_frames_carry_stretch(run_dir):
     assert np.abs(last.point_data["stretch"]).max() > 1e-4
 
 
+RESTING = """
+[simulation]
+duration = 0.2
+frame_rate = 10
+[[body]]
+name = "mat"
+type = "cloth"
+origin = [-0.3, 0.01, -0.3]
+size = [0.6, 0.6]
+resolution = [4, 4]
+mass = 0.16
+stiffness = 100.0
+radius = 0.01
+[[collider]]
+name = "floor"
+shape = "plane"
+stiffness = 1000.0
+damping = 3.0
+"""
+
+
+def test_frames_carry_penetration(tmp_path):
+    """A mat resting on a floor: each node (0.01 kg) sinks m g / k = 9.81e-5 m into the floor's penalty
+    springs (k = 1000 N/m), the frames say so, and --color penetration draws it in metres."""
+    import pyvista as pv
+
+    (tmp_path / "mat.toml").write_text(RESTING)
+    r = softbody("run", tmp_path / "mat.toml", "--out", tmp_path / "run", "--quiet")
+    assert r.returncode == 0, r.stderr
+    depth = pv.read(tmp_path / "run" / "frames" / "mat_00002.vtu").point_data["penetration"]
+    np.testing.assert_allclose(depth, 0.01 * 9.81 / 1000.0, rtol=1e-3)
+    np.testing.assert_allclose(pv.read(tmp_path / "run" / "frames" / "mat_00000.vtu").point_data["penetration"], 0,
+                               atol=1e-9)  # placed touching
+    r = softbody("render", tmp_path / "run" / "mat.pvd", "--png", tmp_path / "png", "--size", "96x64",
+                 "--color", "penetration")
+    assert r.returncode == 0, r.stderr
+
+
 @pytest.mark.parametrize("args, message", [
     (["missing.pvd"], "missing.pvd: file not found"),
     (["{pvd}", "--size", "12"], "--size '12': expected WIDTHxHEIGHT"),
@@ -97,7 +135,7 @@ def test_vtu_frames_carry_stretch(run_dir):
     (["{pvd}", "--up", "w"], "--up 'w': expected x, y, z"),
     (["{pvd}", "--up", "0,0,0"], "--up '0,0,0': expected x, y, z"),
     (["{pvd}", "--color", "presure"], "--color 'presure': sheet_00000.vtu has no point array of that name; "
-                                      "the frames carry speed, stretch, velocity (or use --color none or body)"),
+                                      "the frames carry penetration, speed, stretch, velocity (or use --color none or body)"),
 ])
 def test_bad_input_is_one_line_and_exit_2(run_dir, args, message):
     r = softbody("render", *[a.format(pvd=run_dir / "drop.pvd") for a in args])

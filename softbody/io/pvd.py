@@ -4,8 +4,9 @@ Layout under the output folder::
 
     <scene>.pvd                    the collection ParaView and ``pyvista.read`` open
     frames/<body>_<frame>.vtu      points, cells (springs as lines, cloth as triangles,
-                                   blocks as hexahedra), point data ``velocity`` and
-                                   ``stretch`` (:data:`POINT_DATA_UNITS`)
+                                   blocks as hexahedra), point data ``velocity``,
+                                   ``stretch`` and, with colliders, ``penetration``
+                                   (:data:`POINT_DATA_UNITS`)
     frames/<collider>[_<frame>].vtu  collider surfaces (static ones written once)
 
 Every file is written to a temporary name and renamed, and the ``.pvd`` is rewritten after
@@ -21,7 +22,7 @@ import numpy as np
 from .atomic import write_atomic
 
 #: unit of each point array the body frames carry (the renderer titles its scalar bar with it)
-POINT_DATA_UNITS = {"velocity": "m/s", "stretch": "l/l0 - 1"}
+POINT_DATA_UNITS = {"velocity": "m/s", "stretch": "l/l0 - 1", "penetration": "m"}
 
 
 def write_vtu(path: Path, points: np.ndarray, cells: Dict[str, np.ndarray], point_data=None) -> None:

@@ -1,7 +1,8 @@
 """Everything one run writes into its output folder.
 
-``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`; point data ``velocity`` and
-``stretch``, the mean strain l / l0 - 1 of the springs at each node), ``probes.csv``
+``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`; point data ``velocity``,
+``stretch``, the mean strain l / l0 - 1 of the springs at each node, and, in a scene with
+colliders, ``penetration``, how deep each node is in them at the frame), ``probes.csv``
 (t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic, contact,
 dissipated; J), ``summary.json`` and, with rigid bodies, their surfaces in the ``.pvd`` and
 ``rigids.csv`` (t, name, x, y, z, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz).
@@ -59,11 +60,15 @@ class RunWriter:
         """Write one complete frame, then list it in the .pvd."""
         parts = []
         stretch = self.stretch(x)
+        depth = self.penetration(x, t) if self.model.colliders else None
         for b, body in enumerate(self.model.bodies):
             sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
             name = f"frames/{body.name}_{index:05d}.vtu"
             out = body.user_order  # the user's node numbering (that of body.cells)
-            write_vtu(self.out / name, out(x[sl]), body.cells, {"velocity": out(v[sl]), "stretch": out(stretch[sl])})
+            data = {"velocity": out(v[sl]), "stretch": out(stretch[sl])}
+            if depth is not None:
+                data["penetration"] = out(depth[sl])
+            write_vtu(self.out / name, out(x[sl]), body.cells, data)
             parts.append((name, body.name))
         for c in self.model.colliders:
             if c.name in self.moving:
@@ -94,6 +99,13 @@ class RunWriter:
         strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / self.model.spring_rest - 1.0
         total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=self.model.n_nodes)
         return total / np.maximum(self.node_springs, 1)
+
+    def penetration(self, x: np.ndarray, t: float) -> np.ndarray:
+        """Per node, its depth in the colliders at time ``t``: the largest radius - phi, or 0 outside (m)."""
+        depth = np.zeros(len(x))
+        for c in self.model.colliders:
+            depth = np.maximum(depth, self.model.node_radius - c.signed_distance(x, t))
+        return depth
 
     def state(self) -> dict:
         """What a resumed run needs to go on writing this folder: the .pvd entries and the CSV lengths."""
