@@ -461,8 +461,15 @@ def _add(plotter, mesh, color, look: "Look") -> None:
     else:
         plotter.add_mesh(mesh, scalars=COLOR_ARRAY, cmap=look.cmap, clim=look.clim, line_width=4, point_size=10,
                          render_points_as_spheres=True,
-                         scalar_bar_args={"title": look.title, "color": "black", "vertical": False, "position_x": 0.3,
-                                          "position_y": 0.02, "width": 0.4, "height": 0.08, "fmt": "%.3g", "n_labels": 3})
+                         scalar_bar_args=_bar_args(look.title, plotter.window_size[1]))
+
+
+def _bar_args(title: str, height: int) -> dict:
+    """A horizontal scalar bar at the bottom middle, its title and labels sized to the picture's height;
+    the title's second (empty) line lifts it clear of the labels, which VTK puts on the same side."""
+    return {"title": title + "\n", "color": "black", "vertical": False, "position_x": 0.3, "position_y": 0.02,
+            "width": 0.4, "height": 0.12, "fmt": "%.3g", "n_labels": 3, "title_font_size": max(8, round(0.036 * height)),
+            "label_font_size": max(8, round(0.032 * height))}
 
 
 def _legend(plotter, colors: Dict[str, str]) -> None:
