@@ -77,12 +77,13 @@ class RenderOptions:
     """How to draw: ``camera`` (a name of :data:`CAMERAS` or a direction (x, y, z) towards the
     camera), ``color`` (``"speed"``, ``"stretch"`` or any other point array of the soft bodies'
     frames, ``"none"`` or ``"body"``), ``size`` (width, height) in pixels and ``up`` (a vector
-    shown upwards on screen, or None: the run's -gravity, +y without gravity)."""
+    shown upwards on screen, or an axis as :func:`parse_up` reads it, ``"z"``; None: the run's
+    -gravity, +y without gravity)."""
 
     camera: object = "iso"
     color: str = "speed"
     size: Tuple[int, int] = (1280, 720)
-    up: Optional[Tuple[float, float, float]] = None
+    up: object = None
 
 
 @dataclass
@@ -389,7 +390,7 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     plotter = pv.Plotter(off_screen=True, window_size=list(options.size))
     plotter.set_background(BACKGROUND)
     plotter.camera.view_angle = VIEW_ANGLE
-    up = options.up if options.up is not None else run_up(pvd)
+    up = run_up(pvd) if options.up is None else parse_up(options.up) if isinstance(options.up, str) else options.up
     plotter.camera_position = fit_camera(look.bounds, options.camera, options.size, up)
     shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
     if look.by_body and look.colors:

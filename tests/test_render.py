@@ -1,5 +1,6 @@
 """Rendering: pictures are the asked size and show the body, movies hold every frame, the scene's up is
 up on screen, colours follow the asked point array, bad input is exit 2."""
+import json
 import subprocess
 import sys
 
@@ -184,6 +185,18 @@ def test_parse_up():
     assert parse_up("0,0.5,2") == (0, 0.5, 2)
 
 
+def test_run_up_is_against_the_gravity_of_summary_json(tmp_path):
+    from softbody.render import run_up
+
+    pvd = tmp_path / "s.pvd"
+    np.testing.assert_allclose(run_up(pvd), [0, 1, 0])  # no summary (a run still going): +y
+    for gravity, up in (([0, 0, -9.81], [0, 0, 1]), ([3, 0, -4], [-0.6, 0, 0.8]), ([0, 0, 0], [0, 1, 0])):
+        (tmp_path / "summary.json").write_text(json.dumps({"gravity": gravity}))
+        np.testing.assert_allclose(run_up(pvd), up)
+    (tmp_path / "summary.json").write_text(json.dumps({"scene": "s"}))  # written before gravity was recorded
+    np.testing.assert_allclose(run_up(pvd), [0, 1, 0])
+
+
 def test_color_titles_carry_units():
     assert color_title("speed", False) == "speed (m/s)"
     assert color_title("velocity", True) == "velocity magnitude (m/s)"
@@ -365,12 +378,13 @@ Y_UP = (Z_UP.replace("gravity = [0, 0, -9.81]\n", "").replace("[-0.5, -0.5, 0.5]
 
 @pytest.fixture(scope="module")
 def up_runs(tmp_path_factory):
-    """The z-up and y-up flap runs: {"z": run folder, "y": run folder}."""
+    """The z-up and y-up flap runs: {"z": run folder, "y": run folder}; the z-up one rendered by run --render."""
     out = tmp_path_factory.mktemp("up")
     runs = {}
     for axis, text in (("z", Z_UP), ("y", Y_UP)):
         (out / f"flap_{axis}.toml").write_text(text)
-        r = softbody("run", out / f"flap_{axis}.toml", "--out", out / axis, "--quiet")
+        render = ["--render", "--size", "320x240", "--color", "none", "--camera", "front"] if axis == "z" else []
+        r = softbody("run", out / f"flap_{axis}.toml", "--out", out / axis, "--quiet", *render)
         assert r.returncode == 0, r.stderr
         runs[axis] = out / axis
     return runs
@@ -414,6 +428,7 @@ def test_up_overrides_the_gravity(up_runs, tmp_path):
     run = up_runs["z"]
     auto, z = picture(run, tmp_path, "--camera", "front"), picture(run, tmp_path, "--camera", "front", "--up", "z")
     assert np.abs(auto - z).max() <= 2  # the default up is -gravity: +z here
+    assert np.abs(auto - imageio.imread(run / "png" / "flap_z_00002.png")).max() <= 2  # and so with run --render
     left, top, right, bottom = floor_box(picture(run, tmp_path, "--camera", "front", "--up", "y"))
     assert right - left < 1.5 * (bottom - top), (left, top, right, bottom)  # +y up: the floor faces the camera
     left, top, right, bottom = floor_box(picture(up_runs["y"], tmp_path, "--camera", "front", "--up", "0,0,1"))
