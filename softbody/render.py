@@ -4,17 +4,17 @@ The renderer reads only the files a run wrote (``<scene>.pvd``, ``frames/*.vtu``
 ``rigids.csv`` and ``summary.json`` beside them); the physics never imports it.  Rendering is
 off-screen pyvista (EGL where no display is set).  Datasets with point data ``velocity`` are soft
 bodies, coloured by any point array the frames carry (``speed``, velocity's magnitude in m/s, the
-default; ``stretch``, the mean spring strain l / l0 - 1 at each node; any vector array by its
-magnitude) with a scalar bar titled in the array's unit, or, with ``color = "body"``, each in a colour of its own
-with a legend naming the bodies.  Rigid bodies (the names the run's ``rigids.csv`` lists) always
-take a colour of their own; the rest are colliders, drawn neutral grey.  Body colours come from
-Okabe and Ito's colour-blind-safe palette, in the order the bodies appear in the ``.pvd`` (soft
-ones, then rigid ones), so a body keeps its colour from one colour mode to the next.  One camera
-serves every frame: it looks at the bounds of the whole animation (bodies and colliders over all
-frames, flat shapes such as floor planes left out of the fit), with the scene's up on screen:
--gravity (``summary.json``'s ``gravity``), +y without gravity, or the ``up`` asked for.  The named
-cameras are placed relative to that up as they are for a y-up scene (``front`` looks along -z
-there, along +y for a z-up scene).
+default; ``stretch``, the mean spring strain l / l0 - 1 at each node; ``penetration``, m; any
+vector array by its magnitude) with a scalar bar titled in the array's unit, or, with
+``color = "body"``, each in a colour of its own with a legend naming the bodies.  Rigid bodies
+(the names the run's ``rigids.csv`` lists) always take a colour of their own; the rest are
+colliders, drawn neutral grey.  Body colours come from Okabe and Ito's colour-blind-safe palette,
+in the order the bodies appear in the ``.pvd`` (soft ones, then rigid ones), so a body keeps its
+colour from one colour mode to the next.  One camera serves every frame: it looks at the bounds
+of the whole animation (bodies and colliders over all frames, flat shapes such as floor planes
+left out of the fit), with the scene's up on screen: -gravity (``summary.json``'s ``gravity``),
++y without gravity, or the ``up`` asked for.  The named cameras are placed relative to that up as
+they are for a y-up scene (``front`` looks along -z there, along +y for a z-up scene).
 """
 from __future__ import annotations
 
@@ -384,13 +384,14 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     start = time.perf_counter()
     pvd = Path(pvd)
     _check(options, movie)
+    up = run_up(pvd) if options.up is None else parse_up(options.up if isinstance(options.up, str)
+                                                           else ",".join(map(str, options.up)))
     frames = read_series(pvd)
     look = _look(pvd, frames, options.color)
 
     plotter = pv.Plotter(off_screen=True, window_size=list(options.size))
     plotter.set_background(BACKGROUND)
     plotter.camera.view_angle = VIEW_ANGLE
-    up = run_up(pvd) if options.up is None else parse_up(options.up) if isinstance(options.up, str) else options.up
     plotter.camera_position = fit_camera(look.bounds, options.camera, options.size, up)
     shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
     if look.by_body and look.colors:
@@ -469,8 +470,8 @@ def _bar_args(title: str, height: int) -> dict:
     """A horizontal scalar bar at the bottom middle, its title and labels sized to the picture's height;
     the title's second (empty) line lifts it clear of the labels, which VTK puts on the same side."""
     return {"title": title + "\n", "color": "black", "vertical": False, "position_x": 0.3, "position_y": 0.02,
-            "width": 0.4, "height": 0.12, "fmt": "%.3g", "n_labels": 3, "title_font_size": max(8, round(0.036 * height)),
-            "label_font_size": max(8, round(0.032 * height))}
+            "width": 0.4, "height": 0.12, "fmt": "%.3g", "n_labels": 3,
+            "title_font_size": max(8, round(0.036 * height)), "label_font_size": max(8, round(0.032 * height))}
 
 
 def _legend(plotter, colors: Dict[str, str]) -> None:

@@ -135,8 +135,8 @@ def test_frames_carry_penetration(tmp_path):
     (["{pvd}", "--movie", "m.avi"], "--movie m.avi: expected a file ending in .mp4 or .gif"),
     (["{pvd}", "--up", "w"], "--up 'w': expected x, y, z"),
     (["{pvd}", "--up", "0,0,0"], "--up '0,0,0': expected x, y, z"),
-    (["{pvd}", "--color", "presure"], "--color 'presure': sheet_00000.vtu has no point array of that name; "
-                                      "the frames carry penetration, speed, stretch, velocity (or use --color none or body)"),
+    (["{pvd}", "--color", "presure"], "--color 'presure': sheet_00000.vtu has no point array of that name; the "
+                                      "frames carry penetration, speed, stretch, velocity (or use --color none or body)"),
 ])
 def test_bad_input_is_one_line_and_exit_2(run_dir, args, message):
     r = softbody("render", *[a.format(pvd=run_dir / "drop.pvd") for a in args])
