@@ -3,8 +3,10 @@
 ``softbody validate [--out DIR] [--quick]`` and ``softbody sweep SWEEP [--out DIR] [--workers N]
 [--scheduler ADDRESS] [--resume] [--plot x=...,y=...,hue=...]``.
 
-Exit codes: 0 ok, 2 bad input (one line naming file, key path and what is allowed),
-3 diverged (names time, body, node and the likely cause), 130 interrupted.
+Exit codes: 0 ok, 2 bad input (one line naming file, key path and what is allowed; also a scene
+the memory or the disk cannot hold, refused before it starts), 3 diverged (names time, body, node
+and the likely cause), 4 the disk, a quota or the file-size limit ran out mid-run (resumable),
+130 interrupted.
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--checkpoint-every", type=float, metavar="SECONDS",
                    help="write OUT/checkpoint.npz every SECONDS of simulated time (an interrupt always writes one)")
     r.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.npz, as if never stopped")
+    _budget_options(r)
     _render_options(r)
 
     v = sub.add_parser("render", help="render a written run (.pvd) to PNG frames and/or a movie")
@@ -39,8 +42,11 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--movie", metavar="FILE", help="movie file, .mp4 or .gif")
     _render_options(v)
 
-    i = sub.add_parser("info", help="what a mesh file holds and what softbody would build from it")
-    i.add_argument("mesh", help="mesh file (OBJ, STL, PLY, OFF, VTK, VTU, MSH, ...)")
+    i = sub.add_parser("info", help="what a mesh file holds and what softbody would build from it; for a scene "
+                                    "(.toml), the memory and output it needs")
+    i.add_argument("mesh", help="mesh file (OBJ, STL, PLY, OFF, VTK, VTU, MSH, ...) or scene file (.toml)")
+    i.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="with a scene: override a scene key (repeatable)")
     i.add_argument("--stiffness", type=float, default=1000.0, help="spring stiffness k for the dt estimate (N/m, default 1000)")
     i.add_argument("--mass", type=float, default=1.0, help="total mass for the dt estimate (kg, default 1)")
     i.add_argument("--bend-stiffness", type=float, help="add bend springs with this stiffness (N/m), as a shell would")
@@ -89,6 +95,21 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--plot", action="append", default=[], metavar="x=COL,y=COL[,hue=COL]",
                     help="draw a chart afterwards (repeatable; also log=auto|x|y|xy|none, file=PNG, title=TEXT)")
     return p
+
+
+def _budget_options(p) -> None:
+    p.add_argument("--memory-limit", metavar="SIZE", help="memory the run may use, e.g. 8GB (default: what the "
+                                                          "system has available when it starts)")
+    p.add_argument("--max-output", metavar="SIZE", help="bytes the run may write, e.g. 50GB (default: the free "
+                                                        "space of the output folder)")
+
+
+def _budget_args(args):
+    """(memory_limit, max_output) in bytes (None: the machine's); a bad size is a SceneError."""
+    from .budget import parse_size
+
+    return (parse_size(args.memory_limit, "--memory-limit") if args.memory_limit else None,
+            parse_size(args.max_output, "--max-output") if args.max_output else None)
 
 
 def _render_options(p) -> None:
@@ -192,12 +213,15 @@ def _render(args) -> int:
 def _info(args) -> int:
     from pathlib import Path
 
-    from .info import mesh_info
+    from .info import mesh_info, scene_info
     from .scene import SceneError
 
     try:
-        text = mesh_info(Path(args.mesh), stiffness=args.stiffness, mass=args.mass,
-                         bend_stiffness=args.bend_stiffness, fill_resolution=args.fill_resolution)
+        if Path(args.mesh).suffix.lower() == ".toml":
+            text = scene_info(Path(args.mesh), args.overrides)
+        else:
+            text = mesh_info(Path(args.mesh), stiffness=args.stiffness, mass=args.mass,
+                             bend_stiffness=args.bend_stiffness, fill_resolution=args.fill_resolution)
     except SceneError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -215,11 +239,13 @@ def _run(args) -> int:
 
     try:
         options = _render_args(args) if args.render else None
+        memory_limit, max_output = _budget_args(args)
         from .runner import run
         with warnings.catch_warnings():  # restores warnings.showwarning afterwards
             warnings.showwarning = show_warning
             result = run(args.scene, out=args.out, overrides=args.overrides, quiet=args.quiet, arch=args.arch,
-                         render=options, checkpoint_every=args.checkpoint_every, resume=args.resume)
+                         render=options, checkpoint_every=args.checkpoint_every, resume=args.resume,
+                         memory_limit=memory_limit, max_output=max_output)
     except (SceneError, RenderError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -229,7 +255,7 @@ def _run(args) -> int:
         return 2
     s = result.summary
     if result.status != "ok":
-        print(f"{'error' if result.status == 'diverged' else 'stopped'}: {result.message}", file=sys.stderr)
+        print(f"{'stopped' if result.status == 'interrupted' else 'error'}: {result.message}", file=sys.stderr)
     if not args.quiet or result.status != "ok":
         print(run_report(s), file=sys.stderr)
     if args.render and not args.quiet:

@@ -66,3 +66,44 @@ def mesh_info(path: Path, stiffness: float = 1000.0, mass: float = 1.0, bend_sti
         f"{limit.dt_limit:.3g} s at k = {stiffness:g} N/m, mass {mass:g} kg, no colliders)",
     ]
     return "\n".join(lines)
+
+
+def scene_info(path: Path, overrides=()) -> str:
+    """``softbody info SCENE``: the memory the scene needs (by part, against what is available now) and,
+    where it fits, the bytes its run writes (several lines); a bad scene is a SceneError."""
+    from . import budget
+    from .scene import load_scene
+
+    spec = load_scene(path, overrides)
+    est = budget.memory_estimate(spec)
+    have = budget.available_memory()
+    lines = [f"{path}: needs about {budget.size_text(est.total)} of memory"
+             + (f", {budget.size_text(have)} available" if have is not None else "")
+             + f" (estimate, within 25 % of the peak; docs/bad-input.md)"]
+    lines += [f"  {name + ':':<28}{budget.size_text(size)}" for name, size in est.parts.items() if size > 0]
+    if have is not None and est.total > have:
+        lines.append("output: not estimated (the scene does not fit in memory)")
+        return "\n".join(lines)
+    out = _output(spec)
+    lines.append(f"output: about {budget.size_text(out.total)} ({out.frames} frames of "
+                 f"{budget.size_text(out.frame_bytes)})")
+    lines += [f"  {name + ':':<28}{budget.size_text(size)} a frame" for name, size in out.per_frame.items()]
+    return "\n".join(lines)
+
+
+def _output(spec):
+    """The output estimate of a scene's run: its model and timing, as the run plans them (no Taichi fields)."""
+    import warnings
+
+    from . import budget
+    from .integrators import get
+    from .model import Model
+    from .simulation import NO_NODES_STABILITY, StabilityWarning, plan_timing
+    from .stability import estimate
+
+    model = Model.from_scene(spec)
+    limit = estimate(model, get(model.settings.integrator).omega_h_limit) if model.n_nodes else NO_NODES_STABILITY
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        timing = plan_timing(model.settings, limit)
+    return budget.output_estimate(model, timing)

@@ -43,7 +43,10 @@ def save(out_dir: Path, arrays: Dict[str, np.ndarray], meta: dict) -> int:
             np.savez(fh, meta=np.frombuffer(text.encode(), dtype=np.uint8), **arrays)
 
     write_atomic(out_dir / NPZ, write)
-    write_json(out_dir / JSON, meta)
+    try:
+        write_json(out_dir / JSON, meta)
+    except OSError:  # a full disk: the .npz is what a resume reads; no stale readable copy beside it
+        (out_dir / JSON).unlink(missing_ok=True)
     return (out_dir / NPZ).stat().st_size
 
 
@@ -101,8 +104,9 @@ class Checkpointer:
     def __init__(self, sim, writer, every=None):
         self.sim, self.writer, self.every = sim, writer, every
         self.next = (math.floor(self.t / every + 1e-9) + 1) * every if every else math.inf
-        #: checkpoints written and the size of the latest (bytes)
+        #: checkpoints written, the size of the latest (bytes) and its simulated time (s)
         self.written = self.bytes = 0
+        self.last_t = 0.0
 
     @property
     def t(self) -> float:
@@ -113,10 +117,17 @@ class Checkpointer:
             self.write()
             self.next = (math.floor(self.t / self.every + 1e-9) + 1) * self.every
 
-    def write(self) -> None:
-        """Write a checkpoint of the state after the last complete frame."""
+    def write(self, pending=None) -> None:
+        """Write a checkpoint of the state after the last complete frame.
+
+        ``pending`` (what :meth:`~softbody.io.writer.RunWriter.abort` returned): the state is that of
+        the frame a full disk stopped; a resumed run writes that frame (and the rows before it) first.
+        """
         sim = self.sim
         meta = {"scene": sim.model.settings.fingerprint, "dt": sim.timing.dt, "step": sim.steps_done, "frame": sim.frame,
                 "t": self.t, "writer": self.writer.state()}
+        if pending is not None:
+            meta["pending"] = pending
         self.bytes = save(self.writer.out, sim.snapshot(), meta)
         self.written += 1
+        self.last_t = self.t

@@ -54,39 +54,82 @@ class RunWriter:
                 pts, tris = world_surface(c, self.plane_extent, 0.0)
                 write_vtu(self.out / name, pts, {"triangle": tris})
                 self.static_files[c.name] = name
+        self._mark_good()
 
     def frame(self, index: int, t: float, x: np.ndarray, v: np.ndarray, energy: np.ndarray) -> None:
-        """Write one complete frame, then list it in the .pvd."""
-        parts = []
+        """Write one complete frame, then list it in the .pvd.
+
+        Should a write fail (a full disk), :meth:`abort` takes the folder back to the last
+        complete frame and hands back what that frame was to add.
+        """
+        self.failed = {"frame": index, "probes": self.probes.buffered(),
+                       "rigids": self.rigids.buffered() if self.rigids is not None else ""}
+        new = self._new = []  # the files of this frame written so far
         stretch = self.stretch(x)
         for b, body in enumerate(self.model.bodies):
             sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
-            name = f"frames/{body.name}_{index:05d}.vtu"
+            new.append(f"frames/{body.name}_{index:05d}.vtu")
             out = body.user_order  # the user's node numbering (that of body.cells)
-            write_vtu(self.out / name, out(x[sl]), body.cells, {"velocity": out(v[sl]), "stretch": out(stretch[sl])})
-            parts.append((name, body.name))
+            write_vtu(self.out / new[-1], out(x[sl]), body.cells, {"velocity": out(v[sl]), "stretch": out(stretch[sl])})
         for c in self.model.colliders:
             if c.name in self.moving:
-                name = f"frames/{c.name}_{index:05d}.vtu"
+                new.append(f"frames/{c.name}_{index:05d}.vtu")
                 pts, tris = world_surface(c, self.plane_extent, t)
-                write_vtu(self.out / name, pts, {"triangle": tris})
-            else:
-                name = self.static_files[c.name]
-            parts.append((name, c.name))
+                write_vtu(self.out / new[-1], pts, {"triangle": tris})
         if self.rigids is not None:
             x = self.rigid.state()[0]
             for b, (body, R) in enumerate(zip(self.rigid.bodies, self.rigid.rotations())):
-                name = f"frames/{body.name}_{index:05d}.vtu"
+                new.append(f"frames/{body.name}_{index:05d}.vtu")
                 pts, tris = surface(body, 0.0)
-                write_vtu(self.out / name, pts @ R.T + x[b], {"triangle": tris})
-                parts.append((name, body.name))
-            self.rigids.flush()
-        for part, (name, label) in enumerate(parts):
+                write_vtu(self.out / new[-1], pts @ R.T + x[b], {"triangle": tris})
+        for part, (name, label) in enumerate(self._parts(index)):
             self.pvd.add(t, part, name, label)
         self.energy.rows([[f"{t:.9g}"] + [f"{e:.9g}" for e in energy]])
-        self.energy.flush()
-        self.probes.flush()
+        for table in self._tables():
+            table.flush()
         self.pvd.write()
+        self._mark_good()
+
+    def _parts(self, index: int):
+        """(file, label) of every part of frame ``index``, in .pvd order: bodies, colliders, rigid bodies."""
+        parts = [(f"frames/{body.name}_{index:05d}.vtu", body.name) for body in self.model.bodies]
+        parts += [(f"frames/{c.name}_{index:05d}.vtu" if c.name in self.moving else self.static_files[c.name], c.name)
+                  for c in self.model.colliders]
+        if self.rigids is not None:
+            parts += [(f"frames/{body.name}_{index:05d}.vtu", body.name) for body in self.rigid.bodies]
+        return parts
+
+    def _tables(self):
+        return [t for t in (self.rigids, self.energy, self.probes) if t is not None]
+
+    def _mark_good(self) -> None:
+        """Remember the folder as it is now, after a complete frame: what :meth:`state` and :meth:`abort` go back to."""
+        self.failed, self._new = None, []
+        self._good = {"entries": len(self.pvd.entries), "probes_bytes": self.probes.size(),
+                      "energy_bytes": self.energy.size()}
+        if self.rigids is not None:
+            self._good["rigids_bytes"] = self.rigids.size()
+
+    def abort(self) -> Optional[dict]:
+        """After a failed write: delete the files of the frame that failed, cut the tables back to the last
+        complete frame and close them.  Returns what that frame was to add (``frame``: its index, and the
+        probe and rigid rows recorded before it, as text), or None when no frame was being written."""
+        failed = self.failed
+        if failed is not None:
+            for name in self._new:
+                (self.out / name).unlink(missing_ok=True)
+        del self.pvd.entries[self._good["entries"]:]
+        for name, table in (("probes", self.probes), ("energy", self.energy), ("rigids", self.rigids)):
+            if table is not None:
+                table.abandon(self._good[f"{name}_bytes"])
+        self.failed, self._new = None, []
+        return failed
+
+    def pending(self, failed: dict) -> None:
+        """Add the rows a frame that failed in an earlier run had recorded (a resumed run, before it writes that frame)."""
+        self.probes.text(failed["probes"])
+        if self.rigids is not None:
+            self.rigids.text(failed["rigids"])
 
     def stretch(self, x: np.ndarray) -> np.ndarray:
         """Per node, the mean strain l / l0 - 1 of its springs (0 for a node without springs)."""
@@ -96,12 +139,11 @@ class RunWriter:
         return total / np.maximum(self.node_springs, 1)
 
     def state(self) -> dict:
-        """What a resumed run needs to go on writing this folder: the .pvd entries and the CSV lengths."""
-        state = {"pvd": [list(e) for e in self.pvd.entries], "probes_bytes": self.probes.size(),
-                 "energy_bytes": self.energy.size()}
-        if self.rigids is not None:
-            state["rigids_bytes"] = self.rigids.size()
-        return state
+        """What a resumed run needs to go on writing this folder: the .pvd entries and the CSV lengths
+        after the last complete frame."""
+        good = self._good
+        return {"pvd": [list(e) for e in self.pvd.entries[:good["entries"]]],
+                **{k: v for k, v in good.items() if k != "entries"}}
 
     def probe_rows(self, rows) -> None:
         """Rows (t, probe name, state[6])."""

@@ -3,8 +3,9 @@
 The task names the scene, the overrides, the output folder and the metrics.  The process runs the
 scene with :func:`softbody.run`, computes the metrics of an ``ok`` run and writes ``result.json``
 (status, message, metrics) into the output folder.  Statuses: ``ok``, ``diverged``,
-``interrupted`` (from the run), ``invalid`` (a bad parameter: the scene's one-line error) and
-``failed`` (anything else, with the exception's one-line text).
+``interrupted``, ``disk_full`` (from the run), ``refused`` (the memory or the disk cannot hold the
+run: :mod:`softbody.budget`'s one line), ``invalid`` (a bad parameter: the scene's one-line error)
+and ``failed`` (anything else, with the exception's one-line text).
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from ..io.tables import write_json
 
 def run_task(task: dict) -> dict:
     """Run one task and return ``{"status", "message", "metrics"}``."""
+    from ..budget import BudgetError
     from ..runner import run
     from ..scene import SceneError, load_scene, scene_from_data
     from .metrics import parse_metric
@@ -32,6 +34,8 @@ def run_task(task: dict) -> dict:
             raise SceneError(data["invalid"])
         spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
         result = run(spec, out=task["out"], quiet=True)
+    except BudgetError as e:
+        return {"status": "refused", "message": str(e), "metrics": metrics}
     except SceneError as e:
         return {"status": "invalid", "message": str(e), "metrics": metrics}
     except Exception as e:  # a crash of one run is a row, never the end of the sweep

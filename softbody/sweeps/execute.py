@@ -6,7 +6,10 @@ last: a run is complete once ``row.json`` exists).  The executors differ only in
 :func:`execute` is called: a thread pool whose threads each wait on one child process, or Dask
 tasks on the cluster's workers (which must see the same ``OUT`` folder and have softbody installed).
 
-Local runs share the machine's cores: each child gets ``SOFTBODY_THREADS`` = max(1, cores // workers)
+Local runs share the machine's memory: a run starts only while the memory estimates
+(:mod:`softbody.budget`) of the runs going on and its own fit in the memory that was available
+when the sweep started, and a run that alone does not fit is a ``refused`` row, never started.
+They share its cores too: each child gets ``SOFTBODY_THREADS`` = max(1, cores // workers)
 in its environment (unless the sweep's own environment sets it), so its Taichi runtime starts that
 many threads instead of one a core (:func:`softbody.runtime.cpu_threads`).
 """
@@ -27,7 +30,9 @@ from typing import Callable, Dict, Iterator, List
 from ..io.tables import write_json
 from .spec import Run, SweepError, SweepSpec
 
-STATUSES = ("ok", "diverged", "interrupted", "invalid", "failed")
+STATUSES = ("ok", "diverged", "interrupted", "disk_full", "refused", "invalid", "failed")
+#: statuses a resumed sweep runs again: the run may go through this time
+RETRY = ("interrupted", "disk_full", "refused")
 
 _running: Dict[int, subprocess.Popen] = {}
 _running_lock = threading.Lock()
@@ -97,7 +102,7 @@ def completed_row(task: dict):
     except (OSError, ValueError):
         return None
     same = all(row.get(k) == v for k, v in task["params"].items()) and all(m in row for m in task["metrics"])
-    return row if same and row.get("status") != "interrupted" else None
+    return row if same and row.get("status") not in RETRY else None
 
 
 def stop_children() -> None:
@@ -110,10 +115,13 @@ def stop_children() -> None:
 
 def run_local(tasks: List[dict], workers: int) -> Iterator[dict]:
     """Rows as the runs finish, ``workers`` child processes at a time."""
+    from .memory import MemoryGate
+
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="softbody-sweep")
+    gate = MemoryGate()
     try:
         threads = child_threads(workers)
-        futures = [pool.submit(execute, t, threads) for t in tasks]
+        futures = [pool.submit(gate.run, execute, t, threads) for t in tasks]
         for fut in as_completed(futures):
             yield fut.result()
     finally:

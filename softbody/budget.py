@@ -1,0 +1,395 @@
+"""Resource budgets: the memory a scene needs and the bytes a run writes, known before it starts.
+
+:func:`memory_estimate` reads the :class:`~softbody.scene.SceneSpec` alone (a mesh body's file
+is read for its counts; no node, spring or field array is built) and counts what the run will
+hold: nodes, springs, output cells, the integrator's state slots and CG vectors, the node-contact
+grid, a mesh collider's distance grid, rigid bodies and their candidate pairs, plus the process
+itself (Python, NumPy, the Taichi runtime) and the memory LLVM takes while it compiles the
+scene's kernels.  The bytes per element are those of the arrays the build, the model, the
+Taichi fields (what ``softbody bench`` reports as bytes per node) and the frame writer hold at
+the peak, calibrated against the peak resident memory of ``softbody run`` (docs/bad-input.md
+gives the error).  :func:`check_memory` refuses a scene whose estimate exceeds the memory
+available (``MemAvailable`` of ``/proc/meminfo``) or ``--memory-limit``.
+
+:func:`output_estimate` reads the :class:`~softbody.model.Model` and the run's timing: frames x
+bytes per frame of every written series (each body's ``.vtu``, moving colliders, rigid bodies,
+the CSV rows), against the free space of the output folder or ``--max-output``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, Optional, Tuple
+
+from .errors import SceneError
+
+MB = 1e6
+
+# --------------------------------------------------------------------------- calibrated costs
+# Fitted to the peak resident memory of `softbody run` (fresh kernel cache, 2 frames) on cloths of
+# 100^2 to 600^2 nodes, blocks of 20^3 to 60^3, a 200 000-node rope, two self-colliding cloths of
+# 150^2 and 300^2, a filled mesh and mesh colliders of 100 and 200 cells (docs/bad-input.md).
+#: the process before any scene array: Python, NumPy, pydantic, meshio and the Taichi runtime (bytes)
+PROCESS_BYTES = 148 * MB
+#: LLVM's peak while compiling the kernels: soft bodies, and the extra of node contact, RK4, implicit Euler
+COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 22 * MB, 80 * MB, 38 * MB, 12 * MB
+#: and of rigid bodies, with the extra of the box and capsule pair tests
+COMPILE_RIGID, COMPILE_RIGID_BOXES = 50 * MB, 160 * MB
+#: bytes per node with the two state slots of the double buffer (build, model, fields, frame writer)
+NODE_BYTES = 443.0
+#: bytes per further state slot or scratch vector a node (RK4's stages, Verlet's acceleration)
+SLOT_BYTES = 28.0
+#: implicit Euler's CG vectors (6 vectors and a 3 x 3 matrix a node)
+CG_BYTES = 108.0
+#: bytes per spring (pairs, stiffness, damping, rest length, CSR adjacency, the sort behind it, fields)
+SPRING_BYTES = 212.0
+#: bytes per output cell vertex (connectivity as int64 in the model and the writer)
+CELL_VERTEX_BYTES = 29.0
+#: f64 fields: the share of the bytes above that grows (the float fields and downloads double)
+F64_FACTOR = 1.22
+#: bytes per node of the node-contact grid (self_collision, body_contact)
+CONTACT_NODE_BYTES = 20.0
+#: bytes per point of a mesh collider's distance grid (distance, nearest triangle, signs, field)
+SDF_POINT_BYTES = 330.0
+#: bytes per rigid body and per candidate pair of the rigid broad phase
+RIGID_BODY_BYTES, RIGID_PAIR_BYTES = 4000.0, 200.0
+
+
+class BudgetError(SceneError):
+    """A run refused before it starts: the memory or the output it needs is not there (exit 2)."""
+
+
+class OutputWarning(UserWarning):
+    """A run that will write more than :data:`LOUD_OUTPUT` bytes, said before it starts."""
+
+
+@dataclass
+class MemoryEstimate:
+    """Bytes a scene needs at its peak, by part, and the key that drives the size."""
+
+    parts: Dict[str, float]
+    #: the scene key (``body.sheet.resolution``) and its value as text, of the largest part
+    key: str
+    value: str
+
+    @property
+    def total(self) -> float:
+        return sum(self.parts.values())
+
+
+@dataclass
+class _Item:
+    """One body's (or collider's, or the rigid bodies') counts and the key that sets them."""
+
+    key: str
+    value: str
+    nodes: int = 0
+    springs: int = 0
+    cell_vertices: int = 0
+    grid_points: int = 0
+    extra: float = 0.0  # bytes that follow no count above (a filled mesh's distance matrix)
+    contact: bool = False
+
+
+def memory_estimate(spec) -> MemoryEstimate:
+    """The :class:`MemoryEstimate` of a scene, from its spec (a mesh body's file is read for its counts)."""
+    sim = spec.simulation
+    items = [_body_item(spec, k, b) for k, b in enumerate(spec.body)]
+    items += [_Item(f"collider.{c.name}.resolution", str(c.resolution), grid_points=_sdf_points(spec, c))
+              for c in spec.collider if c.shape == "mesh"]
+    if spec.rigid:
+        n = len(spec.rigid)
+        pairs = n * (n - 1) // 2 + n * len(spec.collider)
+        items.append(_Item("rigid", f"{n} bodies", extra=RIGID_BODY_BYTES * n + RIGID_PAIR_BYTES * pairs))
+    for item, b in zip(items, spec.body):
+        item.contact = bool(b.self_collision or sim.body_contact)
+    wide = F64_FACTOR if sim.precision == "f64" else 1.0
+    vectors = {"verlet": 2, "rk4": 4}.get(sim.integrator, 0)  # state slots beyond 2, and scratch vectors
+    per_node = NODE_BYTES + SLOT_BYTES * vectors + (CG_BYTES if sim.integrator == "implicit_euler" else 0.0)
+    sizes = []
+    for it in items:
+        sizes.append(wide * (per_node * it.nodes + (CONTACT_NODE_BYTES * it.nodes if it.contact else 0.0)
+                             + SPRING_BYTES * it.springs + CELL_VERTEX_BYTES * it.cell_vertices)
+                     + SDF_POINT_BYTES * it.grid_points + it.extra)
+    parts = {"process": PROCESS_BYTES, "compile": _compile_bytes(spec)}
+    for it, size in zip(items, sizes):
+        parts[it.key] = parts.get(it.key, 0.0) + size
+    big = max(range(len(items)), key=sizes.__getitem__) if items else None
+    key, value = (items[big].key, items[big].value) if big is not None else ("scene", "")
+    return MemoryEstimate(parts=parts, key=key, value=value)
+
+
+def _compile_bytes(spec) -> float:
+    total = COMPILE_SOFT if spec.body else 0.0
+    if spec.body:
+        total += {"rk4": COMPILE_RK4, "implicit_euler": COMPILE_IMPLICIT}.get(spec.simulation.integrator, 0.0)
+    if any(b.self_collision for b in spec.body) or (spec.simulation.body_contact and spec.body):
+        total += COMPILE_NODE_CONTACT
+    if spec.rigid:
+        total += COMPILE_RIGID
+        if sum(r.shape != "sphere" for r in spec.rigid) >= 2:  # the box and capsule pair tests
+            total += COMPILE_RIGID_BOXES
+    return total
+
+
+def _grid_springs(res) -> Tuple[int, int]:
+    """(axis springs, diagonal springs) of a lattice of ``res`` nodes a side (2 or 3 sides)."""
+    res = list(res) + [1] * (3 - len(res))
+    axis = sum(math.prod(n - (a == k) for k, n in enumerate(res)) for a in range(3))
+    diagonal = 0
+    for d in ((1, 1, 0), (1, -1, 0), (1, 0, 1), (1, 0, -1), (0, 1, 1), (0, 1, -1),
+              (1, 1, 1), (1, 1, -1), (1, -1, 1), (1, -1, -1)):
+        diagonal += math.prod(max(n - abs(c), 0) for n, c in zip(res, d))
+    return axis, diagonal
+
+
+def _body_item(spec, k: int, b) -> _Item:
+    key = f"body.{b.name}"
+    if b.type == "cloth":
+        nx, ny = b.resolution
+        axis, diagonal = _grid_springs([nx, ny])
+        bend = max(nx - 2, 0) * ny + nx * max(ny - 2, 0) if b.bend is not None else 0
+        springs = axis + (diagonal if b.shear is not None or b.material is not None else 0) + bend
+        return _Item(f"{key}.resolution", f"[{nx}, {ny}]", nx * ny, springs, 3 * 2 * (nx - 1) * (ny - 1))
+    if b.type == "block":
+        axis, diagonal = _grid_springs(b.resolution)
+        cells = math.prod(n - 1 for n in b.resolution)
+        return _Item(f"{key}.resolution", "[" + ", ".join(map(str, b.resolution)) + "]", math.prod(b.resolution),
+                     axis + diagonal, 8 * cells)
+    if b.type == "rope":
+        return _Item(f"{key}.nodes", str(b.nodes), b.nodes, b.nodes - 1, 2 * (b.nodes - 1))
+    if b.type == "points":
+        return _Item(f"{key}.positions", f"{len(b.positions)} points", len(b.positions), len(b.springs),
+                     2 * len(b.springs))
+    return _mesh_item(spec, k, b, key)
+
+
+def _mesh_item(spec, k: int, b, key: str) -> _Item:
+    """A mesh body's counts from its file: surface or volume nodes, edges, and a lattice's bound."""
+    from .build.mesh import mesh_springs, transform
+    from .build.meshfile import MeshError, load_mesh
+
+    path = Path(b.file) if Path(b.file).is_absolute() else spec.base_dir / b.file
+    try:
+        mesh = load_mesh(path)
+    except MeshError as e:
+        raise spec.error(f"body[{k}].file", str(e)) from None
+    surface = len(mesh.points)
+    springs = sum(len(p) for p in mesh_springs(mesh, bend=b.bend_stiffness is not None).values())
+    vertices = sum(c.size for c in mesh.cells.values())
+    if b.fill is None:
+        return _Item(f"{key}.file", str(b.file), surface, springs, vertices)
+    x = transform(mesh.points, b.scale, b.rotate, b.translate)
+    extent = x.max(axis=0) - x.min(axis=0)
+    h = float(extent.max()) / (b.resolution - 1)
+    res = [int(math.floor(e / h + 1e-9)) + 1 for e in extent]
+    lattice = math.prod(res)
+    inside = int(lattice * math.pi / 6)  # a ball in its bounding box; the springs are built over the whole box
+    axis, diagonal = _grid_springs(res)
+    # the distance from every surface node to every inside node, to find each one's 4 nearest
+    extra = 56.0 * surface * inside + 48.0 * lattice
+    return _Item(f"{key}.resolution", str(b.resolution), surface + inside, springs + axis + diagonal + 4 * surface,
+                 vertices, extra=extra)
+
+
+def _sdf_points(spec, c) -> int:
+    """Points of a mesh collider's distance grid: resolution cells along the longest side, padded."""
+    res = c.resolution
+    return (res + 8) ** 3  # the longest side and a few cells of margin each way; shorter sides are fewer
+
+
+# --------------------------------------------------------------------------- memory on this machine
+def available_memory() -> Optional[float]:
+    """Bytes the system can give a new process now (``MemAvailable``), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(spec, limit: Optional[float] = None) -> MemoryEstimate:
+    """The scene's estimate; a :class:`BudgetError` when it exceeds ``limit`` (bytes; default: available now)."""
+    est = memory_estimate(spec)
+    have = limit if limit is not None else available_memory()
+    if have is not None and est.total > have:
+        where = "allowed by --memory-limit" if limit is not None else "available"
+        what = f"{est.key} = {est.value}" if est.value else est.key
+        raise BudgetError(f"{spec.source}: {what} needs about {size_text(est.total)}, {size_text(have)} {where}; "
+                          f"a smaller {est.key.rsplit('.', 1)[-1]} would fit (or raise the limit with --memory-limit)")
+    return est
+
+
+# --------------------------------------------------------------------------- sizes as text
+_UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "m": 1e6, "mb": 1e6, "g": 1e9, "gb": 1e9, "t": 1e12, "tb": 1e12,
+          "kib": 2 ** 10, "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
+
+
+def parse_size(text: str, option: str) -> float:
+    """Bytes of ``text`` such as ``"8GB"``, ``"500 MB"``, ``"2GiB"`` or ``"1e9"``; a bad one is a SceneError."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([a-zA-Z]*)\s*", str(text))
+    unit = m.group(2).lower() if m else None
+    if m is None or unit not in _UNITS or not float(m.group(1)) > 0:
+        raise SceneError(f"{option}: expected a size such as 8GB, 500MB or 2GiB, got {text!r}")
+    return float(m.group(1)) * _UNITS[unit]
+
+
+def size_text(n: float) -> str:
+    """Bytes as a short decimal text: ``150 GB``, ``23 GB``, ``1.5 GB``, ``320 MB``."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            v = n / scale
+            return f"{v:.2g} {unit}" if v < 10 else f"{v:.0f} {unit}"
+    return f"{n:.0f} B"
+
+
+# --------------------------------------------------------------------------- output
+#: meshio's binary .vtu is base64 text: 4 bytes for every 3; plus the XML around the arrays
+BASE64, VTU_OVERHEAD = 4.0 / 3.0, 1500.0
+#: characters of one row of probes.csv, energy.csv and rigids.csv (%.17g and %.9g numbers)
+PROBE_ROW, ENERGY_ROW, RIGID_ROW = 200.0, 110.0, 340.0
+#: above this a run says before it starts how much it will write
+LOUD_OUTPUT = 1e9
+
+
+def vtu_bytes(points: int, cells: Dict[str, Tuple[int, int]], point_components: int = 0) -> float:
+    """Bytes of one .vtu meshio writes: ``points`` float64 points, ``cells`` kind -> (count, vertices a cell)
+    as int64 connectivity, int64 offsets and uint8 types, and ``point_components`` float64 values a point."""
+    raw = 8.0 * points * (3 + point_components)
+    raw += sum(count * (8.0 * verts + 9.0) for count, verts in cells.values())
+    return BASE64 * raw + VTU_OVERHEAD * (1 + len(cells) + (point_components > 0))
+
+
+@dataclass
+class OutputEstimate:
+    """Bytes a run will write: frames, bytes a frame by series, and the rest (tables, checkpoint)."""
+
+    frames: int
+    per_frame: Dict[str, float] = field(default_factory=dict)
+    fixed: float = 0.0
+
+    @property
+    def frame_bytes(self) -> float:
+        return sum(self.per_frame.values())
+
+    @property
+    def total(self) -> float:
+        return self.frames * self.frame_bytes + self.fixed
+
+
+def output_estimate(model, timing, frames_done: int = 0, checkpoint: bool = False) -> OutputEstimate:
+    """What the run of ``model`` with ``timing`` (:class:`~softbody.simulation.Timing`) will write from
+    frame ``frames_done`` on; ``checkpoint``: it writes checkpoints too (one kept, two while replacing)."""
+    from .colliders import surface
+
+    per = {}
+    for body in model.bodies:
+        cells = {kind: (len(c), c.shape[1]) for kind, c in body.cells.items()}
+        per[f"body {body.name}"] = vtu_bytes(body.n_nodes, cells, point_components=4)  # velocity, stretch
+    for c in model.colliders:
+        if c.moving:
+            pts, tris = surface(c, 1.0)
+            per[f"collider {c.name}"] = vtu_bytes(len(pts), {"triangle": (len(tris), 3)})
+    for b in model.rigid_bodies:
+        pts, tris = surface(b, 0.0)
+        per[f"rigid {b.name}"] = vtu_bytes(len(pts), {"triangle": (len(tris), 3)})
+    samples = timing.steps_per_frame / timing.probe_every  # probe and rigid rows a frame
+    per["tables"] = ENERGY_ROW + samples * (PROBE_ROW * len(model.probe_names) + RIGID_ROW * len(model.rigid_bodies))
+    per["pvd"] = 120.0 * (len(per) - 1)  # the .pvd lists every part of every frame
+    frames = max(timing.n_frames - frames_done, 0)
+    fixed = 2.0 * 8 * 13 * model.n_nodes if checkpoint else 0.0  # x and v of every slot, carried fields
+    return OutputEstimate(frames=frames, per_frame=per, fixed=fixed)
+
+
+def check_output(out_dir: Path, est: OutputEstimate, settings, limit: Optional[float] = None) -> Optional[str]:
+    """Refuse (:class:`BudgetError`) a run whose output exceeds ``limit`` (bytes; default: the free space of
+    ``out_dir``, or of its nearest existing parent); returns a note for a run that writes more than 1 GB."""
+    have = limit if limit is not None else _free_space(Path(out_dir))
+    total = est.total
+    if have is not None and total > have:
+        fit = max(int((have - est.fixed) // max(est.frame_bytes, 1.0)) - 1, 0)  # frames after frame 0
+        duration, rate = settings.duration, settings.frame_rate
+        where = "allowed by --max-output" if limit is not None else f"free in {_existing(Path(out_dir))}"
+        hint = (f"simulation.frame_rate = {_down(fit / duration)} or simulation.duration = {_down(fit / rate)} "
+                f"would fit" if fit > 0 else "not even one frame fits: free some space")
+        raise BudgetError(f"{out_dir}: the run would write about {size_text(total)} ({est.frames} frames of "
+                          f"{size_text(est.frame_bytes)}), {size_text(have)} {where}; {hint} "
+                          "(or allow it with --max-output SIZE)")
+    if total > LOUD_OUTPUT:
+        return f"this run will write about {size_text(total)} ({est.frames} frames of {size_text(est.frame_bytes)}) to {out_dir}"
+    return None
+
+
+def _down(x: float) -> str:
+    """``x`` rounded down to 2 significant digits, as text."""
+    if x <= 0:
+        return "0"
+    scale = 10 ** (math.floor(math.log10(x)) - 1)
+    return f"{math.floor(x / scale) * scale:.4g}"
+
+
+def _existing(path: Path) -> Path:
+    path = path.absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _free_space(path: Path) -> Optional[float]:
+    try:
+        return float(shutil.disk_usage(_existing(path)).free)
+    except OSError:
+        return None
+
+
+# --------------------------------------------------------------------------- running out mid-run
+def is_full(e: BaseException) -> bool:
+    """True for the errors of a full disk (ENOSPC), a quota (EDQUOT) and a file-size limit (EFBIG)."""
+    import errno
+
+    return isinstance(e, OSError) and e.errno in {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", -1)}
+
+
+def ignore_file_size_signal() -> None:
+    """Make a write past the file-size limit (``ulimit -f``) fail with EFBIG instead of killing the process."""
+    import signal
+
+    if hasattr(signal, "SIGXFSZ"):
+        try:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        except ValueError:  # not the main thread
+            pass
+
+
+
+class Reserve:
+    """Room kept on the disk for the checkpoint a full disk needs: a file of ``size`` bytes at ``path``,
+    given back (deleted) by :meth:`release` just before that checkpoint is written, and at the end.
+
+    Where even the reserve does not fit (or a file-size limit forbids it), there is none."""
+
+    def __init__(self, path: Path, size: int):
+        self.path = Path(path)
+        try:
+            with open(self.path, "wb") as fh:
+                block = bytes(1 << 20)
+                for start in range(0, size, len(block)):
+                    fh.write(block[: min(len(block), size - start)])
+        except OSError:
+            self.release()
+
+    def release(self) -> None:
+        try:
+            self.path.unlink(missing_ok=True)
+        except OSError:
+            pass

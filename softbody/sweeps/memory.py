@@ -1,0 +1,82 @@
+"""Local sweep runs share the machine's memory: :class:`MemoryGate` starts a run only while it fits.
+
+Each task's peak memory is estimated from its scene (:func:`softbody.budget.memory_estimate`), in
+this process and before its child starts.  The gate holds the memory that was available when the
+sweep started (``MemAvailable``) and lets a run start only while the estimates of the runs going on
+and its own fit in it; a run whose estimate alone exceeds it is a ``refused`` row with the one
+line :func:`softbody.budget.check_memory` gives, and no child is started for it.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from pathlib import Path
+from typing import Callable, Optional
+
+from ..io.tables import write_json
+
+
+def task_memory(task: dict) -> float:
+    """The memory estimate (bytes) of one task's scene; 0 for a scene that does not load (its run says why)."""
+    from .. import budget
+    from ..scene import SceneError, load_scene, scene_from_data
+
+    try:
+        data = task.get("scene_data")
+        if data is not None and "invalid" in data:
+            return 0.0
+        spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
+        return budget.memory_estimate(spec).total
+    except (SceneError, OSError, ValueError):
+        return 0.0
+
+
+class MemoryGate:
+    """Starts runs only while their memory estimates together fit in ``capacity`` bytes (default: available now)."""
+
+    def __init__(self, capacity: Optional[float] = None):
+        from .. import budget
+
+        self.capacity = capacity if capacity is not None else budget.available_memory()
+        self.used = 0.0
+        self.running = 0
+        self._cond = threading.Condition()
+
+    def run(self, execute: Callable[..., dict], task: dict, *args) -> dict:
+        """``execute(task, *args)`` once the task's estimate fits beside the runs going on; a refused row
+        (also written as ``row.json``) when it never can."""
+        need = task_memory(task)
+        if self.capacity is not None and need > self.capacity:
+            return refused_row(task, need, self.capacity)
+        with self._cond:
+            self._cond.wait_for(lambda: self.capacity is None or self.running == 0
+                                or self.used + need <= self.capacity)
+            self.used += need
+            self.running += 1
+        try:
+            return execute(task, *args)
+        finally:
+            with self._cond:
+                self.used -= need
+                self.running -= 1
+                self._cond.notify_all()
+
+
+def refused_row(task: dict, need: float, capacity: float) -> dict:
+    """The row of a run whose memory estimate exceeds ``capacity``, written to its folder as ``row.json``."""
+    from .. import budget
+    from ..scene import load_scene, scene_from_data
+
+    data = task.get("scene_data")
+    spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
+    try:
+        budget.check_memory(spec, capacity)
+        message = f"needs about {budget.size_text(need)}, {budget.size_text(capacity)} available"
+    except budget.BudgetError as e:
+        message = str(e).replace("allowed by --memory-limit", "available")
+    row = {"run": task["run"], **task["params"], "status": "refused", "message": message, "wall_s": 0.0,
+           **{name: math.nan for name in task["metrics"]}}
+    out = Path(task["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "row.json", row)
+    return row
