@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Optional, Tuple
 
+import numpy as np
+
 from .errors import SceneError
 
 MB = 1e6
@@ -53,8 +55,9 @@ CELL_VERTEX_BYTES = 29.0
 F64_FACTOR = 1.22
 #: bytes per node of the node-contact grid (self_collision, body_contact)
 CONTACT_NODE_BYTES = 20.0
-#: bytes per point of a mesh collider's distance grid (distance, nearest triangle, signs, field)
-SDF_POINT_BYTES = 330.0
+#: bytes per point of a mesh collider's distance grid of 10^6 points (distance, nearest triangle, signs,
+#: field), growing as points^0.12 (measured: 360 B a point at 0.95 M points, 454 at 6.8 M)
+SDF_POINT_BYTES, SDF_GROWTH = 362.0, 0.12
 #: bytes per rigid body and per candidate pair of the rigid broad phase
 RIGID_BODY_BYTES, RIGID_PAIR_BYTES = 4000.0, 200.0
 
@@ -114,7 +117,7 @@ def memory_estimate(spec) -> MemoryEstimate:
     for it in items:
         sizes.append(wide * (per_node * it.nodes + (CONTACT_NODE_BYTES * it.nodes if it.contact else 0.0)
                              + SPRING_BYTES * it.springs + CELL_VERTEX_BYTES * it.cell_vertices)
-                     + SDF_POINT_BYTES * it.grid_points + it.extra)
+                     + SDF_POINT_BYTES * it.grid_points * (it.grid_points / 1e6) ** SDF_GROWTH + it.extra)
     parts = {"process": PROCESS_BYTES, "compile": _compile_bytes(spec)}
     for it, size in zip(items, sizes):
         parts[it.key] = parts.get(it.key, 0.0) + size
@@ -188,18 +191,33 @@ def _mesh_item(spec, k: int, b, key: str) -> _Item:
     h = float(extent.max()) / (b.resolution - 1)
     res = [int(math.floor(e / h + 1e-9)) + 1 for e in extent]
     lattice = math.prod(res)
-    inside = int(lattice * math.pi / 6)  # a ball in its bounding box; the springs are built over the whole box
+    tri = x[mesh.triangles()]
+    volume = abs(float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum())) / 6.0
+    inside = min(lattice, int(volume / h ** 3))  # the lattice nodes within the closed surface
     axis, diagonal = _grid_springs(res)
-    # the distance from every surface node to every inside node, to find each one's 4 nearest
-    extra = 56.0 * surface * inside + 48.0 * lattice
-    return _Item(f"{key}.resolution", str(b.resolution), surface + inside, springs + axis + diagonal + 4 * surface,
-                 vertices, extra=extra)
+    share = inside / max(lattice, 1)
+    # the springs are first built over the whole box; then the distance from every surface node to every
+    # inside node, to tie each surface node to its 4 nearest (NumPy reuses the difference's temporary)
+    extra = 28.0 * surface * inside + 48.0 * lattice + 32.0 * (axis + diagonal)
+    return _Item(f"{key}.resolution", str(b.resolution), surface + inside,
+                 springs + int(share * (axis + diagonal)) + 4 * surface, vertices, extra=extra)
 
 
 def _sdf_points(spec, c) -> int:
-    """Points of a mesh collider's distance grid: resolution cells along the longest side, padded."""
-    res = c.resolution
-    return (res + 8) ** 3  # the longest side and a few cells of margin each way; shorter sides are fewer
+    """Points of a mesh collider's distance grid (as :func:`softbody.mesh_sdf.build_grid` lays it out)."""
+    from .build.mesh import transform
+    from .build.meshfile import MeshError, load_mesh
+
+    path = Path(c.file) if Path(c.file).is_absolute() else spec.base_dir / c.file
+    try:
+        x = transform(load_mesh(path).points, c.scale, c.rotate, c.translate)
+    except MeshError:
+        return (c.resolution + 8) ** 3  # the build says what is wrong with the file
+    extent = x.max(axis=0) - x.min(axis=0)
+    h = float(extent.max()) / c.resolution
+    margin = c.margin if c.margin is not None else 3 * h + max((b.radius for b in spec.body), default=0.0)
+    pad = max(1, math.ceil(margin / h))
+    return math.prod(math.ceil(e / h - 1e-9) + 2 * pad + 1 for e in extent)
 
 
 # --------------------------------------------------------------------------- memory on this machine

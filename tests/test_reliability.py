@@ -343,7 +343,7 @@ def test_output_folder_under_a_file_is_one_line_exit_2(tmp_path, capsys):
     assert rc == 2 and len(err) == 1 and "cannot write the output folder (Not a directory)" in err[0], err
 
 
-def test_disk_full_mid_run_is_one_line_exit_2_and_keeps_the_pvd_valid(tmp_path, capsys, monkeypatch):
+def test_disk_full_mid_run_exits_4_and_keeps_the_pvd_valid(tmp_path, capsys, monkeypatch):
     import softbody.io.atomic as atomic
 
     (tmp_path / "s.toml").write_text(CLOTH.format(integrator="symplectic_euler"))
@@ -358,8 +358,9 @@ def test_disk_full_mid_run_is_one_line_exit_2_and_keeps_the_pvd_valid(tmp_path, 
     monkeypatch.setattr(atomic.os, "replace", full_disk)
     out = tmp_path / "out"
     rc, err = cli(capsys, "run", tmp_path / "s.toml", "--out", out, "--quiet")
-    assert rc == 2 and len(err) == 1, err
-    assert "cannot write the output (No space left on device)" in err[0]
+    assert rc == 4 and len(err) == 2 and "Traceback" not in "".join(err), err  # the error line and the report
+    assert "the disk is full (No space left on device)" in err[0] and "s.pvd lists the 5 frames completed" in err[0]
+    assert "no room for a checkpoint either" in err[0]  # every os.replace fails from here on
     monkeypatch.undo()
     assert listed_frames_read(out / "s.pvd") == 5
     assert not (out / "summary.json").exists()
