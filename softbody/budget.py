@@ -272,20 +272,21 @@ def size_text(n: float) -> str:
 
 
 # --------------------------------------------------------------------------- output
-#: meshio's binary .vtu is base64 text: 4 bytes for every 3; plus the XML around the arrays
-BASE64, VTU_OVERHEAD = 4.0 / 3.0, 1500.0
-#: characters of one row of probes.csv, energy.csv and rigids.csv (%.17g and %.9g numbers)
-PROBE_ROW, ENERGY_ROW, RIGID_ROW = 200.0, 110.0, 340.0
+#: meshio's binary .vtu is base64 text: 4 bytes for every 3; plus the XML of the file and of each array
+BASE64, VTU_FILE, VTU_ARRAY = 4.0 / 3.0, 300.0, 100.0
+#: characters of one row of probes.csv, energy.csv and rigids.csv at most (%.17g and %.9g numbers; a zero
+#: is one character, so tables of bodies at rest come out shorter)
+PROBE_ROW, ENERGY_ROW, RIGID_ROW = 200.0, 110.0, 300.0
 #: above this a run says before it starts how much it will write
 LOUD_OUTPUT = 1e9
 
 
-def vtu_bytes(points: int, cells: Dict[str, Tuple[int, int]], point_components: int = 0) -> float:
+def vtu_bytes(points: int, cells: Dict[str, Tuple[int, int]], point_components=()) -> float:
     """Bytes of one .vtu meshio writes: ``points`` float64 points, ``cells`` kind -> (count, vertices a cell)
-    as int64 connectivity, int64 offsets and uint8 types, and ``point_components`` float64 values a point."""
-    raw = 8.0 * points * (3 + point_components)
-    raw += sum(count * (8.0 * verts + 9.0) for count, verts in cells.values())
-    return BASE64 * raw + VTU_OVERHEAD * (1 + len(cells) + (point_components > 0))
+    as int64 connectivity, offsets and types, and float64 point data of ``point_components`` each."""
+    raw = 8.0 * points * (3 + sum(point_components))
+    raw += sum(count * (8.0 * verts + 16.0) for count, verts in cells.values())
+    return BASE64 * raw + VTU_FILE + VTU_ARRAY * (1 + 3 * len(cells) + len(point_components))
 
 
 @dataclass
@@ -313,7 +314,7 @@ def output_estimate(model, timing, frames_done: int = 0, checkpoint: bool = Fals
     per = {}
     for body in model.bodies:
         cells = {kind: (len(c), c.shape[1]) for kind, c in body.cells.items()}
-        per[f"body {body.name}"] = vtu_bytes(body.n_nodes, cells, point_components=4)  # velocity, stretch
+        per[f"body {body.name}"] = vtu_bytes(body.n_nodes, cells, point_components=(3, 1))  # velocity, stretch
     for c in model.colliders:
         if c.moving:
             pts, tris = surface(c, 1.0)
@@ -325,7 +326,8 @@ def output_estimate(model, timing, frames_done: int = 0, checkpoint: bool = Fals
     per["tables"] = ENERGY_ROW + samples * (PROBE_ROW * len(model.probe_names) + RIGID_ROW * len(model.rigid_bodies))
     per["pvd"] = 120.0 * (len(per) - 1)  # the .pvd lists every part of every frame
     frames = max(timing.n_frames - frames_done, 0)
-    fixed = 2.0 * 8 * 13 * model.n_nodes if checkpoint else 0.0  # x and v of every slot, carried fields
+    snapshot = 65536.0 + 64.0 * model.n_nodes  # a checkpoint: x and v of every slot, the carried fields
+    fixed = snapshot * (3 if checkpoint else 1)  # the room kept for one; with checkpoints, one kept and one replacing it
     return OutputEstimate(frames=frames, per_frame=per, fixed=fixed)
 
 
