@@ -243,8 +243,11 @@ def check_memory(spec, limit: Optional[float] = None) -> MemoryEstimate:
     if have is not None and est.total > have:
         where = "allowed by --memory-limit" if limit is not None else "available"
         what = f"{est.key} = {est.value}" if est.value else est.key
+        fewer = {"resolution": "a smaller resolution", "nodes": "fewer nodes", "positions": "fewer points",
+                 "file": "a coarser mesh", "rigid": "fewer rigid bodies"}.get(est.key.rsplit(".", 1)[-1])
+        hint = f"{fewer} would fit (or raise the limit with --memory-limit)" if fewer else "raise it with --memory-limit"
         raise BudgetError(f"{spec.source}: {what} needs about {size_text(est.total)}, {size_text(have)} {where}; "
-                          f"a smaller {est.key.rsplit('.', 1)[-1]} would fit (or raise the limit with --memory-limit)")
+                          f"{hint}")
     return est
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 from pathlib import Path
 from typing import Iterable, Optional, Union
 
@@ -91,7 +92,7 @@ def _check_output(sim, out_dir: Path, meta, checkpoint_every, max_output) -> Non
         warnings.warn(note, budget.OutputWarning, stacklevel=3)
 
 
-def _disk_full(sim, writer, saver, error: OSError, meta):
+def _disk_full(sim, writer, saver, error: OSError, meta, wall: float):
     """The result of a run whose disk, quota or file-size limit ran out: the folder taken back to its last
     complete frame, and a checkpoint (with the frame that failed, written first on resume) where it fits."""
     from .simulation import RunResult
@@ -117,6 +118,8 @@ def _disk_full(sim, writer, saver, error: OSError, meta):
     summary.update(sim.integrator.stats())
     if sim.rigid is not None:
         summary.update(sim.rigid.stats())
+    steps = sim.steps_done - (meta["step"] if meta else 0)
+    summary.update(sim_wall_s=wall, node_steps_per_s=steps * sim.model.n_nodes / wall if wall > 0 else 0.0)
     summary.update(steps=sim.steps_done, frames=frames, status="disk_full", message=message, out_dir=str(writer.out),
                    pvd=str(writer.pvd.path), checkpoints=saver.written, checkpoint_bytes=saver.bytes,
                    resumed_from_step=meta["step"] if meta else 0)
@@ -179,6 +182,7 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
     saver = checkpoint.Checkpointer(sim, writer, checkpoint_every)
     room = budget.Reserve(out_dir / ".checkpoint.reserve", sum(a.nbytes for a in sim.snapshot().values()) + 65536)
     progress = None if quiet else Progress()
+    start = time.perf_counter()
     try:
         result = _simulate(sim, writer, saver, room, progress, meta)
     except OSError as e:
@@ -189,7 +193,7 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
             raise SceneError(f"{out_dir}: cannot write the output ({e.strerror or e}); {writer.pvd.path.name} lists "
                              f"the {frames} frames completed before") from None
         room.release()
-        result = _disk_full(sim, writer, saver, e, meta)
+        result = _disk_full(sim, writer, saver, e, meta, time.perf_counter() - start)
     finally:
         room.release()
     if render is not None and writer.pvd.entries:

@@ -192,6 +192,39 @@ def test_file_size_limit_mid_run_stops_cleanly_and_resumes_to_the_same_bytes(tmp
             assert f.read_bytes() == (part / f.relative_to(whole)).read_bytes(), f
 
 
+def test_disk_full_once_mid_run_checkpoints_in_the_room_kept_and_resumes(tmp_path, capsys, monkeypatch):
+    """A full disk (ENOSPC on a frame's rename): the room kept for a checkpoint is given back, so one is written;
+    the frame that failed is written first on resume, and the folder ends as an uninterrupted run's."""
+    import errno
+
+    import softbody.io.atomic as atomic
+
+    scene, whole, part = EXAMPLES / "hanging_rope.toml", tmp_path / "whole", tmp_path / "part"
+    assert main(["run", str(scene), "--out", str(whole), "--quiet"]) == 0
+    replace, calls = os.replace, []
+
+    def full_once(src, dst):
+        calls.append(dst)
+        if len(calls) == 41 and str(dst).endswith(".vtu"):  # a frame file, some 20 frames in
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        replace(src, dst)
+
+    monkeypatch.setattr(atomic.os, "replace", full_once)
+    capsys.readouterr()
+    assert main(["run", str(scene), "--out", str(part), "--quiet"]) == 4
+    err = capsys.readouterr().err.strip().splitlines()
+    monkeypatch.undo()
+    assert len(err) == 2 and err[0].startswith(f"error: {part}: the disk is full (No space left on device) at t = "), err
+    assert "hanging_rope.pvd lists the 20 frames completed before; checkpoint at t = " in err[0], err
+    assert err[1].startswith("hanging_rope: disk_full, 20 frames"), err
+    assert len(_listed(part / "hanging_rope.pvd")) == 20 and len(list((part / "frames").iterdir())) == 20
+    assert not [p for p in part.rglob(".*")], "no temporary or reserve file left"
+    assert main(["run", str(scene), "--out", str(part), "--quiet", "--resume"]) == 0
+    for f in whole.rglob("*"):
+        if f.is_file() and f.name != "summary.json":
+            assert f.read_bytes() == (part / f.relative_to(whole)).read_bytes(), f
+
+
 def test_sweep_with_an_oversized_variant_refuses_that_row_only(tmp_path):
     import softbody
 
