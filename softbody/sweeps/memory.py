@@ -73,7 +73,8 @@ def refused_row(task: dict, need: float, capacity: float) -> dict:
         budget.check_memory(spec, capacity)
         message = f"needs about {budget.size_text(need)}, {budget.size_text(capacity)} available"
     except budget.BudgetError as e:
-        message = str(e).replace("allowed by --memory-limit", "available")
+        message = str(e).replace("allowed by --memory-limit", "available").replace(
+            " (or raise the limit with --memory-limit)", "")
     row = {"run": task["run"], **task["params"], "status": "refused", "message": message, "wall_s": 0.0,
            **{name: math.nan for name in task["metrics"]}}
     out = Path(task["out"])
