@@ -1,5 +1,5 @@
 """Command line: ``softbody run SCENE [--out DIR] [--set key.path=value ...] [--quiet] [--render]``,
-``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...``, ``softbody info MESH``,
+``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...``, ``softbody info MESH|SCENE``,
 ``softbody validate [--out DIR] [--quick]`` and ``softbody sweep SWEEP [--out DIR] [--workers N]
 [--scheduler ADDRESS] [--resume] [--plot x=...,y=...,hue=...]``.
 

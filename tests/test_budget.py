@@ -276,3 +276,17 @@ def test_info_prints_the_estimates(capsys):
     out = capsys.readouterr().out.splitlines()
     assert rc == 0 and out[-1] == "output: not estimated (the scene does not fit in memory)", out
     assert math.isfinite(float(out[0].split("needs about ")[1].split()[0]))
+
+
+def test_the_fields_softbody_bench_counts_are_part_of_the_estimate():
+    """bench's bytes per node (the Taichi fields, ``Fields.nbytes``) are a share of the estimate's bytes a node:
+    the float64 arrays of build and model and the frame writer's temporaries are the rest."""
+    from softbody.simulation import Simulation
+
+    for scene, sets in (("cloth_on_sphere.toml", ["body.sheet.resolution=[100,100]"]),
+                        ("jelly_block.toml", ["body.0.resolution=[16,16,16]"])):
+        spec = load_scene(EXAMPLES / scene, sets)
+        est = budget.memory_estimate(spec)
+        body = est.parts[est.key]
+        fields = Simulation(spec).fields.nbytes()
+        assert 0.1 * body < fields < 0.5 * body, (scene, fields, body)
