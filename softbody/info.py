@@ -87,7 +87,11 @@ def scene_info(path: Path, overrides=()) -> str:
     out = _output(spec)
     lines.append(f"output: about {budget.size_text(out.total)} ({out.frames} frames of "
                  f"{budget.size_text(out.frame_bytes)})")
-    lines += [f"  {name + ':':<28}{budget.size_text(size)} a frame" for name, size in out.per_frame.items()]
+    series = {k: v for k, v in out.per_frame.items() if not k.startswith("rigid ")}
+    rigid = [v for k, v in out.per_frame.items() if k.startswith("rigid ")]
+    if rigid:
+        series[f"rigid bodies ({len(rigid)})"] = sum(rigid)
+    lines += [f"  {name + ':':<28}{budget.size_text(size)} a frame" for name, size in series.items()]
     return "\n".join(lines)
 
 
