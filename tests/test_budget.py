@@ -2,7 +2,6 @@
 stop cleanly and resumably when the disk or a file-size limit runs out mid-run."""
 import math
 import os
-import resource
 import shutil
 import subprocess
 import sys
@@ -22,22 +21,30 @@ EXAMPLES = ROOT / "examples"
 SOFTBODY = [sys.executable, "-m", "softbody"]
 
 
-def child(args, env=None, fsize=None, cwd=None):
+#: runs a command and prints its exit code, peak RSS (bytes) and CPU seconds; a small process of its own,
+#: because a child's peak RSS counts the pages of the process it was forked from (pytest's) until its exec
+MEASURE = """
+import json, os, resource, subprocess, sys
+args, fsize = json.loads(sys.argv[1])
+def limit():
+    resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+p = subprocess.Popen(args, stdout=subprocess.DEVNULL, preexec_fn=limit if fsize else None)
+_, status, ru = os.wait4(p.pid, 0)
+print(json.dumps([os.waitstatus_to_exitcode(status), ru.ru_maxrss * 1024, ru.ru_utime + ru.ru_stime]))
+"""
+
+
+def child(args, env=None, fsize=None):
     """(exit code, stderr, peak RSS in bytes, CPU seconds, wall seconds) of a ``softbody`` child process;
     ``fsize``: its file-size limit (RLIMIT_FSIZE, bytes)."""
-    def limit():
-        if fsize is not None:
-            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    import json
 
     start = time.perf_counter()
-    with open(os.devnull, "w") as null:
-        p = subprocess.Popen(SOFTBODY + [str(a) for a in args], stdout=null, stderr=subprocess.PIPE,
-                             env={**os.environ, **(env or {})}, preexec_fn=limit, cwd=cwd)
-        err = p.stderr.read().decode()
-        _, status, usage = os.wait4(p.pid, 0)
-        p.returncode = os.waitstatus_to_exitcode(status)
+    p = subprocess.run([sys.executable, "-c", MEASURE, json.dumps([SOFTBODY + [str(a) for a in args], fsize])],
+                       capture_output=True, text=True, env={**os.environ, **(env or {})})
     wall = time.perf_counter() - start
-    return p.returncode, err, usage.ru_maxrss * 1024, usage.ru_utime + usage.ru_stime, wall
+    rc, rss, cpu = json.loads(p.stdout)
+    return rc, p.stderr, rss, cpu, wall
 
 
 def test_huge_cloth_is_refused_at_once_with_nothing_allocated(tmp_path):
