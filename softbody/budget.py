@@ -242,7 +242,7 @@ def check_memory(spec, limit: Optional[float] = None) -> MemoryEstimate:
     have = limit if limit is not None else available_memory()
     if have is not None and est.total > have:
         where = "allowed by --memory-limit" if limit is not None else "available"
-        what = f"{est.key} = {est.value}" if est.value else est.key
+        what = (f"{est.key} = {est.value}" if "." in est.key else f"{est.key}: {est.value}") if est.value else est.key
         fewer = {"resolution": "a smaller resolution", "nodes": "fewer nodes", "positions": "fewer points",
                  "file": "a coarser mesh", "rigid": "fewer rigid bodies"}.get(est.key.rsplit(".", 1)[-1])
         hint = f"{fewer} would fit (or raise the limit with --memory-limit)" if fewer else "raise it with --memory-limit"
