@@ -124,9 +124,9 @@ def test_output_that_does_not_fit_is_refused_with_what_would(tmp_path, capsys):
     rc = main(["run", str(EXAMPLES / "cloth_on_sphere.toml"), "--out", str(out), "--quiet", "--max-output", "2MB"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1, err
-    assert err[0] == (f"error: {out}: the run would write about 17 MB (61 frames of 283 kB), 2 MB allowed by "
+    assert err[0] == (f"error: {out}: the run would write about 18 MB (61 frames of 300 kB), 2 MB allowed by "
                       "--max-output; simulation.frame_rate = 2.5 or simulation.duration = 0.16 would fit (or allow "
-                      "it with --max-output SIZE)"), err  # a frame is 282 540 bytes
+                      "it with --max-output SIZE)"), err  # a frame is 299 688 bytes
     assert not (out / "frames").exists()
     rc = main(["run", str(EXAMPLES / "cloth_on_sphere.toml"), "--out", str(out), "--quiet", "--max-output", "2MB",
                "--set", "simulation.frame_rate=2.5"])
@@ -278,7 +278,7 @@ def test_info_prints_the_estimates(capsys):
     out = capsys.readouterr().out.splitlines()
     assert rc == 0 and "needs about 17" in out[0] and "available" in out[0], out
     assert any(line.split() == ["body.sheet.resolution:", "2.9", "MB"] for line in out), out
-    assert any(line.startswith("output: about 17 MB (61 frames of") for line in out), out
+    assert any(line.startswith("output: about 18 MB (61 frames of") for line in out), out
     rc = main(["info", str(EXAMPLES / "cloth_on_sphere.toml"), "--set", "body.sheet.resolution=[20000,20000]"])
     out = capsys.readouterr().out.splitlines()
     assert rc == 0 and out[-1] == "output: not estimated (the scene does not fit in memory)", out
