@@ -111,6 +111,7 @@ class RopeMaterial(_Material):
 
     linear_density: float = _unit("kg/m", gt=0)
     axial_stiffness: float = _unit("N (EA: Young's modulus x cross-section)", gt=0)
+    bending_rigidity: Optional[float] = _unit("N m^2 (EI; none: the rope bends freely)", default=None, gt=0)
 
 
 class ClothMaterial(_Material):
@@ -118,6 +119,8 @@ class ClothMaterial(_Material):
 
     areal_density: float = _unit("kg/m^2", gt=0)
     stretch_modulus: float = _unit("N/m (Young's modulus x thickness; Poisson ratio 1/3 implied)", gt=0)
+    bending_rigidity: Optional[float] = _unit("N m (bending moment per width per curvature, along the grid "
+                                              "axes; none: no bending stiffness)", default=None, gt=0)
 
 
 class SolidMaterial(_Material):
@@ -138,6 +141,8 @@ def _material_alone(spec):
         if given:
             raise ValueError(f"material sets the springs and masses; remove {', '.join(given)} (or remove "
                              "material to give raw per-spring values)")
+        if spec.material.__dict__.get("bending_rigidity") is not None and getattr(spec, "bend", None) is not None:
+            raise ValueError("material.bending_rigidity sets the bending springs; remove bend")
     return spec
 
 

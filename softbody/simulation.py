@@ -140,7 +140,7 @@ class Watchdog:
         for c in model.colliders:
             speeds.append(float(np.linalg.norm(c.v) + np.linalg.norm(c.w) * max(extent, 1.0)))
         l = np.linalg.norm(model.node_x[model.spring_ij[:, 0]] - model.node_x[model.spring_ij[:, 1]], axis=1)
-        elastic = float(np.sum(0.5 * model.spring_k * (l - model.spring_rest) ** 2))
+        elastic = max(0.0, float(np.sum(0.5 * model.spring_k * (l - model.spring_rest) ** 2)))  # bending: k < 0 terms
         free = ~model.node_pinned
         if free.any():
             speeds.append(math.sqrt(2 * elastic / model.node_m[free].min()))

@@ -38,7 +38,7 @@ def node_bounds(model: Model):
     K = np.zeros(n)
     C = np.zeros(n)
     for end in (0, 1):
-        np.add.at(K, model.spring_ij[:, end], 2 * model.spring_k)
+        np.add.at(K, model.spring_ij[:, end], 2 * np.abs(model.spring_k))  # bending has k < 0 springs
         np.add.at(C, model.spring_ij[:, end], 2 * model.spring_c)
     penalty = [c for c in model.colliders if c.response == "penalty"]  # impulse and projection add no spring
     if penalty or model.rigid_contact_k > 0:

@@ -91,14 +91,15 @@ class Springs:
     kind: list = field(default_factory=list)
     rest: list = field(default_factory=list)  # None entries: rest = initial length
 
-    def add(self, pairs: np.ndarray, k, c, kind: str) -> None:
-        """Springs joining ``pairs``; ``k`` and ``c`` are one value for all, or one a pair."""
+    def add(self, pairs: np.ndarray, k, c, kind: str, rest=np.nan) -> None:
+        """Springs joining ``pairs``; ``k``, ``c`` and ``rest`` are one value for all, or one a pair
+        (rest NaN: the initial length)."""
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         self.ij.append(pairs)
         self.k.append(np.broadcast_to(np.asarray(k, dtype=np.float64), (len(pairs),)).copy())
         self.c.append(np.broadcast_to(np.asarray(c, dtype=np.float64), (len(pairs),)).copy())
         self.kind.append(np.full(len(pairs), SPRING_KINDS.index(kind), dtype=np.int8))
-        self.rest.append(np.full(len(pairs), np.nan))
+        self.rest.append(np.broadcast_to(np.asarray(rest, dtype=np.float64), (len(pairs),)).copy())
 
     def arrays(self):
         if not self.ij:
@@ -148,6 +149,29 @@ def lumped_masses(density: float, spacing, counts) -> np.ndarray:
     return density * w
 
 
+def bending_springs(springs: Springs, lines: np.ndarray, kb) -> None:
+    """Springs giving each line of nodes (the rows of ``lines``, straight and evenly spaced at rest)
+    the bending energy 1/2 kb |x_(i-1) - 2 x_i + x_(i+1)|^2 at every inner node (kb one value, or one a line).
+
+    That energy is linear in the positions, so it is a sum of zero-rest-length springs
+    (1/2 k |x_a - x_b|^2): with a = x_(i-1) - x_i, b = x_i - x_(i+1),
+    |a - b|^2 = 2 |a|^2 + 2 |b|^2 - |a + b|^2, so 2 kb on each of the two segments and -kb
+    across both.  Summed over the inner nodes a segment gets 2 kb from each inner end it has.
+    Undamped (a negative damper could feed energy in).  docs/materials.md derives kb from B.
+    """
+    lines = np.asarray(lines, dtype=np.int64)
+    m, n = lines.shape
+    if n < 3:
+        return
+    kb = np.broadcast_to(np.asarray(kb, dtype=np.float64), (m,))[:, None]
+    inner = np.zeros(n)
+    inner[1:-1] = 1.0  # node i is the middle of a bending triple
+    seg = 2.0 * kb * (inner[:-1] + inner[1:])  # segment (i, i + 1)
+    springs.add(np.stack([lines[:, :-1], lines[:, 1:]], axis=-1), seg.ravel(), 0.0, "bend", rest=0.0)
+    springs.add(np.stack([lines[:, :-2], lines[:, 2:]], axis=-1), np.repeat(-kb, n - 2, axis=1).ravel(), 0.0,
+                "bend", rest=0.0)
+
+
 def kelvin_voigt(k, material) -> float:
     """Spring damping c (N s/m) of a spring of stiffness ``k`` in ``material``: k x damping_time."""
     return k * material.damping_time
@@ -183,8 +207,8 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
         if len(same):
             raise scene.error(f"{where}.springs[{same[0]}]", f"joins node {ij[same[0], 0]} to itself")
         length = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1)
+        zero = np.flatnonzero(np.isnan(rest) & (length <= 1e-12))  # bending's zero-rest springs are meant
         rest = np.where(np.isnan(rest), length, rest)
-        zero = np.flatnonzero(rest <= 1e-12)
         if len(zero):
             i, j = ij[zero[0]]
             raise scene.error(f"{where}.springs[{zero[0]}]", f"zero-length spring: nodes {i} and {j} coincide; "

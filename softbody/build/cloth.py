@@ -5,7 +5,7 @@ springs every second node along each axis; shear and bend exist only when the sc
 """
 import numpy as np
 
-from . import Built, Springs, kelvin_voigt, lumped_masses, register
+from . import Built, Springs, bending_springs, kelvin_voigt, lumped_masses, register
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -79,4 +79,18 @@ def _material_springs(springs: Springs, mat, nx: int, ny: int, hx: float, hy: fl
     for pairs, k, kind in ((along_x, kx, "structural"), (along_y, ky, "structural"),
                            (np.concatenate([grid_pairs(nx, ny, 1, 1), grid_pairs(nx, ny, -1, 1)]), kd, "shear")):
         springs.add(pairs, k, kelvin_voigt(k, mat), kind)
+    if mat.bending_rigidity is not None:
+        _bending(springs, mat.bending_rigidity, nx, ny, hx, hy)
     return lumped_masses(mat.areal_density, [hx, hy], [nx, ny])
+
+
+def _bending(springs: Springs, B: float, nx: int, ny: int, hx: float, hy: float) -> None:
+    """Bending rigidity B (N m) along both grid axes: each row and column is a beam of the width it stands for.
+
+    A row of spacing hx standing for width w stores 1/2 B w kappa^2 per length; with the discrete
+    curvature |x_(i-1) - 2 x_i + x_(i+1)| / hx^2 at each inner node, standing for a length hx, that is
+    1/2 kb |x_(i-1) - 2 x_i + x_(i+1)|^2 with kb = B w / hx^3.  A border row stands for half a cell.
+    """
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    bending_springs(springs, idx, B * hy * _cells_beside(np.arange(ny), ny) / hx ** 3)
+    bending_springs(springs, idx.T, B * hx * _cells_beside(np.arange(nx), nx) / hy ** 3)

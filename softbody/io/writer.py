@@ -44,7 +44,8 @@ class RunWriter:
         self.energy = CsvTable(self.out / "energy.csv", ("t",) + ENERGY_COLUMNS, resume and resume["energy_bytes"])
         span = np.ptp(model.node_x, axis=0).max() if model.n_nodes else 1.0
         self.plane_extent = max(2.0 * float(span), 1.0)
-        self.node_springs = np.bincount(model.spring_ij.ravel(), minlength=model.n_nodes)
+        self.stretchy = model.spring_rest > 0  # bending's zero-rest-length springs have no strain
+        self.node_springs = np.bincount(model.spring_ij[self.stretchy].ravel(), minlength=model.n_nodes)
         self.static_files = {}
         #: colliders written every frame: those that move (fixed at the start, whatever a script does later)
         self.moving = {c.name for c in model.colliders if c.moving}
@@ -90,8 +91,8 @@ class RunWriter:
 
     def stretch(self, x: np.ndarray) -> np.ndarray:
         """Per node, the mean strain l / l0 - 1 of its springs (0 for a node without springs)."""
-        ij = self.model.spring_ij
-        strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / self.model.spring_rest - 1.0
+        ij, rest = self.model.spring_ij[self.stretchy], self.model.spring_rest[self.stretchy]
+        strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / rest - 1.0
         total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=self.model.n_nodes)
         return total / np.maximum(self.node_springs, 1)
 
