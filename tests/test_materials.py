@@ -89,3 +89,36 @@ def test_material_masses_add_up_and_raw_keys_are_refused():
     with pytest.raises(SceneError, match=r"body\[0\]\.material\.young_modulus: unknown key"):
         softbody.make_scene("m", simulation={"duration": 1.0},
                             body=[rope(5, material={"linear_density": 0.1, "young_modulus": 5.0})])
+
+
+def test_hanging_rope_swings_at_the_chain_frequency_converging_at_second_order():
+    """Lowest mode of a rope hanging from its top: omega_1 = (j_0,1 / 2) sqrt(g / L) (validate/materials.rope_swing)."""
+    from softbody.validate import materials, oracles
+
+    res = materials.study("rope swing", materials.rope_swing, [5, 9, 17], lambda n: 1.0 / (n - 1),
+                          oracles.hanging_chain_omega(G, 1.0))
+    err = np.abs(res.error)
+    assert (np.diff(err) < 0).all(), res
+    assert err[-1] < 0.003  # measured 0.12 % at 17 nodes (0.04 % at 33)
+    assert 1.6 < res.order < 2.3, res  # measured 1.85
+
+
+@pytest.mark.parametrize("n", [2, 3, 8])
+def test_block_lattice_has_the_documented_youngs_modulus_and_poisson_ratio(n):
+    """A pressure on the top face of the block's spring lattice (static, linear, on rollers) strains it
+    by stress / E and sideways by -0.35 stress / E at every resolution."""
+    from softbody.validate import materials
+
+    vertical, sideways = materials.block_under_load(n, E=2e5, stress=100.0)
+    assert vertical == pytest.approx(-100.0 / 2e5, rel=1e-9)
+    assert -sideways / vertical == pytest.approx(0.35, rel=1e-9)
+
+
+def test_block_on_a_frictionless_floor_shrinks_by_its_weight():
+    """8 x 8 x 8 nodes settled on a frictionless floor: the height shrinks by rho g H^2 / (2 E) within 5 %
+    (measured -0.75 %; the flat floor holds the foot flat, which a uniaxial column's foot is not quite)."""
+    from softbody.validate import materials
+
+    shrink, _, speed = materials.block_on_floor(8)
+    assert speed < 1e-6
+    assert shrink == pytest.approx(1000.0 * G * 0.2 ** 2 / (2 * 2e5), rel=0.05)
