@@ -258,6 +258,9 @@ class MeshSpec(_BodyBase, _MeshFile):
     bend_damping: float = _unit("N s/m", default=0.0, ge=0)
     fill: Optional[Literal["lattice"]] = None
     resolution: Optional[int] = Field(default=None, ge=2, json_schema_extra={"unit": "lattice nodes along the longest side"})
+    material: Optional[SolidMaterial] = None  # tetrahedral solids only (build/mesh.py)
+
+    _material = model_validator(mode="after")(_material_alone)
 
     @model_validator(mode="after")
     def _fill(self):

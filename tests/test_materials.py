@@ -9,6 +9,8 @@ and lets implicit Euler settle it; the static answer of the continuum is known:
 - a column of density rho and Young's modulus E on its pinned base: the top sinks
   rho g H^2 / (2 E) (uniaxial stress; the pinned base stiffens it slightly).
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,7 @@ from softbody.model import Model
 from softbody.scene import SceneError
 
 G = 9.81
+ROOT = Path(__file__).resolve().parent.parent
 SETTLE = {"duration": 3.0, "integrator": "implicit_euler", "dt": 0.01, "precision": "f64"}
 
 
@@ -122,3 +125,22 @@ def test_block_on_a_frictionless_floor_shrinks_by_its_weight():
     shrink, _, speed = materials.block_on_floor(8)
     assert speed < 1e-6
     assert shrink == pytest.approx(1000.0 * G * 0.2 ** 2 / (2 * 2e5), rel=0.05)
+
+
+def test_tetrahedral_mesh_material_from_element_volumes():
+    """Masses rho V / 4 per corner (they add up to rho V); edge springs E V / l^2: on the structured
+    cube mesh a top pressure strains it within 5 % of stress / E (measured 2.7 %; its Poisson ratio is
+    only 0.04: docs/materials.md); the material is refused on a shell."""
+    from softbody.validate import materials
+
+    cube = str(ROOT / "meshes" / "cube_tets.msh")
+    scene = softbody.make_scene("t", simulation={"duration": 1.0}, body=[
+        {"type": "mesh", "file": cube, "scale": 0.5, "material": {"density": 800.0, "young_modulus": 1e5}}])
+    assert Model.from_scene(scene).bodies[0].node_m.sum() == pytest.approx(800.0 * 0.125)
+    vertical, sideways = materials.tets_under_load(cube, E=2e5, stress=100.0)
+    assert vertical == pytest.approx(-100.0 / 2e5, rel=0.05)
+    assert 0 < -sideways / vertical < 0.25
+    with pytest.raises(SceneError, match=r"body\[0\]\.file: .*icosphere.stl: material needs a tetrahedral mesh"):
+        Model.from_scene(softbody.make_scene("t", simulation={"duration": 1.0}, body=[
+            {"type": "mesh", "file": str(ROOT / "meshes" / "icosphere.stl"),
+             "material": {"density": 800.0, "young_modulus": 1e5}}]))

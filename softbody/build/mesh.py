@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..colliders import euler_xyz
-from . import Built, Springs, register
+from . import Built, Springs, kelvin_voigt, register
 from .block import lattice_points, lattice_springs
 from .meshfile import Mesh, MeshError, face_edges, load_mesh
 
@@ -45,6 +45,9 @@ def build_mesh(spec, scene, where):
             warnings.warn(line)
         x = transform(mesh.points, spec.scale, spec.rotate, spec.translate)
         springs = Springs()
+        if spec.material is not None:
+            masses = tet_material(springs, mesh, x, spec.material)
+            return Built(x=x, springs=springs, cells=mesh.cells, reorder=True, masses=masses)
         for kind, pairs in mesh_springs(mesh, bend=spec.bend_stiffness is not None).items():
             k, c = (spec.bend_stiffness, spec.bend_damping) if kind == "bend" else (spec.stiffness, spec.damping)
             springs.add(pairs, k, c, kind)
@@ -82,6 +85,28 @@ def mesh_springs(mesh: Mesh, bend: bool = False) -> dict:
     if bend:
         out["bend"] = _unique([bend_pairs(mesh.triangles())], np.concatenate([out["structural"], out["shear"]]))
     return out
+
+
+def tet_material(springs: Springs, mesh: Mesh, x: np.ndarray, mat) -> np.ndarray:
+    """Edge springs and node masses of a tetrahedral solid of density rho and Young's modulus E.
+
+    Each tetrahedron of volume V gives a quarter of its mass rho V to each corner, and each of its
+    six edges (length l) the stiffness E V / l^2; an edge gets the sum over the tetrahedra that
+    share it.  Edges pointing every way alike make the network isotropic with Young's modulus E and
+    Poisson ratio 1/4 (docs/materials.md); a real mesh is near that as far as its edges are.
+    """
+    if mesh.kind != "solid" or set(mesh.cells) != {"tetra"}:
+        raise MeshError(f"{mesh.report.file}: material needs a tetrahedral mesh (this one holds "
+                        f"{', '.join(sorted(mesh.cells))}); give raw stiffness and mass instead")
+    tets = mesh.cells["tetra"]
+    p = x[tets]
+    volume = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
+    pairs = np.sort(np.concatenate([tets[:, list(e)] for e in itertools.combinations(range(4), 2)]), axis=1)
+    length2 = np.sum((x[pairs[:, 0]] - x[pairs[:, 1]]) ** 2, axis=1)
+    edges, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    k = np.bincount(inverse.ravel(), weights=mat.young_modulus * np.tile(volume, 6) / length2, minlength=len(edges))
+    springs.add(edges, k, kelvin_voigt(k, mat), "structural")
+    return np.bincount(tets.ravel(), weights=np.repeat(mat.density * volume / 4, 4), minlength=len(x))
 
 
 def bend_pairs(tris: np.ndarray) -> np.ndarray:

@@ -123,22 +123,34 @@ def block_on_floor(n: int, size=(0.2, 0.2, 0.2), rho: float = 1000.0, E: float =
 
 
 def block_under_load(n: int, size=(0.2, 0.2, 0.2), E: float = 2e5, stress: float = 100.0):
-    """Static linear response of a block's spring lattice (``n`` nodes a side) to a pressure on its top face.
+    """:func:`under_load` of a block of ``n`` nodes a side (cells as cubic as the size allows)."""
+    body = {"type": "block", "name": "block", "size": list(size), "resolution": [n, n, n],
+            "material": {"density": 1.0, "young_modulus": E}}
+    return under_load(body, size, stress)
 
-    The block stands on rollers (its bottom face held only vertically, one corner and one edge
-    node sideways against rigid motion); the top face carries ``stress`` (Pa) as node loads by
-    the area each node stands for.  The linearised spring forces (k u u^T per spring) are solved
-    with NumPy: no time stepping, so this checks the material -> spring conversion itself.
-    Returns (vertical strain, sideways strain along x); a continuum gives stress / E and
-    -nu stress / E.
+
+def tets_under_load(file: str, size=(1.0, 1.0, 1.0), E: float = 2e5, stress: float = 100.0):
+    """:func:`under_load` of a tetrahedral mesh of the box [0, size] (e.g. meshes/cube_tets.msh)."""
+    body = {"type": "mesh", "name": "solid", "file": str(file), "material": {"density": 1.0, "young_modulus": E}}
+    return under_load(body, size, stress)
+
+
+def under_load(body: dict, size, stress: float):
+    """Static linear response of a box-shaped body's springs to a pressure ``stress`` (Pa) on its top face.
+
+    The body fills [0, a] x [0, H] x [0, c]; it stands on rollers (its bottom face held only
+    vertically, the corner at the origin and one more bottom corner sideways against rigid motion),
+    free to widen; the top face carries the pressure as node loads by the area each node stands
+    for (:func:`_top_area`).  The linearised spring
+    forces (k u u^T per spring) are solved with NumPy: no time stepping, so this checks the
+    material -> spring conversion itself.  Returns (vertical strain, sideways strain along x) from
+    the faces' mean displacements; a continuum gives -stress / E and nu stress / E.
     """
     from ..model import Model
     from ..scene import parse_scene
 
     a, H, c = size
-    body = {"type": "block", "name": "block", "size": list(size), "resolution": [n, n, n],
-            "material": {"density": 1.0, "young_modulus": E}}
-    arrays = Model.from_scene(parse_scene({"simulation": {"duration": 1.0}, "body": [body]}, "block")).bodies[0]
+    arrays = Model.from_scene(parse_scene({"simulation": {"duration": 1.0}, "body": [body]}, "load")).bodies[0]
     x, ij, k = arrays.node_x, arrays.spring_ij, arrays.spring_k
     u = (x[ij[:, 1]] - x[ij[:, 0]]) / np.linalg.norm(x[ij[:, 1]] - x[ij[:, 0]], axis=1)[:, None]
     K = np.zeros((len(x), 3, len(x), 3))
@@ -146,19 +158,31 @@ def block_under_load(n: int, size=(0.2, 0.2, 0.2), E: float = 2e5, stress: float
     for p, q, sign in ((0, 0, 1), (1, 1, 1), (0, 1, -1), (1, 0, -1)):
         np.add.at(K, (ij[:, p], slice(None), ij[:, q]), sign * block)  # K[i, :, j, :] += sign k u u^T
     K = K.reshape(3 * len(x), 3 * len(x))
+    top, bottom = np.isclose(x[:, 1], H), np.isclose(x[:, 1], 0.0)
     f = np.zeros((len(x), 3))
-    top = np.isclose(x[:, 1], H)
-    share = lambda v, side: np.where(np.isclose(v, 0) | np.isclose(v, side), 0.5, 1.0)  # noqa: E731
-    f[top, 1] = -stress * a * c / (n - 1) ** 2 * share(x[top, 0], a) * share(x[top, 2], c)
-    bottom = np.isclose(x[:, 1], 0.0)
-    held = [3 * i + 1 for i in np.flatnonzero(bottom)] + [0, 2]  # node 0 is the corner at the origin
-    held.append(3 * int(np.flatnonzero(bottom & np.isclose(x[:, 0], a) & np.isclose(x[:, 2], 0))[0]) + 2)
+    f[:, 1] = -stress * _top_area(x, top)
+    corner = lambda px: int(np.flatnonzero(bottom & np.isclose(x[:, 0], px) & np.isclose(x[:, 2], 0.0))[0])  # noqa: E731
+    held = [3 * i + 1 for i in np.flatnonzero(bottom)] + [3 * corner(0.0), 3 * corner(0.0) + 2, 3 * corner(a) + 2]
     free = np.setdiff1d(np.arange(3 * len(x)), held)
     d = np.zeros(3 * len(x))
     d[free] = np.linalg.solve(K[np.ix_(free, free)], f.ravel()[free])
     d = d.reshape(-1, 3)
     right, left = np.isclose(x[:, 0], a), np.isclose(x[:, 0], 0.0)
     return d[top, 1].mean() / H, (d[right, 0].mean() - d[left, 0].mean()) / a
+
+
+def _top_area(x: np.ndarray, top: np.ndarray) -> np.ndarray:
+    """Per node, the area of the top face it stands for: the top nodes form a grid in x and z, and
+    each gets the trapezoidal share (half a spacing on either side)."""
+    def share(v):
+        grid = np.unique(np.round(v, 12))
+        half = np.diff(grid) / 2
+        w = np.concatenate([half, [0.0]]) + np.concatenate([[0.0], half])
+        return w[np.searchsorted(grid, np.round(v, 12))]
+
+    out = np.zeros(len(x))
+    out[top] = share(x[top, 0]) * share(x[top, 2])
+    return out
 
 
 @dataclass
