@@ -38,6 +38,13 @@ def test_large_deflection_follows_the_elastica():
     assert 1.7 < res.order < 2.3, res  # measured 1.9
 
 
+def test_equal_per_spring_bending_k_is_a_softer_strip_at_every_refinement():
+    """What the material fixes: the coarse run's bending springs kept at every resolution give B ~ h^2,
+    so the tip drops about 4x more at each halving instead of converging."""
+    drops = [materials.cantilever(n, 0.04 * ((n + 0.5) / 4.5) ** 2)[0] for n in (4, 8, 16)]
+    assert drops[1] > 3 * drops[0] and drops[2] > 3 * drops[1]  # measured 3.6x, 3.8x
+
+
 def test_elastica_reference_is_euler_bernoulli_for_small_loads():
     drop, reach = oracles.cantilever_tip(1e-3, 1.0)
     assert drop == pytest.approx(1e-3 / 8, rel=1e-5)
