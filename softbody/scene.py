@@ -141,7 +141,7 @@ def _material_alone(spec):
         if given:
             raise ValueError(f"material sets the springs and masses; remove {', '.join(given)} (or remove "
                              "material to give raw per-spring values)")
-        if spec.material.__dict__.get("bending_rigidity") is not None and getattr(spec, "bend", None) is not None:
+        if getattr(spec.material, "bending_rigidity", None) is not None and getattr(spec, "bend", None) is not None:
             raise ValueError("material.bending_rigidity sets the bending springs; remove bend")
     return spec
 

@@ -6,7 +6,10 @@ resolutions against the continuum's answer, with the measured order of convergen
 - ``rope_swing``: the lowest natural frequency of a rope hanging from its top,
   omega_1 = (j_0,1 / 2) sqrt(g / L) (:func:`~.oracles.hanging_chain_omega`);
 - ``block_on_floor``: a block standing on a frictionless floor under its own weight; its height
-  shrinks by rho g H^2 / (2 E) and its foot widens by nu rho g H a / E.
+  shrinks by about rho g H^2 / (2 E) (uniaxial stress; the flat floor holds the foot flat, which a
+  uniaxial column's foot is not quite, so this is a check, not a resolution study);
+- ``under_load`` (``block_under_load``, ``tets_under_load``): the static, linear response of a
+  body's springs to a pressure on its top face: the strain -stress / E and Poisson's ratio.
 
 A case returns the quantity measured; :func:`study` runs one at a list of resolutions.
 Used by tests/test_bending.py, tests/test_materials.py and examples/materials_convergence.py.
