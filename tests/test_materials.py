@@ -9,6 +9,8 @@ and lets implicit Euler settle it; the static answer of the continuum is known:
 - a column of density rho and Young's modulus E on its pinned base: the top sinks
   rho g H^2 / (2 E) (uniaxial stress; the pinned base stiffens it slightly).
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,7 @@ from softbody.model import Model
 from softbody.scene import SceneError
 
 G = 9.81
+ROOT = Path(__file__).resolve().parent.parent
 SETTLE = {"duration": 3.0, "integrator": "implicit_euler", "dt": 0.01, "precision": "f64"}
 
 
@@ -89,3 +92,55 @@ def test_material_masses_add_up_and_raw_keys_are_refused():
     with pytest.raises(SceneError, match=r"body\[0\]\.material\.young_modulus: unknown key"):
         softbody.make_scene("m", simulation={"duration": 1.0},
                             body=[rope(5, material={"linear_density": 0.1, "young_modulus": 5.0})])
+
+
+def test_hanging_rope_swings_at_the_chain_frequency_converging_at_second_order():
+    """Lowest mode of a rope hanging from its top: omega_1 = (j_0,1 / 2) sqrt(g / L) (validate/materials.rope_swing)."""
+    from softbody.validate import materials, oracles
+
+    res = materials.study("rope swing", materials.rope_swing, [5, 9, 17], lambda n: 1.0 / (n - 1),
+                          oracles.hanging_chain_omega(G, 1.0))
+    err = np.abs(res.error)
+    assert (np.diff(err) < 0).all(), res
+    assert err[-1] < 0.003  # measured 0.12 % at 17 nodes (0.04 % at 33)
+    assert 1.6 < res.order < 2.3, res  # measured 1.85
+
+
+@pytest.mark.parametrize("n", [2, 3, 8])
+def test_block_lattice_has_the_documented_youngs_modulus_and_poisson_ratio(n):
+    """A pressure on the top face of the block's spring lattice (static, linear, on rollers) strains it
+    by stress / E and sideways by -0.35 stress / E at every resolution."""
+    from softbody.validate import materials
+
+    vertical, sideways = materials.block_under_load(n, E=2e5, stress=100.0)
+    assert vertical == pytest.approx(-100.0 / 2e5, rel=1e-9)
+    assert -sideways / vertical == pytest.approx(0.35, rel=1e-9)
+
+
+def test_block_on_a_frictionless_floor_shrinks_by_its_weight():
+    """8 x 8 x 8 nodes settled on a frictionless floor: the height shrinks by rho g H^2 / (2 E) within 5 %
+    (measured -0.75 %; the flat floor holds the foot flat, which a uniaxial column's foot is not quite)."""
+    from softbody.validate import materials
+
+    shrink, _, speed = materials.block_on_floor(8)
+    assert speed < 1e-6
+    assert shrink == pytest.approx(1000.0 * G * 0.2 ** 2 / (2 * 2e5), rel=0.05)
+
+
+def test_tetrahedral_mesh_material_from_element_volumes():
+    """Masses rho V / 4 per corner (they add up to rho V); edge springs E V / l^2: on the structured
+    cube mesh a top pressure strains it within 5 % of stress / E (measured 2.7 %; its Poisson ratio is
+    only 0.04: docs/materials.md); the material is refused on a shell."""
+    from softbody.validate import materials
+
+    cube = str(ROOT / "meshes" / "cube_tets.msh")
+    scene = softbody.make_scene("t", simulation={"duration": 1.0}, body=[
+        {"type": "mesh", "file": cube, "scale": 0.5, "material": {"density": 800.0, "young_modulus": 1e5}}])
+    assert Model.from_scene(scene).bodies[0].node_m.sum() == pytest.approx(800.0 * 0.125)
+    vertical, sideways = materials.tets_under_load(cube, E=2e5, stress=100.0)
+    assert vertical == pytest.approx(-100.0 / 2e5, rel=0.05)
+    assert 0 < -sideways / vertical < 0.25
+    with pytest.raises(SceneError, match=r"body\[0\]\.file: .*icosphere.stl: material needs a tetrahedral mesh"):
+        Model.from_scene(softbody.make_scene("t", simulation={"duration": 1.0}, body=[
+            {"type": "mesh", "file": str(ROOT / "meshes" / "icosphere.stl"),
+             "material": {"density": 800.0, "young_modulus": 1e5}}]))
