@@ -64,6 +64,9 @@ class Impulse:
     correction: str
     restitution_threshold: float
     margin: float
+    collision_iterations: int
+    warm_start: float
+    warm_friction: float
 
 
 def settings_of(scene: "SceneSpec") -> Settings:

@@ -415,6 +415,9 @@ class ImpulseSpec(_Strict):
     correction: Literal["split", "velocity"] = "split"
     restitution_threshold: float = _unit("m/s", default=0.2, ge=0)
     margin: float = _unit("m", default=0.01, ge=0)
+    collision_iterations: int = Field(default=20, ge=0, le=10000)
+    warm_start: float = _unit("factor on last step's impulses (0: every step starts cold)", default=1.0, ge=0, le=1)
+    warm_friction: float = _unit("further factor on the carried friction impulses", default=0.9, ge=0, le=1)
 
 
 class ProbeSpec(_Strict):

@@ -328,19 +328,18 @@ def test_resting_box_warm_start_converges_to_its_weight():
     assert np.linalg.norm(rigid.state()[0][0] - x0) < 1e-3
 
 
-def _tower_drift(n, duration):
+def _tower_drift(n, duration, impulse=None):
     """max over the boxes of a tower of ``n`` 0.5 m boxes (1 kg, mu 0.6, dt 1/240 s) of |x(end) - x(0)|."""
     rigid = [box(f"b{k}", [0, 0.25 + 0.5 * k, 0], [0.25, 0.25, 0.25], mu=0.6) for k in range(n)]
-    res = simulate(scene(rigid, duration, 1 / 240, gravity=(0, -G, 0), collider=[{"shape": "plane"}]))
+    res = simulate(scene(rigid, duration, 1 / 240, gravity=(0, -G, 0), collider=[{"shape": "plane"}],
+                         impulse=impulse))
     return max(float(np.linalg.norm(columns(r)[1][-1] - columns(r)[1][0])) for r in res.rigids.values())
 
 
-def test_warm_start_holds_a_tower_that_creeps_without_it(monkeypatch):
-    from softbody.rigid import world
-
+def test_warm_start_holds_a_tower_that_creeps_without_it():
     assert _tower_drift(6, 4.0) < 2e-3  # about 0.3 mm
-    monkeypatch.setattr(world, "WARM_START", 0.0)  # every step from zero: the same tower creeps apart
-    assert _tower_drift(6, 4.0) > 0.05  # about 0.36 m
+    # every step from zero (impulse.warm_start = 0): the same tower creeps apart
+    assert _tower_drift(6, 4.0, impulse={"warm_start": 0.0}) > 0.05  # about 0.36 m
 
 
 def test_contact_identities_are_unique_and_every_contact_of_a_resting_pile_carries_over():

@@ -22,11 +22,8 @@ not written), so the caller can stop with a clear error.
 import taichi as ti
 
 from ..colliders import PLANE
+from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V
 from .narrow import make_narrow
-
-#: columns of a contact row (world.CONTACT_COLUMNS): point (3), normal (3), depth, restitution,
-#: friction, surface velocity (3)
-C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 
 
 def make_generate(wd, f, kind_pairs):

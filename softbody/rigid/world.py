@@ -2,16 +2,18 @@
 
 A step of size h:
 
-1. every dynamic body takes gravity and the reaction of the soft nodes pushing on it
-   (force and torque, :mod:`softbody.kernels.rigid_contact`): v += h (g + F / m),
-   w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T of this step;
-2. contacts (one Taichi kernel, :mod:`.broad` and :mod:`.narrow`) are solved by sequential impulses on
+1. contacts are generated (one Taichi kernel, :mod:`.broad` and :mod:`.narrow`) and set up; in a
+   scene with restitution a collision phase gives each hitting pair its restitution impulses, pair
+   by pair in contact order, until none approaches (:mod:`.begin`: impact-ordered restitution, so a
+   touching row passes momentum along); then every dynamic body takes gravity and the reaction of
+   the soft nodes pushing on it (force and torque, :mod:`softbody.kernels.rigid_contact`):
+   v += h (g + F / m), w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T;
+2. the contact phase, inelastic: sequential impulses on
    C = (x_b + r_b - x_a - r_a) . n: accumulated lambda_n clamped to [0, inf), two friction
    directions (t1 along the slip) with |lambda_t| <= mu lambda_n, and the velocity target
-   - -e v_n when the approach speed exceeds ``restitution_threshold`` and the bodies touch within
-     the step,
-   - depth / h for a contact still separated by the gap -depth (it may close, not overshoot),
-   - beta max(depth - slop, 0) (Baumgarte) otherwise, with ``correction = "velocity"``;
+   - depth / h for a contact still separated by the gap -depth (it may close, not overshoot:
+     speculative contacts, so a fast body stops at the surface instead of passing through),
+   - beta max(depth - slop, 0) (Baumgarte) with ``correction = "velocity"``, else 0;
    ``[[joint]]`` distance constraints (lambda unbounded) in the same sweeps;
    a contact that persists from the last step (the same pair and narrow-phase feature id:
    box corner, clipped point, capsule end, ...; else the nearest left of the pair with a like
@@ -43,23 +45,10 @@ from .broad import make_generate
 from .contacts import collide, max_contacts
 from .narrow import MAX_POINTS
 
-#: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY),
-#: warm-start factors (all impulses, then friction)
-BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T = 0, 1, 2, 3, 6, 7
-N_SETTINGS = 8
-#: the least cosine between the normals of a contact and last step's one it takes over without a key match
-MATCH_COS = 0.9
-#: the factor on last step's impulses that start a persisting contact's solve (0: every step starts from
-#: zero); read when a world is made (a module setting, for measurements and tests: not a scene key)
-WARM_START = 1.0
-#: a further factor on the carried friction impulses: below 1 so that a self-balancing pattern of
-#: friction impulses (which moves nothing, so the solve never removes it) cannot build up step after
-#: step to the friction limit and let a stack creep (a tower of 10 boxes, 30 s: 1.0 tilts it 1.5 degrees
-#: and moves it 9 mm, 0.9 keeps it within 2.4 mm; the 20-row pyramid, 10 s: 1.2 mm with 1.0, 0.7 mm with 0.9)
-WARM_FRICTION = 0.9
-#: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution, friction, surface velocity (3)
-C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
-CONTACT_COLUMNS = 12
+from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
+                     GRAVITY, N_SETTINGS, SLOP, THRESHOLD, WARM, WARM_T)
+from .begin import make_begin
+
 #: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
 #: never more than every candidate pair's most); a step that finds more stops with an error
 CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
@@ -185,12 +174,14 @@ class RigidWorld:
         #: THRESHOLD, GRAVITY); and the iteration count
         self.settings = ti.field(f, shape=N_SETTINGS)
         self.n_iterations = ti.field(ti.i32, shape=())
+        self.n_collision = ti.field(ti.i32, shape=())  # the collision phase's most sweeps (rigid/begin.py)
         settings = np.zeros(N_SETTINGS, dtype=fr)
         settings[BETA], settings[SLOP] = self.cfg.beta, self.cfg.slop
         settings[THRESHOLD] = self.cfg.restitution_threshold
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
-        settings[WARM], settings[WARM_T] = WARM_START, WARM_FRICTION
-        up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
+        settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
+        up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
+               (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32))]
         up += list(zip(self._state_fields(), self._initial_state()))
         fill(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
@@ -212,6 +203,7 @@ class RigidWorld:
         pmu = [B[b].friction for _, bs in self.col_pairs for b in bs]
         pmu += [math.sqrt(B[i].friction * B[j].friction) for i, j in zip(self.pair_i, self.pair_j)]
         self.n_pairs, self.n_col = len(pa), len(cols)
+        self.restitution = any(e > 0 for e in pe)
         kinds = [cols[-1 - a].kind if a < 0 else B[a].kind for a in pa]
         self.kind_pairs = {tuple(sorted((k, B[b].kind))) for k, b in zip(kinds, pb)}
         np_, nb, nc = max(self.n_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
@@ -330,7 +322,7 @@ class RigidWorld:
         kit.ends = _joint_end_funcs(kit)
         kit.solvers = _solver_funcs(kit)
         export, self._export = _export_kernels(kit)
-        self._begin, self._begin_joints = _begin_kernel(kit), _begin_joints_kernel(kit)
+        self._begin, self._begin_joints = make_begin(kit), _begin_joints_kernel(kit)
         self._solve, self._correct = _solve_kernel(kit), _correct_kernel(kit)
         self._finish = _finish_kernel(kit, export)
         self._generate = make_generate(self, kit.f, self.kind_pairs) if self.n_pairs else None
@@ -467,6 +459,8 @@ class _Kit:
         self.f = real()
         self.nb, self.nj, self.n_nodes = world.nb, len(world.joints), world.model.n_nodes
         self.split = world.cfg.correction == "split"
+        #: some pair has restitution above 0: the step compiles the collision phase (rigid/begin.py)
+        self.restitution = world.restitution
         self.coupled, self.node_joints = world.coupled, world.node_joints
         soft = world.soft
         self.X = soft.node_x if soft is not None else None
@@ -686,149 +680,6 @@ def _export_kernels(kit: _Kit):
             export(out)
 
     return export, export_all
-
-
-def _begin_kernel(kit: _Kit):
-    """Kernel ``begin(nc, slot, h)``: apply external forces, set up the ``nc`` generated contacts."""
-    f, wd, nb, n_nodes, split, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.split, kit.coupled
-    settings, x, v, w, vp, wp, Iw, inv_m = wd.settings, wd.x, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
-    c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
-    c_mass, c_lam, c_target, c_ptarget, c_plam = wd.c_mass, wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
-    c_key, c_src, o_key, o_lam, o_geo, o_used = wd.c_key, wd.c_src, wd.o_key, wd.o_lam, wd.o_geo, wd.o_used
-    n_old = wd.n_old
-    node_force, node_torque = wd.node_force, wd.node_torque
-    orient, term, vel, perpendicular = kit.body.orient, kit.body.term, kit.body.vel, kit.body.perpendicular
-    push = kit.body.push
-
-    @ti.func
-    def first_of_pair(k, n_o):
-        """The first of last step's contacts of pair k (old keys are sorted by pair), or where it would be."""
-        lo, hi = 0, n_o
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if o_key[mid][0] < k:
-                lo = mid + 1
-            else:
-                hi = mid
-        return lo
-
-    @ti.kernel
-    def begin(nc: ti.i32, slot: ti.i32, h: f):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            # 1. external forces
-            for b in range(nb):
-                orient(b)
-                vp[b] = ti.Vector.zero(f, 3)
-                wp[b] = ti.Vector.zero(f, 3)
-                if inv_m[b] > 0:
-                    force = ti.Vector.zero(f, 3)
-                    torque = ti.Vector.zero(f, 3)
-                    if ti.static(coupled):
-                        for i in range(n_nodes):
-                            force += node_force[i, b]
-                            torque += node_torque[i, b]
-                    g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
-                    v[b] += h * (g + inv_m[b] * force)
-                    w[b] += h * (Iw[b] @ torque)
-            # 2. contact set-up
-            for c in range(nc):
-                a, b = c_ab[c][0], c_ab[c][1]
-                d = c_in[c]
-                p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
-                n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                depth, e = d[C_DEPTH], d[C_RESTITUTION]
-                vs = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
-                ra = ti.Vector.zero(f, 3)
-                if a >= 0:
-                    ra = p - x[a]
-                rb = p - x[b]
-                c_ra[c], c_rb[c] = ra, rb
-                vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
-                vn = vrel.dot(n)
-                slip = vrel - vn * n
-                t1 = perpendicular(n)
-                if slip.norm() > 1e-9:
-                    t1 = slip.normalized()
-                t2 = n.cross(t1)
-                c_t1[c], c_t2[c] = t1, t2
-                mass = ti.Vector.zero(f, 3)
-                for k in ti.static(range(3)):
-                    dirk = n if k == 0 else (t1 if k == 1 else t2)
-                    kk = term(a, ra, dirk) + term(b, rb, dirk)
-                    if kk > 0:
-                        mass[k] = 1.0 / kk
-                c_mass[c] = mass
-                target = ti.cast(0.0, f)
-                if depth < 0:
-                    target = depth / h
-                elif ti.static(not split):
-                    target = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
-                if e > 0 and vn < -settings[THRESHOLD] and vn * h < depth:
-                    target = ti.max(target, -e * vn)
-                c_target[c] = target
-                c_lam[c] = ti.Vector.zero(f, 3)
-                c_plam[c] = 0.0
-                c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
-            # 3. warm start (after every target is set from the velocities before it): a contact that
-            # was there last step starts from its impulses, scaled by settings[WARM], the friction one
-            # turned into this step's tangents and clamped.  It is the old contact of the same (pair,
-            # feature); failing that, the nearest one left of the pair whose normal is alike (a point
-            # clipped on flush faces, whose lines change, and whose place may jump along an edge, as the
-            # faces shift by round-off); each old one at most once
-            if settings[WARM] > 0:
-                n_o = n_old[None]
-                for i in range(n_o):
-                    o_used[i] = 0
-                for c in range(nc):
-                    key = c_key[c]
-                    lo = first_of_pair(key[0], n_o)
-                    found = -1
-                    for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
-                        if found < 0 and o_used[i] == 0 and o_key[i][0] == key[0] and o_key[i][1] == key[1]:
-                            found = i
-                    if found >= 0:
-                        o_used[found] = 1
-                    c_src[c] = found
-                for c in range(nc):
-                    if c_src[c] < 0:
-                        key = c_key[c]
-                        lo = first_of_pair(key[0], n_o)
-                        d = c_in[c]
-                        p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
-                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                        found = -1
-                        best = ti.cast(0.0, f)
-                        for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
-                            g = o_geo[i]
-                            if o_used[i] == 0 and o_key[i][0] == key[0]:
-                                dist = (p - ti.Vector([g[0], g[1], g[2]], dt=f)).norm()
-                                alike = n.dot(ti.Vector([g[3], g[4], g[5]], dt=f)) > MATCH_COS
-                                if alike and (found < 0 or dist < best):
-                                    found = i
-                                    best = dist
-                        if found >= 0:
-                            o_used[found] = 1
-                        c_src[c] = found
-                for c in range(nc):
-                    found = c_src[c]
-                    if found >= 0:
-                        a, b = c_ab[c][0], c_ab[c][1]
-                        d = c_in[c]
-                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                        old = o_lam[found]
-                        t1, t2 = c_t1[c], c_t2[c]
-                        ln = settings[WARM] * ti.max(old[0], 0.0)
-                        Pt = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
-                        limit = d[C_FRICTION] * ln
-                        l1 = ti.min(ti.max(Pt.dot(t1), -limit), limit)
-                        l2 = ti.min(ti.max(Pt.dot(t2), -limit), limit)
-                        c_lam[c] = ti.Vector([ln, l1, l2], dt=f)
-                        P = ln * n + l1 * t1 + l2 * t2
-                        push(b, c_rb[c], P)
-                        push(a, c_ra[c], -P)
-
-    return begin
 
 
 def _begin_joints_kernel(kit: _Kit):

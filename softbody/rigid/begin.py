@@ -1,0 +1,295 @@
+"""The first kernel of a rigid step, ``begin(nc, slot, h)``, in four phases:
+
+1. **set-up** of the ``nc`` generated contacts: lever arms, tangents (t1 along the slip), effective masses;
+2. **collision phase** (only in a scene with some restitution above 0; Guendelman, Bridson and Fedkiw
+   2003): sweeps over the body pairs in contact order; a pair with a point that approaches faster
+   than ``restitution_threshold`` and touches within the step takes its own restitution impulses
+   (target -e v_n at each approaching point, friction to mu lambda_n, solved over the pair's points
+   alone), so the velocities it leaves with meet the next pair in the next test: momentum runs along
+   a touching row pair by pair (Newton's cradle).  Sweeps repeat until no pair approaches, at most
+   ``collision_iterations`` times; what still approaches then is stopped inelastically below;
+3. **external forces**: gravity and the soft nodes' reaction, v += h (g + F / m), w += h I_w^-1 T.
+   After the collision phase, so a body resting under gravity never bounces;
+4. **contact phase set-up**, inelastic: the target is depth / h for a contact still separated by
+   the gap -depth (it may close, not overshoot: a speculative contact), Baumgarte
+   beta max(depth - slop, 0) with ``correction = "velocity"``, else 0; then the **warm start**
+   from last step's impulses (see :func:`_warm_funcs`).
+"""
+import taichi as ti
+
+from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, GRAVITY, MATCH_COS,
+                     SLOP, THRESHOLD, WARM, WARM_T)
+from .narrow import MAX_POINTS
+
+
+def make_begin(kit):
+    """The kernel ``begin(nc, slot, h)`` of the world behind ``kit`` (world._Kit)."""
+    f, wd = kit.f, kit.world
+    settings = wd.settings
+    setup, targets = _setup_funcs(kit)
+    restitution = kit.restitution
+    collisions = _collision_func(kit) if restitution else None
+    forces = _force_func(kit)
+    warm = _warm_funcs(kit)
+
+    @ti.kernel
+    def begin(nc: ti.i32, slot: ti.i32, h: f):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for c in range(nc):
+                setup(c)
+            if ti.static(restitution):
+                collisions(nc, h)
+            forces(h)
+            for c in range(nc):
+                targets(c, h)
+            if settings[WARM] > 0:
+                warm(nc)
+
+    return begin
+
+
+@ti.func
+def _row(d, col: ti.template()):
+    """Columns col..col+2 of a contact row as a 3-vector."""
+    return ti.Vector([d[col], d[col + 1], d[col + 2]])
+
+
+def _setup_funcs(kit):
+    """(setup(c), targets(c, h)): contact c's arms, tangents and masses; its contact-phase targets."""
+    f, wd, split = kit.f, kit.world, kit.split
+    settings, x, c_ab, c_in = wd.settings, wd.x, wd.c_ab, wd.c_in
+    c_ra, c_rb, c_t1, c_t2, c_mass = wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2, wd.c_mass
+    c_lam, c_target, c_ptarget, c_plam = wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
+    term, vel, perpendicular = kit.body.term, kit.body.vel, kit.body.perpendicular
+
+    @ti.func
+    def setup(c):
+        a, b = c_ab[c][0], c_ab[c][1]
+        d = c_in[c]
+        p, n, vs = _row(d, C_POINT), _row(d, C_NORMAL), _row(d, C_SURFACE_V)
+        ra = ti.Vector.zero(f, 3)
+        if a >= 0:
+            ra = p - x[a]
+        rb = p - x[b]
+        c_ra[c], c_rb[c] = ra, rb
+        vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
+        slip = vrel - vrel.dot(n) * n
+        t1 = perpendicular(n)
+        if slip.norm() > 1e-9:
+            t1 = slip.normalized()
+        t2 = n.cross(t1)
+        c_t1[c], c_t2[c] = t1, t2
+        mass = ti.Vector.zero(f, 3)
+        for k in ti.static(range(3)):
+            dirk = n if k == 0 else (t1 if k == 1 else t2)
+            kk = term(a, ra, dirk) + term(b, rb, dirk)
+            if kk > 0:
+                mass[k] = 1.0 / kk
+        c_mass[c] = mass
+
+    @ti.func
+    def targets(c, h):
+        depth = c_in[c][C_DEPTH]
+        target = ti.cast(0.0, f)
+        if depth < 0:
+            target = depth / h
+        elif ti.static(not split):
+            target = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
+        c_target[c] = target
+        c_lam[c] = ti.Vector.zero(f, 3)
+        c_plam[c] = 0.0
+        c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
+
+    return setup, targets
+
+
+def _collision_func(kit):
+    """collisions(nc, h): the collision phase (module docstring, phase 2)."""
+    f, wd = kit.f, kit.world
+    settings, c_ab, c_in, c_ra, c_rb, c_key = wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_key
+    c_lam, c_target, n_iterations, n_collision = wd.c_lam, wd.c_target, wd.n_iterations, wd.n_collision
+    vel, solve_contact = kit.body.vel, kit.solvers.contact
+
+    @ti.func
+    def approach(c):
+        """Contact c's normal velocity (b relative to a)."""
+        a, b = c_ab[c][0], c_ab[c][1]
+        d = c_in[c]
+        rel = vel(b, c_rb[c], ti.Vector.zero(f, 3)) - vel(a, c_ra[c], _row(d, C_SURFACE_V))
+        return rel.dot(_row(d, C_NORMAL))
+
+    @ti.func
+    def impact_target(c, h):
+        """-e v_n if contact c hits within the step faster than the threshold (else -1: no impact); the
+        inelastic target of the contact phase as the second value."""
+        d = c_in[c]
+        vn, depth = approach(c), d[C_DEPTH]
+        hit = ti.cast(-1.0, f)
+        if d[C_RESTITUTION] > 0 and vn < -settings[THRESHOLD] and vn * h < depth:
+            hit = -d[C_RESTITUTION] * vn
+        rest = ti.cast(0.0, f)
+        if depth < 0:
+            rest = depth / h
+        return hit, rest
+
+    @ti.func
+    def pair_end(c, nc):
+        """One past the last contact of contact c's pair (a pair's contacts are generated together)."""
+        end = c + 1
+        while end < nc and c_key[end][0] == c_key[c][0]:
+            end += 1
+        return end
+
+    @ti.func
+    def collide_pair(c, end, h):
+        """Restitution impulses of the pair's contacts c..end-1 if one of them hits; 1 if it did."""
+        hits = 0
+        for k in range(c, end):
+            hit, rest = impact_target(k, h)
+            if hit >= 0:
+                hits += 1
+            c_target[k] = ti.max(hit, rest)
+            c_lam[k] = ti.Vector.zero(f, 3)
+        if hits > 0:
+            sweeps = n_iterations[None] if end - c > 1 else 1  # one point: one sweep is exact
+            for _it in range(sweeps):
+                for k in range(c, end):
+                    solve_contact(k)
+        return ti.min(hits, 1)
+
+    @ti.func
+    def collisions(nc, h):
+        busy = 1
+        sweep = 0
+        while busy > 0 and sweep < n_collision[None]:
+            busy = 0
+            sweep += 1
+            c = 0
+            while c < nc:
+                end = pair_end(c, nc)
+                busy += collide_pair(c, end, h)
+                c = end
+
+    return collisions
+
+
+def _force_func(kit):
+    """forces(h): gravity and the soft nodes' reaction on every dynamic body; pseudo velocities zeroed."""
+    f, wd, nb, n_nodes, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.coupled
+    settings, v, w, vp, wp, Iw, inv_m = wd.settings, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
+    node_force, node_torque = wd.node_force, wd.node_torque
+
+    @ti.func
+    def forces(h):
+        for b in range(nb):
+            vp[b] = ti.Vector.zero(f, 3)
+            wp[b] = ti.Vector.zero(f, 3)
+            if inv_m[b] > 0:
+                force = ti.Vector.zero(f, 3)
+                torque = ti.Vector.zero(f, 3)
+                if ti.static(coupled):
+                    for i in range(n_nodes):
+                        force += node_force[i, b]
+                        torque += node_torque[i, b]
+                g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
+                v[b] += h * (g + inv_m[b] * force)
+                w[b] += h * (Iw[b] @ torque)
+
+    return forces
+
+
+def _warm_funcs(kit):
+    """warm(nc): the warm start.
+
+    A contact that was there last step starts from its impulses, scaled by ``impulse.warm_start``,
+    the friction one (kept as a world vector) scaled further by ``impulse.warm_friction``, turned
+    into this step's tangents and clamped to mu lambda_n.  It is the old contact of the same (pair,
+    feature); failing that, the nearest one left of the pair whose normal is alike (a point clipped
+    on flush faces, whose lines change, and whose place may jump along an edge as the faces shift by
+    round-off); each old one at most once.
+    """
+    f, wd = kit.f, kit.world
+    settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2, c_lam = (wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1,
+                                                            wd.c_t2, wd.c_lam)
+    c_key, c_src, o_key, o_lam, o_geo, o_used, n_old = wd.c_key, wd.c_src, wd.o_key, wd.o_lam, wd.o_geo, wd.o_used, wd.n_old
+    push = kit.body.push
+
+    @ti.func
+    def first_of_pair(k, n_o):
+        """The first of last step's contacts of pair k (old keys are sorted by pair), or where it would be."""
+        lo, hi = 0, n_o
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if o_key[mid][0] < k:
+                lo = mid + 1
+            else:
+                hi = mid
+        return lo
+
+    @ti.func
+    def by_key(c, n_o):
+        key = c_key[c]
+        lo = first_of_pair(key[0], n_o)
+        found = -1
+        for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
+            if found < 0 and o_used[i] == 0 and o_key[i][0] == key[0] and o_key[i][1] == key[1]:
+                found = i
+        return found
+
+    @ti.func
+    def nearest(c, n_o):
+        key = c_key[c]
+        lo = first_of_pair(key[0], n_o)
+        d = c_in[c]
+        p, n = _row(d, C_POINT), _row(d, C_NORMAL)
+        found = -1
+        best = ti.cast(0.0, f)
+        for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
+            g = o_geo[i]
+            if o_used[i] == 0 and o_key[i][0] == key[0]:
+                dist = (p - ti.Vector([g[0], g[1], g[2]], dt=f)).norm()
+                alike = n.dot(ti.Vector([g[3], g[4], g[5]], dt=f)) > MATCH_COS
+                if alike and (found < 0 or dist < best):
+                    found = i
+                    best = dist
+        return found
+
+    @ti.func
+    def apply(c, found):
+        a, b = c_ab[c][0], c_ab[c][1]
+        d = c_in[c]
+        n = _row(d, C_NORMAL)
+        old = o_lam[found]
+        t1, t2 = c_t1[c], c_t2[c]
+        ln = settings[WARM] * ti.max(old[0], 0.0)
+        Pt = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
+        limit = d[C_FRICTION] * ln
+        l1 = ti.min(ti.max(Pt.dot(t1), -limit), limit)
+        l2 = ti.min(ti.max(Pt.dot(t2), -limit), limit)
+        c_lam[c] = ti.Vector([ln, l1, l2], dt=f)
+        P = ln * n + l1 * t1 + l2 * t2
+        push(b, c_rb[c], P)
+        push(a, c_ra[c], -P)
+
+    @ti.func
+    def warm(nc):
+        n_o = n_old[None]
+        for i in range(n_o):
+            o_used[i] = 0
+        for c in range(nc):
+            found = by_key(c, n_o)
+            if found >= 0:
+                o_used[found] = 1
+            c_src[c] = found
+        for c in range(nc):
+            if c_src[c] < 0:
+                found = nearest(c, n_o)
+                if found >= 0:
+                    o_used[found] = 1
+                c_src[c] = found
+        for c in range(nc):
+            if c_src[c] >= 0:
+                apply(c, c_src[c])
+
+    return warm

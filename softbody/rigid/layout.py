@@ -1,0 +1,12 @@
+"""Column and slot layouts shared by the rigid kernels (world, broad phase, step set-up)."""
+
+#: slots of the world's ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from
+#: GRAVITY), warm-start factors (all impulses, then friction)
+BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T = 0, 1, 2, 3, 6, 7
+N_SETTINGS = 8
+#: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution,
+#: friction, surface velocity (3)
+C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
+CONTACT_COLUMNS = 12
+#: the least cosine between the normals of a contact and last step's one it takes over without a key match
+MATCH_COS = 0.9
