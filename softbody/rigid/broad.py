@@ -8,7 +8,7 @@ dynamic body.  Every step the kernel
 2. tests each candidate pair's bounding spheres, fattened by the speculative margin
    ``impulse.margin + (speed_a + speed_b) h`` (speed = |v| + |w| radius), against a plane's
    half space for a plane;
-3. runs the narrow phase (:mod:`.narrow`) on the pairs that pass and appends their contacts to
+3. runs the narrow phase (:mod:`.narrow`; :mod:`.mesh_contact` for a mesh collider) on the pairs that pass and appends their contacts to
    the world's contact fields (``c_ab``, ``c_in``) with a counter, in pair order and, within a
    pair, in the narrow phase's point order; ``c_key`` gets each point's identity (pair index,
    narrow-phase feature id), so the keys come sorted by pair (what the warm start's search of
@@ -21,14 +21,18 @@ not written), so the caller can stop with a clear error.
 """
 import taichi as ti
 
-from ..colliders import PLANE
+from ..colliders import MESH, PLANE
 from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V
+from .mesh_contact import make_mesh_collide
 from .narrow import make_narrow
 
 
 def make_generate(wd, f, kind_pairs):
     """Kernel ``generate(t, h, margin0)`` over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields)."""
-    collide = make_narrow(f, kind_pairs).collide
+    narrow = make_narrow(f, kind_pairs)
+    collide = narrow.collide
+    has_mesh = bool(wd.mesh_ids)
+    mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
     n_pairs, n_col, cap = wd.n_pairs, wd.n_col, wd.capacity
     x, v, w, R = wd.x, wd.v, wd.w, wd.R
     b_kind, b_p, b_radius = wd.b_kind, wd.b_p, wd.b_radius
@@ -83,6 +87,9 @@ def make_generate(wd, f, kind_pairs):
                     near = (xb - ca).norm() < rad_a + rad_b + margin
                 if near:
                     cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
+                    if ti.static(has_mesh):
+                        if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
+                            cnt, P, N, D, F = mesh_collide(-1 - a, ca, Ra, pa, b_kind[b], b_p[b], xb, R[b], margin)
                     for m in range(cnt):
                         if n < cap:
                             c_ab[n] = ti.Vector([a, b])

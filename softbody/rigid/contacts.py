@@ -25,7 +25,7 @@ from typing import List, Tuple
 
 import numpy as np
 
-from ..colliders import BOX, CAPSULE, PLANE, SPHERE
+from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 
 Contact = Tuple[np.ndarray, np.ndarray, float]
 
@@ -272,4 +272,5 @@ _PAIRS = {
 def max_contacts(kind_a: int, kind_b: int) -> int:
     """The most contacts :func:`collide` returns for a pair of kinds."""
     pair = tuple(sorted((kind_a, kind_b)))
-    return {(PLANE, BOX): 4, (BOX, BOX): 4, (PLANE, CAPSULE): 2, (BOX, CAPSULE): 3}.get(pair, 1)
+    return {(PLANE, BOX): 4, (BOX, BOX): 4, (PLANE, CAPSULE): 2, (BOX, CAPSULE): 3, (BOX, MESH): 4,
+            (CAPSULE, MESH): 2}.get(pair, 1)

@@ -485,7 +485,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                 out += 1
         return out, Po, No, Do, Fo
 
-    return SimpleNamespace(collide=collide, column=column, row=row, V3=V3)
+    return SimpleNamespace(collide=collide, column=column, row=row, set_row=set_row, V3=V3)
 
 
 def batch_kernel(f, pairs=ALL_PAIRS):

@@ -88,10 +88,6 @@ class RigidWorld:
             raise error("impulse.beta", f"must be below 1/dt = {1.0 / dt:.4g} 1/s (docs/validation.md section 5), "
                         f"got {cfg.beta:g}")
         self.bodies = model.rigid_bodies
-        for k, c in enumerate(model.colliders):
-            if c.kind == MESH and self.bodies:
-                raise error(f"collider[{k}].shape", "mesh colliders do not touch rigid bodies yet; use plane, "
-                            "sphere, box or capsule colliders in a scene with [[rigid]] bodies")
         self.nb = len(self.bodies)
         self.coupled = self.nb > 0 and model.n_nodes > 0
         self.joints = model.joints
@@ -117,10 +113,7 @@ class RigidWorld:
         cap += sum(max_contacts(self.model.colliders[ci].kind, self.bodies[b].kind) for ci, bs in self.col_pairs for b in bs)
         bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
         self.capacity = max(min(cap, bound), 1)
-        self.col_radius_list = []
-        for c in self.model.colliders:
-            self.col_radius_list.append(c.radius if c.kind == SPHERE else c.radius + c.half_length if c.kind == CAPSULE
-                                   else float(np.linalg.norm(c.half_extents)) if c.kind == BOX else 0.0)
+        self.col_radius_list = [_bounding_radius(c) for c in self.model.colliders]
 
     def _fields(self):
         f = real()
@@ -215,6 +208,9 @@ class RigidWorld:
         self.col_p = ti.Vector.field(4, dtype=f, shape=nc)
         self.col_c0, self.col_v, self.col_w, self.col_c = (ti.Vector.field(3, dtype=f, shape=nc) for _ in range(4))
         self.col_R0, self.col_R = (ti.Matrix.field(3, 3, dtype=f, shape=nc) for _ in range(2))
+        #: mesh colliders' distance grids (rigid/mesh_contact.py), for the collider indices mesh_ids
+        self.mesh_ids = [k for k, c in enumerate(cols) if c.kind == MESH]
+        self.col_sdf = [ti.field(f, shape=cols[k].sdf.values.shape) for k in self.mesh_ids]
         self.n_contacts = ti.field(ti.i32, shape=())
         up = []
         if self.n_pairs:
@@ -223,6 +219,7 @@ class RigidWorld:
         if self.nb:
             up += [(self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
+        up += [(g, cols[k].sdf.values.astype(fr)) for g, k in zip(self.col_sdf, self.mesh_ids)]
         if up:
             fill(up)
         self._colliders_seen = None
@@ -398,6 +395,8 @@ class RigidWorld:
         list of (a, b, point, normal, depth, e, mu, v_surface), in the kernel's order.
 
         ``a`` is a body index, or -1 - c for collider c (then ``v_surface`` is its surface velocity).
+        Mesh colliders are left out (the kernel samples their distance grid, :mod:`.mesh_contact`;
+        tests/test_rigid_mesh.py checks it against hand values).
         """
         if not self.nb:
             return []
@@ -443,6 +442,19 @@ class RigidWorld:
                 "rigid_contacts_mean": self.contacts_total / self.steps if self.steps else 0.0,
                 "rigid_contacts_max": self.contacts_max, "rigid_contact_s": self.contact_s,
                 "rigid_solve_s": self.solve_s}
+
+
+def _bounding_radius(c) -> float:
+    """The radius about its centre that holds collider c (0 for a plane, tested as a half space)."""
+    if c.kind == SPHERE:
+        return c.radius
+    if c.kind == CAPSULE:
+        return c.radius + c.half_length
+    if c.kind == BOX:
+        return float(np.linalg.norm(c.half_extents))
+    if c.kind == MESH:
+        return float(np.linalg.norm(c.mesh[0], axis=1).max())
+    return 0.0
 
 
 # ---------------------------------------------------------------------- kernel factories
