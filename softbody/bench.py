@@ -822,6 +822,38 @@ def pyramid_scene(rows: int, duration: float, frame_rate: float = 30.0):
                       collider=[{"name": "floor", "shape": "plane", "friction": PYRAMID_FRICTION}], rigid=boxes)
 
 
+#: the box of tumbling spheres: sphere radius (m), mass (kg), restitution, friction; the box's inner half
+#: width (m); the largest initial speed (m/s)
+SPHERES_RADIUS, SPHERES_MASS, SPHERES_RESTITUTION, SPHERES_FRICTION = 0.05, 0.1, 0.5, 0.3
+SPHERES_HALF, SPHERES_SPEED = 0.6, 2.0
+
+
+def spheres_scene(n: int, duration: float, seed: int = 0):
+    """``n`` spheres on a lattice (spacing 2.4 r, jittered) above the floor of an open box (a plane and
+    four box walls), each thrown at a random velocity up to SPHERES_SPEED (seeded): they tumble, bounce
+    (e = 0.5, so the collision phase works) and pile up."""
+    from .scene import make_scene
+
+    rng = np.random.default_rng(seed)
+    r, a = SPHERES_RADIUS, SPHERES_HALF
+    side = int(np.floor(2 * (a - r) / (2.4 * r))) + 1
+    layer = side * side
+    lattice = [((i % side) * 2.4 * r - (a - r), 2 * r + (i // layer) * 2.4 * r, ((i // side) % side) * 2.4 * r - (a - r))
+               for i in range(n)]
+    x = np.array(lattice) + rng.uniform(-0.1 * r, 0.1 * r, (n, 3))
+    v = rng.uniform(-1, 1, (n, 3)) * SPHERES_SPEED / np.sqrt(3)
+    balls = [{"name": f"s{k:03d}", "shape": "sphere", "radius": r, "mass": SPHERES_MASS,
+              "position": [float(c) for c in x[k]], "velocity": [float(c) for c in v[k]],
+              "restitution": SPHERES_RESTITUTION, "friction": SPHERES_FRICTION} for k in range(n)]
+    t, hgt = 0.05, 1.0 + float(x[:, 1].max())
+    walls = [{"name": f"wall{k}", "shape": "box", "center": c, "half_extents": h}
+             for k, (c, h) in enumerate([([-a - t, hgt, 0], [t, hgt, a + 2 * t]), ([a + t, hgt, 0], [t, hgt, a + 2 * t]),
+                                         ([0, hgt, -a - t], [a, hgt, t]), ([0, hgt, a + t], [a, hgt, t])])]
+    return make_scene(f"spheres{n}", simulation={"duration": duration, "dt": PYRAMID_DT, "frame_rate": 30.0,
+                                                 "gravity": [0, -9.81, 0]},
+                      collider=[{"name": "floor", "shape": "plane"}] + walls, rigid=balls)
+
+
 def _drift(rigids, names) -> float:
     """max over ``names`` of |x(last sample) - x(first sample)| from RunResult.rigids (t, x, y, z, ...)."""
     out = [float(np.linalg.norm(rigids[n][-1, 1:4] - rigids[n][0, 1:4])) for n in names if len(rigids[n]) >= 2]
@@ -911,10 +943,16 @@ def _rigid_line(r: RigidBenchRow) -> str:
             f"{g(r.contact_ms, '.3f'):>11}{g(r.solve_ms, '.3f'):>10}{r.setup_s:>9.2f}")
 
 
+#: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (a 100-row pyramid
+#: takes about half a second a step here: the broad phase tests all 12.7 million pairs)
+LARGE_ROWS, LARGE_DURATION = 40, 0.25
+
+
 def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", peers: bool = True,
-                    snooker: Optional[Path] = SNOOKER_SCENE, log=print) -> List[RigidBenchRow]:
-    """softbody on pyramids of each of ``rows`` rows and the snooker break (``duration`` s of
-    simulated time each), pybullet on the same pyramids when installed and ``peers``."""
+                    snooker: Optional[Path] = SNOOKER_SCENE, log=print, spheres: int = 0) -> List[RigidBenchRow]:
+    """softbody on pyramids of each of ``rows`` rows, a box of ``spheres`` tumbling spheres (0: none) and
+    the snooker break (``duration`` s of simulated time each; LARGE_DURATION at most for pyramids of
+    more than LARGE_ROWS rows), pybullet on the same pyramids when installed and ``peers``."""
     from .scene import load_scene
 
     out: List[RigidBenchRow] = []
@@ -926,9 +964,12 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
     log(f"{'engine':<10}{'scene':<15}{'bodies':>7}{'steps':>7}{'contacts':>10}{'ms/step':>10}{'us/cont.':>10}"
         f"{'drift m':>10}{'contact ms':>11}{'solve ms':>10}{'setup s':>9}")
     for n in rows:
-        here = [bench_rigid_softbody(pyramid_scene(n, duration), f"pyramid {n}", resting=True, arch=arch)]
+        d = min(duration, LARGE_DURATION) if n > LARGE_ROWS else duration
+        if d != duration:
+            log(f"{'':<10}pyramid {n}: {d:g} s of simulated time (more than {LARGE_ROWS} rows)")
+        here = [bench_rigid_softbody(pyramid_scene(n, d), f"pyramid {n}", resting=True, arch=arch)]
         if pybullet:
-            here.append(bench_rigid_pybullet(n, duration))
+            here.append(bench_rigid_pybullet(n, d))
         for r in here:
             log(_rigid_line(r))
         if len(here) == 2:
@@ -936,6 +977,10 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
             log(f"{'':<10}softbody / pybullet at {n} rows: {a.ms_per_step / b.ms_per_step:.2f}x time per step, "
                 f"{a.us_per_contact / b.us_per_contact:.2f}x time per contact point")
         out += here
+    if spheres:
+        r = bench_rigid_softbody(spheres_scene(spheres, duration), f"{spheres} spheres", resting=False, arch=arch)
+        log(_rigid_line(r))
+        out.append(r)
     if snooker is not None and Path(snooker).is_file():
         scene = load_scene(snooker, [f"simulation.duration={duration}"])
         r = bench_rigid_softbody(scene, "snooker break", resting=False, arch=arch)
@@ -949,33 +994,36 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
 
 
 def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
+    """ms per step (left) and microseconds per contact point per step (right) against the bodies."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for engine in dict.fromkeys(r.engine for r in rows):
-        pts = sorted((r.bodies, r.ms_per_step) for r in rows if r.engine == engine and r.scene.startswith("pyramid"))
-        if pts:
-            ax.loglog(*zip(*pts), "o-", label=f"{engine}, pyramids")
-    for r in rows:
-        if not r.scene.startswith("pyramid"):
-            ax.loglog([r.bodies], [r.ms_per_step], "s", label=f"{r.engine}, {r.scene}")
-    ax.set_xlabel("rigid bodies")
-    ax.set_ylabel("ms per step")
-    ax.set_title("Rigid bodies (impulse path), every engine timed in one run (lower is better)", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, key, label in ((axes[0], "ms_per_step", "ms per step"), (axes[1], "us_per_contact",
+                                                                      "microseconds per contact point per step")):
+        for engine in dict.fromkeys(r.engine for r in rows):
+            pts = sorted((r.bodies, getattr(r, key)) for r in rows if r.engine == engine and r.scene.startswith("pyramid"))
+            if pts:
+                ax.loglog(*zip(*pts), "o-", label=f"{engine}, pyramids")
+        for r in rows:
+            if not r.scene.startswith("pyramid"):
+                ax.loglog([r.bodies], [getattr(r, key)], "s", label=f"{r.engine}, {r.scene}")
+        ax.set_xlabel("rigid bodies")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Rigid bodies (impulse path), every engine timed in one run (lower is better)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def main_rigid(rows, duration: float, json_path: Optional[str], plot_path: Optional[str], arch: str = "cpu",
-               peers: bool = True) -> int:
+               peers: bool = True, spheres: int = 0) -> int:
     try:
-        found = run_rigid_bench(rows, duration, arch=arch, peers=peers)
+        found = run_rigid_bench(rows, duration, arch=arch, peers=peers, spheres=spheres)
     except RuntimeError as e:
         print(f"error: {e}")
         return 1

@@ -59,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--duration", type=float, default=1.0, metavar="SECONDS",
                    help="with --rigid: simulated seconds per scene (default 1)")
     b.add_argument("--no-peers", action="store_true", help="with --rigid: leave out pybullet even when installed")
+    b.add_argument("--spheres", type=int, default=500, metavar="N",
+                   help="with --rigid: a box of N tumbling spheres as well (default 500; 0 leaves it out)")
     b.add_argument("--peers", action="store_true",
                    help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
                         "installed (pip install 'softbody[peers]'), and print the ratios")
@@ -157,10 +159,13 @@ def _bench_rigid(args) -> int:
         rows = parse_rows(args.rows)
         if not args.duration > 0:
             raise ValueError(f"--duration: give a simulated time in seconds above 0; got {args.duration:g}")
+        if args.spheres < 0:
+            raise ValueError(f"--spheres: give a number of spheres, 0 or more; got {args.spheres}")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    return main_rigid(rows, args.duration, args.json, args.plot, arch=args.arch, peers=not args.no_peers)
+    return main_rigid(rows, args.duration, args.json, args.plot, arch=args.arch, peers=not args.no_peers,
+                      spheres=args.spheres)
 
 
 def _validate(args) -> int:

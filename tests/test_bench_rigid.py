@@ -16,7 +16,7 @@ from softbody.scene import load_scene
 def test_bench_rigid_small_pyramid(tmp_path):
     out = tmp_path / "rigid.json"
     r = subprocess.run([sys.executable, "-m", "softbody", "bench", "--rigid", "--rows", "3", "--duration", "0.2",
-                        "--json", out], capture_output=True, text=True, cwd=ROOT, timeout=120)
+                        "--spheres", "30", "--json", out], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     line = next(s for s in r.stdout.splitlines() if s.startswith("softbody") and "pyramid 3" in s)
     assert all(math.isfinite(float(f)) for f in line.split()[3:9])  # bodies, steps, contacts, ms, us, drift
@@ -25,6 +25,8 @@ def test_bench_rigid_small_pyramid(tmp_path):
     assert pyr["bodies"] == 6 and pyr["steps"] == round(0.2 / PYRAMID_DT)
     assert pyr["contacts_mean"] > 0 and 0 < pyr["ms_per_step"] < 1e4 and math.isfinite(pyr["us_per_contact"])
     assert 0 <= pyr["drift_max"] < 0.05  # 0.2 s of a 3-row pyramid at rest
+    balls = next(x for x in rows if x["scene"] == "30 spheres")
+    assert balls["bodies"] == 30 and balls["contacts_mean"] > 0 and balls["drift_max"] is None
     if (ROOT / "examples" / "snooker_break.toml").is_file():
         snooker = next(x for x in rows if x["scene"] == "snooker break")
         assert snooker["bodies"] == 16 and snooker["ms_per_step"] > 0 and snooker["drift_max"] is None

@@ -116,3 +116,17 @@ def test_fast_sphere_does_not_pass_between_two_close_bodies():
     _, x, _, v, _ = columns(res.rigids["ball"])
     assert x[:, 0].max() < 0.0  # its centre never reaches the line between the two
     assert np.linalg.norm(v[-1]) < 1e-6
+
+
+def test_newtons_cradle_example_passes_the_ball_along():
+    """examples/newtons_cradle.toml: ball0 in at 1 m/s, ball4 out at 1 m/s, the three between at rest."""
+    from conftest import ROOT
+
+    from softbody.scene import load_scene
+    from softbody.simulation import Simulation
+
+    res = Simulation(load_scene(ROOT / "examples" / "newtons_cradle.toml")).run()
+    v = {name: track[-1, 8:11] for name, track in res.rigids.items()}
+    np.testing.assert_allclose(v["ball4"], [1.0, 0, 0], atol=1e-5)  # f32: to round-off
+    for name in ("ball0", "ball1", "ball2", "ball3"):
+        assert np.linalg.norm(v[name]) < 1e-5

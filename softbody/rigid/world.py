@@ -37,7 +37,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 import taichi as ti
 
-from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
+from ..colliders import BOX, CAPSULE, KINDS, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
 from .bodies import NODE_END, RIGID_END
@@ -49,6 +49,7 @@ from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION
                      GRAVITY, N_SETTINGS, SLOP, THRESHOLD, WARM, WARM_T)
 from .begin import make_begin
 
+N_KINDS = len(KINDS)
 #: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
 #: never more than every candidate pair's most); a step that finds more stops with an error
 CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
@@ -109,8 +110,11 @@ class RigidWorld:
         keep = self.dynamic[I] | self.dynamic[J]
         self.pair_i, self.pair_j = I[keep], J[keep]
         self.col_pairs = [(ci, idx[self.dynamic]) for ci in range(len(self.model.colliders))]
-        cap = sum(max_contacts(self.bodies[i].kind, self.bodies[j].kind) for i, j in zip(self.pair_i, self.pair_j))
-        cap += sum(max_contacts(self.model.colliders[ci].kind, self.bodies[b].kind) for ci, bs in self.col_pairs for b in bs)
+        self.b_kinds = np.array([b.kind for b in self.bodies], dtype=np.int32)
+        self.c_kinds = np.array([c.kind for c in self.model.colliders], dtype=np.int32)
+        most = np.array([[max_contacts(a, b) for b in range(N_KINDS)] for a in range(N_KINDS)])
+        cap = int(most[self.b_kinds[self.pair_i], self.b_kinds[self.pair_j]].sum())
+        cap += sum(int(most[self.c_kinds[ci], self.b_kinds[bs]].sum()) for ci, bs in self.col_pairs)
         bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
         self.capacity = max(min(cap, bound), 1)
         self.col_radius_list = [_bounding_radius(c) for c in self.model.colliders]
@@ -189,16 +193,23 @@ class RigidWorld:
         Pairs in the sweep order: collider-body pairs (a = -1 - collider), then body pairs i < j.
         """
         f, fr, B, cols = real(), np_real(), self.bodies, self.model.colliders
-        pa = [-1 - ci for ci, bs in self.col_pairs for _ in bs] + [int(i) for i in self.pair_i]
-        pb = [int(b) for _, bs in self.col_pairs for b in bs] + [int(j) for j in self.pair_j]
-        pe = [B[b].restitution for _, bs in self.col_pairs for b in bs]
-        pe += [max(B[i].restitution, B[j].restitution) for i, j in zip(self.pair_i, self.pair_j)]
-        pmu = [B[b].friction for _, bs in self.col_pairs for b in bs]
-        pmu += [math.sqrt(B[i].friction * B[j].friction) for i, j in zip(self.pair_i, self.pair_j)]
+        # arrays over the pairs (NumPy: a 100-row pyramid has 12.7 million)
+        e_b = np.array([b.restitution for b in B], dtype=np.float64)
+        mu_b = np.array([b.friction for b in B], dtype=np.float64)
+        I, J, parts = self.pair_i, self.pair_j, self.col_pairs
+        pa = np.concatenate([np.full(len(bs), -1 - ci) for ci, bs in parts] + [I]).astype(np.int32)
+        pb = np.concatenate([bs for _, bs in parts] + [J]).astype(np.int32)
+        pe = np.concatenate([e_b[bs] for _, bs in parts] + [np.maximum(e_b[I], e_b[J])])
+        pmu = np.concatenate([mu_b[bs] for _, bs in parts] + [np.sqrt(mu_b[I] * mu_b[J])])
         self.n_pairs, self.n_col = len(pa), len(cols)
-        self.restitution = any(e > 0 for e in pe)
-        kinds = [cols[-1 - a].kind if a < 0 else B[a].kind for a in pa]
-        self.kind_pairs = {tuple(sorted((k, B[b].kind))) for k, b in zip(kinds, pb)}
+        self.restitution = bool((pe > 0).any())
+        ka = np.zeros(len(pa), dtype=np.int32)
+        on_col = pa < 0
+        ka[on_col] = self.c_kinds[-1 - pa[on_col]]
+        ka[~on_col] = self.b_kinds[pa[~on_col]]
+        kb = self.b_kinds[pb]
+        both = np.unique(np.stack([np.minimum(ka, kb), np.maximum(ka, kb)], axis=1), axis=0)
+        self.kind_pairs = {(int(a), int(b)) for a, b in both}
         np_, nb, nc = max(self.n_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
         self.pr_a, self.pr_b = ti.field(ti.i32, shape=np_), ti.field(ti.i32, shape=np_)
         self.pr_e, self.pr_mu = ti.field(f, shape=np_), ti.field(f, shape=np_)
@@ -214,8 +225,7 @@ class RigidWorld:
         self.n_contacts = ti.field(ti.i32, shape=())
         up = []
         if self.n_pairs:
-            up += [(self.pr_a, np.array(pa, dtype=np.int32)), (self.pr_b, np.array(pb, dtype=np.int32)),
-                   (self.pr_e, np.array(pe, dtype=fr)), (self.pr_mu, np.array(pmu, dtype=fr))]
+            up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, pe.astype(fr)), (self.pr_mu, pmu.astype(fr))]
         if self.nb:
             up += [(self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
