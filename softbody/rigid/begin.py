@@ -199,21 +199,11 @@ def _force_func(kit):
     return forces
 
 
-def _warm_funcs(kit):
-    """warm(nc): the warm start.
-
-    A contact that was there last step starts from its impulses, scaled by ``impulse.warm_start``,
-    the friction one (kept as a world vector) scaled further by ``impulse.warm_friction``, turned
-    into this step's tangents and clamped to mu lambda_n.  It is the old contact of the same (pair,
-    feature); failing that, the nearest one left of the pair whose normal is alike (a point clipped
-    on flush faces, whose lines change, and whose place may jump along an edge as the faces shift by
-    round-off); each old one at most once.
-    """
+def _match_funcs(kit):
+    """(by_key(c, n_o), nearest(c, n_o)): the old contact (of n_o) that contact c takes over, or -1:
+    the one of the same (pair, feature) key, or the nearest of the pair with a like normal; unused ones only."""
     f, wd = kit.f, kit.world
-    settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2, c_lam = (wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1,
-                                                            wd.c_t2, wd.c_lam)
-    c_key, c_src, o_key, o_lam, o_geo, o_used, n_old = wd.c_key, wd.c_src, wd.o_key, wd.o_lam, wd.o_geo, wd.o_used, wd.n_old
-    push = kit.body.push
+    c_in, c_key, o_key, o_geo, o_used = wd.c_in, wd.c_key, wd.o_key, wd.o_geo, wd.o_used
 
     @ti.func
     def first_of_pair(k, n_o):
@@ -254,6 +244,26 @@ def _warm_funcs(kit):
                     found = i
                     best = dist
         return found
+
+    return by_key, nearest
+
+
+def _warm_funcs(kit):
+    """warm(nc): the warm start.
+
+    A contact that was there last step starts from its impulses, scaled by ``impulse.warm_start``,
+    the friction one (kept as a world vector) scaled further by ``impulse.warm_friction``, turned
+    into this step's tangents and clamped to mu lambda_n.  It is the old contact of the same (pair,
+    feature); failing that, the nearest one left of the pair whose normal is alike (a point clipped
+    on flush faces, whose lines change, and whose place may jump along an edge as the faces shift by
+    round-off); each old one at most once.
+    """
+    f, wd = kit.f, kit.world
+    settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2, c_lam = (wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1,
+                                                            wd.c_t2, wd.c_lam)
+    c_src, o_lam, o_used, n_old = wd.c_src, wd.o_lam, wd.o_used, wd.n_old
+    push = kit.body.push
+    by_key, nearest = _match_funcs(kit)
 
     @ti.func
     def apply(c, found):

@@ -36,22 +36,11 @@ def make_generate(wd, f, kind_pairs):
     n_pairs, n_col, cap = wd.n_pairs, wd.n_col, wd.capacity
     x, v, w, R = wd.x, wd.v, wd.w, wd.R
     b_kind, b_p, b_radius = wd.b_kind, wd.b_p, wd.b_radius
-    col_kind, col_p, col_c0, col_R0, col_v, col_w, col_radius = (wd.col_kind, wd.col_p, wd.col_c0, wd.col_R0,
-                                                                 wd.col_v, wd.col_w, wd.col_radius)
-    col_c, col_R = wd.col_c, wd.col_R
+    col_c0, col_R0, col_v, col_w, col_c, col_R = wd.col_c0, wd.col_R0, wd.col_v, wd.col_w, wd.col_c, wd.col_R
     pr_a, pr_b, pr_e, pr_mu = wd.pr_a, wd.pr_b, wd.pr_e, wd.pr_mu
     c_ab, c_key, c_in, n_contacts = wd.c_ab, wd.c_key, wd.c_in, wd.n_contacts
 
-    @ti.func
-    def rotation_vector(r):
-        """Rodrigues' formula, as colliders.rotation_vector."""
-        out = ti.Matrix.identity(f, 3)
-        angle = r.norm()
-        if angle >= 1e-15:
-            k = r / angle
-            K = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]], dt=f)
-            out = out + ti.sin(angle) * K + (1 - ti.cos(angle)) * (K @ K)
-        return out
+    rotation_vector, shape_a = _shape_funcs(wd, f)
 
     @ti.kernel
     def generate(t: f, h: f, margin0: f):
@@ -64,20 +53,7 @@ def make_generate(wd, f, kind_pairs):
             n = 0
             for k in range(n_pairs):
                 a, b = pr_a[k], pr_b[k]
-                ka = 0
-                pa = ti.Vector.zero(f, 4)
-                ca = ti.Vector.zero(f, 3)
-                Ra = ti.Matrix.identity(f, 3)
-                va = ti.Vector.zero(f, 3)
-                wa = ti.Vector.zero(f, 3)
-                rad_a = ti.cast(0.0, f)
-                if a >= 0:
-                    ka, pa, ca, Ra, va, wa, rad_a = b_kind[a], b_p[a], x[a], R[a], v[a], w[a], b_radius[a]
-                else:
-                    if ti.static(n_col > 0):
-                        ci = -1 - a
-                        ka, pa, ca, Ra = col_kind[ci], col_p[ci], col_c[ci], col_R[ci]
-                        va, wa, rad_a = col_v[ci], col_w[ci], col_radius[ci]
+                ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
                 xb, rad_b = x[b], b_radius[b]
                 margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
                 near = False
@@ -109,3 +85,44 @@ def make_generate(wd, f, kind_pairs):
             n_contacts[None] = n
 
     return generate
+
+
+def _shape_funcs(wd, f):
+    """(rotation_vector(r), shape_a(a)) over world ``wd``'s shape fields."""
+    n_col, x, v, w, R = wd.n_col, wd.x, wd.v, wd.w, wd.R
+    b_kind, b_p, b_radius = wd.b_kind, wd.b_p, wd.b_radius
+    col_kind, col_p, col_v, col_w, col_radius, col_c, col_R = (wd.col_kind, wd.col_p, wd.col_v, wd.col_w,
+                                                               wd.col_radius, wd.col_c, wd.col_R)
+
+    @ti.func
+    def rotation_vector(r):
+        """Rodrigues' formula, as colliders.rotation_vector."""
+        out = ti.Matrix.identity(f, 3)
+        angle = r.norm()
+        if angle >= 1e-15:
+            k = r / angle
+            K = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]], dt=f)
+            out = out + ti.sin(angle) * K + (1 - ti.cos(angle)) * (K @ K)
+        return out
+
+    @ti.func
+    def shape_a(a):
+        """Kind, parameters, centre, rotation, velocity, angular velocity and bounding radius of a pair's
+        first shape: body a, or collider -1 - a."""
+        ka = 0
+        pa = ti.Vector.zero(f, 4)
+        ca = ti.Vector.zero(f, 3)
+        Ra = ti.Matrix.identity(f, 3)
+        va = ti.Vector.zero(f, 3)
+        wa = ti.Vector.zero(f, 3)
+        rad_a = ti.cast(0.0, f)
+        if a >= 0:
+            ka, pa, ca, Ra, va, wa, rad_a = b_kind[a], b_p[a], x[a], R[a], v[a], w[a], b_radius[a]
+        else:
+            if ti.static(n_col > 0):
+                ci = -1 - a
+                ka, pa, ca, Ra = col_kind[ci], col_p[ci], col_c[ci], col_R[ci]
+                va, wa, rad_a = col_v[ci], col_w[ci], col_radius[ci]
+        return ka, pa, ca, Ra, va, wa, rad_a
+
+    return rotation_vector, shape_a
