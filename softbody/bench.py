@@ -999,6 +999,7 @@ def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, key, label in ((axes[0], "ms_per_step", "ms per step"), (axes[1], "us_per_contact",
@@ -1012,6 +1013,10 @@ def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
                 ax.loglog([r.bodies], [getattr(r, key)], "s", label=f"{r.engine}, {r.scene}")
         ax.set_xlabel("rigid bodies")
         ax.set_ylabel(label)
+        for axis in (ax.xaxis, ax.yaxis):  # plain labels at 1, 2, 5 of each decade (log minor labels overlap)
+            axis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("Rigid bodies (impulse path), every engine timed in one run (lower is better)", fontsize=10)
