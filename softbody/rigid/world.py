@@ -40,15 +40,14 @@ import taichi as ti
 from ..colliders import BOX, CAPSULE, KINDS, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
+from .begin import make_begin
 from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide, max_contacts
-from .narrow import MAX_POINTS
-
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
                      GRAVITY, N_SETTINGS, SLOP, THRESHOLD, WARM, WARM_T)
-from .begin import make_begin
 
+#: shape kinds (colliders.KINDS), for the table of the most contacts a pair of kinds gives
 N_KINDS = len(KINDS)
 #: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
 #: never more than every candidate pair's most); a step that finds more stops with an error
