@@ -8,7 +8,7 @@ dynamic body.  Every step the kernel
 2. tests each candidate pair's bounding spheres, fattened by the speculative margin
    ``impulse.margin + (speed_a + speed_b) h`` (speed = |v| + |w| radius), against a plane's
    half space for a plane;
-3. runs the narrow phase (:mod:`.narrow`) on the pairs that pass and appends their contacts to
+3. runs the narrow phase (:mod:`.narrow`; :mod:`.mesh_contact` for a mesh collider) on the pairs that pass and appends their contacts to
    the world's contact fields (``c_ab``, ``c_in``) with a counter, in pair order and, within a
    pair, in the narrow phase's point order; ``c_key`` gets each point's identity (pair index,
    narrow-phase feature id), so the keys come sorted by pair (what the warm start's search of
@@ -21,36 +21,26 @@ not written), so the caller can stop with a clear error.
 """
 import taichi as ti
 
-from ..colliders import PLANE
+from ..colliders import MESH, PLANE
+from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V
+from .mesh_contact import make_mesh_collide
 from .narrow import make_narrow
-
-#: columns of a contact row (world.CONTACT_COLUMNS): point (3), normal (3), depth, restitution,
-#: friction, surface velocity (3)
-C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
 
 
 def make_generate(wd, f, kind_pairs):
     """Kernel ``generate(t, h, margin0)`` over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields)."""
-    collide = make_narrow(f, kind_pairs).collide
+    narrow = make_narrow(f, kind_pairs)
+    collide = narrow.collide
+    has_mesh = bool(wd.mesh_ids)
+    mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
     n_pairs, n_col, cap = wd.n_pairs, wd.n_col, wd.capacity
     x, v, w, R = wd.x, wd.v, wd.w, wd.R
     b_kind, b_p, b_radius = wd.b_kind, wd.b_p, wd.b_radius
-    col_kind, col_p, col_c0, col_R0, col_v, col_w, col_radius = (wd.col_kind, wd.col_p, wd.col_c0, wd.col_R0,
-                                                                 wd.col_v, wd.col_w, wd.col_radius)
-    col_c, col_R = wd.col_c, wd.col_R
+    col_c0, col_R0, col_v, col_w, col_c, col_R = wd.col_c0, wd.col_R0, wd.col_v, wd.col_w, wd.col_c, wd.col_R
     pr_a, pr_b, pr_e, pr_mu = wd.pr_a, wd.pr_b, wd.pr_e, wd.pr_mu
     c_ab, c_key, c_in, n_contacts = wd.c_ab, wd.c_key, wd.c_in, wd.n_contacts
 
-    @ti.func
-    def rotation_vector(r):
-        """Rodrigues' formula, as colliders.rotation_vector."""
-        out = ti.Matrix.identity(f, 3)
-        angle = r.norm()
-        if angle >= 1e-15:
-            k = r / angle
-            K = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]], dt=f)
-            out = out + ti.sin(angle) * K + (1 - ti.cos(angle)) * (K @ K)
-        return out
+    rotation_vector, shape_a = _shape_funcs(wd, f)
 
     @ti.kernel
     def generate(t: f, h: f, margin0: f):
@@ -63,20 +53,7 @@ def make_generate(wd, f, kind_pairs):
             n = 0
             for k in range(n_pairs):
                 a, b = pr_a[k], pr_b[k]
-                ka = 0
-                pa = ti.Vector.zero(f, 4)
-                ca = ti.Vector.zero(f, 3)
-                Ra = ti.Matrix.identity(f, 3)
-                va = ti.Vector.zero(f, 3)
-                wa = ti.Vector.zero(f, 3)
-                rad_a = ti.cast(0.0, f)
-                if a >= 0:
-                    ka, pa, ca, Ra, va, wa, rad_a = b_kind[a], b_p[a], x[a], R[a], v[a], w[a], b_radius[a]
-                else:
-                    if ti.static(n_col > 0):
-                        ci = -1 - a
-                        ka, pa, ca, Ra = col_kind[ci], col_p[ci], col_c[ci], col_R[ci]
-                        va, wa, rad_a = col_v[ci], col_w[ci], col_radius[ci]
+                ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
                 xb, rad_b = x[b], b_radius[b]
                 margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
                 near = False
@@ -86,6 +63,9 @@ def make_generate(wd, f, kind_pairs):
                     near = (xb - ca).norm() < rad_a + rad_b + margin
                 if near:
                     cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
+                    if ti.static(has_mesh):
+                        if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
+                            cnt, P, N, D, F = mesh_collide(-1 - a, ca, Ra, pa, b_kind[b], b_p[b], xb, R[b], margin)
                     for m in range(cnt):
                         if n < cap:
                             c_ab[n] = ti.Vector([a, b])
@@ -105,3 +85,44 @@ def make_generate(wd, f, kind_pairs):
             n_contacts[None] = n
 
     return generate
+
+
+def _shape_funcs(wd, f):
+    """(rotation_vector(r), shape_a(a)) over world ``wd``'s shape fields."""
+    n_col, x, v, w, R = wd.n_col, wd.x, wd.v, wd.w, wd.R
+    b_kind, b_p, b_radius = wd.b_kind, wd.b_p, wd.b_radius
+    col_kind, col_p, col_v, col_w, col_radius, col_c, col_R = (wd.col_kind, wd.col_p, wd.col_v, wd.col_w,
+                                                               wd.col_radius, wd.col_c, wd.col_R)
+
+    @ti.func
+    def rotation_vector(r):
+        """Rodrigues' formula, as colliders.rotation_vector."""
+        out = ti.Matrix.identity(f, 3)
+        angle = r.norm()
+        if angle >= 1e-15:
+            k = r / angle
+            K = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]], dt=f)
+            out = out + ti.sin(angle) * K + (1 - ti.cos(angle)) * (K @ K)
+        return out
+
+    @ti.func
+    def shape_a(a):
+        """Kind, parameters, centre, rotation, velocity, angular velocity and bounding radius of a pair's
+        first shape: body a, or collider -1 - a."""
+        ka = 0
+        pa = ti.Vector.zero(f, 4)
+        ca = ti.Vector.zero(f, 3)
+        Ra = ti.Matrix.identity(f, 3)
+        va = ti.Vector.zero(f, 3)
+        wa = ti.Vector.zero(f, 3)
+        rad_a = ti.cast(0.0, f)
+        if a >= 0:
+            ka, pa, ca, Ra, va, wa, rad_a = b_kind[a], b_p[a], x[a], R[a], v[a], w[a], b_radius[a]
+        else:
+            if ti.static(n_col > 0):
+                ci = -1 - a
+                ka, pa, ca, Ra = col_kind[ci], col_p[ci], col_c[ci], col_R[ci]
+                va, wa, rad_a = col_v[ci], col_w[ci], col_radius[ci]
+        return ka, pa, ca, Ra, va, wa, rad_a
+
+    return rotation_vector, shape_a

@@ -2,16 +2,18 @@
 
 A step of size h:
 
-1. every dynamic body takes gravity and the reaction of the soft nodes pushing on it
-   (force and torque, :mod:`softbody.kernels.rigid_contact`): v += h (g + F / m),
-   w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T of this step;
-2. contacts (one Taichi kernel, :mod:`.broad` and :mod:`.narrow`) are solved by sequential impulses on
+1. contacts are generated (one Taichi kernel, :mod:`.broad` and :mod:`.narrow`) and set up; in a
+   scene with restitution a collision phase gives each hitting pair its restitution impulses, pair
+   by pair in contact order, until none approaches (:mod:`.begin`: impact-ordered restitution, so a
+   touching row passes momentum along); then every dynamic body takes gravity and the reaction of
+   the soft nodes pushing on it (force and torque, :mod:`softbody.kernels.rigid_contact`):
+   v += h (g + F / m), w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T;
+2. the contact phase, inelastic: sequential impulses on
    C = (x_b + r_b - x_a - r_a) . n: accumulated lambda_n clamped to [0, inf), two friction
    directions (t1 along the slip) with |lambda_t| <= mu lambda_n, and the velocity target
-   - -e v_n when the approach speed exceeds ``restitution_threshold`` and the bodies touch within
-     the step,
-   - depth / h for a contact still separated by the gap -depth (it may close, not overshoot),
-   - beta max(depth - slop, 0) (Baumgarte) otherwise, with ``correction = "velocity"``;
+   - depth / h for a contact still separated by the gap -depth (it may close, not overshoot:
+     speculative contacts, so a fast body stops at the surface instead of passing through),
+   - beta max(depth - slop, 0) (Baumgarte) with ``correction = "velocity"``, else 0;
    ``[[joint]]`` distance constraints (lambda unbounded) in the same sweeps;
    a contact that persists from the last step (the same pair and narrow-phase feature id:
    box corner, clipped point, capsule end, ...; else the nearest left of the pair with a like
@@ -35,31 +37,18 @@ from typing import Dict, List, Tuple
 import numpy as np
 import taichi as ti
 
-from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
+from ..colliders import BOX, CAPSULE, KINDS, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
+from .begin import make_begin
 from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide, max_contacts
-from .narrow import MAX_POINTS
+from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
+                     GRAVITY, N_SETTINGS, SLOP, THRESHOLD, WARM, WARM_T)
 
-#: slots of the ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from GRAVITY),
-#: warm-start factors (all impulses, then friction)
-BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T = 0, 1, 2, 3, 6, 7
-N_SETTINGS = 8
-#: the least cosine between the normals of a contact and last step's one it takes over without a key match
-MATCH_COS = 0.9
-#: the factor on last step's impulses that start a persisting contact's solve (0: every step starts from
-#: zero); read when a world is made (a module setting, for measurements and tests: not a scene key)
-WARM_START = 1.0
-#: a further factor on the carried friction impulses: below 1 so that a self-balancing pattern of
-#: friction impulses (which moves nothing, so the solve never removes it) cannot build up step after
-#: step to the friction limit and let a stack creep (a tower of 10 boxes, 30 s: 1.0 tilts it 1.5 degrees
-#: and moves it 9 mm, 0.9 keeps it within 2.4 mm; the 20-row pyramid, 10 s: 1.2 mm with 1.0, 0.7 mm with 0.9)
-WARM_FRICTION = 0.9
-#: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution, friction, surface velocity (3)
-C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9
-CONTACT_COLUMNS = 12
+#: shape kinds (colliders.KINDS), for the table of the most contacts a pair of kinds gives
+N_KINDS = len(KINDS)
 #: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
 #: never more than every candidate pair's most); a step that finds more stops with an error
 CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
@@ -99,10 +88,6 @@ class RigidWorld:
             raise error("impulse.beta", f"must be below 1/dt = {1.0 / dt:.4g} 1/s (docs/validation.md section 5), "
                         f"got {cfg.beta:g}")
         self.bodies = model.rigid_bodies
-        for k, c in enumerate(model.colliders):
-            if c.kind == MESH and self.bodies:
-                raise error(f"collider[{k}].shape", "mesh colliders do not touch rigid bodies yet; use plane, "
-                            "sphere, box or capsule colliders in a scene with [[rigid]] bodies")
         self.nb = len(self.bodies)
         self.coupled = self.nb > 0 and model.n_nodes > 0
         self.joints = model.joints
@@ -124,14 +109,14 @@ class RigidWorld:
         keep = self.dynamic[I] | self.dynamic[J]
         self.pair_i, self.pair_j = I[keep], J[keep]
         self.col_pairs = [(ci, idx[self.dynamic]) for ci in range(len(self.model.colliders))]
-        cap = sum(max_contacts(self.bodies[i].kind, self.bodies[j].kind) for i, j in zip(self.pair_i, self.pair_j))
-        cap += sum(max_contacts(self.model.colliders[ci].kind, self.bodies[b].kind) for ci, bs in self.col_pairs for b in bs)
+        self.b_kinds = np.array([b.kind for b in self.bodies], dtype=np.int32)
+        self.c_kinds = np.array([c.kind for c in self.model.colliders], dtype=np.int32)
+        most = np.array([[max_contacts(a, b) for b in range(N_KINDS)] for a in range(N_KINDS)])
+        cap = int(most[self.b_kinds[self.pair_i], self.b_kinds[self.pair_j]].sum())
+        cap += sum(int(most[self.c_kinds[ci], self.b_kinds[bs]].sum()) for ci, bs in self.col_pairs)
         bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
         self.capacity = max(min(cap, bound), 1)
-        self.col_radius_list = []
-        for c in self.model.colliders:
-            self.col_radius_list.append(c.radius if c.kind == SPHERE else c.radius + c.half_length if c.kind == CAPSULE
-                                   else float(np.linalg.norm(c.half_extents)) if c.kind == BOX else 0.0)
+        self.col_radius_list = [_bounding_radius(c) for c in self.model.colliders]
 
     def _fields(self):
         f = real()
@@ -185,12 +170,14 @@ class RigidWorld:
         #: THRESHOLD, GRAVITY); and the iteration count
         self.settings = ti.field(f, shape=N_SETTINGS)
         self.n_iterations = ti.field(ti.i32, shape=())
+        self.n_collision = ti.field(ti.i32, shape=())  # the collision phase's most sweeps (rigid/begin.py)
         settings = np.zeros(N_SETTINGS, dtype=fr)
         settings[BETA], settings[SLOP] = self.cfg.beta, self.cfg.slop
         settings[THRESHOLD] = self.cfg.restitution_threshold
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
-        settings[WARM], settings[WARM_T] = WARM_START, WARM_FRICTION
-        up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32))]
+        settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
+        up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
+               (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32))]
         up += list(zip(self._state_fields(), self._initial_state()))
         fill(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
@@ -205,15 +192,23 @@ class RigidWorld:
         Pairs in the sweep order: collider-body pairs (a = -1 - collider), then body pairs i < j.
         """
         f, fr, B, cols = real(), np_real(), self.bodies, self.model.colliders
-        pa = [-1 - ci for ci, bs in self.col_pairs for _ in bs] + [int(i) for i in self.pair_i]
-        pb = [int(b) for _, bs in self.col_pairs for b in bs] + [int(j) for j in self.pair_j]
-        pe = [B[b].restitution for _, bs in self.col_pairs for b in bs]
-        pe += [max(B[i].restitution, B[j].restitution) for i, j in zip(self.pair_i, self.pair_j)]
-        pmu = [B[b].friction for _, bs in self.col_pairs for b in bs]
-        pmu += [math.sqrt(B[i].friction * B[j].friction) for i, j in zip(self.pair_i, self.pair_j)]
+        # arrays over the pairs (NumPy: a 100-row pyramid has 12.7 million)
+        e_b = np.array([b.restitution for b in B], dtype=np.float64)
+        mu_b = np.array([b.friction for b in B], dtype=np.float64)
+        I, J, parts = self.pair_i, self.pair_j, self.col_pairs
+        pa = np.concatenate([np.full(len(bs), -1 - ci) for ci, bs in parts] + [I]).astype(np.int32)
+        pb = np.concatenate([bs for _, bs in parts] + [J]).astype(np.int32)
+        pe = np.concatenate([e_b[bs] for _, bs in parts] + [np.maximum(e_b[I], e_b[J])])
+        pmu = np.concatenate([mu_b[bs] for _, bs in parts] + [np.sqrt(mu_b[I] * mu_b[J])])
         self.n_pairs, self.n_col = len(pa), len(cols)
-        kinds = [cols[-1 - a].kind if a < 0 else B[a].kind for a in pa]
-        self.kind_pairs = {tuple(sorted((k, B[b].kind))) for k, b in zip(kinds, pb)}
+        self.restitution = bool((pe > 0).any())
+        ka = np.zeros(len(pa), dtype=np.int32)
+        on_col = pa < 0
+        ka[on_col] = self.c_kinds[-1 - pa[on_col]]
+        ka[~on_col] = self.b_kinds[pa[~on_col]]
+        kb = self.b_kinds[pb]
+        both = np.unique(np.stack([np.minimum(ka, kb), np.maximum(ka, kb)], axis=1), axis=0)
+        self.kind_pairs = {(int(a), int(b)) for a, b in both}
         np_, nb, nc = max(self.n_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
         self.pr_a, self.pr_b = ti.field(ti.i32, shape=np_), ti.field(ti.i32, shape=np_)
         self.pr_e, self.pr_mu = ti.field(f, shape=np_), ti.field(f, shape=np_)
@@ -223,14 +218,17 @@ class RigidWorld:
         self.col_p = ti.Vector.field(4, dtype=f, shape=nc)
         self.col_c0, self.col_v, self.col_w, self.col_c = (ti.Vector.field(3, dtype=f, shape=nc) for _ in range(4))
         self.col_R0, self.col_R = (ti.Matrix.field(3, 3, dtype=f, shape=nc) for _ in range(2))
+        #: mesh colliders' distance grids (rigid/mesh_contact.py), for the collider indices mesh_ids
+        self.mesh_ids = [k for k, c in enumerate(cols) if c.kind == MESH]
+        self.col_sdf = [ti.field(f, shape=cols[k].sdf.values.shape) for k in self.mesh_ids]
         self.n_contacts = ti.field(ti.i32, shape=())
         up = []
         if self.n_pairs:
-            up += [(self.pr_a, np.array(pa, dtype=np.int32)), (self.pr_b, np.array(pb, dtype=np.int32)),
-                   (self.pr_e, np.array(pe, dtype=fr)), (self.pr_mu, np.array(pmu, dtype=fr))]
+            up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, pe.astype(fr)), (self.pr_mu, pmu.astype(fr))]
         if self.nb:
             up += [(self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
+        up += [(g, cols[k].sdf.values.astype(fr)) for g, k in zip(self.col_sdf, self.mesh_ids)]
         if up:
             fill(up)
         self._colliders_seen = None
@@ -330,7 +328,7 @@ class RigidWorld:
         kit.ends = _joint_end_funcs(kit)
         kit.solvers = _solver_funcs(kit)
         export, self._export = _export_kernels(kit)
-        self._begin, self._begin_joints = _begin_kernel(kit), _begin_joints_kernel(kit)
+        self._begin, self._begin_joints = make_begin(kit), _begin_joints_kernel(kit)
         self._solve, self._correct = _solve_kernel(kit), _correct_kernel(kit)
         self._finish = _finish_kernel(kit, export)
         self._generate = make_generate(self, kit.f, self.kind_pairs) if self.n_pairs else None
@@ -406,6 +404,8 @@ class RigidWorld:
         list of (a, b, point, normal, depth, e, mu, v_surface), in the kernel's order.
 
         ``a`` is a body index, or -1 - c for collider c (then ``v_surface`` is its surface velocity).
+        Mesh colliders are left out (the kernel samples their distance grid, :mod:`.mesh_contact`;
+        tests/test_rigid_mesh.py checks it against hand values).
         """
         if not self.nb:
             return []
@@ -453,6 +453,19 @@ class RigidWorld:
                 "rigid_solve_s": self.solve_s}
 
 
+def _bounding_radius(c) -> float:
+    """The radius about its centre that holds collider c (0 for a plane, tested as a half space)."""
+    if c.kind == SPHERE:
+        return c.radius
+    if c.kind == CAPSULE:
+        return c.radius + c.half_length
+    if c.kind == BOX:
+        return float(np.linalg.norm(c.half_extents))
+    if c.kind == MESH:
+        return float(np.linalg.norm(c.mesh[0], axis=1).max())
+    return 0.0
+
+
 # ---------------------------------------------------------------------- kernel factories
 class _Kit:
     """What the kernel factories share: the world (its fields), the real type, the compile-time
@@ -467,6 +480,8 @@ class _Kit:
         self.f = real()
         self.nb, self.nj, self.n_nodes = world.nb, len(world.joints), world.model.n_nodes
         self.split = world.cfg.correction == "split"
+        #: some pair has restitution above 0: the step compiles the collision phase (rigid/begin.py)
+        self.restitution = world.restitution
         self.coupled, self.node_joints = world.coupled, world.node_joints
         soft = world.soft
         self.X = soft.node_x if soft is not None else None
@@ -686,149 +701,6 @@ def _export_kernels(kit: _Kit):
             export(out)
 
     return export, export_all
-
-
-def _begin_kernel(kit: _Kit):
-    """Kernel ``begin(nc, slot, h)``: apply external forces, set up the ``nc`` generated contacts."""
-    f, wd, nb, n_nodes, split, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.split, kit.coupled
-    settings, x, v, w, vp, wp, Iw, inv_m = wd.settings, wd.x, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
-    c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
-    c_mass, c_lam, c_target, c_ptarget, c_plam = wd.c_mass, wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
-    c_key, c_src, o_key, o_lam, o_geo, o_used = wd.c_key, wd.c_src, wd.o_key, wd.o_lam, wd.o_geo, wd.o_used
-    n_old = wd.n_old
-    node_force, node_torque = wd.node_force, wd.node_torque
-    orient, term, vel, perpendicular = kit.body.orient, kit.body.term, kit.body.vel, kit.body.perpendicular
-    push = kit.body.push
-
-    @ti.func
-    def first_of_pair(k, n_o):
-        """The first of last step's contacts of pair k (old keys are sorted by pair), or where it would be."""
-        lo, hi = 0, n_o
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if o_key[mid][0] < k:
-                lo = mid + 1
-            else:
-                hi = mid
-        return lo
-
-    @ti.kernel
-    def begin(nc: ti.i32, slot: ti.i32, h: f):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            # 1. external forces
-            for b in range(nb):
-                orient(b)
-                vp[b] = ti.Vector.zero(f, 3)
-                wp[b] = ti.Vector.zero(f, 3)
-                if inv_m[b] > 0:
-                    force = ti.Vector.zero(f, 3)
-                    torque = ti.Vector.zero(f, 3)
-                    if ti.static(coupled):
-                        for i in range(n_nodes):
-                            force += node_force[i, b]
-                            torque += node_torque[i, b]
-                    g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
-                    v[b] += h * (g + inv_m[b] * force)
-                    w[b] += h * (Iw[b] @ torque)
-            # 2. contact set-up
-            for c in range(nc):
-                a, b = c_ab[c][0], c_ab[c][1]
-                d = c_in[c]
-                p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
-                n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                depth, e = d[C_DEPTH], d[C_RESTITUTION]
-                vs = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
-                ra = ti.Vector.zero(f, 3)
-                if a >= 0:
-                    ra = p - x[a]
-                rb = p - x[b]
-                c_ra[c], c_rb[c] = ra, rb
-                vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
-                vn = vrel.dot(n)
-                slip = vrel - vn * n
-                t1 = perpendicular(n)
-                if slip.norm() > 1e-9:
-                    t1 = slip.normalized()
-                t2 = n.cross(t1)
-                c_t1[c], c_t2[c] = t1, t2
-                mass = ti.Vector.zero(f, 3)
-                for k in ti.static(range(3)):
-                    dirk = n if k == 0 else (t1 if k == 1 else t2)
-                    kk = term(a, ra, dirk) + term(b, rb, dirk)
-                    if kk > 0:
-                        mass[k] = 1.0 / kk
-                c_mass[c] = mass
-                target = ti.cast(0.0, f)
-                if depth < 0:
-                    target = depth / h
-                elif ti.static(not split):
-                    target = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
-                if e > 0 and vn < -settings[THRESHOLD] and vn * h < depth:
-                    target = ti.max(target, -e * vn)
-                c_target[c] = target
-                c_lam[c] = ti.Vector.zero(f, 3)
-                c_plam[c] = 0.0
-                c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
-            # 3. warm start (after every target is set from the velocities before it): a contact that
-            # was there last step starts from its impulses, scaled by settings[WARM], the friction one
-            # turned into this step's tangents and clamped.  It is the old contact of the same (pair,
-            # feature); failing that, the nearest one left of the pair whose normal is alike (a point
-            # clipped on flush faces, whose lines change, and whose place may jump along an edge, as the
-            # faces shift by round-off); each old one at most once
-            if settings[WARM] > 0:
-                n_o = n_old[None]
-                for i in range(n_o):
-                    o_used[i] = 0
-                for c in range(nc):
-                    key = c_key[c]
-                    lo = first_of_pair(key[0], n_o)
-                    found = -1
-                    for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
-                        if found < 0 and o_used[i] == 0 and o_key[i][0] == key[0] and o_key[i][1] == key[1]:
-                            found = i
-                    if found >= 0:
-                        o_used[found] = 1
-                    c_src[c] = found
-                for c in range(nc):
-                    if c_src[c] < 0:
-                        key = c_key[c]
-                        lo = first_of_pair(key[0], n_o)
-                        d = c_in[c]
-                        p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
-                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                        found = -1
-                        best = ti.cast(0.0, f)
-                        for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
-                            g = o_geo[i]
-                            if o_used[i] == 0 and o_key[i][0] == key[0]:
-                                dist = (p - ti.Vector([g[0], g[1], g[2]], dt=f)).norm()
-                                alike = n.dot(ti.Vector([g[3], g[4], g[5]], dt=f)) > MATCH_COS
-                                if alike and (found < 0 or dist < best):
-                                    found = i
-                                    best = dist
-                        if found >= 0:
-                            o_used[found] = 1
-                        c_src[c] = found
-                for c in range(nc):
-                    found = c_src[c]
-                    if found >= 0:
-                        a, b = c_ab[c][0], c_ab[c][1]
-                        d = c_in[c]
-                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                        old = o_lam[found]
-                        t1, t2 = c_t1[c], c_t2[c]
-                        ln = settings[WARM] * ti.max(old[0], 0.0)
-                        Pt = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
-                        limit = d[C_FRICTION] * ln
-                        l1 = ti.min(ti.max(Pt.dot(t1), -limit), limit)
-                        l2 = ti.min(ti.max(Pt.dot(t2), -limit), limit)
-                        c_lam[c] = ti.Vector([ln, l1, l2], dt=f)
-                        P = ln * n + l1 * t1 + l2 * t2
-                        push(b, c_rb[c], P)
-                        push(a, c_ra[c], -P)
-
-    return begin
 
 
 def _begin_joints_kernel(kit: _Kit):
