@@ -2,9 +2,11 @@
 
 Static data only (masses, springs, adjacency, colliders, run settings); the dynamic state
 (:class:`~softbody.state.State`) lives in Taichi fields owned by the solver.  The model is the
-last stage that sees the scene: :meth:`Model.from_scene` reads it, and nothing downstream does.  Springs are stored twice: as a list (for energies
-and output) and as per-node CSR adjacency (for the gather-based force pass: node i reads
-its neighbours, writes only itself, so no float atomics and bit-for-bit determinism).
+last stage that sees the scene: :meth:`Model.from_scene` reads it, and nothing downstream does.  Springs are stored as a list (for energies
+and output); for the force passes, those of grid bodies that share their family's parameters as
+stencils (:mod:`softbody.build.stencil`) and the others as per-node CSR adjacency (:meth:`Model.csr`);
+both are gathered (node i reads its neighbours, writes only itself), so no float atomics and
+bit-for-bit determinism.
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import numpy as np
 
 from .build import BodyArrays, build_body
 from .build.colliders import collider_arrays
+from .build.stencil import Stencils, find_stencils
 from .colliders import ColliderArrays
 from .errors import SceneError, located
 from .rigid.bodies import JointArrays, RigidArrays, build_joints, build_rigids
@@ -88,8 +91,9 @@ class Model:
     node_m : (n,) float64 masses; node_pinned : (n,) bool; node_radius : (n,) float64
     spring_ij : (s, 2) int64, each spring from its lower to its higher node index;
         spring_k, spring_c, spring_rest : (s,) float64
-    adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s,) int64, rows sorted by
-        neighbour; adj_split : (n,) int64 the first entry of each row whose neighbour is above the node
+    stencils : :class:`~softbody.build.stencil.Stencils`, the springs of grid bodies that run as
+        stencils (per-node direction masks, the groups' offsets and parameters, which springs);
+        :meth:`csr` gives the adjacency of the others (or of all, for an integrator without stencils)
     tri_nodes : (t, 3) int64 global nodes of every body's surface triangles (cloth triangles, mesh
         shell faces; :attr:`BodyArrays.triangles`), for node-triangle contact
     colliders : list of ColliderArrays
@@ -117,10 +121,7 @@ class Model:
     spring_k: np.ndarray
     spring_c: np.ndarray
     spring_rest: np.ndarray
-    adj_offset: np.ndarray
-    adj_node: np.ndarray
-    adj_spring: np.ndarray
-    adj_split: np.ndarray
+    stencils: Stencils
     tri_nodes: np.ndarray
     colliders: List[ColliderArrays]
     probe_node: np.ndarray
@@ -149,6 +150,14 @@ class Model:
     @property
     def spring_damped(self) -> bool:
         return bool(np.any(self.spring_c > 0))
+
+    def csr(self, stencils: bool) -> "Csr":
+        """The springs of the general path and their per-node adjacency: those the stencils do not
+        carry when ``stencils``, else every spring."""
+        key = "_csr_stencils" if stencils else "_csr_all"
+        if key not in self.__dict__:
+            self.__dict__[key] = Csr.of(self, self.stencils.structured if stencils else None)
+        return self.__dict__[key]
 
     @cached_property
     def node_sim_of_user(self) -> np.ndarray:
@@ -185,9 +194,7 @@ class Model:
         cat = lambda attr: np.concatenate([getattr(b, attr) for b in parts])  # noqa: E731
         # lower index first (a spring is symmetric): a node's row then holds the springs it ends, then those it starts
         ij = np.sort(np.concatenate([b.spring_ij + o for b, o in zip(parts, offset)]).reshape(-1, 2), axis=1)
-        n = int(offset[-1])
-        adj_offset, adj_node, adj_spring = csr_adjacency(ij, n)
-        adj_split = adj_offset[:-1] + np.bincount(ij[:, 1], minlength=n)
+        stencils = find_stencils(parts, offset, ij, cat("spring_k"), cat("spring_c"), cat("spring_rest"))
         names = [b.name for b in bodies]
         for k, p in enumerate(scene.probe):
             size = bodies[names.index(p.body)].n_nodes
@@ -204,8 +211,7 @@ class Model:
                    node_m=cat("node_m"), node_pinned=cat("node_pinned"),
                    node_radius=np.concatenate([np.full(b.n_nodes, b.radius) for b in parts]),
                    spring_ij=ij, spring_k=cat("spring_k"), spring_c=cat("spring_c"),
-                   spring_rest=cat("spring_rest"), adj_offset=adj_offset, adj_node=adj_node,
-                   adj_spring=adj_spring, adj_split=adj_split,
+                   spring_rest=stencils.rest, stencils=stencils,
                    tri_nodes=np.concatenate([b.triangles + o for b, o in zip(parts, offset)]),
                    colliders=[collider_arrays(c, scene, f"collider[{k}]") for k, c in enumerate(scene.collider)],
                    probe_node=probe_node, probe_names=[p.name for p in scene.probe],
@@ -239,6 +245,35 @@ def _no_nodes() -> BodyArrays:
     return BodyArrays(name="", node_x=np.zeros((0, 3)), node_v=np.zeros((0, 3)), node_m=z, node_pinned=z.astype(bool),
                       spring_ij=np.zeros((0, 2), dtype=np.int64), spring_k=z, spring_c=z, spring_rest=z,
                       spring_kind=z.astype(np.int8))
+
+
+@dataclass
+class Csr:
+    """Springs of the general (CSR) path: a subset of the model's, with their adjacency.
+
+    spring : (s',) int64 index into the model's springs; ij (s', 2), k, c, rest (s',)
+    adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s',) int64 (neighbour,
+        index into this subset), rows sorted by neighbour; adj_split : (n,) int64 the first entry
+        of each row whose neighbour is above the node
+    """
+
+    spring: np.ndarray
+    ij: np.ndarray
+    k: np.ndarray
+    c: np.ndarray
+    rest: np.ndarray
+    adj_offset: np.ndarray
+    adj_node: np.ndarray
+    adj_spring: np.ndarray
+    adj_split: np.ndarray
+
+    @classmethod
+    def of(cls, model: "Model", exclude=None) -> "Csr":
+        keep = np.arange(model.n_springs) if exclude is None else np.flatnonzero(~exclude)
+        ij, n = model.spring_ij[keep], model.n_nodes
+        off, nb, sp = csr_adjacency(ij, n)
+        return cls(spring=keep, ij=ij, k=model.spring_k[keep], c=model.spring_c[keep], rest=model.spring_rest[keep],
+                   adj_offset=off, adj_node=nb, adj_spring=sp, adj_split=off[:-1] + np.bincount(ij[:, 1], minlength=n))
 
 
 def csr_adjacency(ij: np.ndarray, n: int):

@@ -48,7 +48,8 @@ class Solver:
             self.fields = self.integrator = _NoNodes()
             self.energy = self.fields.energy
         else:
-            self.fields = Fields(model, self.launch_steps, integrator_cls.slots, integrator_cls.scratch)
+            self.fields = Fields(model, self.launch_steps, integrator_cls.slots, integrator_cls.scratch,
+                                 integrator_cls.stencils)
         if model.rigid_bodies or model.joints:
             from .rigid.world import RigidWorld
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -36,6 +36,9 @@ class BodyArrays:
     order : (n,) int64 or None; the user's numbering (file vertices, pins, probes, joints) differs
         from the simulation's when set: simulation node k is user node ``order[k]`` (see
         :func:`spatial_order`).  Arrays above are in simulation order, ``cells`` in user order.
+    grid : (nx, ny, nz) or None; the nodes form a lattice, node (i, j, l) at index (l ny + j) nx + i
+        (cloth, block and rope bodies), so springs along a fixed lattice offset can run as a
+        stencil (:mod:`softbody.build.stencil`)
     """
 
     name: str
@@ -51,6 +54,7 @@ class BodyArrays:
     cells: Dict[str, np.ndarray] = field(default_factory=dict)
     radius: float = 0.0
     order: Optional[np.ndarray] = None
+    grid: Optional[Tuple[int, int, int]] = None
 
     def node(self, user: int) -> int:
         """Simulation index (local to the body) of the user's node ``user``."""
@@ -120,7 +124,8 @@ class Built:
     cells : meshio cell type -> connectivity, for output; pins : pin name -> node indices
     masses, velocities : per-node values when the spec lists them, else None (the spec's total
     mass or node_mass, and its velocity, apply); reorder : store the nodes in a spatial order
-    (mesh bodies: neighbours close in memory), keeping the user's numbering outside
+    (mesh bodies: neighbours close in memory), keeping the user's numbering outside; grid : the
+    lattice shape (nx, ny, nz) of a grid-built body (:attr:`BodyArrays.grid`), else None
     """
 
     x: np.ndarray
@@ -130,6 +135,7 @@ class Built:
     masses: Optional[list] = None
     velocities: Optional[list] = None
     reorder: bool = False
+    grid: Optional[Tuple[int, int, int]] = None
 
 
 def lumped_masses(density: float, spacing, counts) -> np.ndarray:
@@ -229,7 +235,7 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
     return BodyArrays(name=spec.name, node_x=x, node_v=v, node_m=m, node_pinned=pinned, spring_ij=ij,
                       spring_k=k, spring_c=c, spring_rest=rest, spring_kind=kind,
                       cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out.cells.items() if len(cv)},
-                      radius=float(spec.radius), order=order)
+                      radius=float(spec.radius), order=order, grid=None if order is not None else out.grid)
 
 
 def inverse_permutation(order: np.ndarray) -> np.ndarray:

@@ -91,4 +91,4 @@ def build_block(spec, scene, where):
     nx, ny = res[0], res[1]
     hexes = np.stack([c, c + 1, c + 1 + nx, c + nx,
                       c + nx * ny, c + 1 + nx * ny, c + 1 + nx + nx * ny, c + nx + nx * ny], axis=1)
-    return Built(x=x, springs=springs, cells={"hexahedron": hexes}, masses=masses)
+    return Built(x=x, springs=springs, cells={"hexahedron": hexes}, masses=masses, grid=tuple(res))

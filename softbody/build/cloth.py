@@ -51,7 +51,7 @@ def build_cloth(spec, scene, where):
         "corner_top_left": idx[[-1], [0]], "corner_top_right": idx[[-1], [-1]],
         "edge_bottom": idx[0, :], "edge_top": idx[-1, :], "edge_left": idx[:, 0], "edge_right": idx[:, -1],
     }
-    return Built(x=x, springs=springs, cells={"triangle": tris}, pins=pins, masses=masses)
+    return Built(x=x, springs=springs, cells={"triangle": tris}, pins=pins, masses=masses, grid=(nx, ny, 1))
 
 
 def _cells_beside(row: np.ndarray, n: int) -> np.ndarray:

@@ -25,4 +25,4 @@ def build_rope(spec, scene, where):
         springs.add(pairs, k, kelvin_voigt(k, mat), "structural")
         masses = lumped_masses(mat.linear_density, [h], [n])
     return Built(x=x, springs=springs, cells={"line": pairs}, masses=masses,
-                 pins={"start": np.array([0]), "end": np.array([n - 1])})
+                 pins={"start": np.array([0]), "end": np.array([n - 1])}, grid=(n, 1, 1))

@@ -37,6 +37,9 @@ class Integrator:
     scratch = ()
     #: True when no omega h is unstable (then the dt limit is infinite)
     unconditionally_stable = False
+    #: True when the springs of grid bodies may run as stencils (the method evaluates forces only
+    #: through ``Forces.node_force``); False puts every spring on the CSR path
+    stencils = True
 
     # ------------------------------------------------------------------ theory (NumPy)
     @staticmethod

@@ -32,6 +32,7 @@ from .base import Integrator, make_recorder
 class ImplicitEuler(Integrator):
     name = "implicit_euler"
     unconditionally_stable = True
+    stencils = False  # the CG products walk each node's CSR row (make_spring_product)
 
     @staticmethod
     def oscillator_step(state, a, zeta):
@@ -171,7 +172,7 @@ def make_step_kernel(fields, model, forces, work, spring_product, matvec, contac
                 Jc[i] = ti.Matrix.zero(f, 3, 3)
                 b[i] = ti.Vector.zero(f, 3)
                 if inv_m[i] > 0:
-                    force, power = node_force(i, x, v, t, h)
+                    force, power = node_force(i, x, v, t, h, src, src)
                     pv[i] = v
                     b[i] = h * force
                     if ti.static(has_contact):

@@ -48,7 +48,7 @@ class RK4(Integrator):
                 x0, v0 = X[src, i], V[src, i]
                 kx, kv = ti.Vector.zero(X.dtype, 3), ti.Vector.zero(X.dtype, 3)
                 if inv_m[i] > 0:
-                    force, power = node_force(i, X[r, i], V[r, i], t + dt_eval * h, h)
+                    force, power = node_force(i, X[r, i], V[r, i], t + dt_eval * h, h, r, r)
                     kx, kv = V[r, i], inv_m[i] * force
                     dissipated[i] = dissipated[i] + h * weight / 6.0 * power  # plain stores: see base.team_kernel
                 if ti.static(first):

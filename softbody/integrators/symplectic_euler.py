@@ -33,7 +33,7 @@ class SymplecticEuler(Integrator):
         def step(i, src, dst, t, h):
             x, v = X[src, i], V[src, i]
             if inv_m[i] > 0:
-                force, power = node_force(i, x, v, t, h)
+                force, power = node_force(i, x, v, t, h, src, src)
                 if ti.static(velocity_first):
                     v += h * inv_m[i] * force
                     x += h * v

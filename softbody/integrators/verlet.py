@@ -46,7 +46,7 @@ class VelocityVerlet(Integrator):
         def kick(i, src, dst, t, h):
             v = V[src, i]
             if inv_m[i] > 0:
-                force, power = node_force(i, X[dst, i], V[PRED, i], t + h, h)
+                force, power = node_force(i, X[dst, i], V[PRED, i], t + h, h, dst, PRED)
                 a1 = inv_m[i] * force
                 v += 0.5 * h * (acc[i] + a1)
                 acc[i] = a1
@@ -63,7 +63,7 @@ class VelocityVerlet(Integrator):
         def prime(i, src, dst, t, h):
             a = ti.Vector.zero(X.dtype, 3)
             if inv_m[i] > 0:
-                force, power = node_force(i, X[src, i], V[src, i], t, h)
+                force, power = node_force(i, X[src, i], V[src, i], t, h, src, src)
                 a = inv_m[i] * force
             acc[i] = a
 

@@ -3,6 +3,7 @@ import taichi as ti
 
 from ..runtime import real
 from .contact import make_contact
+from .stencil import make_stencil
 
 
 def make_energy_kernel(fields, model, forces=None):
@@ -18,7 +19,9 @@ def make_energy_kernel(fields, model, forces=None):
     out = ti.field(ti.f64, shape=5)
     X, V, inv_m, r = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_radius
     ij, k, rest, diss = fields.spring_ij, fields.spring_k, fields.spring_rest, fields.node_dissipated
-    n, s = model.n_nodes, model.n_springs
+    n, s = model.n_nodes, fields.n_csr
+    _, stencil_energy, _ = make_stencil(fields, model.spring_damped)
+    has_stencil = bool(fields.stencil_groups)
     g = ti.Vector(list(model.gravity), dt=ti.f64)
     has_contact = bool(model.colliders)
     contact_energy = make_contact(fields, model.colliders).energy if has_contact else None
@@ -49,6 +52,8 @@ def make_energy_kernel(fields, model, forces=None):
                     out[3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
             if ti.static(node_contact):
                 out[3] += ti.cast(nodes.contact_energy(i, X[buf, i]), ti.f64)
+            if ti.static(has_stencil):  # the springs each node starts on a stencil
+                out[2] += stencil_energy(i, buf)
         ti.loop_config(serialize=True)
         for e in range(s):
             a, b = ij[e][0], ij[e][1]

@@ -15,7 +15,13 @@ from .upload import fill
 class Fields:
     """Device copy of a :class:`Model` plus the simulation state.
 
-    Attributes (n nodes, s springs, e = 2 s adjacency entries, c colliders, p probes)
+    Springs run on two paths: the stencils of grid bodies (:mod:`softbody.build.stencil`; with
+    ``stencils``, for integrators that evaluate forces through ``Forces.node_force``) and the
+    general CSR path for the others (all of them without ``stencils``).  The ``spring_*`` and
+    ``adj_*`` fields hold the CSR path's springs only (:meth:`Model.csr`); with none, they and the
+    code that reads them shrink to nothing.
+
+    Attributes (n nodes, s CSR springs, e = 2 s adjacency entries, c colliders, p probes)
     ----------
     node_x, node_v : Vector(3) (slots, n)  state, double buffered in slots 0 and 1 (m, m/s);
         further slots hold an integrator's stage states
@@ -27,6 +33,9 @@ class Fields:
     spring_ij : Vector(2, i32) (s,); spring_k, spring_c, spring_rest : (s,)
     spring_f : Vector(4) (s,)  force on each spring's first end (xyz) and damper power (w), from
         the latest spring pass
+    n_csr : int, s; csr : the :class:`~softbody.model.Csr` they came from
+    node_stencil : (n,) i32 each node's stencil directions and group (``Stencils.node_mask``);
+        stencil_groups : the groups' directions (empty without stencils)
     col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu
     col_sdf : list (c,) of a mesh collider's distance grid, a (nx, ny, nz) field, or None
     node_pen_max : (n,) largest penetration seen by each node (m)
@@ -34,10 +43,12 @@ class Fields:
     probe_slot : (n,) i32, recording slot of a probed node or -1; probe_buf : Vector(6) (steps, slots)
     """
 
-    def __init__(self, model: Model, probe_steps: int, slots: int = 2, scratch=()):
+    def __init__(self, model: Model, probe_steps: int, slots: int = 2, scratch=(), stencils: bool = True):
         f = real()
-        n, s, e, c = model.n_nodes, model.n_springs, len(model.adj_node), len(model.colliders)
-        self.n_nodes = n
+        csr = self.csr = model.csr(stencils)
+        n, s, e, c = model.n_nodes, len(csr.ij), len(csr.adj_node), len(model.colliders)
+        self.n_nodes, self.n_csr = n, s
+        self.stencil_groups = list(model.stencils.groups) if stencils else []
         vec = lambda shape: ti.Vector.field(3, dtype=f, shape=shape)  # noqa: E731
         self.node_x, self.node_v = vec((slots, n)), vec((slots, n))
         #: per-node vector fields an integrator asked for (e.g. Verlet's acceleration)
@@ -47,10 +58,19 @@ class Fields:
         self.node_radius = ti.field(f, shape=n)
         self.node_pen_max = ti.field(f, shape=n)
         self.node_dissipated = ti.field(f, shape=n)
-        self.adj_offset = ti.field(ti.i32, shape=n + 1)
+        rows = n if s else 0  # no CSR springs: no rows
+        self.adj_offset = ti.field(ti.i32, shape=rows + 1)
         self.adj_node = ti.field(ti.i32, shape=max(e, 1))
         self.adj_spring = ti.field(ti.i32, shape=max(e, 1))
-        self.adj_split = ti.field(ti.i32, shape=n)
+        self.adj_split = ti.field(ti.i32, shape=max(rows, 1))
+        self.node_stencil = ti.field(ti.i32, shape=n if self.stencil_groups else 1)
+        # each group's directions, read by the stencil loops (kernels/stencil.py): the code is the
+        # same for every group and parameter, so one compiled kernel serves every grid body
+        n_groups = max(len(self.stencil_groups), 1)
+        n_dirs = max([len(g) for g in self.stencil_groups] + [1])
+        self.stencil_off = ti.field(ti.i32, shape=(n_groups, n_dirs))
+        self.stencil_par = ti.Vector.field(3, dtype=f, shape=(n_groups, n_dirs))  # k, c, rest
+        self.stencil_len = ti.Vector.field(3, dtype=ti.i32, shape=n_groups)  # directions, lowest and highest offset
         self.spring_ij = ti.Vector.field(2, dtype=ti.i32, shape=max(s, 1))
         self.spring_k, self.spring_c, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(3))
         self.spring_f = ti.Vector.field(4, dtype=f, shape=max(s, 1))
@@ -74,15 +94,24 @@ class Fields:
         put(self.node_inv_m, inv_m.astype(fr))
         put(self.node_m, model.node_m.astype(fr))
         put(self.node_radius, model.node_radius.astype(fr))
-        put(self.adj_offset, model.adj_offset.astype(np.int32))
-        put(self.adj_split, model.adj_split.astype(np.int32))
         if e:
-            put(self.adj_node, model.adj_node.astype(np.int32))
-            put(self.adj_spring, model.adj_spring.astype(np.int32))
-            put(self.spring_ij, model.spring_ij.astype(np.int32))
-            for fld, arr in ((self.spring_k, model.spring_k), (self.spring_c, model.spring_c),
-                             (self.spring_rest, model.spring_rest)):
+            put(self.adj_offset, csr.adj_offset.astype(np.int32))
+            put(self.adj_split, csr.adj_split.astype(np.int32))
+            put(self.adj_node, csr.adj_node.astype(np.int32))
+            put(self.adj_spring, csr.adj_spring.astype(np.int32))
+            put(self.spring_ij, csr.ij.astype(np.int32))
+            for fld, arr in ((self.spring_k, csr.k), (self.spring_c, csr.c), (self.spring_rest, csr.rest)):
                 put(fld, arr.astype(fr))
+        if self.stencil_groups:
+            put(self.node_stencil, model.stencils.node_mask)
+            off = np.zeros((n_groups, n_dirs), np.int32)
+            par = np.zeros((n_groups, n_dirs, 3))
+            for g, dirs in enumerate(self.stencil_groups):
+                off[g, :len(dirs)] = [d[0] for d in dirs]
+                par[g, :len(dirs)] = [d[1:] for d in dirs]
+            put(self.stencil_off, off)
+            put(self.stencil_par, par.astype(fr))
+            put(self.stencil_len, np.array([[len(d), d[0][0], d[-1][0]] for d in self.stencil_groups], np.int32))
         if c:
             cols = model.colliders
             for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),

@@ -2,7 +2,9 @@
 
 Forces come in passes: ``forces.passes(xs, vs)`` evaluates every spring at the chosen state slots
 (and, when a body self-collides, rebuilds the contact grid and adds up the node-triangle pairs), then
-``forces.node_force(i, x, v, t, h)`` sums node i's share with gravity and contact.  An integrator
+``forces.node_force(i, x, v, t, h, sx, sv)`` sums node i's share with gravity and contact (``sx``, ``sv``:
+the state slots of the positions and velocities the passes used, where the stencil springs of grid
+bodies, :mod:`.stencil`, read node i's neighbours).  An integrator
 runs ``forces.passes`` before every force evaluation, and ``forces.after_step`` (the impulse and
 projection colliders) after its last pass.
 """
@@ -13,13 +15,15 @@ from .contact import make_contact
 from .rigid_contact import make_rigid_contact
 from .selfcontact import SelfContact
 from .springs import make_springs
+from .stencil import make_stencil
 from .tricontact import TriangleContact
 
 
 class Forces:
     """``passes`` (a pass-list factory) and ``node_force`` (a ti.func) for one model.
 
-    ``node_force(i, x, v, t, h) -> (force, power)`` on free node i at (x, v): ``power`` is the
+    ``node_force(i, x, v, t, h, sx, sv) -> (force, power)`` on free node i at (x, v), its
+    neighbours read from slots ``sx`` and ``sv`` (those of x and v): ``power`` is the
     rate of energy loss in node i's share of dampers and friction; the deepest penetration
     (colliders, rigid bodies, other nodes) goes into ``node_pen_max[i]`` (only when the scene
     has contact).  Contact code is compiled only when the scene has colliders; rigid-body
@@ -31,6 +35,8 @@ class Forces:
     def __init__(self, fields, model):
         f = real()
         spring_pass, spring_sum = make_springs(fields, model.spring_damped)
+        stencil_sum, _, _ = make_stencil(fields, model.spring_damped)
+        has_csr, has_stencil = fields.n_csr > 0, bool(fields.stencil_groups)
         nodes = SelfContact(fields, model)
         tris = TriangleContact(fields, model, nodes)
         self_contact, tri_contact = nodes.enabled, tris.enabled
@@ -39,7 +45,7 @@ class Forces:
         #: True when node-node contact is compiled
         self.node_contact = self_contact
         #: loop sizes of the pass kinds
-        self.sizes = {"nodes": model.n_nodes, "springs": model.n_springs, "cells": nodes.table,
+        self.sizes = {"nodes": model.n_nodes, "springs": fields.n_csr, "cells": nodes.table,
                       "scan": nodes.n_blocks, "triangles": tris.n_groups, "once": 1}
 
         def passes(xs="src", vs="src"):
@@ -58,8 +64,16 @@ class Forces:
         any_contact = self_contact or coupled or has_contact
 
         @ti.func
-        def node_force(i, x, v, t, h):
-            sp = spring_sum(i)
+        def node_force(i, x, v, t, h, sx, sv):
+            sp = ti.Vector.zero(f, 4)
+            if ti.static(has_stencil):
+                sp = stencil_sum(i, sx, sv)
+            if ti.static(has_csr):
+                sp += spring_sum(i)
+            return rest_of_force(i, x, v, t, h, sp)
+
+        @ti.func
+        def rest_of_force(i, x, v, t, h, sp):
             force = ti.Vector([sp[0], sp[1], sp[2]]) + g * mass[i]
             power = sp[3]
             pen = ti.cast(0.0, f)

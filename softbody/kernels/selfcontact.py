@@ -28,6 +28,7 @@ import numpy as np
 import taichi as ti
 
 from ..runtime import real
+from .stencil import make_stencil
 from .upload import fill as fill_fields
 
 PRIMES = (73856093, 19349663, 83492791)
@@ -311,15 +312,20 @@ class SelfContact:
 
 
 def make_joined(fields):
-    """ti.func ``joined(i, j)``: True when a spring joins nodes i and j."""
+    """ti.func ``joined(i, j)``: True when a spring joins nodes i and j (on a stencil or the CSR path)."""
     off, nb = fields.adj_offset, fields.adj_node
+    has_csr, has_stencil = fields.n_csr > 0, bool(fields.stencil_groups)
+    _, _, stencil_joined = make_stencil(fields, False)
 
     @ti.func
     def joined(i, j):
         found = False
-        for q in range(off[i], off[i + 1]):
-            if nb[q] == j:
-                found = True
+        if ti.static(has_stencil):
+            found = stencil_joined(i, j)
+        if ti.static(has_csr):
+            for q in range(off[i], off[i + 1]):
+                if nb[q] == j:
+                    found = True
         return found
 
     return joined
