@@ -64,13 +64,6 @@ class Fields:
         self.adj_spring = ti.field(ti.i32, shape=max(e, 1))
         self.adj_split = ti.field(ti.i32, shape=max(rows, 1))
         self.node_stencil = ti.field(ti.i32, shape=n if self.stencil_groups else 1)
-        # each group's directions, read by the stencil loops (kernels/stencil.py): the code is the
-        # same for every group and parameter, so one compiled kernel serves every grid body
-        n_groups = max(len(self.stencil_groups), 1)
-        n_dirs = max([len(g) for g in self.stencil_groups] + [1])
-        self.stencil_off = ti.field(ti.i32, shape=(n_groups, n_dirs))
-        self.stencil_par = ti.Vector.field(3, dtype=f, shape=(n_groups, n_dirs))  # k, c, rest
-        self.stencil_len = ti.Vector.field(3, dtype=ti.i32, shape=n_groups)  # directions, lowest and highest offset
         self.spring_ij = ti.Vector.field(2, dtype=ti.i32, shape=max(s, 1))
         self.spring_k, self.spring_c, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(3))
         self.spring_f = ti.Vector.field(4, dtype=f, shape=max(s, 1))
@@ -102,16 +95,7 @@ class Fields:
             put(self.spring_ij, csr.ij.astype(np.int32))
             for fld, arr in ((self.spring_k, csr.k), (self.spring_c, csr.c), (self.spring_rest, csr.rest)):
                 put(fld, arr.astype(fr))
-        if self.stencil_groups:
-            put(self.node_stencil, model.stencils.node_mask)
-            off = np.zeros((n_groups, n_dirs), np.int32)
-            par = np.zeros((n_groups, n_dirs, 3))
-            for g, dirs in enumerate(self.stencil_groups):
-                off[g, :len(dirs)] = [d[0] for d in dirs]
-                par[g, :len(dirs)] = [d[1:] for d in dirs]
-            put(self.stencil_off, off)
-            put(self.stencil_par, par.astype(fr))
-            put(self.stencil_len, np.array([[len(d), d[0][0], d[-1][0]] for d in self.stencil_groups], np.int32))
+        self._stencil_tables(model, put)
         if c:
             cols = model.colliders
             for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),
@@ -128,6 +112,24 @@ class Fields:
             full[0] = state
             put(fld, full)
         fill(up)
+
+    def _stencil_tables(self, model: Model, put) -> None:
+        """Each stencil group's directions, read by the stencil loops (kernels/stencil.py): the code
+        is the same for every group and parameter, so one compiled kernel serves every grid body."""
+        groups, f = self.stencil_groups, real()
+        n_groups, n_dirs = max(len(groups), 1), max([len(g) for g in groups] + [1])
+        self.stencil_off = ti.field(ti.i32, shape=(n_groups, n_dirs))
+        self.stencil_par = ti.Vector.field(3, dtype=f, shape=(n_groups, n_dirs))  # k, c, rest
+        self.stencil_len = ti.Vector.field(3, dtype=ti.i32, shape=n_groups)  # directions, lowest and highest offset
+        if groups:
+            off, par = np.zeros((n_groups, n_dirs), np.int32), np.zeros((n_groups, n_dirs, 3))
+            for g, dirs in enumerate(groups):
+                off[g, :len(dirs)] = [d[0] for d in dirs]
+                par[g, :len(dirs)] = [d[1:] for d in dirs]
+            put(self.node_stencil, model.stencils.node_mask)
+            put(self.stencil_off, off)
+            put(self.stencil_par, par.astype(np_real()))
+            put(self.stencil_len, np.array([[len(d), d[0][0], d[-1][0]] for d in groups], np.int32))
 
     def nbytes(self) -> int:
         """Bytes held by these fields (static data, state slots and scratch)."""

@@ -34,9 +34,7 @@ class Forces:
 
     def __init__(self, fields, model):
         f = real()
-        spring_pass, spring_sum = make_springs(fields, model.spring_damped)
-        stencil_sum, _, _ = make_stencil(fields, model.spring_damped)
-        has_csr, has_stencil = fields.n_csr > 0, bool(fields.stencil_groups)
+        spring_pass, springs_of = make_spring_total(fields, model.spring_damped)
         nodes = SelfContact(fields, model)
         tris = TriangleContact(fields, model, nodes)
         self_contact, tri_contact = nodes.enabled, tris.enabled
@@ -65,15 +63,7 @@ class Forces:
 
         @ti.func
         def node_force(i, x, v, t, h, sx, sv):
-            sp = ti.Vector.zero(f, 4)
-            if ti.static(has_stencil):
-                sp = stencil_sum(i, sx, sv)
-            if ti.static(has_csr):
-                sp += spring_sum(i)
-            return rest_of_force(i, x, v, t, h, sp)
-
-        @ti.func
-        def rest_of_force(i, x, v, t, h, sp):
+            sp = springs_of(i, sx, sv)
             force = ti.Vector([sp[0], sp[1], sp[2]]) + g * mass[i]
             power = sp[3]
             pen = ti.cast(0.0, f)
@@ -113,3 +103,24 @@ class Forces:
                     pen_max[i] = ti.max(pen_max[i], pen)
 
             self.after_step = [(respond_pass, "nodes")]
+
+
+def make_spring_total(fields, damped: bool):
+    """``(spring_pass, springs_of)``: the CSR spring pass and the ti.func ``springs_of(i, sx, sv) ->
+    Vector(4)``, node i's spring force and half damper power, stencil springs (neighbours at slots
+    ``sx``, ``sv``) then CSR ones; only the paths the fields hold are compiled."""
+    f = real()
+    spring_pass, spring_sum = make_springs(fields, damped)
+    stencil_sum, _, _ = make_stencil(fields, damped)
+    has_csr, has_stencil = fields.n_csr > 0, bool(fields.stencil_groups)
+
+    @ti.func
+    def springs_of(i, sx, sv):
+        sp = ti.Vector.zero(f, 4)
+        if ti.static(has_stencil):
+            sp = stencil_sum(i, sx, sv)
+        if ti.static(has_csr):
+            sp += spring_sum(i)
+        return sp
+
+    return spring_pass, springs_of
