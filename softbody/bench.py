@@ -148,16 +148,22 @@ def _timed(step, frames: int, sync, reset):
 
 
 def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
-                   self_collision: bool = False):
+                   self_collision: bool = False, stencils: bool = False):
+    """One softbody row; ``stencils`` runs the cloth's springs as stencils (build/stencil.py, off by default)."""
     import taichi as ti
 
+    from .build import stencil
     from .simulation import Simulation, StabilityWarning
 
     t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        # dt = 1/960 s is the benchmark's, above the (conservative) estimate: stated in the output instead
-        warnings.simplefilter("ignore", StabilityWarning)
-        sim = Simulation(load_bench_scene(scene_overrides(dim, colliders, self_collision)), arch=arch)
+    old, stencil.ENABLED = stencil.ENABLED, stencils or stencil.ENABLED
+    try:
+        with warnings.catch_warnings():
+            # dt = 1/960 s is the benchmark's, above the (conservative) estimate: stated in the output instead
+            warnings.simplefilter("ignore", StabilityWarning)
+            sim = Simulation(load_bench_scene(scene_overrides(dim, colliders, self_collision)), arch=arch)
+    finally:
+        stencil.ENABLED = old
     setup = time.perf_counter() - t0
     integ, h = sim.integrator, sim.timing.dt
     assert sim.timing.steps_per_frame == SUBSTEPS
@@ -174,7 +180,7 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
     spf = _timed(step, frames, ti.sync, reset)
     y = float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
-            else "softbody")
+            else "softbody stencil" if stencils else "softbody")
     return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
                     sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
 
@@ -532,6 +538,10 @@ def traffic(variant: str, nodes: int, springs: int):
             b += n * 2 * F4
             fl += 20 * n
         return b / n, fl / n
+    if variant == "softbody stencil":
+        # one node pass: x, v read, the stencil mask, inv_m, m, node_dissipated (r + w), x', v' per node;
+        # each spring evaluated at both ends (34 flops an end), 21 a node as the CSR node pass
+        return (6 * F4 + I4 + 2 * F4 + 2 * F4 + 6 * F4), (2 * s * 34 + 21 * n) / n
     if variant in ("taichi scatter", "warp"):
         # spring pass: the spring's ends (2 i32) and rest length; x, v read and F added to (r + w) per node
         # integrate: pinned flag, F read and zeroed, v and x read and written per node
@@ -657,7 +667,8 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
         f"{'mean y':>10}{'ref y':>10}{'check':>10}{'B/node':>8}{'B/n-step':>9}{'GB/s':>7}{'GFLOP/s':>8}")
     for dim in sizes:
         short = FRAMES if dim <= 64 else 20  # the slow variants get fewer timed frames at large sizes
-        here = [bench_softbody(dim, arch=arch), bench_softbody(dim, colliders=True, arch=arch),
+        here = [bench_softbody(dim, arch=arch), bench_softbody(dim, arch=arch, stencils=True),
+                bench_softbody(dim, colliders=True, arch=arch),
                 bench_softbody(dim, self_collision=True, arch=arch, frames=short), bench_scatter(dim, frames=short)]
         if dim <= numpy_max:
             here.append(bench_numpy(dim))

@@ -112,7 +112,8 @@ def test_bench_agrees_with_numpy(tmp_path):
     r = softbody("bench", "--sizes", "24", "--json", tmp_path / "b.json")
     assert r.returncode == 0, r.stdout + r.stderr
     rows = {row["variant"]: row for row in json.loads((tmp_path / "b.json").read_text())}
-    assert set(rows) == {"softbody", "softbody + sphere/floor", "softbody + self-collision", "taichi scatter", "numpy"}
+    assert set(rows) == {"softbody", "softbody stencil", "softbody + sphere/floor", "softbody + self-collision",
+                         "taichi scatter", "numpy"}
     assert abs(rows["softbody"]["mean_y"] / rows["numpy"]["mean_y"] - 1) < 1e-3
     assert rows["softbody"]["mean_y"] < -0.5  # it fell
 

@@ -39,8 +39,8 @@ def test_bench_runs_from_another_folder(tmp_path):
     assert "Warning" not in r.stderr, r.stderr  # the benchmark's fixed dt is stated, not warned about
     assert "dt = 1/960 s (16 substeps a frame), fixed by the benchmark" in r.stdout
     rows = json.loads((tmp_path / "b.json").read_text())
-    assert {row["variant"] for row in rows} == {"softbody", "softbody + sphere/floor", "softbody + self-collision",
-                                                "taichi scatter", "numpy"}
+    assert {row["variant"] for row in rows} == {"softbody", "softbody stencil", "softbody + sphere/floor",
+                                                "softbody + self-collision", "taichi scatter", "numpy"}
     assert all(row["dim"] == 32 and row["frames"] == 60 for row in rows)
     y = {row["variant"]: row["mean_y"] for row in rows}
     assert y["softbody"] == pytest.approx(y["numpy"], rel=1e-3)

@@ -31,7 +31,7 @@ from typing import List, Tuple
 import numpy as np
 
 #: True runs the springs of grid bodies as stencils; off by default: on this 2-core CPU the stencil
-#: path (each spring evaluated at both ends, scalar code) took 1.4 to 2.3 times the CSR path's time
+#: path (each spring evaluated at both ends, scalar code) took 1.4 to 2.4 times the CSR path's time
 #: on the benchmark cloth, measured side by side (docs/benchmark.md, "What did not help")
 ENABLED = False
 #: relative spread of rest lengths within which a family counts as one rest length
@@ -62,7 +62,8 @@ class Stencils:
 
 
 def find_stencils(bodies, offsets, ij: np.ndarray, k: np.ndarray, c: np.ndarray, rest: np.ndarray) -> Stencils:
-    """Split the model's springs (``ij`` lower index first, bodies' springs in body order) into stencils and the rest."""
+    """Split the model's springs (``ij`` lower index first, bodies' springs in body order) into
+    stencils and the rest (the CSR path's)."""
     out = Stencils(node_mask=np.zeros(int(offsets[-1]), np.int32), structured=np.zeros(len(ij), bool),
                    rest=rest.copy())
     start = 0
