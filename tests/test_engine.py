@@ -214,3 +214,63 @@ def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones():
     assert RUNTIME.trees() < MAX_TREES and RUNTIME.inits > inits
     f64 = Simulation(rope("f64"))  # nothing alive: another precision is fine
     assert RUNTIME.config == ("f64", "cpu") and f64.run().status == "ok"
+
+
+def test_pace_runs_the_faster_kernel_and_keeps_trying_the_other():
+    """integrators.base.Pace: team first, the serial kernel tried after PACE_EVERY launches, whichever
+    ran its last launch faster per step runs next; a trial that loses doubles the wait before the next."""
+    import time
+
+    from softbody.integrators import base
+
+    calls = []
+
+    def kernel(name, seconds):
+        def run(steps, src, s0, lo, t0, h):
+            calls.append(name)
+            time.sleep(seconds)
+        return run
+
+    pace = base.Pace(kernel("team", 0.004), kernel("serial", 0.0))
+    for _ in range(base.PACE_EVERY + 3):
+        pace.launch(4, 0, 0, 0, 0.0, 1.0)
+    assert calls[:base.PACE_EVERY] == ["team"] * (base.PACE_EVERY - 1) + ["serial"]
+    assert calls[base.PACE_EVERY:] == ["serial"] * 3  # faster: it took over
+    slow = base.Pace(kernel("team", 0.0), kernel("serial", 0.004))
+    calls.clear()
+    for _ in range(3 * base.PACE_EVERY + 1):
+        slow.launch(4, 0, 0, 0, 0.0, 1.0)
+    trials = [k for k, c in enumerate(calls) if c == "serial"]
+    assert trials == [base.PACE_EVERY - 1, 3 * base.PACE_EVERY - 1]  # then 2 x PACE_EVERY later
+
+
+def test_switching_between_team_and_serial_launches_keeps_the_bits(monkeypatch):
+    """A team run whose Pace switches kernels every other launch gives the serial kernel's bits."""
+    from softbody.integrators import base
+
+    def probed(execution):  # probes every step: the serial launches record into the team's rows
+        data = cloth_scene(execution)
+        data["simulation"]["probe_rate"] = "step"
+        data["probe"] = [{"name": "p", "body": "c", "node": 40}]
+        return data
+
+    class Probed(Frames):
+        def probe_rows(self, rows):
+            self.rows = getattr(self, "rows", []) + [np.concatenate([[t], xv]) for t, _, xv in rows]
+
+    from softbody.simulation import Simulation
+
+    def run(data):
+        sim, frames = Simulation(parse_scene(data)), Probed()
+        assert sim.run(observer=frames).status == "ok"
+        return sim, frames
+
+    _, serial = run(probed("serial"))
+    monkeypatch.setattr(base, "PACE_EVERY", 2)  # a trial of the other kernel every second launch
+    monkeypatch.setattr(base, "PACE_MAX", 2)
+    sim, mixed = run(probed("parallel"))
+    assert sim.integrator.team and min(sim.integrator.pace.used.values()) >= 2
+    for a, b in zip(serial.x, mixed.x):
+        assert np.array_equal(a, b)
+    assert len(serial.rows) == len(mixed.rows) > 10
+    assert all(np.array_equal(a, b) for a, b in zip(serial.rows, mixed.rows))

@@ -21,6 +21,7 @@ stability limit of a method comes from its step on the linear test oscillator
 (``oscillator_step``, NumPy): the largest omega h whose amplification matrix has spectral radius <= 1.
 """
 import math
+import time
 from functools import lru_cache
 
 import numpy as np
@@ -102,9 +103,10 @@ class Integrator:
         record = make_recorder(fields)
 
         @ti.kernel
-        def run_serial(steps: ti.i32, src0: ti.i32, lo: ti.i32, t0: f, h: f):
+        def run_serial(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
             ti.loop_config(serialize=True)
-            for s in range(steps):
+            for s_ in range(steps):  # steps s0 .. s0 + steps - 1 of the call (the team kernel's arguments)
+                s = s0 + s_
                 src = (src0 + s) % 2
                 t = t0 + (lo + s) * h
                 for p in ti.static(range(len(funcs))):
@@ -137,6 +139,8 @@ class Integrator:
                     prime_funcs[p](i, src, src, t, h)
 
         self._run_serial, self._run_parallel, self._run_prime = run_serial, run_parallel, run_prime
+        #: picks the team or the serial kernel for each launch of a team run by their measured speed
+        self.pace = Pace(run_parallel, run_serial) if self.team else None
 
     def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
         """Advance ``steps`` steps of size ``h`` starting at step number ``step0``.
@@ -151,11 +155,15 @@ class Integrator:
             self.primed = True
         t0 = (step0 - lo) * h
         if self.serial:
-            self._run_serial(steps, self.src, lo, t0, h)
+            self._run_serial(steps, self.src, 0, lo, t0, h)
         else:
             per_launch = TEAM_STEPS if self.team else 1
             for s0 in range(0, steps, per_launch):
-                self._run_parallel(min(per_launch, steps - s0), self.src, s0, lo, t0, h)
+                n = min(per_launch, steps - s0)
+                if self.team:
+                    self.pace.launch(n, self.src, s0, lo, t0, h)
+                else:
+                    self._run_parallel(n, self.src, s0, lo, t0, h)
         self.src = (self.src + steps) % 2
 
     def reset(self) -> None:
@@ -174,9 +182,9 @@ class Integrator:
     def warmup(self) -> None:
         """Compile the kernels without advancing (so set-up time and run time stay apart)."""
         self._run_prime(self.src, 0.0, 1.0)  # compiles it; advance primes again with the real state
-        if self.serial:
-            self._run_serial(0, self.src, 0, 0.0, 1.0)
-        else:
+        if self.serial or self.team:  # a team run also runs serial launches (Pace)
+            self._run_serial(0, self.src, 0, 0, 0.0, 1.0)
+        if not self.serial:
             self._run_parallel(0, self.src, 0, 0, 0.0, 1.0)
         ti.sync()
 
@@ -263,6 +271,44 @@ def team_kernel(team, funcs, counts, record, last, f):
                         pass
 
     return run
+
+
+#: a team run tries the kernel it is not using after this many launches, and after up to
+#: PACE_MAX while that one keeps losing
+PACE_EVERY, PACE_MAX = 8, 128
+
+
+class Pace:
+    """Runs each launch of a team run on the team kernel or the serial kernel, whichever ran its
+    last launch faster per step (wall clock), trying the other one every PACE_EVERY launches.
+
+    Why: when other processes keep the cores busy, a thread of the team can be descheduled while
+    the others spin at a barrier waiting for it, and a team launch then takes longer than the
+    serial kernel on one thread (2.2x the serial time at dim 64 with the machine's load at 5).
+    Both kernels give the same bits (forces are gathered, the steps' times and slots are computed
+    alike), so switching between them changes nothing but the speed.
+    """
+
+    def __init__(self, team, serial):
+        self.kernels = {"team": team, "serial": serial}
+        self.per_step = {"team": 0.0, "serial": float("inf")}  # team first, until the serial one is timed
+        #: launches until the other kernel is tried; doubles (to PACE_MAX) each time it loses
+        self.countdown, self.interval = PACE_EVERY, PACE_EVERY
+        #: launches run by each kernel (for reports and tests)
+        self.used = {"team": 0, "serial": 0}
+
+    def launch(self, steps: int, src: int, s0: int, lo: int, t0: float, h: float) -> None:
+        best = min(self.per_step, key=self.per_step.get)
+        self.countdown -= 1
+        mode = best if self.countdown else ("serial" if best == "team" else "team")
+        start = time.perf_counter()
+        self.kernels[mode](steps, src, s0, lo, t0, h)
+        self.per_step[mode] = (time.perf_counter() - start) / max(steps, 1)
+        self.used[mode] += 1
+        if not self.countdown:  # a trial: it lost (interval doubles) or took over (back to PACE_EVERY)
+            lost = min(self.per_step, key=self.per_step.get) == best
+            self.interval = min(2 * self.interval, PACE_MAX) if lost else PACE_EVERY
+            self.countdown = self.interval
 
 
 def make_recorder(fields):
