@@ -28,4 +28,4 @@ def build_rope(spec, scene, where):
         if mat.bending_rigidity is not None:  # EI: 1/2 EI kappa^2 per length, kappa ~ |x_(i-1) - 2 x_i + x_(i+1)| / h^2
             bending_springs(springs, np.arange(n)[None], mat.bending_rigidity / h ** 3)
     return Built(x=x, springs=springs, cells={"line": pairs}, masses=masses,
-                 pins={"start": np.array([0]), "end": np.array([n - 1])})
+                 pins={"start": np.array([0]), "end": np.array([n - 1])}, grid=(n, 1, 1))
