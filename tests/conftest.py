@@ -51,6 +51,21 @@ def pytest_configure(config):
         "puts the current folder first on sys.path), or install this checkout editable (`pip install -e .`).")
 
 
+class Frames:
+    """A recorder that keeps every frame's x, v and energy (copies)."""
+
+    def __init__(self):
+        self.x, self.v, self.energy = [], [], []
+
+    def frame(self, index, t, x, v, energy):
+        self.x.append(x.copy())
+        self.v.append(v.copy())
+        self.energy.append(energy.copy())
+
+    def probe_rows(self, rows):
+        pass
+
+
 def simulate(data: dict):
     """Validate a scene dict and run it in memory; returns the RunResult."""
     from softbody.scene import parse_scene

@@ -3,19 +3,7 @@ import numpy as np
 import pytest
 
 from softbody.scene import parse_scene
-
-
-class Frames:
-    def __init__(self):
-        self.x, self.v, self.energy = [], [], []
-
-    def frame(self, index, t, x, v, energy):
-        self.x.append(x.copy())
-        self.v.append(v.copy())
-        self.energy.append(energy.copy())
-
-    def probe_rows(self, rows):
-        pass
+from conftest import Frames
 
 
 def run(data):

@@ -11,19 +11,7 @@ import pytest
 
 from softbody.build import stencil
 from softbody.scene import parse_scene
-
-
-class Frames:
-    def __init__(self):
-        self.x, self.v, self.energy = [], [], []
-
-    def frame(self, index, t, x, v, energy):
-        self.x.append(x.copy())
-        self.v.append(v.copy())
-        self.energy.append(energy.copy())
-
-    def probe_rows(self, rows):
-        pass
+from conftest import Frames
 
 
 @pytest.fixture(autouse=True)
