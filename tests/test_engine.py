@@ -173,11 +173,16 @@ def test_stability_estimate_for_a_uniform_chain():
     assert timing.dt <= 0.5 * est.dt_limit and timing.steps_per_frame * timing.dt == pytest.approx(0.1)
 
 
-def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones():
-    """One runtime object: another precision is refused while a Simulation lives; dropped ones are recycled."""
+def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones(monkeypatch):
+    """One runtime object: another precision is refused while a Simulation lives; dropped ones are recycled.
+
+    The tree limit is lowered to 8 trees above the runtime's reserve for one more Simulation, so the
+    recycling comes within 8 builds of a rope (a few trees each) instead of after ~170 at the real 512.
+    """
     import gc
 
-    from softbody.runtime import MAX_TREES, RUNTIME, RuntimeBusy
+    from softbody import runtime
+    from softbody.runtime import RUNTIME, TREES_PER_SIMULATION, RuntimeBusy
     from softbody.simulation import Simulation
 
     def rope(precision):
@@ -190,16 +195,18 @@ def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones():
     expected = live.run().probes["r0"]
     with pytest.raises(RuntimeBusy, match="cannot build a f64 Simulation on cpu while 1 f32"):
         Simulation(rope("f64"))
-    assert np.array_equal(live.run().probes["r0"], np.zeros((0, 7))) or True  # still usable:
-    live.restart()
+    live.restart()  # the refusal left the live Simulation usable
     assert np.array_equal(live.run().probes["r0"], expected)
     del live
+    gc.collect()
     inits = RUNTIME.inits
-    # far more Simulations than one runtime's field trees hold, each dropped before the next
-    for _ in range(MAX_TREES // 3):
+    monkeypatch.setattr(runtime, "MAX_TREES", RUNTIME.trees() + TREES_PER_SIMULATION + 8)
+    # more Simulations than the (lowered) limit holds, each dropped before the next
+    for _ in range(8):
         sim = Simulation(rope("f32"))
+        assert sim.run().status == "ok"
         del sim
-    assert RUNTIME.trees() < MAX_TREES and RUNTIME.inits > inits
+    assert RUNTIME.trees() < runtime.MAX_TREES and RUNTIME.inits > inits
     f64 = Simulation(rope("f64"))  # nothing alive: another precision is fine
     assert RUNTIME.config == ("f64", "cpu") and f64.run().status == "ok"
 

@@ -5,10 +5,10 @@ line; random byte corruptions of scene and mesh files never raise anything else;
 runnable scenes go through ``softbody.cli.main`` in-process and exit 0, 2 or 3 with one
 error line, and what they write reopens with pyvista.  Every target is derandomized.
 
-Every target runs 200 examples; the in-process run target takes ``SOFTBODY_FUZZ_RUNS`` instead
-when set (more locally).  It costs ~0.6 s an example here, most of it Taichi compiling the
-example's kernels: each run starts from a fresh Taichi runtime (as ``softbody run`` in a process
-of its own), so a scene structure seen before loads its kernels from the offline cache.
+Every target runs 200 examples but the in-process run target, which runs 40 (``SOFTBODY_FUZZ_RUNS``
+sets another count: run more locally, for instance 1000 before a release).  That target costs
+~0.6 s an example here, most of it Taichi compiling the example's kernels: each run starts from a
+fresh Taichi runtime (as ``softbody run`` in a process of its own), so a scene structure seen before loads its kernels from the offline cache.
 """
 import math
 import os
@@ -26,7 +26,7 @@ from softbody.stability import estimate
 
 FAST = settings(max_examples=200, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-RUNS = settings(FAST, max_examples=int(os.environ.get("SOFTBODY_FUZZ_RUNS", "200")))
+RUNS = settings(FAST, max_examples=int(os.environ.get("SOFTBODY_FUZZ_RUNS", "40")))
 
 
 # ----------------------------------------------------------------------------- TOML writing
