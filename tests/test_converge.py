@@ -1,4 +1,5 @@
 """softbody converge: a scene at a series of resolutions, each measured against the finest."""
+import numpy as np
 import pytest
 from conftest import ROOT  # noqa: F401  (the tests' conftest, for the guard)
 
@@ -63,3 +64,40 @@ def test_bad_vary_is_one_line_and_exit_2(tmp_path, capsys):
                "--tolerance", "1e-3", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "expected KEY=V1,V2" in err[0]
+
+
+DRAPE = ROOT / "examples" / "sweeps" / "cloth_drape.toml"
+
+
+def drape_metrics():
+    import sys
+
+    sys.path.insert(0, str(DRAPE.parent))
+    try:
+        from cloth_profile import METRICS
+    finally:
+        sys.path.remove(str(DRAPE.parent))
+    return METRICS
+
+
+def test_the_material_cloth_drape_converges_and_equal_per_spring_k_does_not(tmp_path):
+    """The drape of examples/sweeps/cloth_drape.toml at 5, 9 and 17 nodes a side, the same material: the centre-line
+    profile's error against 17 x 17 falls, and only 9 x 9 is within 2 mm; the 9 x 9 mesh with the 5 x 5 model's
+    springs (bending rigidity B (h / h_5)^2) is further from the 17 x 17 material run than
+    the material 9 x 9 is."""
+    import softbody
+
+    metrics = drape_metrics()
+    sweep = tmp_path / "equal_k.toml"
+    sweep.write_text(f'scene = "{DRAPE.as_posix()}"\n[set]\n"body.sheet.material.bending_rigidity" = 0.0125\n'
+                     '[grid]\n"body.sheet.resolution" = [[9, 9]]\n[metrics]\n'
+                     + "".join(f'{k} = "{v}"\n' for k, v in metrics.items()))
+    res = converge(DRAPE, "body.sheet.resolution=[5,5],[9,9],[17,17]", metrics, 2e-3, out=tmp_path / "material",
+                   workers=2)
+    row = softbody.sweep(sweep, out=tmp_path / "equal_k", workers=1).iloc[0]
+    error = list(res.table["error"])
+    assert error[0] > 1.3 * error[1] > 0 and error[2] == 0.0, error  # measured 2.48 and 1.64 mm
+    assert res.best["body.sheet.resolution"] == "[9, 9]", res
+    ref = res.table.iloc[-1]
+    equal = float(np.sqrt(np.mean([(row[k] - ref[k]) ** 2 for k in metrics])))
+    assert row.status == "ok" and equal > 2 * error[1], (equal, error)  # measured 6.1 mm against 1.6 mm

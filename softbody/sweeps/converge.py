@@ -160,7 +160,7 @@ def report(result: Convergence, key: str) -> str:
     if result.best is not None:
         b = result.best
         lines.append(f"coarsest within tolerance: {key} = {b[key]} at {b[COST]:.3g} s, "
-                     f"{100 * b[COST] / ref[COST]:.0f} % of the reference's {ref[COST]:.3g} s")
+                     f"{100 * b[COST] / ref[COST]:.2g} % of the reference's {ref[COST]:.3g} s")
     else:
         lines.append("no run before the reference is within tolerance: refine further, or loosen the tolerance")
     if math.isfinite(result.order):
