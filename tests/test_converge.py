@@ -4,7 +4,7 @@ import pytest
 from conftest import ROOT  # noqa: F401  (the tests' conftest, for the guard)
 
 from softbody.cli import main
-from softbody.sweeps.converge import converge, parse_vary, spacing
+from softbody.sweeps.converge import converge, parse_vary, parse_varies, spacing
 from softbody.sweeps.spec import SweepError
 
 HANG = """[simulation]
@@ -55,6 +55,10 @@ def test_vary_and_spacing_parse():
     assert spacing("simulation.dt", 1e-3) == 1e-3 and spacing("body.r.nodes", 11) == 0.1
     with pytest.raises(SweepError, match="at least two values"):
         parse_vary("body.r.nodes=5")
+    both = parse_varies("body.sheet.resolution=[9,9],[17,17]; simulation.dt=2e-3,1e-3")
+    assert both == {"body.sheet.resolution": [[9, 9], [17, 17]], "simulation.dt": [2e-3, 1e-3]}
+    with pytest.raises(SweepError, match="as many values each, got body.r.nodes: 2, simulation.dt: 3"):
+        parse_varies("body.r.nodes=5,9;simulation.dt=1e-3,5e-4,2.5e-4")
 
 
 def test_bad_vary_is_one_line_and_exit_2(tmp_path, capsys):

@@ -1,7 +1,7 @@
 """``softbody converge``: how coarse a model may be for a given accuracy.
 
-Runs one scene at a series of settings of one key (a resolution, a node count, dt), each in its
-own process as a sweep does, and compares every run's metrics with the last (the finest) run's:
+Runs one scene at a series of settings of one key (a resolution, a node count, dt; or several keys
+varied together, such as a resolution and dt), each in its own process as a sweep does, and compares every run's metrics with the last (the finest) run's:
 the error of a run is the RMS over the metrics of (value - finest value).  It reports each run's
 error and cost (stepping wall time), the coarsest run within the tolerance, the order of
 convergence fitted to the runs before the finest, and draws error against cost.
@@ -9,6 +9,7 @@ convergence fitted to the runs before the finest, and draws error against cost.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
@@ -51,6 +52,17 @@ def parse_vary(text: str):
     return key, values
 
 
+def parse_varies(text: str) -> Dict[str, list]:
+    """``KEY=V1,V2,...[;KEY2=W1,W2,...]`` -> {key: values}: keys after ``;`` vary together with the first
+    (the i-th run takes every key's i-th value, e.g. a resolution and dt), so all need as many values."""
+    varies = dict(parse_vary(part) for part in re.split(r";\s*(?=[A-Za-z_][\w.-]*=)", text.strip()))
+    counts = {k: len(v) for k, v in varies.items()}
+    if len(set(counts.values())) > 1:
+        raise SweepError(f"--vary {text!r}: keys varied together need as many values each, got "
+                         + ", ".join(f"{k}: {n}" for k, n in counts.items()))
+    return varies
+
+
 def spacing(key: str, value) -> float:
     """The discretisation's step for ``value`` of ``key``: dt itself, or 1 / (n - 1) for node counts and resolutions."""
     if key.split(".")[-1] == "dt" and isinstance(value, (int, float)):
@@ -63,10 +75,15 @@ def spacing(key: str, value) -> float:
 
 def converge(scene, vary: str, metrics: Dict[str, str], tolerance: float, out=None, overrides: Sequence[str] = (),
              workers: Optional[int] = None, progress: bool = False) -> Convergence:
-    """Run ``scene`` at each value of ``vary`` and measure each against the last (see the module docstring)."""
+    """Run ``scene`` at each value of ``vary`` and measure each against the last (see the module docstring).
+
+    ``vary`` is ``KEY=V1,V2,...``, or several such joined by ``;`` to vary keys together (:func:`parse_varies`);
+    the first key names the runs and gives the spacing h of the fitted order.
+    """
     from . import sweep
 
-    key, values = parse_vary(vary)
+    varies = parse_varies(vary)
+    key = next(iter(varies))
     scene = Path(scene).resolve()
     if not metrics:
         raise SweepError("--metric: give at least one metric, NAME=TEXT (e.g. tip=probe.tip.y.final)")
@@ -74,7 +91,7 @@ def converge(scene, vary: str, metrics: Dict[str, str], tolerance: float, out=No
         raise SweepError(f"--tolerance: must be a positive number, got {tolerance}")
     out = Path(out) if out is not None else Path("out") / f"{scene.stem}_converge"
     out.mkdir(parents=True, exist_ok=True)
-    table = {"scene": str(scene), "set": _set_table(overrides), "grid": {key: values},
+    table = {"scene": str(scene), "set": _set_table(overrides), "zip": varies,
              "metrics": {COST: f"summary.{COST}", **metrics}}
     path = out / "converge.toml"
     path.write_text(_toml(table))
@@ -160,13 +177,19 @@ def report(result: Convergence, key: str) -> str:
     if result.best is not None:
         b = result.best
         lines.append(f"coarsest within tolerance: {key} = {b[key]} at {b[COST]:.3g} s, "
-                     f"{100 * b[COST] / ref[COST]:.2g} % of the reference's {ref[COST]:.3g} s")
+                     f"{_percent(b[COST] / ref[COST])} of the reference's {ref[COST]:.3g} s")
     else:
         lines.append("no run before the reference is within tolerance: refine further, or loosen the tolerance")
     if math.isfinite(result.order):
         lines.append(f"estimated order of convergence: {result.order:.2f} (error ~ h^p)")
     lines.append(f"chart -> {result.chart}")
     return "\n".join(lines)
+
+
+def _percent(share: float) -> str:
+    """0.0016 -> '0.16 %', 0.42 -> '42 %', 1.5 -> '150 %'."""
+    pct = 100 * share
+    return f"{pct:.2g} %" if pct < 10 else f"{pct:.0f} %"
 
 
 def _value(v):
@@ -195,6 +218,6 @@ def _set_table(overrides: Sequence[str]) -> dict:
 def _toml(table: dict) -> str:
     lines = [f"scene = {toml_value(table['scene'])}", "", "[set]"]
     lines += [f"{toml_value(k)} = {toml_value(v)}" for k, v in table["set"].items()]
-    lines += ["", "[grid]"] + [f"{toml_value(k)} = {toml_value(v)}" for k, v in table["grid"].items()]
+    lines += ["", "[zip]"] + [f"{toml_value(k)} = {toml_value(v)}" for k, v in table["zip"].items()]
     lines += ["", "[metrics]"] + [f"{toml_value(k)} = {toml_value(v)}" for k, v in table["metrics"].items()]
     return "\n".join(lines) + "\n"
