@@ -71,11 +71,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
                         "installed (pip install 'softbody[peers]'), and print the ratios")
 
-    c = sub.add_parser("converge", help="run a scene at settings of one key (resolution, nodes, dt) and find the "
+    c = sub.add_parser("converge", help="run a scene at settings of a key, or of keys changed together (resolution, nodes, dt), and find the "
                                          "coarsest within a tolerance of the finest (docs/materials.md)")
     c.add_argument("scene", help="scene file (.toml)")
     c.add_argument("--vary", required=True, metavar="KEY=V1,V2,...",
-                   help="the key and its values, coarsest first, the reference last, e.g. body.rope.nodes=5,9,17,33")
+                   help="the key and its values, coarsest first, the reference last, e.g. body.rope.nodes=5,9,17,33; "
+                        "keys joined by ';' change together, e.g. 'body.rope.nodes=5,9,17;simulation.dt=4e-4,2e-4,1e-4'")
     c.add_argument("--metric", action="append", default=[], metavar="NAME=TEXT",
                    help="a sweep metric to compare (repeatable), e.g. tip=probe.tip.y.final (docs/sweeps.md)")
     c.add_argument("--tolerance", type=float, required=True, help="largest acceptable RMS error, in the metrics' units")
