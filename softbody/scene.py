@@ -118,7 +118,10 @@ class ClothMaterial(_Material):
     """A sheet in physical units: mass per area and stretch modulus (Young's modulus x thickness)."""
 
     areal_density: float = _unit("kg/m^2", gt=0)
-    stretch_modulus: float = _unit("N/m (Young's modulus x thickness; Poisson ratio 1/3 implied)", gt=0)
+    stretch_modulus: float = _unit("N/m (Young's modulus x thickness; Poisson ratio 1/3 implied unless "
+                                   "shear_modulus is given)", gt=0)
+    shear_modulus: Optional[float] = _unit("N/m (in-plane shear modulus x thickness; none: 3/8 of the stretch "
+                                           "modulus, an isotropic sheet)", default=None, gt=0)
     bending_rigidity: Optional[float] = _unit("N m (bending moment per width per curvature, along the grid "
                                               "axes; none: no bending stiffness)", default=None, gt=0)
 

@@ -144,3 +144,36 @@ def test_tetrahedral_mesh_material_from_element_volumes():
         Model.from_scene(softbody.make_scene("t", simulation={"duration": 1.0}, body=[
             {"type": "mesh", "file": str(ROOT / "meshes" / "icosphere.stl"),
              "material": {"density": 800.0, "young_modulus": 1e5}}]))
+
+
+@pytest.mark.parametrize("shear", [None, 1.0, 6.0])
+def test_sheet_lattice_has_the_stretch_and_shear_moduli_it_was_given(shear):
+    """Uniform strains of the built sheet (affine, so exact for a lattice of springs) store the
+    continuum's energy: 1/2 Y e^2 a unit area under uniaxial stress (strain -nu e across, nu = G / C11,
+    C11 = (Y + sqrt(Y^2 + 4 G^2)) / 2) and 2 G e_xy^2 under pure shear; without ``shear_modulus``
+    G = 3 Y / 8 and nu = 1/3.  Square cells (on others the moduli are approximate: build/cloth.py), the
+    half-weighted border springs included."""
+    Y, e = 10.0, 1e-6
+    mat = {"areal_density": 0.1, "stretch_modulus": Y, **({} if shear is None else {"shear_modulus": shear})}
+    spec = softbody.make_scene("s", simulation={"duration": 0.1}, body=[{"type": "cloth", "name": "c", "size": [1.0, 0.3],
+                                                                         "resolution": [11, 4], "material": mat}])
+    model = Model.from_scene(spec)
+    x0 = model.node_x
+    axes = np.flatnonzero(np.ptp(x0, axis=0) > 0)  # the sheet's two in-plane axes
+    area = float(np.prod(np.ptp(x0[:, axes], axis=0)))
+    i, j = model.spring_ij.T
+
+    def energy(strain):
+        x = x0.copy()
+        x[:, axes] += x0[:, axes] @ np.asarray(strain).T
+        stretch = np.linalg.norm(x[i] - x[j], axis=1) - model.spring_rest
+        return 0.5 * float(np.sum(model.spring_k * stretch ** 2)) / area
+
+    G = 0.375 * Y if shear is None else shear
+    C11 = 0.5 * (Y + np.sqrt(Y * Y + 4 * G * G))
+    nu = G / C11
+    if shear is None:
+        assert nu == pytest.approx(1 / 3, rel=1e-12)
+    assert energy([[e, 0], [0, -nu * e]]) == pytest.approx(0.5 * Y * e * e, rel=1e-5, abs=0)
+    assert energy([[0, e], [e, 0]]) == pytest.approx(2 * G * e * e, rel=1e-5, abs=0)
+    assert energy([[e, 0], [0, 0]]) != pytest.approx(0.5 * Y * e * e, rel=1e-3, abs=0)  # the check can fail: no lateral strain

@@ -60,22 +60,30 @@ def _cells_beside(row: np.ndarray, n: int) -> np.ndarray:
 
 
 def _material_springs(springs: Springs, mat, nx: int, ny: int, hx: float, hy: float) -> np.ndarray:
-    """Structural and shear springs of a sheet of stretch modulus Y; returns the node masses.
+    """Structural and shear springs of a sheet of stretch modulus Y and shear modulus G; returns the node masses.
 
     A square lattice with edge springs k_a and both diagonals k_d stores the strain energy
-    1/2 k_a (e_xx^2 + e_yy^2) + 1/2 k_d (e_xx + e_yy)^2 + 2 k_d e_xy^2 per unit area, an isotropic
-    sheet when k_a = 2 k_d, with Lame constants lambda = mu = k_d: Young's modulus 8 k_d / 3 and
-    Poisson ratio 1/3.  So k_a = 3 Y / 4 and k_d = 3 Y / 8 on square cells, whatever their size;
-    on cells of aspect ratio hx / hy the edge springs scale by the width they stand for (exact
-    along the axes, the shear response approximate).  An edge spring on the border of the sheet
-    stands for one cell instead of two, so it gets half the stiffness.
+    1/2 k_a (e_xx^2 + e_yy^2) + 1/2 k_d (e_xx + e_yy)^2 + 2 k_d e_xy^2 per unit area: C11 = k_a + k_d,
+    C12 = C66 = k_d.  So the shear modulus is G = k_d and Young's modulus along an axis is
+    Y = C11 - C12^2 / C11; for given Y and G, C11 = (Y + sqrt(Y^2 + 4 G^2)) / 2 and k_a = C11 - G,
+    with Poisson ratio G / C11.  Without G the sheet is isotropic (k_a = 2 k_d): G = 3 Y / 8,
+    k_a = 3 Y / 4, Poisson ratio 1/3.  On cells of aspect ratio hx / hy the edge springs scale by the
+    width they stand for and G stays exact, but the diagonals then add G (hx / hy)^2 to C11 and
+    G (hy / hx)^2 to C22 instead of G to both: the moduli hold on square cells only (on cells 1.5
+    times as tall as wide, an isotropic sheet's Young's modulus is 17 % low across and 44 % high along).  An edge spring on the border
+    of the sheet stands for one cell instead of two, so it gets half the stiffness.
     """
     Y = mat.stretch_modulus
-    kd = 0.375 * Y * (hx * hx + hy * hy) / (2 * hx * hy)
+    if mat.shear_modulus is None:
+        G, ka = 0.375 * Y, 0.75 * Y
+    else:
+        G = mat.shear_modulus
+        ka = 0.5 * (Y + np.sqrt(Y * Y + 4 * G * G)) - G
+    kd = G * (hx * hx + hy * hy) / (2 * hx * hy)
     along_x, along_y = grid_pairs(nx, ny, 1, 0), grid_pairs(nx, ny, 0, 1)
     # an edge spring stands for the cells on both its sides: on the sheet's border only one
-    kx = 0.75 * Y * hy / hx * _cells_beside(along_x[:, 0] // nx, ny)
-    ky = 0.75 * Y * hx / hy * _cells_beside(along_y[:, 0] % nx, nx)
+    kx = ka * hy / hx * _cells_beside(along_x[:, 0] // nx, ny)
+    ky = ka * hx / hy * _cells_beside(along_y[:, 0] % nx, nx)
     for pairs, k, kind in ((along_x, kx, "structural"), (along_y, ky, "structural"),
                            (np.concatenate([grid_pairs(nx, ny, 1, 1), grid_pairs(nx, ny, -1, 1)]), kd, "shear")):
         springs.add(pairs, k, kelvin_voigt(k, mat), kind)
