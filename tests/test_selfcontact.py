@@ -147,6 +147,33 @@ def test_contact_grid_is_deterministic_serial_and_parallel():
     assert all(np.array_equal(a, b) for a, b in zip(serial.x, parallel.x))
 
 
+
+def test_candidate_lists_change_no_bits_only_the_work(monkeypatch):
+    """The skin saves work and nothing else: rebuilding the lists at every force evaluation (skin 0)
+    and gathering from the grid (lists too short for any node) give the same frames bit for bit,
+    while the default skin rebuilt at under half of the evaluations."""
+    from softbody.kernels import selfcontact
+
+    data = {"simulation": {"duration": 0.3, "frame_rate": 30, "body_contact": True, "execution": "serial"},
+            "body": [{**cloth("lower", 0.05), "pin": ["corners"]}, cloth("upper", 0.2, offset=0.1)]}
+    sim, skin = run(data)
+    built, evaluations = sim.integrator.forces.nodes.builds.to_numpy()
+    assert 0 < built < 0.5 * evaluations
+    monkeypatch.setattr(selfcontact, "SKIN", 0.0)
+    sim, every = run(data)
+    assert np.all(sim.integrator.forces.nodes.builds.to_numpy() == evaluations)
+    monkeypatch.setattr(selfcontact, "SKIN", 0.5)
+    monkeypatch.setattr(selfcontact, "LIST_LEN", 1)
+    sim, grid = run(data)
+    assert (sim.integrator.forces.nodes.n_cand.to_numpy() < 0).any()  # the grid path ran
+    assert frames_equal(skin, every) and frames_equal(skin, grid)
+    assert skin.x[-1][:, 1].min() < skin.x[0][:, 1].min() - 0.01  # they moved (and touched: the first test)
+
+
+def frames_equal(a, b) -> bool:
+    return len(a.x) == len(b.x) and all(np.array_equal(p, q) for p, q in zip(a.x, b.x))
+
+
 # ---------------------------------------------------------------- node-triangle contact
 def coarse_sheet(name="sheet", pin=("corners",), n=4, size=0.6):
     """A coarse cloth in the x-z plane at y = 0 (0.2 m between nodes): a thin node slips between its nodes."""

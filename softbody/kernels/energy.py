@@ -51,7 +51,7 @@ def make_energy_kernel(fields, model, forces=None):
                 if ti.static(has_contact):
                     out[3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
             if ti.static(node_contact):
-                out[3] += ti.cast(nodes.contact_energy(i, X[buf, i]), ti.f64)
+                out[3] += ti.cast(nodes.contact_energy(i, X[buf, i], buf), ti.f64)
             if ti.static(has_stencil):  # the springs each node starts on a stencil
                 out[2] += stencil_energy(i, buf)
         ti.loop_config(serialize=True)

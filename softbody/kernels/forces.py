@@ -16,7 +16,7 @@ from .rigid_contact import make_rigid_contact
 from .selfcontact import SelfContact
 from .springs import make_springs
 from .stencil import make_stencil
-from .tricontact import TriangleContact
+from .tricontact import TriangleContact, contact_triangles
 
 
 class Forces:
@@ -35,7 +35,7 @@ class Forces:
     def __init__(self, fields, model):
         f = real()
         spring_pass, springs_of = make_spring_total(fields, model.spring_damped)
-        nodes = SelfContact(fields, model)
+        nodes = SelfContact(fields, model, lists=not len(contact_triangles(model)))
         tris = TriangleContact(fields, model, nodes)
         self_contact, tri_contact = nodes.enabled, tris.enabled
         #: the node-node and node-triangle contact (their fields and passes; the energy kernel uses them)
@@ -44,7 +44,7 @@ class Forces:
         self.node_contact = self_contact
         #: loop sizes of the pass kinds
         self.sizes = {"nodes": model.n_nodes, "springs": fields.n_csr, "cells": nodes.table,
-                      "scan": nodes.n_blocks, "triangles": tris.n_groups, "once": 1}
+                      "scan": nodes.n_blocks, "checks": nodes.n_checks, "triangles": tris.n_groups, "once": 1}
 
         def passes(xs="src", vs="src"):
             """What to run before ``node_force``: the spring pass and, if needed, the contact grid and pairs."""
@@ -68,7 +68,7 @@ class Forces:
             power = sp[3]
             pen = ti.cast(0.0, f)
             if ti.static(self_contact):
-                f_n, p_n, pen_n = nodes.contact_force(i, x, v)
+                f_n, p_n, pen_n = nodes.contact_force(i, x, v, sx, sv)
                 force += f_n
                 power += p_n
                 pen = pen_n

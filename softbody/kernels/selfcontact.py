@@ -1,11 +1,25 @@
-"""Node-node penalty contact between soft nodes, found with a uniform spatial hash grid.
+"""Node-node penalty contact between soft nodes, found with a uniform spatial hash grid and kept
+in per-node candidate lists between rebuilds.
 
 Two nodes i, j touch when closer than r_i + r_j; the force on i is n max(0, k d + c d'),
 d = r_i + r_j - |x_i - x_j|, n = (x_i - x_j)/|x_i - x_j| (never pulling).  Nodes joined by a
 spring never touch each other, and a pair touches only if both belong to a body with
 ``self_collision = true`` (same body) or ``[simulation] body_contact = true`` (different bodies).
 
-The grid is rebuilt before every force evaluation, in Taichi, in passes that run in parallel:
+**Candidate lists (a skin).**  Each node keeps the nodes that were within r_i + r_j + s of it when
+the lists were last built (s, the skin, is SKIN times the largest contact distance), not joined to
+it by a spring, in index order.  Every force evaluation first measures how far the nodes have moved
+since: with e the largest |(x_i - x_i^0) - (x_ref - x_ref^0)| over the nodes (x^0: the positions at the
+last build; ref: one fixed node, so that a body translating as a whole moves nothing), no pair
+outside the lists can touch while 2 e < s, since |x_i - x_j| changed by at most 2 e.  Only when
+2 e >= s are the grid and the lists built again.  The force sums run over the list in index order
+and add only pairs that touch, so the result depends neither on when the lists were built nor on
+s nor on the grid: rebuilding every evaluation gives the same bits, and so does a run resumed from
+a checkpoint (which rebuilds at its first evaluation).  A node with more than LIST_LEN candidates
+gathers from the grid instead, still in index order.  With node-triangle contact (:mod:`.tricontact`,
+which searches the grid every evaluation) the grid is rebuilt every evaluation and s is 0.
+
+The grid is built in Taichi, in passes that run in parallel:
 
 1. ``clear``: zero the bucket counts (one pass over the table);
 2. ``count``: each node finds its cell and bucket and takes a place in it (an integer atomic add:
@@ -13,16 +27,14 @@ The grid is rebuilt before every force evaluation, in Taichi, in passes that run
 3. ``block_sum``, ``block_scan``, ``bucket_start``: a prefix sum of the counts, in blocks of
    SCAN_BLOCK buckets (sum each block, add up the blocks' sums serially, then each block's starts);
 4. ``place``: each node writes its index, cell, group, position and velocity at its place;
-5. ``order``: each bucket sorts its few nodes by index (a bucket's nodes are close in index, so
-   one thread usually placed them all, in order, and nothing moves), so every bucket lists its
-   nodes in index order whichever thread came first, and the force sums, gathered by each node
-   over the 2 x 2 x 2 cells nearest it (cells are twice the contact distance), are the same bit
-   for bit serial or parallel.
+5. ``order`` (with node-triangle contact only): each bucket sorts its few nodes by index, so every
+   bucket lists its nodes in index order whichever thread came first;
+6. ``fill``: each node's candidate list, from the 2 x 2 x 2 cells nearest it (cells are twice the
+   contact distance plus the skin).
 
 The force on i is computed by i itself and the force on j by j, with exactly negated inputs, so
-pair forces cancel to round-off and momentum is conserved.  Cost grows linearly with the node
-count (cells are twice the largest contact distance).  Node-triangle contact (:mod:`.tricontact`)
-searches the same grid.
+pair forces cancel to round-off and momentum is conserved; the bits are the same serial or
+parallel.  Cost grows linearly with the node count.
 """
 import numpy as np
 import taichi as ti
@@ -34,24 +46,35 @@ from .upload import fill as fill_fields
 PRIMES = (73856093, 19349663, 83492791)
 #: buckets per block of the parallel prefix sum
 SCAN_BLOCK = 256
+#: the skin of the candidate lists, as a fraction of the largest contact distance (module docstring)
+SKIN = 0.5
+#: candidates a node's list holds; a node with more gathers from the grid
+LIST_LEN = 16
+#: nodes per block of the displacement check
+CHECK_BLOCK = 256
 
 
 class SelfContact:
     """Fields and passes of node-node contact.
 
-    ``passes(xs, vs)`` rebuilds the grid from positions in slot ``xs`` (velocities in ``vs``);
-    ``contact_force(i, x, v) -> (force, power, pen)`` then gathers node i's contacts, and
-    ``contact_energy(i, x)`` node i's half of their penalty energy (for energy.csv).
+    ``passes(xs, vs)`` checks how far the nodes in slot ``xs`` moved and, when needed, rebuilds the
+    grid and the candidate lists from them (velocities in ``vs``); ``contact_force(i, x, v, sx, sv) ->
+    (force, power, pen)`` then gathers node i's contacts (the others' positions and velocities from
+    slots ``sx`` and ``sv``), and ``contact_energy(i, x, sx)`` node i's half of their penalty energy (for
+    energy.csv).  ``lists=False`` (node-triangle contact searches the grid too) rebuilds both every time.
     """
 
-    def __init__(self, fields, model):
+    def __init__(self, fields, model, lists: bool = True):
         group, self_flags = model.contact_group, model.self_collision
         active = group >= 0
         self.enabled = bool(active.any())
-        # cells twice the largest contact distance: a node's contacts lie in the 2 x 2 x 2 cells nearest it
         self.r_max = float(model.node_radius[active].max()) if self.enabled else 0.25
         self.reach_max = 2.0 * self.r_max
-        self.cell = 2.0 * self.reach_max
+        self.skin = SKIN * self.reach_max if lists else 0.0
+        self.ref = int(np.flatnonzero(active)[0]) if self.enabled else 0  # the displacement check's fixed node
+        self.n, self.n_checks = model.n_nodes, max(1, -(-model.n_nodes // CHECK_BLOCK))
+        # cells twice the largest list distance: a node's candidates lie in the 2 x 2 x 2 cells nearest it
+        self.cell = 2.0 * (self.reach_max + self.skin)
         self.inv_cell = 1.0 / self.cell
         self.table = 1 << int(np.ceil(np.log2(max(2 * int(active.sum()), 16))))
         self.n_blocks = max(1, self.table // SCAN_BLOCK)
@@ -61,9 +84,9 @@ class SelfContact:
         self.X, self.V, self.radius_of = fields.node_x, fields.node_v, fields.node_radius
         self._allocate(model.n_nodes, group, self_flags)
         self.bucket = self._make_bucket()
-        joined = make_joined(fields)
-        gather_force = self._make_gather(self._make_force_term(), joined)
-        gather_energy = self._make_gather(self._make_energy_term(), joined)
+        self.joined = make_joined(fields)
+        gather_force = self._make_gather(self._make_force_term())
+        gather_energy = self._make_gather(self._make_energy_term())
         self.contact_force, self.contact_energy = self._make_contact_funcs(gather_force, gather_energy)
 
     def _allocate(self, n, group, self_flags):
@@ -85,6 +108,14 @@ class SelfContact:
         self.sorted_x, self.sorted_v = (ti.Vector.field(3, f, shape=n) for _ in range(2))  # bucket order: compact reads
         self.sorted_cell = ti.Vector.field(3, ti.i32, shape=n)
         self.sorted_group = ti.field(ti.i32, shape=n)
+        # the candidate lists: n_cand[i] entries of cand[i, :] (-1: more than LIST_LEN, gather from the grid)
+        self.cand = ti.field(ti.i32, shape=(n, LIST_LEN))
+        self.n_cand = ti.field(ti.i32, shape=n)
+        self.x_ref = ti.Vector.field(3, f, shape=n)  # positions at the last build
+        self.moved = ti.field(f, shape=self.n_checks)  # per block of nodes, the largest squared displacement
+        self.rebuild = ti.field(ti.i32, shape=())  # 1: this evaluation rebuilds the grid and the lists
+        self.valid = ti.field(ti.i32, shape=())  # 0 until the lists are first built
+        self.builds = ti.field(ti.i32, shape=2)  # evaluations that rebuilt, and all evaluations (stats)
 
     def _make_bucket(self):
         """ti.func ``bucket(c)``: the hash table bucket of grid cell c."""
@@ -101,11 +132,59 @@ class SelfContact:
 
     def passes(self, xs="src", vs="src"):
         """The grid passes (module docstring, 1 to 5) for positions in slot ``xs``, velocities in ``vs``."""
+        check, decide = self._check_passes(xs)
         clear, count_nodes = self._count_passes(xs)
         block_sum, block_scan, bucket_start = self._scan_passes()
         place, order = self._sort_passes(xs, vs)
-        return [(clear, "cells"), (count_nodes, "nodes"), (block_sum, "scan"), (block_scan, "once"),
-                (bucket_start, "scan"), (place, "nodes"), (order, "cells")]
+        fill = self._fill_pass(xs)
+        build = [(clear, "cells"), (count_nodes, "nodes"), (block_sum, "scan"), (block_scan, "once"),
+                 (bucket_start, "scan"), (place, "nodes")]
+        if not self.skin:  # node-triangle contact walks the buckets in order; the lists are sorted anyway
+            build.append((order, "cells"))
+        build.append((fill, "nodes"))
+        return [(check, "checks"), (decide, "once")] + [(self._guarded(p), kind) for p, kind in build]
+
+    def _guarded(self, pass_):
+        """``pass_`` run only when this evaluation rebuilds."""
+        rebuild = self.rebuild
+
+        @ti.func
+        def run(i, src, dst, t, h):
+            if rebuild[None] != 0:
+                pass_(i, src, dst, t, h)
+
+        return run
+
+    def _check_passes(self, xs):
+        """``check`` (a block of nodes each) and ``decide``: whether the lists still hold every pair that can touch."""
+        from .springs import slot
+
+        f = real()
+        X, x_ref, moved, node_group = self.X, self.x_ref, self.moved, self.node_group
+        rebuild, valid, ref, n, n_checks, builds = self.rebuild, self.valid, self.ref, self.n, self.n_checks, self.builds
+        limit = 0.25 * self.skin * self.skin  # rebuild when (2 e)^2 >= s^2
+
+        @ti.func
+        def check(k, src, dst, t, h):
+            r = slot(xs, src, dst)
+            d_ref = X[r, ref] - x_ref[ref]
+            worst = ti.cast(0.0, f)
+            for i in range(k * CHECK_BLOCK, ti.min((k + 1) * CHECK_BLOCK, n)):
+                if node_group[i] >= 0:
+                    worst = ti.max(worst, (X[r, i] - x_ref[i] - d_ref).norm_sqr())
+            moved[k] = worst
+
+        @ti.func
+        def decide(q, src, dst, t, h):
+            worst = ti.cast(0.0, f)
+            for k in range(n_checks):
+                worst = ti.max(worst, moved[k])
+            rebuild[None] = 1 if valid[None] == 0 or worst >= limit else 0
+            valid[None] = 1
+            builds[0] += rebuild[None]
+            builds[1] += 1
+
+        return check, decide
 
     def _count_passes(self, xs):
         """``clear`` and ``count_nodes``: every node's cell, bucket and place in it."""
@@ -211,51 +290,123 @@ class SelfContact:
 
         return place, order
 
-    def _make_gather(self, term, joined):
-        """ti.func ``(i, x, v) -> Vector(5)``: over every node j touching node i, the sums of
-        ``term(d, dist, pen, v, q) -> Vector(4)`` (d = x - x_j, q: j's grid entry) and the deepest pen."""
-        f = real()
-        table, reach_max, body_contact, bucket = self.table, self.reach_max, self.body_contact, self.bucket
+    def _make_block_loop(self, visit):
+        """ti.func ``loop(i, x, state) -> state``: ``state = visit(i, j, q, x, state)`` for every node j at
+        grid entry q, in the 2 x 2 x 2 cells nearest node i's cell at the last build, that i may touch."""
+        table, body_contact, bucket = self.table, self.body_contact, self.bucket
         node_group, node_cell, node_side, body_self = self.node_group, self.node_cell, self.node_side, self.body_self
-        start, sorted_x, sorted_nodes, sorted_group = self.start, self.sorted_x, self.sorted_nodes, self.sorted_group
-        sorted_cell, radius_of = self.sorted_cell, self.radius_of
+        start, sorted_nodes, sorted_group, sorted_cell = self.start, self.sorted_nodes, self.sorted_group, self.sorted_cell
 
         @ti.func
-        def gather(i, x, v):
-            acc = ti.Vector.zero(f, 5)
+        def loop(i, x, state):
             gi = node_group[i]
-            if gi >= 0:
-                # the 2 x 2 x 2 block of cells around x: the own cell and, per axis, the nearer
-                # neighbour, visited as 4 pairs of cells side by side along x (buckets b and b + 1:
-                # sorted entries start[b] to start[b + 2], wrapping round from the last bucket to the first)
-                ci = node_cell[i]
-                side = node_side[i]
-                total = start[table]
-                for dz, dy in ti.static(ti.ndrange(2, 2)):
-                    c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
-                    b = bucket(c)
-                    lo = start[b]
-                    b1 = (b + 1) & (table - 1)
-                    hi = start[b + 1] + start[b1 + 1] - start[b1]
-                    for q_ in range(lo, hi):
-                        q = q_ - total if q_ >= total else q_
-                        d = x - sorted_x[q]
-                        # nested ifs, not "and" (Taichi evaluates both sides): cheap rejections first,
-                        # the square root and the row scan of joined() only for pairs that touch
-                        if d.norm_sqr() < reach_max * reach_max:
-                            j = sorted_nodes[q]
-                            gj = sorted_group[q]
-                            cq = sorted_cell[q]
-                            if j != i and cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1) and (
-                                    (gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
-                                reach = radius_of[i] + radius_of[j]
-                                if d.norm_sqr() < reach * reach:
-                                    dist = d.norm()
-                                    pen = reach - dist
-                                    if dist > 1e-12 and not joined(i, j):
-                                        r = term(d, dist, pen, v, q)
-                                        acc += ti.Vector([r[0], r[1], r[2], r[3], 0.0])
-                                        acc[4] = ti.max(acc[4], pen)
+            # the 2 x 2 x 2 block of cells around i: its own cell and, per axis, the nearer neighbour,
+            # visited as 4 pairs of cells side by side along x (buckets b and b + 1: sorted entries
+            # start[b] to start[b + 2], wrapping round from the last bucket to the first)
+            ci, side = node_cell[i], node_side[i]
+            total = start[table]
+            for dz, dy in ti.static(ti.ndrange(2, 2)):
+                c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
+                b = bucket(c)
+                lo = start[b]
+                b1 = (b + 1) & (table - 1)
+                hi = start[b + 1] + start[b1 + 1] - start[b1]
+                for q_ in range(lo, hi):
+                    q = q_ - total if q_ >= total else q_
+                    cq = sorted_cell[q]
+                    if cq[1] == c[1] and cq[2] == c[2] and (cq[0] == c[0] or cq[0] == c[0] + 1):
+                        j, gj = sorted_nodes[q], sorted_group[q]
+                        if j != i and ((gi == gj and body_self[gi] == 1) or (gi != gj and ti.static(body_contact))):
+                            state = visit(i, j, q, x, state)
+            return state
+
+        return loop
+
+    def _fill_pass(self, xs):
+        """``fill``: node i's candidate list, in index order, and its position at this build."""
+        from .springs import slot
+
+        X, x_ref, cand, n_cand, node_group = self.X, self.x_ref, self.cand, self.n_cand, self.node_group
+        sorted_x, radius_of, joined, skin = self.sorted_x, self.radius_of, self.joined, self.skin
+
+        @ti.func
+        def add(i, j, q, x, count):
+            reach = radius_of[i] + radius_of[j] + skin
+            if (x - sorted_x[q]).norm_sqr() < reach * reach:
+                if not joined(i, j):
+                    if count < LIST_LEN:  # insertion by index
+                        r = count
+                        while r > 0:
+                            if cand[i, r - 1] < j:
+                                break
+                            cand[i, r] = cand[i, r - 1]
+                            r -= 1
+                        cand[i, r] = j
+                    count += 1
+            return count
+
+        loop = self._make_block_loop(add)
+
+        @ti.func
+        def fill(i, src, dst, t, h):
+            x = X[slot(xs, src, dst), i]
+            x_ref[i] = x
+            if node_group[i] >= 0:
+                count = loop(i, x, 0)
+                n_cand[i] = count if count <= LIST_LEN else -1
+
+        return fill
+
+    def _make_gather(self, term):
+        """ti.func ``(i, x, v, sx, sv) -> Vector(5)``: over every node j touching node i (j's position and
+        velocity from slots sx and sv), in index order, the sums of ``term(d, dist, pen, v, v_j) -> Vector(4)``
+        (d = x - x_j) and the deepest pen."""
+        f = real()
+        X, V, radius_of, joined, n = self.X, self.V, self.radius_of, self.joined, self.n
+        node_group, cand, n_cand = self.node_group, self.cand, self.n_cand
+
+        @ti.func
+        def pair(acc, i, j, x, v, sx, sv):
+            d = x - X[sx, j]
+            reach = radius_of[i] + radius_of[j]
+            if d.norm_sqr() < reach * reach:
+                dist = d.norm()
+                if dist > 1e-12:
+                    pen = reach - dist
+                    r = term(d, dist, pen, v, V[sv, j])
+                    acc += ti.Vector([r[0], r[1], r[2], r[3], 0.0])
+                    acc[4] = ti.max(acc[4], pen)
+            return acc
+
+        @ti.func
+        def next_touching(i, j, q, x, state):
+            """state = (the least touching j above state[1] found so far, state[1], sx)."""
+            if j > state[1] and j < state[0]:
+                d = x - X[state[2], j]
+                reach = radius_of[i] + radius_of[j]
+                if d.norm_sqr() < reach * reach:
+                    if not joined(i, j):
+                        state[0] = j
+            return state
+
+        loop = self._make_block_loop(next_touching)
+
+        @ti.func
+        def gather(i, x, v, sx, sv):
+            acc = ti.Vector.zero(f, 5)
+            if node_group[i] >= 0:
+                m = n_cand[i]
+                if m >= 0:
+                    for c in range(m):
+                        acc = pair(acc, i, cand[i, c], x, v, sx, sv)
+                else:  # more candidates than a list holds: the touching ones from the grid, in index order
+                    last = -1
+                    while True:
+                        j = loop(i, x, ti.Vector([n, last, sx]))[0]
+                        if j == n:
+                            break
+                        acc = pair(acc, i, j, x, v, sx, sv)
+                        last = j
             return acc
 
         return gather
@@ -263,16 +414,16 @@ class SelfContact:
     def _make_force_term(self):
         """The ``term`` of the contact force (see _make_gather)."""
         f = real()
-        k_c, c_c, damped, sorted_v = self.k_c, self.c_c, self.damped, self.sorted_v
+        k_c, c_c, damped = self.k_c, self.c_c, self.damped
 
         @ti.func
-        def force_term(d, dist, pen, v, q):
+        def force_term(d, dist, pen, v, v_j):
             """The force on the node (xyz) and its half of the damper power (w)."""
             u = d / dist
             fn = k_c * pen
             power = ti.cast(0.0, f)
             if ti.static(damped):
-                rate = u.dot(v - sorted_v[q])
+                rate = u.dot(v - v_j)
                 fn -= c_c * rate
                 if fn > 0:
                     power = 0.5 * c_c * rate * rate
@@ -286,7 +437,7 @@ class SelfContact:
         k_c = self.k_c
 
         @ti.func
-        def energy_term(d, dist, pen, v, q):
+        def energy_term(d, dist, pen, v, v_j):
             """The node's half of the pair's penalty energy 1/2 k pen^2."""
             return ti.Vector([0.25 * k_c * pen * pen, 0.0, 0.0, 0.0])
 
@@ -298,15 +449,15 @@ class SelfContact:
         f = real()
 
         @ti.func
-        def contact_force(i, x, v):
+        def contact_force(i, x, v, sx, sv):
             """(force, power, pen) on node i from every node it touches."""
-            acc = gather_force(i, x, v)
+            acc = gather_force(i, x, v, sx, sv)
             return ti.Vector([acc[0], acc[1], acc[2]]), acc[3], acc[4]
 
         @ti.func
-        def contact_energy(i, x):
+        def contact_energy(i, x, sx):
             """Node i's half of the penalty energy of its contacts with other nodes (J)."""
-            return gather_energy(i, x, ti.Vector.zero(f, 3))[0]
+            return gather_energy(i, x, ti.Vector.zero(f, 3), sx, sx)[0]
 
         return contact_force, contact_energy
 
