@@ -14,13 +14,14 @@ import hashlib
 import json
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, List, Union
+from typing import TYPE_CHECKING, List, Optional, Union
 
 import numpy as np
 
 from .build import BodyArrays, build_body
 from .build.colliders import collider_arrays
 from .build.stencil import Stencils, find_stencils
+from .build.surface import SurfaceLoads, surface_loads
 from .colliders import ColliderArrays
 from .errors import SceneError, located
 from .rigid.bodies import JointArrays, RigidArrays, build_joints, build_rigids
@@ -76,6 +77,12 @@ def settings_of(scene: "SceneSpec") -> Settings:
     sim = scene.simulation
     data = scene.model_dump(mode="json")
     data["simulation"].pop("duration", None)
+    if "air" not in scene.model_fields_set:  # scenes without air keys keep the fingerprint they had
+        data.pop("air", None)
+    for body in data.get("body", []):
+        for key in ("air", "pressure"):
+            if body.get(key, 0) is None:
+                body.pop(key)
     digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
     keys = ("duration", "dt", "dt_safety", "integrator", "frame_rate", "precision", "probe_rate", "execution",
             "cg_tolerance", "cg_max_iterations")
@@ -109,6 +116,8 @@ class Model:
     self_collision : (b,) bool per body; body_contact : bool (contact between different bodies)
     node_contact_k, node_contact_c : node-node and node-triangle penalty stiffness (N/m) and damping
         (N s/m)
+    surface_loads : :class:`~softbody.build.surface.SurfaceLoads` the air and pressure loads on the
+        faces of bodies with ``air`` or ``pressure``, None without any
     rigid_contact_k, rigid_contact_c : stiffest and most damped ``[[rigid]]`` penalty contact with
         soft nodes (N/m, N s/m; 0 without rigid bodies)
     """
@@ -141,6 +150,7 @@ class Model:
     joints: List[JointArrays]
     rigid_contact_k: float = 0.0
     rigid_contact_c: float = 0.0
+    surface_loads: Optional[SurfaceLoads] = None
 
     @property
     def n_nodes(self) -> int:
@@ -224,6 +234,7 @@ class Model:
                    impulse=Impulse(**{k: getattr(imp, k) for k in Impulse.__dataclass_fields__}),
                    rigid_contact_k=max((r.stiffness for r in scene.rigid), default=0.0),
                    rigid_contact_c=max((r.damping for r in scene.rigid), default=0.0),
+                   surface_loads=surface_loads(scene, bodies, offset),
                    **node_contact(scene, bodies, offset))
 
 

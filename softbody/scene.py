@@ -146,6 +146,59 @@ def _material_alone(spec):
     return spec
 
 
+class AirBodySpec(_Strict):
+    """A body's aerodynamic coefficients (``air = { ... }``; kernels/air.py has the model)."""
+
+    drag: float = _unit("C_d, normal drag coefficient", default=1.0, ge=0)
+    lift: float = _unit("C_l, lift coefficient", default=0.0, ge=0)
+    tangential_drag: float = _unit("C_t, drag coefficient of the velocity along the surface", default=0.0, ge=0)
+
+
+class PressureSpec(_Strict):
+    """Gas inside a closed shell (``pressure = { ... }``; kernels/pressure.py)."""
+
+    model: Literal["gauge", "ideal_gas"] = "gauge"
+    gauge: Optional[float] = _unit("Pa (constant pressure difference inside - outside; model = \"gauge\")",
+                                   default=None)
+    initial: Optional[float] = _unit("Pa (the gas pressure at the rest volume; model = \"ideal_gas\")",
+                                     default=None, gt=0)
+    ambient: float = _unit("Pa (outside pressure, subtracted from the gas pressure; model = \"ideal_gas\")",
+                           default=0.0, ge=0)
+
+    @model_validator(mode="after")
+    def _keys(self):
+        if self.model == "gauge" and (self.gauge is None or self.initial is not None):
+            raise ValueError('model = "gauge" takes gauge = pressure difference in Pa (and no initial)')
+        if self.model == "ideal_gas" and (self.initial is None or self.gauge is not None):
+            raise ValueError('model = "ideal_gas" takes initial = the gas pressure at the rest volume in Pa '
+                             '(and no gauge)')
+        return self
+
+
+class _SurfaceLoads(_Strict):
+    """Keys of bodies with surface triangles (cloth, mesh shells): air and pressure loads."""
+
+    air: Optional[AirBodySpec] = None
+    pressure: Optional[PressureSpec] = None
+
+
+class GustSpec(_Strict):
+    amplitude: float = _unit("m/s (RMS speed of the gust velocity)", gt=0)
+    period: float = _unit("s (mean period of the gust modes)", gt=0)
+    seed: int = 0
+    modes: int = Field(default=4, ge=1, le=32)
+    wavelength: Optional[float] = _unit("m (gusts travel as waves of about this length; none: uniform in space)",
+                                        default=None, gt=0)
+
+
+class AirSpec(_Strict):
+    """The ``[air]`` table: the air the bodies with ``air`` move through."""
+
+    density: float = _unit("kg/m^3", default=1.2, ge=0)
+    wind: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
+    gust: Optional[GustSpec] = None
+
+
 class _BodyBase(_Strict):
     name: Optional[str] = None
     mass: Optional[float] = _unit("kg (total)", default=None, gt=0)
@@ -199,7 +252,7 @@ class RopeSpec(_BodyBase):
     _material = model_validator(mode="after")(_material_alone)
 
 
-class ClothSpec(_BodyBase):
+class ClothSpec(_BodyBase, _SurfaceLoads):
     type: Literal["cloth"]
     origin: Vec3 = _unit("m", default=[0.0, 0.0, 0.0])
     size: Vec2 = _unit("m")
@@ -252,7 +305,7 @@ class _MeshFile(_Strict):
         return v
 
 
-class MeshSpec(_BodyBase, _MeshFile):
+class MeshSpec(_BodyBase, _MeshFile, _SurfaceLoads):
     type: Literal["mesh"]
     bend_stiffness: Optional[float] = _unit("N/m", default=None, gt=0)
     bend_damping: float = _unit("N s/m", default=0.0, ge=0)
@@ -446,6 +499,7 @@ class SceneSpec(_Strict):
     rigid: List[RigidSpec] = []
     joint: List[JointSpec] = []
     impulse: ImpulseSpec = ImpulseSpec()
+    air: AirSpec = AirSpec()
 
     @model_validator(mode="before")
     @classmethod
@@ -616,7 +670,7 @@ def make_scene(name: str = "scene", base_dir: Union[str, Path] = ".", **tables: 
     """Build a scene in Python: the tables and keys of a scene file, with the same validation.
 
     Each keyword is a top-level table of the scene format (``simulation``, ``body``,
-    ``collider``, ``probe``, ``rigid``, ``joint``, ``impulse``, ``description``) given as a dict,
+    ``collider``, ``probe``, ``rigid``, ``joint``, ``impulse``, ``air``, ``description``) given as a dict,
     or a list of dicts for the ``[[...]]`` arrays.  Items may also be spec objects
     (``ClothSpec(...)``); tuples and NumPy arrays are taken as lists.  Unnamed items get the
     default names a file gives them (``cloth0``, ``plane0``), and a bad key or value is a

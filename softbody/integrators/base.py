@@ -2,7 +2,8 @@
 
 An integrator is a list of passes.  Each pass is a pair (ti.func ``pass_(i, src, dst, t, h)``,
 kind) run for every i of its kind: "nodes", "springs", "cells" (the contact grid's buckets),
-"scan" (blocks of buckets), "triangles" (the contact triangles, in groups of one or two) or
+"scan" (blocks of buckets), "triangles" (the contact triangles, in groups of one or two), "faces"
+(the faces carrying air or pressure loads, kernels/faces.py) or
 "once"; a pass may read anything written by an earlier pass of the same step (state slot ``src``
 holds the step's start, ``dst`` receives its end, slots 2 and up hold stage states).  Every force evaluation is ``forces.passes(...)`` followed
 by a node pass that calls ``forces.node_force``; ``forces.after_step`` follows the integrator's

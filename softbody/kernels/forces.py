@@ -1,4 +1,5 @@
-"""The total force on one node: springs + gravity + node-node, node-triangle, rigid-body and collider contact.
+"""The total force on one node: springs + gravity + air and gas pressure on faces + node-node, node-triangle,
+rigid-body and collider contact.
 
 Forces come in passes: ``forces.passes(xs, vs)`` evaluates every spring at the chosen state slots
 (and, when a body self-collides, rebuilds the contact grid and adds up the node-triangle pairs), then
@@ -12,6 +13,7 @@ import taichi as ti
 
 from ..runtime import real
 from .contact import make_contact
+from .faces import FaceLoads
 from .rigid_contact import make_rigid_contact
 from .selfcontact import SelfContact
 from .springs import make_springs
@@ -42,14 +44,18 @@ class Forces:
         self.nodes, self.tris = nodes, tris
         #: True when node-node contact is compiled
         self.node_contact = self_contact
+        #: air and pressure on surface triangles (kernels/faces.py; ``faces.enabled`` False without any)
+        faces = self.faces = FaceLoads(fields, model)
+        loaded = faces.enabled
         #: loop sizes of the pass kinds
         self.sizes = {"nodes": model.n_nodes, "springs": fields.n_csr, "cells": nodes.table,
-                      "scan": nodes.n_blocks, "triangles": tris.n_groups, "once": 1}
+                      "scan": nodes.n_blocks, "triangles": tris.n_groups, "once": 1, "faces": faces.n_faces}
 
         def passes(xs="src", vs="src"):
-            """What to run before ``node_force``: the spring pass and, if needed, the contact grid and pairs."""
+            """What to run before ``node_force``: the spring pass, the face loads and, if needed, the
+            contact grid and pairs."""
             grid = nodes.passes(xs, vs) + tris.passes(xs, vs) if self_contact else []
-            return [(spring_pass(xs, vs), "springs")] + grid
+            return [(spring_pass(xs, vs), "springs")] + faces.passes(xs, vs) + grid
 
         self.passes = passes
         has_contact = bool(model.colliders)
@@ -66,6 +72,10 @@ class Forces:
             sp = springs_of(i, sx, sv)
             force = ti.Vector([sp[0], sp[1], sp[2]]) + g * mass[i]
             power = sp[3]
+            if ti.static(loaded):
+                f_a, p_a = faces.node_force(i, v)
+                force += f_a
+                power += p_a
             pen = ti.cast(0.0, f)
             if ti.static(self_contact):
                 f_n, p_n, pen_n = nodes.contact_force(i, x, v)

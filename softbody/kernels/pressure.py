@@ -1,0 +1,63 @@
+"""Gas pressure inside closed shells: the volume each step and the pressure it gives.
+
+A closed body's volume is V = sum over its faces (a - r) . ((b - r) x (c - r)) / 6 (r: its first
+face's first corner, so the terms stay small), summed in face order on one thread in float64
+(one "once" pass: the same bits serial or parallel).  Its net pressure is
+
+    p = gauge                          (model = "gauge": a constant difference inside - outside)
+    p = initial V0 / V - ambient       (model = "ideal_gas": p_gas V = initial V0 at any temperature-
+                                        free squeeze, V0 the volume at rest)
+
+and face (a, b, c) is pushed outward by p/2 (b - a) x (c - a) (the sign of the winding found at
+rest), a third to each corner (:mod:`.faces`).
+"""
+import taichi as ti
+
+from ..runtime import real
+from .springs import slot
+
+
+class Gas:
+    """``state`` (g,) Vector(2) f64: each gas's volume (m^3) and net pressure (Pa) from the latest
+    ``volume_pass``; ``pressure(g) -> (real)`` reads the pressure times the winding sign."""
+
+    def __init__(self, loads, X, tri):
+        self.gases = loads.gases
+        self.state = ti.Vector.field(2, ti.f64, shape=max(len(self.gases), 1))
+        self.X, self.tri = X, tri
+
+    def volume_pass(self, xs="src"):
+        X, tri, state, gases = self.X, self.tri, self.state, self.gases
+
+        @ti.func
+        def pass_(e, src, dst, t, h):
+            sx = slot(xs, src, dst)
+            for g in ti.static(range(len(gases))):
+                gas = gases[g]
+                r = X[sx, tri[gas.first][0]]
+                vol = ti.cast(0.0, ti.f64)
+                for q in range(gas.first, gas.first + gas.count):
+                    abc = tri[q]
+                    a, b, c = X[sx, abc[0]] - r, X[sx, abc[1]] - r, X[sx, abc[2]] - r
+                    vol += ti.cast(a.dot(b.cross(c)), ti.f64)
+                vol *= gas.sign / 6.0
+                p = ti.cast(gas.value, ti.f64)
+                if ti.static(gas.ideal):
+                    p = gas.value * gas.rest_volume / ti.max(vol, 1e-6 * gas.rest_volume) - gas.ambient
+                state[g] = ti.Vector([vol, p])
+
+        return pass_
+
+    def make_pressure(self):
+        state, gases, f = self.state, self.gases, real()
+        signs = [g.sign for g in gases]
+
+        @ti.func
+        def pressure(g):
+            p = ti.cast(0.0, f)
+            for k in ti.static(range(len(gases))):
+                if g == k:
+                    p = ti.cast(state[k][1] * signs[k], f)
+            return p
+
+        return pressure
