@@ -28,22 +28,25 @@ class Gas:
 
     def volume_pass(self, xs="src"):
         X, tri, state, gases = self.X, self.tri, self.state, self.gases
+        first, count = [g.first for g in gases], [g.first + g.count for g in gases]
+        ideal, value, ambient = [g.ideal for g in gases], [g.value for g in gases], [g.ambient for g in gases]
+        scale = [g.sign / 6.0 for g in gases]
+        pv, floor = [g.value * g.rest_volume for g in gases], [1e-6 * g.rest_volume for g in gases]
 
         @ti.func
         def pass_(e, src, dst, t, h):
             sx = slot(xs, src, dst)
             for g in ti.static(range(len(gases))):
-                gas = gases[g]
-                r = X[sx, tri[gas.first][0]]
+                r = X[sx, tri[first[g]][0]]
                 vol = ti.cast(0.0, ti.f64)
-                for q in range(gas.first, gas.first + gas.count):
+                for q in range(first[g], count[g]):
                     abc = tri[q]
                     a, b, c = X[sx, abc[0]] - r, X[sx, abc[1]] - r, X[sx, abc[2]] - r
                     vol += ti.cast(a.dot(b.cross(c)), ti.f64)
-                vol *= gas.sign / 6.0
-                p = ti.cast(gas.value, ti.f64)
-                if ti.static(gas.ideal):
-                    p = gas.value * gas.rest_volume / ti.max(vol, 1e-6 * gas.rest_volume) - gas.ambient
+                vol *= scale[g]
+                p = ti.cast(value[g], ti.f64)
+                if ti.static(ideal[g]):
+                    p = pv[g] / ti.max(vol, floor[g]) - ambient[g]
                 state[g] = ti.Vector([vol, p])
 
         return pass_
