@@ -149,6 +149,7 @@ def test_a_scene_without_air_compiles_no_face_pass():
     forces = sim.integrator.forces
     assert sim.model.surface_loads is None and not forces.faces.enabled and forces.sizes["faces"] == 0
     assert len(forces.passes()) == 1  # the spring pass only, as before faces existed
+    assert forces.faces.stats() == {}  # and summary.json gets no new keys
 
 
 def test_air_needs_surface_triangles():

@@ -72,6 +72,7 @@ def test_an_inflated_sphere_matches_the_membrane_balance(winding, tmp_path):
     volume, p = sim.integrator.forces.faces.gas.state.to_numpy()[0]
     assert volume == pytest.approx(abs(signed_volume(x, sim.model.surface_loads.tri)), rel=1e-8)  # a step before
     assert p == pytest.approx(a * S / (3 * V0), rel=1e-15)
+    assert sim.integrator.forces.faces.stats()["gas"]["ball"] == {"volume": volume, "rest_volume": V0, "pressure": p}
 
 
 def virial_pressure(sim, x):

@@ -105,3 +105,16 @@ class FaceLoads:
             return acc, power
 
         return node_force
+
+    def stats(self) -> dict:
+        """Figures for summary.json (none without loaded faces): ``loaded_faces``, and for each body
+        with ``pressure`` its gas ``volume`` (m^3), ``rest_volume`` (m^3) and net ``pressure`` (Pa)
+        at the start of the last step."""
+        if not self.enabled:
+            return {}
+        out = {"loaded_faces": self.n_faces}
+        if self.has_gas:
+            state = self.gas.state.to_numpy()
+            out["gas"] = {g.name: {"volume": float(state[k, 0]), "rest_volume": g.rest_volume,
+                                   "pressure": float(state[k, 1])} for k, g in enumerate(self.loads.gases)}
+        return out
