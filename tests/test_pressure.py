@@ -115,3 +115,24 @@ def test_pressure_needs_a_closed_surface():
         Simulation(parse_scene(cloth))
     with pytest.raises(SceneError, match=r'body\[0\]\.pressure: model = "ideal_gas" takes initial'):
         parse_scene(ball({"model": "ideal_gas", "gauge": 3.0}))
+
+
+def test_a_gusty_inflated_ball_continues_from_a_snapshot_bit_for_bit():
+    """Nothing of the face loads carries between steps (the volume is summed afresh, the gusts are a
+    function of time), so a run stopped at a frame and continued from its snapshot repeats the bits."""
+    from softbody.simulation import Simulation
+
+    data = ball({"model": "ideal_gas", "initial": 40.0}, air={"drag": 0.5, "lift": 0.2})
+    data["simulation"].update(duration=0.2, gravity=[0, -9.81, 0], frame_rate=50)
+    data["air"] = {"wind": [2.0, 0.0, 0.0], "gust": {"amplitude": 1.0, "period": 0.1, "seed": 5}}
+    sim = Simulation(parse_scene(data))
+    assert sim.run(should_stop=lambda: sim.frame >= 4).status == "interrupted"
+    snap = sim.snapshot()
+    first = sim.run()
+    end = sim.snapshot()
+    sim.load_snapshot(snap)
+    again = sim.run()
+    assert first.status == again.status == "ok"
+    assert all(np.array_equal(v, sim.snapshot()[k]) for k, v in end.items())
+    assert first.summary["gas"] == again.summary["gas"]
+    assert np.abs(end["node_x"] - snap["node_x"]).max() > 1e-3
