@@ -528,7 +528,8 @@ class Simulation:
                 checkpoint()
         pen = fields.node_pen_max.to_numpy()
         summary.update(self.integrator.stats())
-        summary.update(self.integrator.forces.faces.stats())  # nothing without air or pressure
+        if model.surface_loads is not None:  # air or pressure: the loaded faces and each gas
+            summary.update(self.integrator.forces.faces.stats())
         if self.rigid is not None:
             summary.update(self.rigid.stats())
         steps = self.steps_done
