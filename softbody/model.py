@@ -94,6 +94,8 @@ class Model:
     node_m : (n,) float64 masses; node_pinned : (n,) bool; node_radius : (n,) float64
     spring_ij : (s, 2) int64, each spring from its lower to its higher node index;
         spring_k, spring_c, spring_rest : (s,) float64
+    spring_damage : (s, 3) float64 tear strain, yield strain (inf: none) and plastic rate (1/s) of
+        each spring (:func:`softbody.build.damage_table`); :attr:`tears` and :attr:`yields` say whether any
     stencils : :class:`~softbody.build.stencil.Stencils`, the springs of grid bodies that run as
         stencils (per-node direction masks, the groups' offsets and parameters, which springs);
         :meth:`csr` gives the adjacency of the others (or of all, for an integrator without stencils)
@@ -141,6 +143,17 @@ class Model:
     joints: List[JointArrays]
     rigid_contact_k: float = 0.0
     rigid_contact_c: float = 0.0
+    spring_damage: np.ndarray = None
+
+    @property
+    def tears(self) -> bool:
+        """Some spring breaks above a tear strain (kernels/damage.py)."""
+        return self.spring_damage is not None and bool(np.isfinite(self.spring_damage[:, 0]).any())
+
+    @property
+    def yields(self) -> bool:
+        """Some spring's rest length creeps above a yield strain (kernels/damage.py)."""
+        return self.spring_damage is not None and bool(np.isfinite(self.spring_damage[:, 1]).any())
 
     @property
     def n_nodes(self) -> int:
@@ -224,7 +237,7 @@ class Model:
                    impulse=Impulse(**{k: getattr(imp, k) for k in Impulse.__dataclass_fields__}),
                    rigid_contact_k=max((r.stiffness for r in scene.rigid), default=0.0),
                    rigid_contact_c=max((r.damping for r in scene.rigid), default=0.0),
-                   **node_contact(scene, bodies, offset))
+                   spring_damage=_damage(parts), **node_contact(scene, bodies, offset))
 
 
 def node_contact(scene: "SceneSpec", bodies, offset) -> dict:
@@ -242,6 +255,14 @@ def node_contact(scene: "SceneSpec", bodies, offset) -> dict:
             "node_contact_k": float(sim.node_contact_stiffness), "node_contact_c": float(sim.node_contact_damping)}
 
 
+def _damage(parts) -> np.ndarray:
+    """The model's (s, 3) spring damage table: each body's, or rows of no damage."""
+    from .build import NO_DAMAGE
+
+    return np.concatenate([b.spring_damage if b.spring_damage is not None else
+                           np.tile(np.array(NO_DAMAGE), (b.n_springs, 1)) for b in parts]).reshape(-1, 3)
+
+
 def _no_nodes() -> BodyArrays:
     """An empty body, so a scene without soft bodies concatenates to zero-length arrays."""
     z = np.zeros(0)
@@ -254,7 +275,7 @@ def _no_nodes() -> BodyArrays:
 class Csr:
     """Springs of the general (CSR) path: a subset of the model's, with their adjacency.
 
-    spring : (s',) int64 index into the model's springs; ij (s', 2), k, c, rest (s',)
+    spring : (s',) int64 index into the model's springs; ij (s', 2), k, c, rest (s',); damage (s', 3)
     adj_offset : (n + 1,) int64 CSR row starts; adj_node, adj_spring : (2 s',) int64 (neighbour,
         index into this subset), rows sorted by neighbour; adj_split : (n,) int64 the first entry
         of each row whose neighbour is above the node
@@ -265,6 +286,7 @@ class Csr:
     k: np.ndarray
     c: np.ndarray
     rest: np.ndarray
+    damage: np.ndarray
     adj_offset: np.ndarray
     adj_node: np.ndarray
     adj_spring: np.ndarray
@@ -276,7 +298,7 @@ class Csr:
         ij, n = model.spring_ij[keep], model.n_nodes
         off, nb, sp = csr_adjacency(ij, n)
         return cls(spring=keep, ij=ij, k=model.spring_k[keep], c=model.spring_c[keep], rest=model.spring_rest[keep],
-                   adj_offset=off, adj_node=nb, adj_spring=sp, adj_split=off[:-1] + np.bincount(ij[:, 1], minlength=n))
+                   damage=_damage([model])[keep] if model.spring_damage is None else model.spring_damage[keep], adj_offset=off, adj_node=nb, adj_spring=sp, adj_split=off[:-1] + np.bincount(ij[:, 1], minlength=n))
 
 
 def csr_adjacency(ij: np.ndarray, n: int):

@@ -54,7 +54,8 @@ def _open_writer(sim, out_dir: Path, meta):
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        return RunWriter(out_dir, sim.settings.name, sim.model, meta["writer"] if meta else None, rigid=sim.rigid)
+        return RunWriter(out_dir, sim.settings.name, sim.model, meta["writer"] if meta else None, rigid=sim.rigid,
+                         damage=sim.solver.damage)
     except OSError as e:
         raise SceneError(f"{out_dir}: cannot write the output folder ({e.strerror or e})") from None
 
@@ -117,6 +118,7 @@ def _disk_full(sim, writer, saver, error: OSError, meta, wall: float):
                f"before; {resume}")
     summary = sim.summary_base()
     summary.update(sim.integrator.stats())
+    summary.update(sim.solver.stats())
     if sim.rigid is not None:
         summary.update(sim.rigid.stats())
     steps = sim.steps_done - (meta["step"] if meta else 0)

@@ -96,7 +96,24 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-class SpringSetSpec(_Strict):
+class _DamageKeys(_Strict):
+    """Tearing and plasticity of a body's springs (or of one spring family): kernels/damage.py."""
+
+    tear_strain: Optional[float] = _unit("1 (strain (l - L) / L above which a spring breaks for good; none: "
+                                         "it never breaks)", default=None, gt=0)
+    yield_strain: Optional[float] = _unit("1 (|strain| above which the rest length L creeps; none: L is fixed)",
+                                          default=None, gt=0)
+    plastic_rate: Optional[float] = _unit("1/s (how fast L creeps above yield_strain)", default=None, gt=0)
+
+    @model_validator(mode="after")
+    def _yield_with_rate(self):
+        if (self.yield_strain is None) != (self.plastic_rate is None):
+            raise ValueError("yield_strain (strain, > 0) and plastic_rate (1/s, > 0) go together: give both or "
+                             "neither")
+        return self
+
+
+class SpringSetSpec(_DamageKeys):
     stiffness: float = _unit("N/m", gt=0)
     damping: float = _unit("N s/m", default=0.0, ge=0)
 
@@ -146,7 +163,7 @@ def _material_alone(spec):
     return spec
 
 
-class _BodyBase(_Strict):
+class _BodyBase(_DamageKeys):
     name: Optional[str] = None
     mass: Optional[float] = _unit("kg (total)", default=None, gt=0)
     node_mass: Optional[float] = _unit("kg", default=None, gt=0)

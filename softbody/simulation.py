@@ -528,6 +528,7 @@ class Simulation:
                 checkpoint()
         pen = fields.node_pen_max.to_numpy()
         summary.update(self.integrator.stats())
+        summary.update(self.solver.stats())
         if self.rigid is not None:
             summary.update(self.rigid.stats())
         steps = self.steps_done

@@ -61,6 +61,8 @@ class Solver:
             self.integrator = integrator_cls(self.fields, model, serial, settings)
             self.energy = make_energy_kernel(self.fields, model, self.integrator.forces)
         self.serial = self.integrator.serial
+        #: tearing and plasticity of the springs (kernels.damage.Damage), None when no spring tears or yields
+        self.damage = getattr(self.fields, "damage", None)
         self.integrator.warmup()
         self.energy(0, 0.0)
         if self.rigid is not None:
@@ -104,14 +106,21 @@ class Solver:
         f.node_pen_max.fill(0)
         f.node_dissipated.fill(0)
         self.integrator.reset()
+        if self.damage is not None:
+            self.damage.reset()
         if self.rigid is not None:
             self.rigid.reset()
+
+    def stats(self) -> dict:
+        """The springs' damage figures for summary.json (broken springs, plastic flow; none without damage)."""
+        return self.damage.stats() if self.damage is not None else {}
 
     def carried_arrays(self) -> Dict[str, np.ndarray]:
         """What carries from step to step, as arrays in the run's precision (what checkpoints save).
 
         Node x and v of every state slot, node_pen_max, node_dissipated, the integrator's carried
-        fields (``carried/<name>``) and the rigid world's (``rigid/<name>``).
+        fields (``carried/<name>``), the springs' damage state when they tear or yield
+        (``damage/<name>``: k, c, rest, broken, lost) and the rigid world's (``rigid/<name>``).
         """
         arrays = {name: fld.to_numpy() for name, fld in self._carried_fields().items()}
         if self.rigid is not None:
@@ -133,6 +142,8 @@ class Solver:
         fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
                   "node_dissipated": f.node_dissipated}
         fields.update({f"carried/{name}": fld for name, fld in self.integrator.carried_fields().items()})
+        if f.damage is not None:
+            fields.update({f"damage/{name}": fld for name, fld in f.damage.carried_fields().items()})
         return fields
 
 

@@ -39,6 +39,8 @@ class BodyArrays:
     grid : (nx, ny, nz) or None; the nodes form a lattice, node (i, j, l) at index (l ny + j) nx + i
         (cloth, block and rope bodies), so springs along a fixed lattice offset can run as a
         stencil (:mod:`softbody.build.stencil`)
+    spring_damage : (s, 3) float64 or None; per spring its tear strain, yield strain (inf: none)
+        and plastic rate (1/s), when the body tears or yields (:func:`damage_table`), else None
     """
 
     name: str
@@ -55,6 +57,7 @@ class BodyArrays:
     radius: float = 0.0
     order: Optional[np.ndarray] = None
     grid: Optional[Tuple[int, int, int]] = None
+    spring_damage: Optional[np.ndarray] = None
 
     def node(self, user: int) -> int:
         """Simulation index (local to the body) of the user's node ``user``."""
@@ -259,7 +262,35 @@ def build_body(scene: SceneSpec, index: int) -> BodyArrays:
     return BodyArrays(name=spec.name, node_x=x, node_v=v, node_m=m, node_pinned=pinned, spring_ij=ij,
                       spring_k=k, spring_c=c, spring_rest=rest, spring_kind=kind,
                       cells={t: np.asarray(cv, dtype=np.int64) for t, cv in out.cells.items() if len(cv)},
-                      radius=float(spec.radius), order=order, grid=None if order is not None else out.grid)
+                      radius=float(spec.radius), order=order, grid=None if order is not None else out.grid,
+                      spring_damage=damage_table(spec, kind, rest))
+
+
+#: no tearing and no yield: the :attr:`BodyArrays.spring_damage` row of a spring that never changes
+NO_DAMAGE = (np.inf, np.inf, 0.0)
+
+
+def damage_table(spec, kind: np.ndarray, rest: np.ndarray) -> Optional[np.ndarray]:
+    """Per spring (tear_strain, yield_strain, plastic_rate) of a body spec, or None when none is set.
+
+    The body's keys hold for all its springs; a cloth's ``shear`` and ``bend`` tables may set
+    their own for their family.  Springs of rest length 0 (the bending springs of a material's
+    bending rigidity) have no strain, so they neither tear nor yield.
+    """
+    fams = {SPRING_KINDS.index(name): getattr(spec, name, None) for name in ("shear", "bend")}
+    sets = [spec] + [f for f in fams.values() if f is not None]
+    if all(s.tear_strain is None and s.yield_strain is None for s in sets):
+        return None
+    table = np.tile(np.array(NO_DAMAGE), (len(kind), 1))
+    for code in np.unique(kind):
+        own = fams.get(int(code))
+        keys = spec if own is None else own
+        row = [getattr(keys, a) if getattr(keys, a) is not None else getattr(spec, a) for a in
+               ("tear_strain", "yield_strain", "plastic_rate")]
+        table[kind == code] = [np.inf if row[0] is None else row[0], np.inf if row[1] is None else row[1],
+                               0.0 if row[2] is None else row[2]]
+    table[rest <= 0] = NO_DAMAGE
+    return table
 
 
 def inverse_permutation(order: np.ndarray) -> np.ndarray:

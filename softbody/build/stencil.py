@@ -7,7 +7,8 @@ stiffness k, damping c and rest length (the structural, shear and bend springs o
 their forces need no spring arrays: each node gathers them by index arithmetic
 (:mod:`softbody.kernels.stencil`), one bit of a per-node mask saying whether the spring in each
 direction exists.  Springs that differ from their family (another k, a border spring weighted by
-the cells it stands for, a duplicate) stay on the general CSR path, as do all the springs of mesh
+the cells it stands for, a duplicate) stay on the general CSR path, as do all the springs of a body
+that tears or yields (its springs change one by one, kernels/damage.py) and of mesh
 and points bodies: one body, and one scene, mixes both.
 
 The stencil path is off by default (:data:`ENABLED`): it is tested equal to the CSR path, but it
@@ -70,7 +71,8 @@ def find_stencils(bodies, offsets, ij: np.ndarray, k: np.ndarray, c: np.ndarray,
     for body, o in zip(bodies, offsets):
         sl = slice(start, start + body.n_springs)
         start = sl.stop
-        if body.grid is None or not body.n_springs or not ENABLED:
+        if body.grid is None or not body.n_springs or not ENABLED or body.spring_damage is not None:
+            # a body that tears or yields changes its springs one by one: they stay on the CSR path
             continue
         local = ij[sl] - o
         families = _families(body.grid, local, k[sl], c[sl], out.rest[sl])

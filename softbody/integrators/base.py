@@ -95,7 +95,8 @@ class Integrator:
         f = real()
         forces = self.forces = Forces(fields, model)
         size = forces.sizes
-        passes = [p for p in self.make_passes(fields, model, forces) + forces.after_step if size[p[1]] > 0]
+        steps = forces.before_step + self.make_passes(fields, model, forces) + forces.after_step
+        passes = [p for p in steps if size[p[1]] > 0]
         funcs, counts = [p[0] for p in passes], [size[p[1]] for p in passes]
         prime = [p for p in self.make_prime(fields, model, forces) if size[p[1]] > 0]
         prime_funcs, prime_counts = [p[0] for p in prime], [size[p[1]] for p in prime]

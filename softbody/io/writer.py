@@ -4,8 +4,14 @@
 ``stretch``, the mean strain l / l0 - 1 of the springs at each node, and, in a scene with
 colliders, ``penetration``, how deep each node is in them at the frame), ``probes.csv``
 (t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic, contact,
-dissipated; J), ``summary.json`` and, with rigid bodies, their surfaces in the ``.pvd`` and
+dissipated; J; and ``broken``, the count of broken springs, in a scene whose springs tear),
+``summary.json`` and, with rigid bodies, their surfaces in the ``.pvd`` and
 ``rigids.csv`` (t, name, x, y, z, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz).
+
+Springs that tear or yield (:mod:`softbody.kernels.damage`): ``stretch`` is taken against the
+current rest lengths over the springs still whole, and a cell that has lost an edge (any spring
+between two of its nodes broke) is left out of the frame (:class:`TornCells`), so every frame is
+a valid mesh of what still holds together.
 """
 from pathlib import Path
 from typing import Optional
@@ -24,9 +30,13 @@ RIGID_COLUMNS = ("t", "name", "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy",
 class RunWriter:
     """The output folder of one run; ``resume`` (a :meth:`state`) continues a stopped run's folder."""
 
-    def __init__(self, out_dir: Path, scene_name: str, model: Model, resume: Optional[dict] = None, rigid=None):
+    def __init__(self, out_dir: Path, scene_name: str, model: Model, resume: Optional[dict] = None, rigid=None,
+                 damage=None):
         self.out = Path(out_dir)
         self.model = model
+        #: the springs' damage state (softbody.kernels.damage.Damage) or None: read at every frame
+        self.damage = damage
+        self.torn = TornCells(model) if damage is not None and damage.tears else None
         #: the simulation's rigid world (softbody.rigid.world.RigidWorld) or None
         self.rigid = rigid
         self.rigids = None
@@ -42,7 +52,8 @@ class RunWriter:
         self.pvd.entries = [tuple(e) for e in resume["pvd"]] if resume else []
         self.probes = CsvTable(self.out / "probes.csv", ("t", "probe", "x", "y", "z", "vx", "vy", "vz"),
                                resume and resume["probes_bytes"])
-        self.energy = CsvTable(self.out / "energy.csv", ("t",) + ENERGY_COLUMNS, resume and resume["energy_bytes"])
+        columns = ("t",) + ENERGY_COLUMNS + (("broken",) if self.torn is not None else ())
+        self.energy = CsvTable(self.out / "energy.csv", columns, resume and resume["energy_bytes"])
         span = np.ptp(model.node_x, axis=0).max() if model.n_nodes else 1.0
         self.plane_extent = max(2.0 * float(span), 1.0)
         self.stretchy = model.spring_rest > 0  # bending's zero-rest-length springs have no strain
@@ -67,7 +78,8 @@ class RunWriter:
         self.failed = {"frame": index, "probes": self.probes.buffered(),
                        "rigids": self.rigids.buffered() if self.rigids is not None else ""}
         new = self._new = []  # the files of this frame written so far
-        stretch = self.stretch(x)
+        broken = self.damage.broken() if self.torn is not None else None
+        stretch = self.stretch(x, broken)
         depth = self.penetration(x, t) if self.model.colliders else None
         for b, body in enumerate(self.model.bodies):
             sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
@@ -76,7 +88,8 @@ class RunWriter:
             data = {"velocity": out(v[sl]), "stretch": out(stretch[sl])}
             if depth is not None:
                 data["penetration"] = out(depth[sl])
-            write_vtu(self.out / new[-1], out(x[sl]), body.cells, data)
+            cells = body.cells if broken is None else self.torn.cells(b, broken)
+            write_vtu(self.out / new[-1], out(x[sl]), cells, data)
         for c in self.model.colliders:
             if c.name in self.moving:
                 new.append(f"frames/{c.name}_{index:05d}.vtu")
@@ -90,7 +103,7 @@ class RunWriter:
                 write_vtu(self.out / new[-1], pts @ R.T + x[b], {"triangle": tris})
         for part, (name, label) in enumerate(self._parts(index)):
             self.pvd.add(t, part, name, label)
-        self.energy.rows([[f"{t:.9g}"] + [f"{e:.9g}" for e in energy]])
+        self.energy.rows([[f"{t:.9g}"] + [f"{e:.9g}" for e in energy] + ([] if broken is None else [int(broken.sum())])])
         for table in self._tables():
             table.flush()
         self.pvd.write()
@@ -137,12 +150,18 @@ class RunWriter:
         if self.rigids is not None:
             self.rigids.text(failed["rigids"])
 
-    def stretch(self, x: np.ndarray) -> np.ndarray:
-        """Per node, the mean strain l / l0 - 1 of its springs (0 for a node without springs)."""
-        ij, rest = self.model.spring_ij[self.stretchy], self.model.spring_rest[self.stretchy]
+    def stretch(self, x: np.ndarray, broken: Optional[np.ndarray] = None) -> np.ndarray:
+        """Per node, the mean strain l / l0 - 1 of its springs (0 for a node without springs); with
+        damage, against the rest lengths now, over the springs not ``broken``."""
+        model, keep, count = self.model, self.stretchy, self.node_springs
+        rest = model.spring_rest if self.damage is None else self.damage.rest()
+        if broken is not None:
+            keep = keep & ~broken
+            count = np.bincount(model.spring_ij[keep].ravel(), minlength=model.n_nodes)
+        ij, rest = model.spring_ij[keep], rest[keep]
         strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / rest - 1.0
-        total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=self.model.n_nodes)
-        return total / np.maximum(self.node_springs, 1)
+        total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=model.n_nodes)
+        return total / np.maximum(count, 1)
 
     def penetration(self, x: np.ndarray, t: float) -> np.ndarray:
         """Per node, its depth in the colliders at time ``t``: the largest radius - phi, or 0 outside (m)."""
@@ -172,3 +191,50 @@ class RunWriter:
         self.probes.close()
         self.energy.close()
         write_json(self.out / "summary.json", summary)
+
+
+class TornCells:
+    """Which output cells of each body a broken spring takes out: those with the spring's two nodes.
+
+    Built once: per body and cell type, the pairs (cell, spring) of every spring joining two nodes
+    of a cell (its edges, face and body diagonals); a frame then keeps the cells none of whose
+    springs broke.  A cell type left with no cells is dropped from the frame; a body left with no
+    cells at all is written as vertices.
+    """
+
+    def __init__(self, model: Model):
+        self.model = model
+        self.pairs = [self._pairs(b) for b in range(len(model.bodies))]
+
+    def _pairs(self, b: int) -> dict:
+        model, body = self.model, self.model.bodies[b]
+        o, n = int(model.body_offset[b]), body.n_nodes
+        lo, hi = model.body_offset[b], model.body_offset[b + 1]
+        mine = np.flatnonzero(((model.spring_ij >= lo) & (model.spring_ij < hi)).all(axis=1))
+        key = (model.spring_ij[mine, 0] - o) * n + (model.spring_ij[mine, 1] - o)
+        order = np.argsort(key, kind="stable")
+        key, mine = key[order], mine[order]
+        out = {}
+        for kind, conn in body.cells.items():
+            local = conn if body.order is None else body.rank[conn]  # simulation numbering
+            a, c = np.triu_indices(local.shape[1], 1)
+            u, w = np.minimum(local[:, a], local[:, c]).ravel(), np.maximum(local[:, a], local[:, c]).ravel()
+            q = u * n + w
+            at = np.clip(np.searchsorted(key, q), 0, max(len(key) - 1, 0))
+            hit = (key[at] == q) if len(key) else np.zeros(len(q), bool)
+            cell = np.repeat(np.arange(len(local)), len(a))
+            out[kind] = (cell[hit], mine[at[hit]])
+        return out
+
+    def cells(self, b: int, broken: np.ndarray) -> dict:
+        """Body ``b``'s cells (user numbering) without those that lost a spring (``broken``: (s,) bool)."""
+        body, out = self.model.bodies[b], {}
+        for kind, conn in body.cells.items():
+            cell, spring = self.pairs[b][kind]
+            dead = np.zeros(len(conn), bool)
+            dead[cell[broken[spring]]] = True
+            if not dead.all():
+                out[kind] = conn[~dead]
+        if body.cells and not out:  # every cell torn: the nodes as vertices (a VTU needs a cell to be read)
+            out["vertex"] = np.arange(body.n_nodes)[:, None]
+        return out

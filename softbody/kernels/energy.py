@@ -9,7 +9,8 @@ from .stencil import make_stencil
 def make_energy_kernel(fields, model, forces=None):
     """Kernel ``energy(buf, t)`` filling ``out[0:5]`` = kinetic, gravity, elastic, contact, dissipated (J).
 
-    Pinned nodes carry no kinetic or gravitational energy (they never move).  Contact is the
+    Pinned nodes carry no kinetic or gravitational energy (they never move).  The dissipated
+    energy includes what torn and yielding springs gave up (:mod:`.damage`).  Contact is the
     penalty energy 1/2 k d^2 of the colliders and, when ``forces`` (the integrator's
     :class:`~softbody.kernels.forces.Forces`) has node-node or node-triangle contact, of those
     pairs too: the kernel rebuilds the contact grid for the state it is given (the next force
@@ -30,6 +31,9 @@ def make_energy_kernel(fields, model, forces=None):
     tri_energy = ti.field(ti.f64, shape=())
     grid = nodes.passes() + forces.tris.passes(energy=tri_energy) if node_contact else []
     grid_funcs, grid_counts = [p[0] for p in grid], [forces.sizes[p[1]] for p in grid]
+    damage = fields.damage  # springs that tear or yield: the elastic energy they gave up is dissipated
+    lost = damage.spring_lost if damage is not None else None
+    has_damage = damage is not None
 
     @ti.kernel
     def energy(buf: ti.i32, t: f):
@@ -59,6 +63,8 @@ def make_energy_kernel(fields, model, forces=None):
             a, b = ij[e][0], ij[e][1]
             stretch = ti.cast((X[buf, a] - X[buf, b]).norm() - rest[e], ti.f64)
             out[2] += 0.5 * ti.cast(k[e], ti.f64) * stretch * stretch
+            if ti.static(has_damage):
+                out[4] += ti.cast(lost[e], ti.f64)
         out[3] += tri_energy[None]
 
     def evaluate(buf: int, t: float):

@@ -9,6 +9,7 @@ import taichi as ti
 
 from ..model import Model
 from ..runtime import np_real, real
+from .damage import Damage
 from .upload import fill
 
 
@@ -112,6 +113,8 @@ class Fields:
             full[0] = state
             put(fld, full)
         fill(up)
+        #: tearing and plasticity of the CSR springs (:mod:`.damage`), None when no spring tears or yields
+        self.damage = Damage(self, model) if s and (model.tears or model.yields) else None
 
     def _stencil_tables(self, model: Model, put) -> None:
         """Each stencil group's directions, read by the stencil loops (kernels/stencil.py): the code

@@ -4,9 +4,9 @@ Forces come in passes: ``forces.passes(xs, vs)`` evaluates every spring at the c
 (and, when a body self-collides, rebuilds the contact grid and adds up the node-triangle pairs), then
 ``forces.node_force(i, x, v, t, h, sx, sv)`` sums node i's share with gravity and contact (``sx``, ``sv``:
 the state slots of the positions and velocities the passes used, where the stencil springs of grid
-bodies, :mod:`.stencil`, read node i's neighbours).  An integrator
-runs ``forces.passes`` before every force evaluation, and ``forces.after_step`` (the impulse and
-projection colliders) after its last pass.
+bodies, :mod:`.stencil`, read node i's neighbours).  An integrator runs ``forces.before_step``
+(tearing and plasticity, :mod:`.damage`) first in every step, ``forces.passes`` before every force
+evaluation, and ``forces.after_step`` (the impulse and projection colliders) after its last pass.
 """
 import taichi as ti
 
@@ -90,6 +90,9 @@ class Forces:
             return force, power
 
         self.node_force = node_force
+        #: passes run at the start of every step, before the integrator's: the springs' tearing and
+        #: plastic flow (kernels/damage.py; empty when no spring tears or yields)
+        self.before_step = [] if fields.damage is None else [(fields.damage.spring_pass, "springs")]
         self.after_step = []
         if any(c.response != "penalty" for c in model.colliders):
             X, V = fields.node_x, fields.node_v
