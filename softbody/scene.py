@@ -99,11 +99,11 @@ def _is_number(v) -> bool:
 class _DamageKeys(_Strict):
     """Tearing and plasticity of a body's springs (or of one spring family): kernels/damage.py."""
 
-    tear_strain: Optional[float] = _unit("1 (strain (l - L) / L above which a spring breaks for good; none: "
-                                         "it never breaks)", default=None, gt=0)
-    yield_strain: Optional[float] = _unit("1 (|strain| above which the rest length L creeps; none: L is fixed)",
-                                          default=None, gt=0)
-    plastic_rate: Optional[float] = _unit("1/s (how fast L creeps above yield_strain)", default=None, gt=0)
+    tear_strain: Optional[float] = _unit("strain (l - L) / L, dimensionless, beyond which a spring breaks for good",
+                                         default=None, gt=0)
+    yield_strain: Optional[float] = _unit("strain |l - L| / L, dimensionless, beyond which the rest length L "
+                                          "creeps", default=None, gt=0)
+    plastic_rate: Optional[float] = _unit("1/s, how fast L creeps beyond yield_strain", default=None, gt=0)
 
     @model_validator(mode="after")
     def _yield_with_rate(self):

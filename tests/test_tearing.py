@@ -181,3 +181,30 @@ def test_bad_damage_keys_are_one_line_exit_2(tmp_path, capsys, key, value, messa
     scene.write_text(text)
     rc, err = cli(capsys, "run", scene, "--out", tmp_path / "o", "--quiet")
     assert rc == 2 and len(err) == 1 and key in err[0] and message in err[0], err
+
+
+def test_family_keys_override_the_body_and_damaged_bodies_stay_off_the_stencils(monkeypatch):
+    """A cloth's shear and bend tables set their own family's keys; zero-rest bending springs never tear;
+    with the stencil path on, a body that tears keeps its springs on the CSR path."""
+    from softbody.build import SPRING_KINDS, stencil
+    from softbody.model import Model
+
+    monkeypatch.setattr(stencil, "ENABLED", True)
+    cloth = {"type": "cloth", "size": [1.0, 1.0], "resolution": [5, 5], "tear_strain": 0.2,
+             "shear": {"stiffness": 10.0, "tear_strain": 0.4}, "bend": {"stiffness": 5.0, "yield_strain": 0.05,
+                                                                     "plastic_rate": 3.0}}
+    plain = {"type": "cloth", "size": [1.0, 1.0], "resolution": [5, 5], "origin": [0, 2, 0]}
+    model = Model.from_scene(parse_scene({"simulation": {"duration": 0.1}, "body": [cloth, plain]}))
+    kind = np.concatenate([b.spring_kind for b in model.bodies])
+    table, first = model.spring_damage, slice(0, model.bodies[0].n_springs)
+    for name, row in (("structural", [0.2, np.inf, 0.0]), ("shear", [0.4, np.inf, 0.0]), ("bend", [0.2, 0.05, 3.0])):
+        rows = table[first][kind[first] == SPRING_KINDS.index(name)]
+        assert len(rows) and np.all(rows == row), name
+    assert np.all(np.isinf(table[model.bodies[0].n_springs:, 0]))  # the plain cloth neither tears nor yields
+    assert model.tears and model.yields
+    assert not model.stencils.structured[first].any() and model.stencils.structured[first.stop:].all()
+    bent = {"type": "cloth", "size": [1.0, 1.0], "resolution": [5, 5], "tear_strain": 0.2,
+            "material": {"areal_density": 0.1, "stretch_modulus": 100.0, "bending_rigidity": 1e-3}}
+    model = Model.from_scene(parse_scene({"simulation": {"duration": 0.1}, "body": [bent]}))
+    zero = model.spring_rest == 0
+    assert zero.any() and np.all(np.isinf(model.spring_damage[zero, 0])) and np.all(model.spring_damage[~zero, 0] == 0.2)
