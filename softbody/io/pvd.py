@@ -5,7 +5,8 @@ Layout under the output folder::
     <scene>.pvd                    the collection ParaView and ``pyvista.read`` open
     frames/<body>_<frame>.vtu      points, cells (springs as lines, cloth as triangles,
                                    blocks as hexahedra), point data ``velocity``,
-                                   ``stretch`` and, with colliders, ``penetration``
+                                   ``stretch``, with colliders ``penetration`` and
+                                   with yielding springs ``plastic_set``
                                    (:data:`POINT_DATA_UNITS`)
     frames/<collider>[_<frame>].vtu  collider surfaces (static ones written once)
 
@@ -22,7 +23,7 @@ import numpy as np
 from .atomic import write_atomic
 
 #: unit of each point array the body frames carry (the renderer titles its scalar bar with it)
-POINT_DATA_UNITS = {"velocity": "m/s", "stretch": "l/l0 - 1", "penetration": "m"}
+POINT_DATA_UNITS = {"velocity": "m/s", "stretch": "l/l0 - 1", "penetration": "m", "plastic_set": "L/L0 - 1"}
 
 
 def write_vtu(path: Path, points: np.ndarray, cells: Dict[str, np.ndarray], point_data=None) -> None:

@@ -1,10 +1,11 @@
 """Everything one run writes into its output folder.
 
 ``<scene>.pvd`` + ``frames/*.vtu`` (see :mod:`softbody.io.pvd`; point data ``velocity``,
-``stretch``, the mean strain l / l0 - 1 of the springs at each node, and, in a scene with
-colliders, ``penetration``, how deep each node is in them at the frame), ``probes.csv``
-(t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic, contact,
-dissipated; J; and ``broken``, the count of broken springs, in a scene whose springs tear),
+``stretch``, the mean strain l / l0 - 1 of the springs at each node, in a scene with
+colliders ``penetration``, how deep each node is in them at the frame, and where springs yield
+``plastic_set``, the mean permanent strain L / L0 - 1 of their rest lengths at each node),
+``probes.csv`` (t, probe, x, y, z, vx, vy, vz), ``energy.csv`` (t, kinetic, gravity, elastic,
+contact, dissipated; J; and ``broken``, the count of broken springs, in a scene whose springs tear),
 ``summary.json`` and, with rigid bodies, their surfaces in the ``.pvd`` and
 ``rigids.csv`` (t, name, x, y, z, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz).
 
@@ -80,6 +81,7 @@ class RunWriter:
         new = self._new = []  # the files of this frame written so far
         broken = self.damage.broken() if self.torn is not None else None
         stretch = self.stretch(x, broken)
+        set_ = self.plastic_set() if self.damage is not None and self.damage.yields else None
         depth = self.penetration(x, t) if self.model.colliders else None
         for b, body in enumerate(self.model.bodies):
             sl = slice(self.model.body_offset[b], self.model.body_offset[b + 1])
@@ -88,6 +90,8 @@ class RunWriter:
             data = {"velocity": out(v[sl]), "stretch": out(stretch[sl])}
             if depth is not None:
                 data["penetration"] = out(depth[sl])
+            if set_ is not None:
+                data["plastic_set"] = out(set_[sl])
             cells = body.cells if broken is None else self.torn.cells(b, broken)
             write_vtu(self.out / new[-1], out(x[sl]), cells, data)
         for c in self.model.colliders:
@@ -162,6 +166,14 @@ class RunWriter:
         strain = np.linalg.norm(x[ij[:, 0]] - x[ij[:, 1]], axis=1) / rest - 1.0
         total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=model.n_nodes)
         return total / np.maximum(count, 1)
+
+    def plastic_set(self) -> np.ndarray:
+        """Per node, the mean permanent strain L / L0 - 1 of its springs' rest lengths (0 where nothing yielded)."""
+        model = self.model
+        ij, keep = model.spring_ij[self.stretchy], self.stretchy
+        strain = self.damage.rest()[keep] / model.spring_rest[keep] - 1.0
+        total = np.bincount(ij.ravel(), weights=np.repeat(strain, 2), minlength=model.n_nodes)
+        return total / np.maximum(self.node_springs, 1)
 
     def penetration(self, x: np.ndarray, t: float) -> np.ndarray:
         """Per node, its depth in the colliders at time ``t``: the largest radius - phi, or 0 outside (m)."""
