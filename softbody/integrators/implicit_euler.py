@@ -151,8 +151,7 @@ def make_step_kernel(fields, model, forces, work, spring_product, matvec, contac
     X, V, inv_m, dissipated = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_dissipated
     b, r, p, Ap, dv, pv, Jc, iterations = work
     node_force, has_contact = forces.node_force, contact_jacobian is not None
-    # tearing and plasticity (when any), the springs (and the contact grid)
-    pre = [q for q in forces.before_step + forces.passes() if forces.sizes[q[1]] > 0]
+    pre = [q for q in forces.before_step + forces.passes() if forces.sizes[q[1]] > 0]  # damage, springs, grid
     pre_funcs, pre_counts = [q[0] for q in pre], [forces.sizes[q[1]] for q in pre]
     # the impulse and projection colliders act on each node after its update, as in every integrator
     after = [q[0] for q in forces.after_step]

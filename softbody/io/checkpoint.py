@@ -2,7 +2,9 @@
 
 ``OUT/checkpoint.npz`` holds the simulation's arrays (:meth:`Simulation.snapshot`: node x and v
 of every state slot in the run's precision, the integrator's carried fields, node_pen_max,
-node_dissipated, the rigid bodies' x, q, v, w and contact counters, step and frame counters)
+node_dissipated, the springs' damage state where they tear or yield (``damage/spring_k``, ``_c``,
+``_rest``, ``_broken``, ``_lost``), the rigid bodies' x, q, v, w and contact counters, step and
+frame counters)
 and, under ``meta``, a JSON text with the writer's state (the ``.pvd`` entries so far, the byte
 lengths of ``probes.csv``, ``energy.csv`` and ``rigids.csv``), the time step and a fingerprint
 of the scene.  ``OUT/checkpoint.json`` is a readable copy of that text.  The ``.npz`` is written
