@@ -208,3 +208,32 @@ def test_family_keys_override_the_body_and_damaged_bodies_stay_off_the_stencils(
     model = Model.from_scene(parse_scene({"simulation": {"duration": 0.1}, "body": [bent]}))
     zero = model.spring_rest == 0
     assert zero.any() and np.all(np.isinf(model.spring_damage[zero, 0])) and np.all(model.spring_damage[~zero, 0] == 0.2)
+
+
+def test_a_broken_spring_takes_out_exactly_the_cells_holding_both_its_nodes():
+    """Blocks (hexahedra) and ropes (lines): the cells left out are those with both ends of a broken spring."""
+    from softbody.io.writer import TornCells
+    from softbody.model import Model
+
+    block = {"type": "block", "size": [1.0, 1.0, 1.0], "resolution": [3, 3, 3], "tear_strain": 0.5}
+    rope = {"type": "rope", "start": [0, 0, 0], "end": [1, 0, 0], "nodes": 4, "tear_strain": 0.5}
+    model = Model.from_scene(parse_scene({"simulation": {"duration": 0.1}, "body": [block, rope]}))
+    torn = TornCells(model)
+    hexes = model.bodies[0].cells["hexahedron"]
+    rng = np.random.default_rng(1)
+    for s in rng.choice(model.bodies[0].n_springs, 20, replace=False):
+        broken = np.zeros(model.n_springs, bool)
+        broken[s] = True
+        a, b = model.spring_ij[s]
+        holds = np.isin(hexes, a).any(1) & np.isin(hexes, b).any(1)
+        kept = torn.cells(0, broken)
+        assert holds.any() and len(kept["hexahedron"]) == len(hexes) - holds.sum()
+        assert not (np.isin(kept["hexahedron"], a).any(1) & np.isin(kept["hexahedron"], b).any(1)).any()
+        assert np.array_equal(torn.cells(1, broken)["line"], model.bodies[1].cells["line"])  # the rope is whole
+    broken = np.zeros(model.n_springs, bool)
+    broken[-2] = True  # the rope's middle spring: its line goes, the two others stay
+    lines = torn.cells(1, broken)["line"]
+    assert lines.tolist() == [[0, 1], [2, 3]]
+    broken[model.bodies[0].n_springs:] = True  # every rope spring: the nodes as vertices
+    left = torn.cells(1, broken)
+    assert list(left) == ["vertex"] and left["vertex"].ravel().tolist() == [0, 1, 2, 3]
