@@ -84,6 +84,7 @@ stiffness = 400.0
 damping = 0.02
 radius = 0.02
 tear_strain = 0.15
+{extra}
 shear = {{ stiffness = 100.0, tear_strain = 0.3 }}
 pin = ["edge_left", "edge_right"]
 
@@ -102,9 +103,13 @@ def cli(capsys, *args):
     return rc, capsys.readouterr().err.strip().splitlines()
 
 
-def run_cloth(tmp_path, capsys, name, execution="auto", duration=0.3, *extra):
+#: the body keys the team and resume runs add: the structural springs also flow
+YIELD = "yield_strain = 0.08\nplastic_rate = 5.0"
+
+
+def run_cloth(tmp_path, capsys, name, execution="auto", duration=0.3, *extra, keys=""):
     scene = tmp_path / f"{name}.toml"
-    scene.write_text(CLOTH.format(execution=execution, duration=duration))
+    scene.write_text(CLOTH.format(execution=execution, duration=duration, extra=keys))
     out = tmp_path / name
     rc, err = cli(capsys, "run", scene, "--out", out, "--quiet", *extra)
     assert rc == 0, err
@@ -144,24 +149,26 @@ def test_torn_sheet_frames_open_and_the_count_is_written(tmp_path, capsys):
 
 
 def test_team_and_serial_runs_tear_the_same_bits(tmp_path, capsys):
-    serial = run_cloth(tmp_path, capsys, "serial", "serial", 0.16)
-    team = run_cloth(tmp_path, capsys, "team", "parallel", 0.16)
+    serial = run_cloth(tmp_path, capsys, "serial", "serial", 0.16, keys=YIELD)
+    team = run_cloth(tmp_path, capsys, "team", "parallel", 0.16, keys=YIELD)
     s_sum, t_sum = (json.loads((o / "summary.json").read_text()) for o in (serial, team))
     assert s_sum["execution"] == "serial" and t_sum["execution"] == "parallel"
     assert s_sum["broken_springs"] == t_sum["broken_springs"] > 0
+    assert s_sum["plastic_springs"] == t_sum["plastic_springs"] > 0
     assert (serial / "energy.csv").read_bytes() == (team / "energy.csv").read_bytes()
     for a, b in zip(frames_of(serial), frames_of(team)):
         assert a.read_bytes() == b.read_bytes(), a.name
 
 
 def test_resume_after_a_break_is_bit_identical(tmp_path, capsys):
-    whole = run_cloth(tmp_path, capsys, "whole", "auto", 0.24)
-    part = run_cloth(tmp_path, capsys, "part", "auto", 0.18, "--checkpoint-every", "0.06")
+    whole = run_cloth(tmp_path, capsys, "whole", "auto", 0.24, keys=YIELD)
+    part = run_cloth(tmp_path, capsys, "part", "auto", 0.18, "--checkpoint-every", "0.06", keys=YIELD)
     summary = json.loads((part / "summary.json").read_text())
     # the checkpoint holds broken springs, and more break after it
     assert 0 < summary["broken_springs"] < json.loads((whole / "summary.json").read_text())["broken_springs"]
     with np.load(part / "checkpoint.npz") as z:
         assert z["damage/spring_broken"].sum() == summary["broken_springs"]
+        assert summary["plastic_springs"] > 0 and "damage/spring_rest" in z.files
     scene = tmp_path / "part.toml"
     rc, err = cli(capsys, "run", scene, "--out", part, "--quiet", "--resume", "--set", "simulation.duration=0.24")
     assert rc == 0, err
@@ -177,7 +184,7 @@ def test_resume_after_a_break_is_bit_identical(tmp_path, capsys):
 ])
 def test_bad_damage_keys_are_one_line_exit_2(tmp_path, capsys, key, value, message):
     scene = tmp_path / "bad.toml"
-    text = CLOTH.format(execution="auto", duration=0.1).replace("tear_strain = 0.15", f"{key} = {value!r}".replace("'", '"'))
+    text = CLOTH.format(execution="auto", duration=0.1, extra="").replace("tear_strain = 0.15", f"{key} = {value!r}".replace("'", '"'))
     scene.write_text(text)
     rc, err = cli(capsys, "run", scene, "--out", tmp_path / "o", "--quiet")
     assert rc == 2 and len(err) == 1 and key in err[0] and message in err[0], err
