@@ -530,6 +530,7 @@ class Simulation:
         summary.update(self.integrator.stats())
         if model.surface_loads is not None:  # air or pressure: the loaded faces and each gas
             summary.update(self.integrator.forces.faces.stats())
+        summary.update(self.solver.stats())
         if self.rigid is not None:
             summary.update(self.rigid.stats())
         steps = self.steps_done
