@@ -101,6 +101,8 @@ class Integrator:
         prime_funcs, prime_counts = [p[0] for p in prime], [size[p[1]] for p in prime]
         last = len(passes) - 1  # a node pass: probes are recorded there
         record = make_recorder(fields)
+        #: the step's and the prime's (pass, kind) lists and the probe recorder, for batched kernels (softbody.batch)
+        self.pass_list, self.prime_list, self.record = passes, prime, record
 
         @ti.kernel
         def run_serial(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):

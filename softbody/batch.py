@@ -1,0 +1,452 @@
+"""Batched runs: many variants of one scene side by side as copies in one simulation.
+
+A batch is a list of scenes of the same topology (:func:`batch_key`: the same nodes, springs,
+pins, probes, colliders, gravity, integrator and precision) whose per-node and per-spring data
+differ: stiffness, damping, masses, radii, initial positions and velocities; and each its own
+``dt`` and substeps a frame.  Their models are concatenated (:func:`concat_models`) into one set
+of Taichi fields, and one kernel launch advances every copy by one frame of its own steps: the
+launch loops over the copies outermost (in parallel: copies never see each other) and, for each,
+runs the integrator's own passes over that copy's contiguous node and spring ranges with that
+copy's step size, start time, step count and buffer parity, read from small per-copy fields.  So
+the arithmetic of every node is the one its run alone does, bit for bit, and no work is masked:
+copies with different dt cost what their steps cost.  Each copy then has its own watchdog, frames,
+probes and energies; a copy that diverges stops (its step count goes to 0) and the others go on.
+
+Not batched (:func:`batch_key` is None, such a scene runs alone): rigid bodies and joints (the
+rigid world is one per simulation), node-node and node-triangle contact (the contact grid spans
+all nodes), stencil springs, the implicit Euler method (its CG solve reduces over all nodes) and
+scenes without soft nodes.  Colliders are shared by the copies, so a group's colliders are equal
+(a sweep over a collider's friction or pose makes groups of one); each copy sees them at its own time.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import time
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from .model import Model
+from .simulation import RunResult, Watchdog, plan_timing
+from .stability import estimate
+
+#: integrators whose steps are node and spring passes only (implicit Euler's CG reduces over all nodes)
+BATCHED_INTEGRATORS = ("explicit_euler", "symplectic_euler", "verlet", "rk4")
+
+
+class Unbatchable(ValueError):
+    """The scenes cannot run as one batch (the message says why)."""
+
+
+def batch_key(model: Model) -> Optional[str]:
+    """A digest that is equal for models that can be copies of one batch, or None when the model cannot be batched."""
+    s = model.settings
+    if (not model.n_nodes or model.rigid_bodies or model.joints or (model.contact_group >= 0).any()
+            or model.stencils.groups or s.integrator not in BATCHED_INTEGRATORS):
+        return None
+    h = hashlib.sha256(repr((s.integrator, s.precision, model.spring_damped, model.body_contact,
+                             [b.n_nodes for b in model.bodies])).encode())
+    for a in (model.body_offset, model.spring_ij, model.node_pinned, model.tri_nodes, model.probe_node, model.gravity):
+        h.update(repr(a.shape).encode() + np.ascontiguousarray(a).tobytes())
+    for c in model.colliders:
+        for fld in dataclasses.fields(c):
+            _digest(h, getattr(c, fld.name))
+    return h.hexdigest()
+
+
+def _digest(h, value) -> None:
+    if isinstance(value, np.ndarray):
+        h.update(repr(value.shape).encode() + np.ascontiguousarray(value).tobytes())
+    elif isinstance(value, (tuple, list)):
+        for v in value:
+            _digest(h, v)
+    elif dataclasses.is_dataclass(value):
+        for fld in dataclasses.fields(value):
+            _digest(h, getattr(value, fld.name))
+    else:
+        h.update(repr(value).encode())
+
+
+def concat_models(models: Sequence[Model]) -> Model:
+    """One model of ``models`` side by side (node, spring and probe indices shifted), the colliders of the first."""
+    m0 = models[0]
+    nodes = np.cumsum([0] + [m.n_nodes for m in models])
+    cat = lambda attr: np.concatenate([getattr(m, attr) for m in models])  # noqa: E731
+    shifted = lambda attr: np.concatenate([getattr(m, attr) + o for m, o in zip(models, nodes)])  # noqa: E731
+    body_offset = np.concatenate([m.body_offset[:-1] + o for m, o in zip(models, nodes)] + [nodes[-1:]])
+    stencils = dataclasses.replace(m0.stencils, node_mask=np.concatenate([m.stencils.node_mask for m in models]),
+                                   structured=np.concatenate([m.stencils.structured for m in models]), rest=cat("spring_rest"))
+    return dataclasses.replace(
+        m0, bodies=[b for m in models for b in m.bodies], body_offset=body_offset, node_x=cat("node_x"),
+        node_v=cat("node_v"), node_m=cat("node_m"), node_pinned=cat("node_pinned"), node_radius=cat("node_radius"),
+        spring_ij=shifted("spring_ij"), spring_k=cat("spring_k"), spring_c=cat("spring_c"),
+        spring_rest=cat("spring_rest"), stencils=stencils, tri_nodes=shifted("tri_nodes"),
+        probe_node=shifted("probe_node"), probe_names=[n for m in models for n in m.probe_names],
+        contact_group=cat("contact_group"), self_collision=cat("self_collision"))
+
+
+@dataclasses.dataclass
+class Copy:
+    """One copy of a batch: its own model, stability estimate, timing and place in the batch's arrays."""
+
+    model: Model
+    stability: object
+    timing: object
+    nodes: slice
+    springs: slice
+    probes: slice  # its probes among the batch's
+    steps_done: int = 0
+    frame: int = 0
+    src: int = 0
+    status: str = "ok"
+    message: str = ""
+    watchdog: Optional[Watchdog] = None
+
+    @property
+    def running(self) -> bool:
+        return self.status == "ok" and self.steps_done < self.timing.total_steps
+
+
+class BatchSimulation:
+    """Scenes of one topology (:func:`batch_key`) run side by side as copies of one simulation.
+
+    ``softbody.Simulation([scene, scene2, ...])`` makes one.  :meth:`run` runs every copy to its
+    end and returns a :class:`~softbody.simulation.RunResult` per scene, each bit for bit what
+    ``Simulation(scene).run()`` gives (frames, probes, energies, status), apart from wall times.
+
+    Examples
+    --------
+    >>> import softbody
+    >>> scenes = [softbody.load_scene("examples/jelly_block.toml", [f"body.jelly.stiffness={k}"]) for k in (400, 800)]
+    >>> results = softbody.Simulation(scenes).run()  # doctest: +SKIP
+    >>> [r.status for r in results]  # doctest: +SKIP
+    ['ok', 'ok']
+    """
+
+    def __init__(self, scenes: Sequence, arch: str = "cpu", fresh_runtime: bool = False):
+        t0 = time.perf_counter()
+        self.scenes = list(scenes)
+        if not self.scenes:
+            raise Unbatchable("a batch needs at least one scene")
+        models = [Model.from_scene(s) for s in self.scenes]
+        keys = [batch_key(m) for m in models]
+        for k, (key, s) in enumerate(zip(keys, self.scenes)):
+            if key is None:
+                raise Unbatchable(f"{s.source}: cannot be batched (rigid bodies, node contact, stencils, implicit_euler "
+                                  "or no soft nodes); run it alone")
+            if key != keys[0]:
+                raise Unbatchable(f"{s.source}: scene {k} of the batch differs from scene 0 in topology (nodes, springs, "
+                                  "pins, probes, colliders, gravity, integrator or precision)")
+        from . import integrators
+        self.cls = integrators.get(models[0].settings.integrator)
+        self.copies = self._copies(models)
+        self.model = concat_models(models)
+        self._build(arch, fresh_runtime)
+        self.setup_s = time.perf_counter() - t0
+
+    def _copies(self, models) -> List[Copy]:
+        copies, n, s, p = [], 0, 0, 0
+        for m in models:
+            stab = estimate(m, self.cls.omega_h_limit)
+            tm = plan_timing(m.settings, stab)
+            copies.append(Copy(m, stab, tm, slice(n, n + m.n_nodes), slice(s, s + m.n_springs),
+                               slice(p, p + len(m.probe_node))))
+            n, s, p = n + m.n_nodes, s + m.n_springs, p + len(m.probe_node)
+        return copies
+
+    def _build(self, arch: str, fresh: bool) -> None:
+        from . import runtime
+        from .kernels.fields import Fields
+
+        runtime.RUNTIME.acquire(self, self.model.settings.precision, arch, fresh=fresh)
+        cls = self.cls
+        spf = max(c.timing.steps_per_frame for c in self.copies)
+        self.fields = Fields(self.model, spf, cls.slots, cls.scratch, cls.stencils)
+        self.fields.rigid = None
+        if self.fields.n_csr != self.model.n_springs:
+            raise Unbatchable("stencil springs cannot be batched")
+        self.integrator = cls(self.fields, self.model, True, self.model.settings)
+        self.kernels = BatchKernels(self.fields, self.model, self.integrator, self.copies)
+
+    # ------------------------------------------------------------------ running
+    def run(self, observers: Optional[Sequence] = None, should_stop=None, watchdog: bool = True) -> List[RunResult]:
+        """Run every copy to its end; ``observers`` (a :class:`~softbody.simulation.Recorder` per scene, or
+        None) get each copy's frames, probe rows and energies; ``should_stop()`` is polled between frames."""
+        observers = list(observers) if observers is not None else [None] * len(self.copies)
+        self._probe_rows = [{n: [] for n in c.model.probe_names} for c in self.copies]
+        self._start(observers)
+        wall = 0.0
+        while any(c.running for c in self.copies):
+            if should_stop is not None and should_stop():
+                for c in self.copies:
+                    if c.running:
+                        c.status = "interrupted"
+                        c.message = f"interrupted at t = {c.steps_done * c.timing.dt:.6g} s (step {c.steps_done})"
+                break
+            wall += self._frame(observers, watchdog)
+        return [self._result(k, wall) for k in range(len(self.copies))]
+
+    def _start(self, observers) -> None:
+        """The probes at t = 0 and frame 0 of every copy."""
+        k = self.kernels
+        k.set_times([0.0] * len(self.copies))
+        k.prime()
+        energies = k.energies()
+        x, v = self._download()
+        for j, (c, obs) in enumerate(zip(self.copies, observers)):
+            xc, vc = x[c.src, c.nodes], v[c.src, c.nodes]
+            self._emit_probes(j, [(0.0, n, np.concatenate([xc[c.model.probe_node[p]], vc[c.model.probe_node[p]]]))
+                                  for p, n in enumerate(c.model.probe_names)], obs)
+            if obs is not None:
+                obs.frame(0, 0.0, xc, vc, energies[j])
+
+    def _download(self):
+        f = self.fields
+        return f.node_x.to_numpy().astype(np.float64), f.node_v.to_numpy().astype(np.float64)
+
+    def _frame(self, observers, watchdog: bool) -> float:
+        """One frame of every running copy: one launch, then each copy's probes, watchdog and frame; the wall time."""
+        counts = [min((c.steps_done // c.timing.steps_per_frame + 1) * c.timing.steps_per_frame,
+                      c.timing.total_steps) - c.steps_done if c.running else 0 for c in self.copies]
+        start = time.perf_counter()
+        self.kernels.launch(counts)
+        buf = self.fields.probe_buf.to_numpy() if self.model.probe_names else None
+        x, v = self._download()
+        wall = time.perf_counter() - start
+        slot_of = self.fields.probe_slot_of
+        for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
+            if not n:
+                continue
+            step, dt, every = c.steps_done, c.timing.dt, c.timing.probe_every
+            if buf is not None:
+                names = c.model.probe_names
+                slots = slot_of[c.probes]
+                self._emit_probes(j, [((step + s + 1) * dt, name, buf[s, slots[p]]) for s in range(n)
+                                      if (step + s + 1) % every == 0 for p, name in enumerate(names)], obs)
+            c.steps_done, c.src = step + n, (c.src + n) % 2
+        self.kernels.set_times([c.steps_done * c.timing.dt for c in self.copies])
+        energies = self.kernels.energies()
+        pen = self.fields.node_pen_max.to_numpy()
+        for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
+            if n:
+                self._check_and_write(c, obs, x[c.src, c.nodes], v[c.src, c.nodes], energies[j], pen, watchdog)
+        return wall
+
+    def _check_and_write(self, c: Copy, obs, x, v, energy, pen, watchdog: bool) -> None:
+        from .simulation import Diverged
+
+        t = c.steps_done * c.timing.dt
+        if watchdog:
+            if c.watchdog is None:
+                c.watchdog = Watchdog(c.model, c.stability, c.timing, lambda c=c: pen[c.nodes])
+            try:
+                c.watchdog.check(x, v, t, c.steps_done)
+            except Diverged as e:
+                c.status, c.message = "diverged", str(e)
+                c.frame += 1  # counted as Simulation.run counts it, never written
+                return
+        c.frame += 1
+        if obs is not None:
+            obs.frame(c.frame, t, x, v, energy)
+
+    def _emit_probes(self, j: int, rows, obs) -> None:
+        for t, name, s in rows:
+            self._probe_rows[j][name].append((t, *s))
+        if getattr(obs, "probe_rows", None) is not None and rows:
+            obs.probe_rows(rows)
+
+    def _result(self, j: int, wall: float) -> RunResult:
+        """Copy ``j``'s RunResult, its summary that of its run alone (the group's wall time shared by node steps)."""
+        from .solver import SERIAL_MAX_NODES
+
+        c, m = self.copies[j], self.copies[j].model
+        work = [cc.steps_done * cc.model.n_nodes for cc in self.copies]
+        share = wall * work[j] / max(sum(work), 1)
+        pen = self.fields.node_pen_max.to_numpy()[c.nodes]
+        mode = m.settings.execution
+        serial = mode == "serial" or (mode == "auto" and m.n_nodes <= SERIAL_MAX_NODES) or _threads() <= 1
+        tm, sim = c.timing, m.settings
+        summary = {"scene": sim.name, "integrator": sim.integrator, "dt": tm.dt, "steps": c.steps_done,
+                   "steps_per_frame": tm.steps_per_frame, "frames": c.frame + 1 if c.status != "diverged" else c.frame,
+                   "nodes": m.n_nodes, "springs": m.n_springs, "precision": sim.precision,
+                   "execution": "serial" if serial else "parallel", "setup_s": self.setup_s / len(self.copies),
+                   "sim_wall_s": share, "node_steps_per_s": work[j] / share if share > 0 else 0.0,
+                   "max_penetration": float(np.nanmax(pen, initial=0.0)), "stability": c.stability.as_dict(),
+                   "status": c.status, "message": c.message}
+        probes = {n: np.array(r, dtype=np.float64).reshape(-1, 7) for n, r in self._probe_rows[j].items()}
+        return RunResult(status=c.status, message=c.message, summary=summary, probes=probes)
+
+    def state(self, j: int):
+        """Node positions and velocities ((n, 3) float64, the user's numbering) of copy ``j`` now."""
+        c = self.copies[j]
+        x, v = self._download()
+        return c.model.to_user(x[c.src, c.nodes]), c.model.to_user(v[c.src, c.nodes])
+
+
+def _threads() -> int:
+    from .integrators.base import team_size
+
+    return team_size()
+
+
+class BatchKernels:
+    """The batch's kernels: one frame of every copy in one launch (the integrator's passes over each
+    copy's ranges), the prime passes, and every copy's energies (kernels/energy.py's sums, per copy)."""
+
+    def __init__(self, fields, model: Model, integrator, copies: Sequence[Copy]):
+        import taichi as ti
+
+        from .runtime import real
+
+        f, n = real(), len(copies)
+        kinds = {p[1] for p in integrator.pass_list + integrator.prime_list}
+        if not kinds <= {"nodes", "springs"}:
+            raise Unbatchable(f"passes of kind {sorted(kinds - {'nodes', 'springs'})} cannot be batched")
+        self.ranges = ti.field(ti.i32, shape=(n, 4))  # nodes lo, hi; springs lo, hi
+        self.steps, self.src = ti.field(ti.i32, shape=n), ti.field(ti.i32, shape=n)
+        self.h, self.t = ti.field(f, shape=n), ti.field(f, shape=n)
+        self.out = ti.field(ti.f64, shape=(n, 5))
+        self.copies = copies
+        r = np.array([[c.nodes.start, c.nodes.stop, c.springs.start, c.springs.stop] for c in copies], np.int32)
+        self.ranges.from_numpy(r)
+        self.h.from_numpy(np.array([c.timing.dt for c in copies]).astype(self.h.to_numpy().dtype))
+        self._step = _step_kernel(integrator, self, f)
+        self._prime = _prime_kernel(integrator, self, f)
+        self._energy = _energy_kernel(fields, model, integrator.forces, self, f)
+
+    def set_times(self, times) -> None:
+        """Each copy's time now (its step count times its dt) and buffer parity."""
+        self.t.from_numpy(np.array(times).astype(self.t.to_numpy().dtype))
+        self.src.from_numpy(np.array([c.src for c in self.copies], np.int32))
+
+    def prime(self) -> None:
+        self._prime()
+
+    def launch(self, counts) -> None:
+        """``counts[j]`` steps of copy j from its current step (times set by :meth:`set_times`)."""
+        self.steps.from_numpy(np.array(counts, np.int32))
+        self._step()
+
+    def energies(self) -> np.ndarray:
+        """(copies, 5) kinetic, gravity, elastic, contact, dissipated of every copy at its time and slot (J)."""
+        self._energy()
+        return self.out.to_numpy()
+
+
+def _step_kernel(integrator, b: BatchKernels, f):
+    import taichi as ti
+
+    funcs = [p[0] for p in integrator.pass_list]
+    col = [0 if p[1] == "nodes" else 2 for p in integrator.pass_list]
+    last, record, n = len(funcs) - 1, integrator.record, len(b.copies)
+    ranges, steps, src0, t0, h = b.ranges, b.steps, b.src, b.t, b.h
+
+    @ti.kernel
+    def step():
+        for j in range(n):  # copies in parallel; each copy's steps as the serial kernel runs them
+            hj, tj, sj = h[j], t0[j], src0[j]
+            for s in range(steps[j]):
+                src = (sj + s) % 2
+                t = tj + s * hj  # the serial kernel's t0 + (lo + s) * h with lo = 0
+                for p in ti.static(range(len(funcs))):
+                    for i in range(ranges[j, col[p]], ranges[j, col[p] + 1]):
+                        funcs[p](i, src, 1 - src, t, hj)
+                        if ti.static(p == last):
+                            record(i, 1 - src, s)
+
+    return step
+
+
+def _prime_kernel(integrator, b: BatchKernels, f):
+    import taichi as ti
+
+    funcs = [p[0] for p in integrator.prime_list]
+    col = [0 if p[1] == "nodes" else 2 for p in integrator.prime_list]
+    ranges, src0, t0, h, n = b.ranges, b.src, b.t, b.h, len(b.copies)
+
+    @ti.kernel
+    def prime():
+        for j in range(n):
+            for p in ti.static(range(len(funcs))):
+                for i in range(ranges[j, col[p]], ranges[j, col[p] + 1]):
+                    funcs[p](i, src0[j], src0[j], t0[j], h[j])
+
+    return prime
+
+
+def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
+    """kernels/energy.py's kernel, each copy's sums over its own nodes and springs in the same order."""
+    import taichi as ti
+
+    from .kernels.contact import make_contact
+
+    X, V, inv_m, r = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_radius
+    ij, k, rest, diss = fields.spring_ij, fields.spring_k, fields.spring_rest, fields.node_dissipated
+    g = ti.Vector(list(model.gravity), dt=ti.f64)
+    has_contact = bool(model.colliders)
+    contact_energy = make_contact(fields, model.colliders).energy if has_contact else None
+    ranges, src, tt, out, n = b.ranges, b.src, b.t, b.out, len(b.copies)
+
+    @ti.kernel
+    def energy():
+        for j in range(n):
+            buf, t = src[j], tt[j]
+            for q in range(5):
+                out[j, q] = 0.0
+            for i in range(ranges[j, 0], ranges[j, 1]):
+                out[j, 4] += ti.cast(diss[i], ti.f64)
+                if inv_m[i] > 0:
+                    m = 1.0 / ti.cast(inv_m[i], ti.f64)
+                    x = ti.cast(X[buf, i], ti.f64)
+                    out[j, 0] += 0.5 * m * ti.cast(V[buf, i], ti.f64).norm_sqr()
+                    out[j, 1] -= m * g.dot(x)
+                    if ti.static(has_contact):
+                        out[j, 3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
+            for e in range(ranges[j, 2], ranges[j, 3]):
+                a, c = ij[e][0], ij[e][1]
+                stretch = ti.cast((X[buf, a] - X[buf, c]).norm() - rest[e], ti.f64)
+                out[j, 2] += 0.5 * ti.cast(k[e], ti.f64) * stretch * stretch
+
+    return energy
+
+
+def run_batch(scenes: Sequence, outs: Sequence, arch: str = "cpu", should_stop=None) -> List[RunResult]:
+    """Run ``scenes`` as one batch, writing each scene's output folder ``outs[j]`` as :func:`softbody.run` would."""
+    from pathlib import Path
+
+    from .io.writer import RunWriter
+
+    sim = BatchSimulation(scenes, arch=arch, fresh_runtime=True)
+    writers = []
+    for c, out in zip(sim.copies, outs):
+        Path(out).mkdir(parents=True, exist_ok=True)
+        writers.append(RunWriter(Path(out), c.model.settings.name, c.model))
+    results = sim.run(observers=writers, should_stop=should_stop)
+    for c, w, res in zip(sim.copies, writers, results):
+        res.summary.update(out_dir=str(w.out), pvd=str(w.pvd.path), checkpoints=0, checkpoint_bytes=0,
+                           resumed_from_step=0, gravity=[float(q) for q in c.model.gravity])
+        w.close(res.summary)
+    return results
+
+
+def split_evenly(costs: Sequence[float], parts: int) -> List[List[int]]:
+    """Indices of ``costs`` in ``parts`` groups of about equal total cost (the largest first to the least loaded)."""
+    parts = max(1, min(parts, len(costs)))
+    groups, load = [[] for _ in range(parts)], [0.0] * parts
+    for i in sorted(range(len(costs)), key=lambda i: -costs[i]):
+        g = min(range(parts), key=lambda q: load[q])
+        groups[g].append(i)
+        load[g] += costs[i]
+    return [sorted(g) for g in groups if g]
+
+
+def step_cost(model: Model) -> float:
+    """Node steps of a run, estimated without Taichi (auto dt is inverse to the fastest node's omega)."""
+    s = model.settings
+    if s.dt == "auto":
+        stab = estimate(model, lambda z: np.full(np.shape(z), 2.0))
+        rate = max(stab.omega_max, 1.0)
+    else:
+        rate = 1.0 / float(s.dt)
+    return max(s.duration, 0.0) * rate * max(model.n_nodes, 1)
