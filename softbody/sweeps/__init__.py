@@ -1,7 +1,8 @@
 """Parameter sweeps: one TOML file, one command, every result kept in a table.
 
-:func:`sweep` expands a sweep file (see ``docs/sweeps.md``) into runs, runs each in its own
-process (its own Taichi runtime) on local processes or a Dask cluster, and writes
+:func:`sweep` expands a sweep file (see ``docs/sweeps.md``) into runs, runs them in processes of
+their own (its own Taichi runtime; the runs of one topology together, as copies of one batched
+simulation, :mod:`softbody.batch`) on local processes or a Dask cluster, and writes
 ``OUT/results.csv`` and ``OUT/results.parquet``: one row per run with its parameters, status,
 message, wall time and metrics.  A run that fails, diverges or gets a bad parameter is a row;
 it never stops the sweep.
@@ -23,7 +24,8 @@ __all__ = ["Run", "SweepError", "SweepSpec", "load_sweep", "sweep", "sweep_funct
 def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, Path]] = None,
           workers: Optional[int] = None, scheduler: Optional[str] = None, resume: bool = False,
           plots: Iterable[str] = (), progress: bool = False, *, grid: Optional[dict] = None,
-          zip: Optional[dict] = None, metrics: Optional[dict] = None, repeat: int = 1, name: Optional[str] = None):
+          zip: Optional[dict] = None, metrics: Optional[dict] = None, repeat: int = 1, name: Optional[str] = None,
+          batch: bool = True):
     """Run every run of a sweep file, or of a Python scene function over a grid, and return the results table.
 
     Parameters
@@ -49,6 +51,11 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
         Charts to draw afterwards, each ``x=COL,y=COL[,hue=COL][,log=auto|x|y|xy|none][,file=PNG]``.
     progress : bool
         Show a progress bar over runs on stderr.
+    batch : bool
+        Run the runs of one topology (same nodes, springs, pins, probes, colliders, gravity,
+        integrator, precision) as copies side by side in one simulation, one process a group
+        (:mod:`softbody.batch`): the same results bit for bit, far less start-up.  False runs
+        every run in its own process (``--no-batch``).
 
     Returns
     -------
@@ -78,7 +85,7 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
     """
     spec = _resolve_spec(path, grid, zip, metrics, repeat, name)
     out, charts, workers = _prepare_output(spec, out, plots, workers)
-    return _run_sweep(spec, out, charts, workers, scheduler, resume, progress)
+    return _run_sweep(spec, out, charts, workers, scheduler, resume, progress, batch)
 
 
 def _resolve_spec(path, grid, zip, metrics, repeat, name) -> SweepSpec:
@@ -110,7 +117,7 @@ def _prepare_output(spec: SweepSpec, out, plots, workers):
     return out, charts, workers
 
 
-def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, progress):
+def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, progress, batch=True):
     """Run the runs not already complete (with ``resume``), then write the table and draw the charts."""
     from .execute import completed_row, task_for
 
@@ -122,13 +129,13 @@ def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, p
     skipped = len(rows)
     todo = [t for k, t in tasks.items() if k not in rows]
     bar = _RunBar(len(tasks), skipped) if progress else None
-    interrupted = _run_tasks(todo, tasks, rows, workers, scheduler, bar)
+    interrupted = _run_tasks(todo, tasks, rows, workers, scheduler, bar, batch)
     if bar is not None:
         bar.close()
     return _write_results(spec, rows, out, charts, skipped, start, interrupted)
 
 
-def _run_tasks(todo, tasks, rows, workers, scheduler, bar) -> bool:
+def _run_tasks(todo, tasks, rows, workers, scheduler, bar, batch=True) -> bool:
     """Run ``todo``, putting each row in ``rows`` as it comes; True when interrupted (Ctrl-C or SIGTERM).
 
     After an interrupt the rows of runs that finished but were not yet collected are read from their
@@ -138,7 +145,7 @@ def _run_tasks(todo, tasks, rows, workers, scheduler, bar) -> bool:
 
     with _TermAsInterrupt():
         try:
-            for row in executor(workers, scheduler)(todo):
+            for row in executor(workers, scheduler, batch)(todo):
                 rows[row["run"]] = row
                 if bar is not None:
                     bar.update(row)

@@ -61,17 +61,48 @@ def execute(task: dict, threads=None) -> dict:
     without a result (killed, out of memory) gives a ``failed`` row with its exit code and the last
     line it printed.
     """
-    out = Path(task["out"])
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
-    write_json(out / "task.json", task)
+    return execute_group([task], threads)[0]
+
+
+def execute_group(tasks: List[dict], threads=None) -> List[dict]:
+    """Run tasks in one fresh Python process, as one batch when there are several
+    (:func:`softbody.sweeps.child.run_group`), and return their rows (each also written as its row.json).
+
+    The process's output goes to the first task's ``log.txt``, copied to the others'; each row's
+    ``wall_s`` is the process's wall time shared equally by its tasks.
+    """
+    for task in tasks:
+        out = Path(task["out"])
+        if out.exists():
+            shutil.rmtree(out)
+        out.mkdir(parents=True)
+        write_json(out / "task.json", task)
+    first = Path(tasks[0]["out"])
+    arg = first / "task.json"
+    if len(tasks) > 1:
+        arg = first / "group.json"
+        write_json(arg, {"tasks": [str(Path(t["out"]) / "task.json") for t in tasks]})
+    code, wall = _child(arg, first / "log.txt", threads)
+    log = (first / "log.txt").read_text(errors="replace")
+    rows = []
+    for task in tasks:
+        out = Path(task["out"])
+        if out != first:
+            (out / "log.txt").write_text(log)
+        row = _row(task, code, log, wall / len(tasks))
+        write_json(out / "row.json", row)
+        rows.append(row)
+    return rows
+
+
+def _child(arg: Path, log_path: Path, threads):
+    """(exit code, wall time) of ``python -m softbody.sweeps.child ARG`` with its output in ``log_path``."""
     env = None
     if threads is not None and "SOFTBODY_THREADS" not in os.environ:
         env = {**os.environ, "SOFTBODY_THREADS": str(int(threads))}
     start = time.perf_counter()
-    with open(out / "log.txt", "w") as log:
-        child = subprocess.Popen([sys.executable, "-m", "softbody.sweeps.child", str(out / "task.json")],
+    with open(log_path, "w") as log:
+        child = subprocess.Popen([sys.executable, "-m", "softbody.sweeps.child", str(arg)],
                                  stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
         with _running_lock:
             _running[child.pid] = child
@@ -80,19 +111,22 @@ def execute(task: dict, threads=None) -> dict:
         finally:
             with _running_lock:
                 _running.pop(child.pid, None)
-    wall = time.perf_counter() - start
+    return code, time.perf_counter() - start
+
+
+def _row(task: dict, code: int, log: str, wall: float) -> dict:
+    """The task's table row from its result.json, or a ``failed``/``interrupted`` row when the child left none."""
+    out = Path(task["out"])
     try:
         result = json.loads((out / "result.json").read_text())
     except (OSError, ValueError):
-        lines = (out / "log.txt").read_text(errors="replace").strip().splitlines()
+        lines = log.strip().splitlines()
         why = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
         result = {"status": "interrupted" if code in (-signal.SIGINT, -signal.SIGTERM) else "failed",
                   "message": f"run process ended without a result ({why})" + (f": {lines[-1]}" if lines else ""),
                   "metrics": {name: float("nan") for name in task["metrics"]}}
-    row = {"run": task["run"], **task["params"], "status": result["status"], "message": result["message"],
-           "wall_s": wall, **result["metrics"]}
-    write_json(out / "row.json", row)
-    return row
+    return {"run": task["run"], **task["params"], "status": result["status"], "message": result["message"],
+            "wall_s": wall, **result["metrics"]}
 
 
 def completed_row(task: dict):
@@ -113,25 +147,25 @@ def stop_children() -> None:
                 child.send_signal(signal.SIGTERM)
 
 
-def run_local(tasks: List[dict], workers: int) -> Iterator[dict]:
-    """Rows as the runs finish, ``workers`` child processes at a time."""
+def run_local(units: List[List[dict]], workers: int) -> Iterator[dict]:
+    """Rows as the runs finish, ``workers`` child processes at a time, one a unit (a task, or a batch of them)."""
     from .memory import MemoryGate
 
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="softbody-sweep")
     gate = MemoryGate()
     try:
         threads = child_threads(workers)
-        futures = [pool.submit(gate.run, execute, t, threads) for t in tasks]
+        futures = [pool.submit(gate.run_group, execute_group, unit, threads) for unit in units]
         for fut in as_completed(futures):
-            yield fut.result()
+            yield from fut.result()
     finally:
         pool.shutdown(wait=False, cancel_futures=True)
         stop_children()
         pool.shutdown(wait=True)
 
 
-def run_dask(tasks: List[dict], address: str) -> Iterator[dict]:
-    """Rows as the runs finish on the Dask cluster at ``address``; each task starts one child process."""
+def run_dask(units: List[List[dict]], address: str) -> Iterator[dict]:
+    """Rows as the runs finish on the Dask cluster at ``address``; each unit is one task starting one child process."""
     try:
         from distributed import Client, as_completed as dask_completed
     except ImportError:
@@ -142,23 +176,76 @@ def run_dask(tasks: List[dict], address: str) -> Iterator[dict]:
         raise SweepError(f"--scheduler {address}: cannot connect ({' '.join(str(e).split()) or type(e).__name__})") from None
     futures = {}
     try:
-        futures = {client.submit(execute, t, pure=False): t for t in tasks}
+        futures = {client.submit(execute_group, unit, pure=False): unit for unit in units}
         for fut in dask_completed(list(futures), loop=client.loop):
             if fut.status == "finished":
-                yield fut.result()
-            else:  # the worker died or the task raised: still a row
-                t = futures[fut]
+                yield from fut.result()
+            else:  # the worker died or the task raised: still a row for each run
                 why = f": {fut.exception()!r}" if fut.status == "error" else ""
-                yield {"run": t["run"], **t["params"], "status": "failed",
-                       "message": f"dask task {fut.status}{why}", "wall_s": float("nan"),
-                       **{name: float("nan") for name in t["metrics"]}}
+                for t in futures[fut]:
+                    yield {"run": t["run"], **t["params"], "status": "failed",
+                           "message": f"dask task {fut.status}{why}", "wall_s": float("nan"),
+                           **{name: float("nan") for name in t["metrics"]}}
     finally:
         client.cancel(list(futures))
         client.close()
 
 
-def executor(workers: int, scheduler) -> Callable[[List[dict]], Iterator[dict]]:
-    """The executor the options ask for: local processes, or the Dask scheduler at ``scheduler``."""
+def plan_units(tasks: List[dict], parts: int, batch: bool = True) -> List[List[dict]]:
+    """The tasks cut into units of one process each: with ``batch``, the tasks of one topology
+    (:func:`softbody.batch.batch_key`) in at least ``parts`` groups of about equal work (so every
+    worker has some) and at most MAX_COPIES copies; each other task is a unit of its own."""
+    if not batch:
+        return [[t] for t in tasks]
+    units, keyed = [], {}
+    for t in tasks:
+        key, cost = _batch_key(t)
+        if key is None:
+            units.append([t])
+        else:
+            keyed.setdefault(key, []).append((t, cost))
+    from ..batch import split_evenly
+
+    for members in keyed.values():
+        n = max(parts, -(-len(members) // MAX_COPIES))
+        units += [[members[i][0] for i in g] for g in split_evenly([c for _, c in members], n)]
+    return sorted(units, key=lambda u: u[0]["run"])
+
+
+#: copies one batch holds at most
+MAX_COPIES = 1024
+
+
+def _batch_key(task: dict):
+    """(batch key or None, node steps) of the task's scene, in this process (no Taichi); None where it does not load."""
+    from ..batch import batch_key, step_cost
+    from ..model import Model
+    from ..scene import scene_from_data, load_scene
+
+    data = task.get("scene_data")
+    if data is not None and "invalid" in data:
+        return None, 0.0
+    try:
+        model = Model.from_scene(scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"]))
+        return batch_key(model), step_cost(model)
+    except Exception:  # noqa: BLE001  the run alone reports it
+        return None, 0.0
+
+
+def executor(workers: int, scheduler, batch: bool = True) -> Callable[[List[dict]], Iterator[dict]]:
+    """The executor the options ask for: local processes, or the Dask scheduler at ``scheduler``; with
+    ``batch`` the tasks of one topology run as batches (:func:`plan_units`)."""
     if scheduler:
-        return lambda tasks: run_dask(tasks, scheduler)
-    return lambda tasks: run_local(tasks, workers)
+        return lambda tasks: run_dask(plan_units(tasks, _dask_workers(scheduler), batch), scheduler)
+    return lambda tasks: run_local(plan_units(tasks, workers, batch), workers)
+
+
+def _dask_workers(address: str) -> int:
+    """The cluster's worker threads (batches are cut so each has work); 1 when it cannot be asked."""
+    try:
+        from distributed import Client
+
+        with Client(address, timeout=10, set_as_default=False) as client:
+            return max(1, sum(client.nthreads().values()))
+    except Exception:  # noqa: BLE001  run_dask says what is wrong with the address
+        return 1

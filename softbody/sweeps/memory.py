@@ -42,12 +42,26 @@ class MemoryGate:
         self.running = 0
         self._cond = threading.Condition()
 
+    def run_group(self, execute_group: Callable[..., list], tasks: list, *args) -> list:
+        """``execute_group(tasks, *args)`` (a batch in one process) once the sum of the tasks' estimates fits;
+        a batch that never fits runs its tasks one at a time instead (each refused where it alone does not fit)."""
+        if len(tasks) == 1:
+            return [self.run(lambda t, *a: execute_group([t], *a)[0], tasks[0], *args)]
+        needs = [task_memory(t) for t in tasks]
+        if self.capacity is not None and sum(needs) > self.capacity:
+            return [self.run(lambda t, *a: execute_group([t], *a)[0], t, *args) for t in tasks]
+        return self._hold(sum(needs), execute_group, tasks, *args)
+
     def run(self, execute: Callable[..., dict], task: dict, *args) -> dict:
         """``execute(task, *args)`` once the task's estimate fits beside the runs going on; a refused row
         (also written as ``row.json``) when it never can."""
         need = task_memory(task)
         if self.capacity is not None and need > self.capacity:
             return refused_row(task, need, self.capacity)
+        return self._hold(need, execute, task, *args)
+
+    def _hold(self, need: float, execute: Callable, task, *args):
+        """``execute(task, *args)`` once ``need`` bytes fit beside the runs going on."""
         with self._cond:
             self._cond.wait_for(lambda: self.capacity is None or self.running == 0
                                 or self.used + need <= self.capacity)
