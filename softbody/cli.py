@@ -88,17 +88,20 @@ def _parser() -> argparse.ArgumentParser:
     va.add_argument("--out", default="out/validate", help="folder for validation.csv/.json and the PNG charts")
     va.add_argument("--quick", action="store_true", help="fewer dt values (what the tests run)")
 
+    _sweep_parser(sub)
+    return p
+
+
+def _sweep_parser(sub) -> None:
     sw = sub.add_parser("sweep", help="run a parameter sweep (docs/sweeps.md): results.csv/.parquet, charts")
     sw.add_argument("sweep", help="sweep file (.toml)")
     sw.add_argument("--out", help="output folder (default out/<sweep>)")
     sw.add_argument("--workers", type=int, help="local run processes at a time (default: the number of cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://host:8786")
     sw.add_argument("--resume", action="store_true", help="keep the runs already complete in --out")
-    sw.add_argument("--no-batch", dest="batch", action="store_false",
-                    help="run every run in its own process instead of batching the runs of one topology")
+    sw.add_argument("--no-batch", dest="batch", action="store_false", help="one process a run (no batching)")
     sw.add_argument("--plot", action="append", default=[], metavar="x=COL,y=COL[,hue=COL]",
                     help="draw a chart afterwards (repeatable; also log=auto|x|y|xy|none, file=PNG, title=TEXT)")
-    return p
 
 
 def _budget_options(p) -> None:

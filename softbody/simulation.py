@@ -209,8 +209,11 @@ class Simulation:
 
     Parameters
     ----------
-    scene : SceneSpec
-        A validated scene (:func:`softbody.load_scene`).
+    scene : SceneSpec or list of SceneSpec
+        A validated scene (:func:`softbody.load_scene`).  A list of scenes of one topology
+        (the same nodes, springs, pins, probes, colliders, gravity, integrator and precision)
+        makes a :class:`softbody.batch.BatchSimulation` instead: copies side by side in one
+        simulation whose ``run()`` returns one RunResult per scene, bit for bit those of the scenes alone.
     arch : str
         Taichi back end, "cpu" (default and tested), "cuda" or "vulkan".
     fresh_runtime : bool
@@ -232,6 +235,14 @@ class Simulation:
     >>> result.status
     'ok'
     """
+
+    def __new__(cls, scene, *args, **kwargs):
+        """A list or tuple of scenes makes a :class:`softbody.batch.BatchSimulation` (copies side by side)."""
+        if isinstance(scene, (list, tuple)):
+            from .batch import BatchSimulation
+
+            return BatchSimulation(scene, *args, **kwargs)
+        return super().__new__(cls)
 
     def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):
         t0 = time.perf_counter()

@@ -1,0 +1,199 @@
+"""Batched runs (issue 18): copies of a scene side by side in one simulation give the bits of their runs alone.
+
+Each copy keeps its own dt (auto with its own stiffness) and substeps a frame; a copy that
+diverges stops and the others go on; a sweep batches by default and ``--no-batch`` runs every run
+in its own process, with the same table apart from wall time; ``--resume`` reruns only what is missing.
+"""
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import softbody
+from softbody.batch import BatchSimulation, batch_key, split_evenly
+from softbody.cli import main
+from softbody.model import Model
+from softbody.scene import scene_data
+from softbody.sweeps.execute import plan_units
+
+
+class Record:
+    """Every frame (index, t, x, v, energy) and probe row a run hands out."""
+
+    def __init__(self):
+        self.frames, self.probes = [], []
+
+    def frame(self, index, t, x, v, energy):
+        self.frames.append((index, t, x.copy(), v.copy(), energy.copy()))
+
+    def probe_rows(self, rows):
+        self.probes += [(t, name, np.array(s)) for t, name, s in rows]
+
+
+def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.25, **sim):
+    """A 3 x 3 x 3 jelly dropped onto a floor with friction, probed at its top corner."""
+    return softbody.make_scene(
+        "jelly", simulation={"duration": duration, "frame_rate": 20, "probe_rate": "step", "precision": "f64", **sim},
+        body=[{"type": "block", "name": "jelly", "origin": [-0.1, 0.12, -0.1], "size": [0.2, 0.2, 0.2],
+               "resolution": [3, 3, 3], "mass": mass, "stiffness": stiffness, "damping": damping, "radius": 0.005,
+               "velocity": list(velocity)}],
+        collider=[{"shape": "plane", "name": "floor", "point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0],
+                   "stiffness": 3000.0, "damping": 1.0, "friction": 0.5}],
+        probe=[{"name": "top", "body": "jelly", "node": 26}])
+
+
+def drape(stiffness=400.0, damping=0.05, **sim):
+    """A small cloth falling onto a ball that moves up through it (the collider's pose depends on t)."""
+    return softbody.make_scene(
+        "drape", simulation={"duration": 0.15, "probe_rate": "step", "precision": "f64", **sim},
+        body=[{"type": "cloth", "name": "sheet", "origin": [-0.5, 0.3, -0.5], "size": [1.0, 1.0],
+               "resolution": [6, 6], "stiffness": stiffness, "damping": damping, "radius": 0.01}],
+        collider=[{"shape": "sphere", "name": "ball", "center": [0.0, 0.0, 0.0], "radius": 0.3,
+                   "velocity": [0.0, 0.8, 0.0], "angular_velocity": [0.0, 2.0, 0.0], "friction": 0.3}],
+        probe=[{"body": "sheet", "node": 18}])
+
+
+def alone(scene):
+    rec = Record()
+    return softbody.Simulation(scene).run(rec), rec
+
+
+def assert_same(a: Record, b: Record, what: str):
+    assert len(a.frames) == len(b.frames), what
+    for fa, fb in zip(a.frames, b.frames):
+        assert fa[:2] == fb[:2], what
+        for qa, qb in zip(fa[2:], fb[2:]):
+            assert np.array_equal(qa, qb), f"{what}: frame {fa[0]}"
+    assert len(a.probes) == len(b.probes) and all(
+        pa[:2] == pb[:2] and np.array_equal(pa[2], pb[2]) for pa, pb in zip(a.probes, b.probes)), what
+
+
+def run_batch(scenes):
+    sim = softbody.Simulation(scenes)  # a list of scenes makes a BatchSimulation
+    assert isinstance(sim, BatchSimulation)
+    recs = [Record() for _ in scenes]
+    return sim, sim.run(recs), recs
+
+
+@pytest.mark.parametrize("make, variants", [
+    (jelly, [dict(stiffness=200.0, damping=0.2), dict(stiffness=1600.0, damping=2.0, velocity=(0.0, -1.0, 0.5)),
+             dict(stiffness=600.0, mass=3.0)]),
+    (drape, [dict(stiffness=200.0), dict(stiffness=900.0, damping=0.3), dict(stiffness=400.0, dt=2e-4)]),
+], ids=["soft", "moving_collider"])
+def test_batch_equals_runs_alone_bit_for_bit(make, variants):
+    scenes = [make(**v) for v in variants]
+    sim, results, recs = run_batch(scenes)
+    dts = {c.timing.dt for c in sim.copies}
+    assert len(dts) == len(scenes)  # each copy its own step (and substeps a frame)
+    assert len({c.timing.steps_per_frame for c in sim.copies}) > 1
+    for j, scene in enumerate(scenes):
+        res, rec = alone(scene)
+        assert results[j].status == res.status == "ok"
+        assert_same(rec, recs[j], f"copy {j}")
+        for k in ("steps", "frames", "dt", "max_penetration", "execution", "stability"):
+            assert results[j].summary[k] == res.summary[k], k
+        for name, rows in res.probes.items():
+            assert np.array_equal(rows, results[j].probes[name])
+
+
+def test_verlet_batch_and_topology_key():
+    scenes = [jelly(stiffness=k, integrator="verlet") for k in (300.0, 1200.0)]
+    _, results, recs = run_batch(scenes)
+    for j, scene in enumerate(scenes):
+        assert_same(alone(scene)[1], recs[j], f"verlet copy {j}")
+    key = lambda s: batch_key(Model.from_scene(s))  # noqa: E731
+    assert key(jelly(stiffness=300.0)) == key(jelly(stiffness=900.0, damping=2.0, mass=2.0, dt=1e-4))
+    assert key(jelly()) != key(jelly(integrator="verlet"))  # another integrator: another batch
+    assert key(jelly()) != key(jelly(gravity=[0.0, -1.0, 0.0]))  # gravity is compiled in
+    assert key(jelly(integrator="implicit_euler")) is None  # its CG solve spans all nodes
+    with pytest.raises(ValueError, match="differs from scene 0 in topology"):
+        BatchSimulation([jelly(), jelly(integrator="verlet")])
+
+
+def test_a_diverging_copy_stops_alone_and_the_others_go_on():
+    scenes = [jelly(stiffness=400.0), jelly(stiffness=400.0, dt=0.02), jelly(stiffness=800.0)]  # omega h >> 2
+    _, results, recs = run_batch(scenes)
+    assert [r.status for r in results] == ["ok", "diverged", "ok"]
+    for j, scene in enumerate(scenes):
+        res, rec = alone(scene)
+        assert res.status == results[j].status and res.message == results[j].message
+        assert res.summary["frames"] == results[j].summary["frames"]
+        assert res.summary["steps"] == results[j].summary["steps"]
+        assert_same(rec, recs[j], f"copy {j}")
+    assert results[1].summary["steps"] < results[0].summary["steps"]
+
+
+def test_plan_units_balances_work_and_keeps_the_unbatchable_alone():
+    assert split_evenly([5.0, 1.0, 1.0, 1.0, 1.0, 1.0], 2) == [[0], [1, 2, 3, 4, 5]]
+    assert sorted(map(len, split_evenly([1.0] * 9, 2))) == [4, 5]
+    tasks = [{"run": f"{k:04d}", "scene_data": scene_data(jelly(stiffness=100.0 * (k + 1)))}
+             for k in range(5)]
+    tasks.append({"run": "0005", "scene_data": {"invalid": "bad"}})
+    units = plan_units(tasks, 2)
+    assert sorted(len(u) for u in units) == [1, 2, 3]
+    assert plan_units(tasks, 2, batch=False) == [[t] for t in tasks]
+
+
+SCENE = """
+[simulation]
+duration = 0.2
+gravity = [0.0, 0.0, 0.0]
+probe_rate = "step"
+precision = "f64"
+
+[[body]]
+name = "osc"
+type = "points"
+positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+velocities = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+springs = [[0, 1]]
+stiffness = 100.0
+damping = 0.1
+node_mass = 1.0
+pin = [0]
+
+[[probe]]
+name = "tip"
+body = "osc"
+node = 1
+"""
+
+SWEEP = """
+scene = "osc.toml"
+
+[grid]
+"body.osc.stiffness" = [100.0, 400.0, 1.0e4]
+"simulation.dt" = [1.0e-3, 0.025]
+
+[metrics]
+x_max = "probe.tip.x.max"
+drift = "energy_drift"
+"""
+
+
+def test_sweep_batched_equals_no_batch_and_resume_reruns_only_the_missing(tmp_path, capsys):
+    (tmp_path / "osc.toml").write_text(SCENE)
+    (tmp_path / "s.toml").write_text(SWEEP)
+    a, b = tmp_path / "batched", tmp_path / "alone"
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1"]) == 0
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(b), "--workers", "2", "--no-batch"]) == 0
+    ta, tb = (pd.read_csv(o / "results.csv").drop(columns=["wall_s"]) for o in (a, b))
+    pd.testing.assert_frame_equal(ta, tb)
+    assert list(ta["status"]) == ["ok"] * 5 + ["diverged"]  # k = 1e4, dt = 0.025: omega h = 2.5
+    assert (a / "runs/0000/group.json").exists() and not list(b.glob("runs/*/group.json"))
+    for run in ta["run"]:
+        for name in ("probes.csv", "energy.csv"):
+            assert (a / f"runs/{run:04d}" / name).read_bytes() == (b / f"runs/{run:04d}" / name).read_bytes()
+    # lose two runs: --resume runs just those, together, in a new group
+    for run in ("0002", "0004"):
+        (a / "runs" / run / "row.json").unlink()
+    before = {p.parent.name: p.stat().st_mtime_ns for p in a.glob("runs/*/row.json")}
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1", "--resume"]) == 0
+    assert "4 kept from before" in capsys.readouterr().err
+    after = {p.parent.name: p.stat().st_mtime_ns for p in a.glob("runs/*/row.json")}
+    assert all(after[k] == before[k] for k in before) and len(after) == 6
+    group = json.loads((a / "runs/0002/group.json").read_text())
+    assert [Path(p).parent.name for p in group["tasks"]] == ["0002", "0004"]
+    pd.testing.assert_frame_equal(pd.read_csv(a / "results.csv").drop(columns=["wall_s"]), tb)
