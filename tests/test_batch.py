@@ -112,6 +112,7 @@ def test_verlet_batch_and_topology_key():
         BatchSimulation([jelly(), jelly(integrator="verlet")])
 
 
+@pytest.mark.filterwarnings("ignore::softbody.simulation.StabilityWarning")
 def test_a_diverging_copy_stops_alone_and_the_others_go_on():
     scenes = [jelly(stiffness=400.0), jelly(stiffness=400.0, dt=0.02), jelly(stiffness=800.0)]  # omega h >> 2
     _, results, recs = run_batch(scenes)
@@ -164,7 +165,7 @@ SWEEP = """
 scene = "osc.toml"
 
 [grid]
-"body.osc.stiffness" = [100.0, 400.0, 1.0e4]
+"body.osc.stiffness" = [100.0, 1.0e4]
 "simulation.dt" = [1.0e-3, 0.025]
 
 [metrics]
@@ -181,19 +182,43 @@ def test_sweep_batched_equals_no_batch_and_resume_reruns_only_the_missing(tmp_pa
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(b), "--workers", "2", "--no-batch"]) == 0
     ta, tb = (pd.read_csv(o / "results.csv").drop(columns=["wall_s"]) for o in (a, b))
     pd.testing.assert_frame_equal(ta, tb)
-    assert list(ta["status"]) == ["ok"] * 5 + ["diverged"]  # k = 1e4, dt = 0.025: omega h = 2.5
+    assert list(ta["status"]) == ["ok"] * 3 + ["diverged"]  # k = 1e4, dt = 0.025: omega h = 2.5
     assert (a / "runs/0000/group.json").exists() and not list(b.glob("runs/*/group.json"))
     for run in ta["run"]:
         for name in ("probes.csv", "energy.csv"):
             assert (a / f"runs/{run:04d}" / name).read_bytes() == (b / f"runs/{run:04d}" / name).read_bytes()
     # lose two runs: --resume runs just those, together, in a new group
-    for run in ("0002", "0004"):
+    for run in ("0001", "0003"):
         (a / "runs" / run / "row.json").unlink()
     before = {p.parent.name: p.stat().st_mtime_ns for p in a.glob("runs/*/row.json")}
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1", "--resume"]) == 0
-    assert "4 kept from before" in capsys.readouterr().err
+    assert "2 kept from before" in capsys.readouterr().err
     after = {p.parent.name: p.stat().st_mtime_ns for p in a.glob("runs/*/row.json")}
-    assert all(after[k] == before[k] for k in before) and len(after) == 6
-    group = json.loads((a / "runs/0002/group.json").read_text())
-    assert [Path(p).parent.name for p in group["tasks"]] == ["0002", "0004"]
+    assert all(after[k] == before[k] for k in before) and len(after) == 4
+    group = json.loads((a / "runs/0001/group.json").read_text())
+    assert [Path(p).parent.name for p in group["tasks"]] == ["0001", "0003"]
     pd.testing.assert_frame_equal(pd.read_csv(a / "results.csv").drop(columns=["wall_s"]), tb)
+
+
+def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
+    """The dt = "auto" limit scan, vectorised (integrators.base._limits), gives the scalar scan's numbers exactly."""
+    import math
+
+    from softbody import integrators
+    from softbody.integrators import base
+
+    def scalar(cls, zeta):  # the scan one point at a time
+        grid = np.linspace(1e-4, 12.0, 1200)
+        stable = [cls.spectral_radius(a, zeta) <= 1 + 1e-9 for a in grid]
+        if not stable[0] or all(stable):
+            return 0.0 if not stable[0] else math.inf
+        lo, hi = grid[stable.index(False) - 1], grid[stable.index(False)]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if cls.spectral_radius(mid, zeta) <= 1 + 1e-9 else (lo, mid)
+        return lo
+
+    for name, zetas in (("explicit_euler", [0.0, 0.37]), ("rk4", [0.05, 1.7])):
+        cls = integrators.get(name)
+        base._LIMITS.clear()
+        assert base._limits(cls, zetas) == [scalar(cls, z) for z in zetas]

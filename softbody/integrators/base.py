@@ -22,7 +22,6 @@ stability limit of a method comes from its step on the linear test oscillator
 """
 import math
 import time
-from functools import lru_cache
 
 import numpy as np
 import taichi as ti
@@ -71,7 +70,15 @@ class Integrator:
             return np.full(zeta.shape, np.inf)
         keys = np.round(zeta, 6)
         uniq, inverse = np.unique(keys, return_inverse=True)
-        return np.array([_limit(cls, float(z)) for z in uniq])[inverse].reshape(zeta.shape)
+        return np.array(_limits(cls, [float(z) for z in uniq]))[inverse].reshape(zeta.shape)
+
+    @classmethod
+    def spectral_radii(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """:meth:`spectral_radius` of each pair (a[i], zeta[i]), the same numbers, in one eigenvalue call."""
+        n, eye = len(a), np.eye(cls.state_size)
+        cols = [cls.oscillator_step(np.repeat(eye[:, k:k + 1], n, axis=1), a, zeta) for k in range(cls.state_size)]
+        mats = np.stack(cols, axis=1).transpose(2, 0, 1)  # (n, state, state), column k the step of unit state k
+        return np.max(np.abs(np.linalg.eigvals(mats)), axis=-1)
 
     # ------------------------------------------------------------------ kernels
     def make_passes(self, fields, model, forces):
@@ -329,19 +336,34 @@ def make_recorder(fields):
     return record
 
 
-@lru_cache(maxsize=None)
-def _limit(cls, zeta: float) -> float:
-    """Largest a with spectral radius <= 1: scan up, then bisect the first crossing."""
+#: (integrator class, zeta) -> its largest stable omega h, computed once a process
+_LIMITS: dict = {}
+
+
+def _limits(cls, zetas) -> list:
+    """Largest a with spectral radius <= 1 for each zeta: scan up, then bisect the first crossing.
+
+    Every zeta not seen before is done at once: one eigenvalue call for all their grid points, then
+    the bisections side by side (elementwise NumPy arithmetic and one LAPACK call a matrix, so the
+    numbers are those of one zeta and one point at a time; a batch of runs gets the dt each gets alone).
+    """
+    todo = [z for z in dict.fromkeys(zetas) if (cls, z) not in _LIMITS]
+    for start in range(0, len(todo), 64):  # 64 x 1200 matrices a call
+        part = np.array(todo[start:start + 64])
+        for z, limit in zip(part, _scan(cls, part)):
+            _LIMITS[(cls, float(z))] = limit
+    return [_LIMITS[(cls, z)] for z in zetas]
+
+
+def _scan(cls, zetas: np.ndarray) -> list:
     tol = 1e-9
     grid = np.linspace(1e-4, 12.0, 1200)
-    stable = [cls.spectral_radius(a, zeta) <= 1 + tol for a in grid]
-    if not stable[0]:
-        return 0.0
-    if all(stable):
-        return math.inf
-    k = stable.index(False)
-    lo, hi = grid[k - 1], grid[k]
+    a, z = np.broadcast_to(grid, (len(zetas), len(grid))), np.broadcast_to(zetas[:, None], (len(zetas), len(grid)))
+    stable = (cls.spectral_radii(a.ravel(), z.ravel()) <= 1 + tol).reshape(a.shape)
+    k = np.argmin(stable, axis=1)  # the first unstable point
+    lo, hi = grid[np.maximum(k - 1, 0)], grid[k]
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if cls.spectral_radius(mid, zeta) <= 1 + tol else (lo, mid)
-    return lo
+        ok = cls.spectral_radii(mid, zetas) <= 1 + tol
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return [0.0 if not row[0] else math.inf if row.all() else float(x) for row, x in zip(stable, lo)]

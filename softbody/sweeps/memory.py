@@ -18,17 +18,32 @@ from ..io.tables import write_json
 
 def task_memory(task: dict) -> float:
     """The memory estimate (bytes) of one task's scene; 0 for a scene that does not load (its run says why)."""
+    parts = _parts(task)
+    return sum(parts.values()) if parts else 0.0
+
+
+def group_memory(tasks: list) -> float:
+    """The memory estimate (bytes) of tasks run as one batch: one process and its compiled kernels
+    (the largest of theirs), and every copy's bodies."""
+    per = [p for p in map(_parts, tasks) if p]
+    shared = ("process", "compile")
+    return (max((sum(p.get(k, 0.0) for k in shared) for p in per), default=0.0)
+            + sum(v for p in per for k, v in p.items() if k not in shared))
+
+
+def _parts(task: dict):
+    """The task's memory estimate by part (:func:`softbody.budget.memory_estimate`), None where it does not load."""
     from .. import budget
     from ..scene import SceneError, load_scene, scene_from_data
 
     try:
         data = task.get("scene_data")
         if data is not None and "invalid" in data:
-            return 0.0
+            return None
         spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
-        return budget.memory_estimate(spec).total
+        return budget.memory_estimate(spec).parts
     except (SceneError, OSError, ValueError):
-        return 0.0
+        return None
 
 
 class MemoryGate:
@@ -47,10 +62,10 @@ class MemoryGate:
         a batch that never fits runs its tasks one at a time instead (each refused where it alone does not fit)."""
         if len(tasks) == 1:
             return [self.run(lambda t, *a: execute_group([t], *a)[0], tasks[0], *args)]
-        needs = [task_memory(t) for t in tasks]
-        if self.capacity is not None and sum(needs) > self.capacity:
+        need = group_memory(tasks)
+        if self.capacity is not None and need > self.capacity:
             return [self.run(lambda t, *a: execute_group([t], *a)[0], t, *args) for t in tasks]
-        return self._hold(sum(needs), execute_group, tasks, *args)
+        return self._hold(need, execute_group, tasks, *args)
 
     def run(self, execute: Callable[..., dict], task: dict, *args) -> dict:
         """``execute(task, *args)`` once the task's estimate fits beside the runs going on; a refused row
