@@ -20,7 +20,7 @@ __version__ = "0.1.0"
 
 def __getattr__(name):  # Taichi loads only when a simulation is asked for
     if name in ("Simulation", "Diverged"):
-        from . import simulation
+        from . import batch, simulation  # noqa: F401  (batch: Simulation([scenes]) makes a BatchSimulation)
         return getattr(simulation, name)
     if name == "run":
         from .runner import run

@@ -27,6 +27,7 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
+from . import simulation
 from .model import Model
 from .simulation import RunResult, Watchdog, plan_timing
 from .stability import estimate
@@ -282,6 +283,9 @@ class BatchSimulation:
         c = self.copies[j]
         x, v = self._download()
         return c.model.to_user(x[c.src, c.nodes]), c.model.to_user(v[c.src, c.nodes])
+
+
+simulation.BATCH[:] = [BatchSimulation]
 
 
 def _threads() -> int:

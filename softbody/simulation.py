@@ -23,6 +23,9 @@ from .stability import StabilityEstimate, estimate
 if TYPE_CHECKING:  # the scene is handed to Model.from_scene and kept for the caller, never read here
     from .scene import SceneSpec
 
+#: what ``Simulation([scenes])`` makes: softbody.batch puts BatchSimulation here when it is imported
+BATCH: list = []
+
 #: steps one run may take (duration / dt): beyond it a typo in dt or stiffness would run for days
 MAX_STEPS = 1e9
 
@@ -239,9 +242,9 @@ class Simulation:
     def __new__(cls, scene, *args, **kwargs):
         """A list or tuple of scenes makes a :class:`softbody.batch.BatchSimulation` (copies side by side)."""
         if isinstance(scene, (list, tuple)):
-            from .batch import BatchSimulation
-
-            return BatchSimulation(scene, *args, **kwargs)
+            if not BATCH:
+                raise TypeError("Simulation of a list of scenes: import softbody.batch first (softbody.Simulation does)")
+            return BATCH[0](scene, *args, **kwargs)
         return super().__new__(cls)
 
     def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):

@@ -197,6 +197,9 @@ def plan_units(tasks: List[dict], parts: int, batch: bool = True) -> List[List[d
     worker has some) and at most MAX_COPIES copies; each other task is a unit of its own."""
     if not batch:
         return [[t] for t in tasks]
+    from .memory import forget_specs
+
+    forget_specs()
     units, keyed = [], {}
     for t in tasks:
         key, cost = _batch_key(t)
@@ -220,13 +223,13 @@ def _batch_key(task: dict):
     """(batch key or None, node steps) of the task's scene, in this process (no Taichi); None where it does not load."""
     from ..batch import batch_key, step_cost
     from ..model import Model
-    from ..scene import scene_from_data, load_scene
+    from .memory import task_spec
 
-    data = task.get("scene_data")
-    if data is not None and "invalid" in data:
-        return None, 0.0
     try:
-        model = Model.from_scene(scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"]))
+        spec = task_spec(task)
+        if spec is None:
+            return None, 0.0
+        model = Model.from_scene(spec)
         return batch_key(model), step_cost(model)
     except Exception:  # noqa: BLE001  the run alone reports it
         return None, 0.0

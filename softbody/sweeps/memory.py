@@ -34,16 +34,37 @@ def group_memory(tasks: list) -> float:
 def _parts(task: dict):
     """The task's memory estimate by part (:func:`softbody.budget.memory_estimate`), None where it does not load."""
     from .. import budget
-    from ..scene import SceneError, load_scene, scene_from_data
+    from ..scene import SceneError
 
     try:
-        data = task.get("scene_data")
-        if data is not None and "invalid" in data:
-            return None
-        spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
-        return budget.memory_estimate(spec).parts
+        spec = task_spec(task)
+        return budget.memory_estimate(spec).parts if spec is not None else None
     except (SceneError, OSError, ValueError):
         return None
+
+
+#: id(task) -> (task, its scene), loaded once a sweep (planning the batches and the memory gate both read it)
+_SPECS: dict = {}
+
+
+def task_spec(task: dict):
+    """The task's SceneSpec (None for a scene its sweep found invalid); raises the scene's errors."""
+    from ..scene import load_scene, scene_from_data
+
+    held = _SPECS.get(id(task))
+    if held is not None and held[0] is task:
+        return held[1]
+    data = task.get("scene_data")
+    if data is not None and "invalid" in data:
+        return None
+    spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
+    _SPECS[id(task)] = (task, spec)
+    return spec
+
+
+def forget_specs() -> None:
+    """Drop the scenes :func:`task_spec` holds (a new sweep is planned)."""
+    _SPECS.clear()
 
 
 class MemoryGate:
