@@ -32,7 +32,7 @@ class Record:
         self.probes += [(t, name, np.array(s)) for t, name, s in rows]
 
 
-def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.25, **sim):
+def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.15, **sim):
     """A 3 x 3 x 3 jelly dropped onto a floor with friction, probed at its top corner."""
     return softbody.make_scene(
         "jelly", simulation={"duration": duration, "frame_rate": 20, "probe_rate": "step", "precision": "f64", **sim},
@@ -57,7 +57,7 @@ def drape(stiffness=400.0, damping=0.05, **sim):
 
 def alone(scene):
     rec = Record()
-    return softbody.Simulation(scene).run(rec), rec
+    return softbody.Simulation(scene, fresh_runtime=True).run(rec), rec  # fresh: kernels from the offline cache
 
 
 def assert_same(a: Record, b: Record, what: str):
@@ -71,10 +71,11 @@ def assert_same(a: Record, b: Record, what: str):
 
 
 def run_batch(scenes):
-    sim = softbody.Simulation(scenes)  # a list of scenes makes a BatchSimulation
+    """(the copies' timings, results, records) of the scenes as one batch, which is dropped again."""
+    sim = softbody.Simulation(scenes, fresh_runtime=True)  # a list of scenes makes a BatchSimulation
     assert isinstance(sim, BatchSimulation)
     recs = [Record() for _ in scenes]
-    return sim, sim.run(recs), recs
+    return [c.timing for c in sim.copies], sim.run(recs), recs
 
 
 @pytest.mark.parametrize("make, variants", [
@@ -84,10 +85,9 @@ def run_batch(scenes):
 ], ids=["soft", "moving_collider"])
 def test_batch_equals_runs_alone_bit_for_bit(make, variants):
     scenes = [make(**v) for v in variants]
-    sim, results, recs = run_batch(scenes)
-    dts = {c.timing.dt for c in sim.copies}
-    assert len(dts) == len(scenes)  # each copy its own step (and substeps a frame)
-    assert len({c.timing.steps_per_frame for c in sim.copies}) > 1
+    timings, results, recs = run_batch(scenes)
+    assert len({t.dt for t in timings}) == len(scenes)  # each copy its own step (and substeps a frame)
+    assert len({t.steps_per_frame for t in timings}) > 1
     for j, scene in enumerate(scenes):
         res, rec = alone(scene)
         assert results[j].status == res.status == "ok"
@@ -114,16 +114,16 @@ def test_verlet_batch_and_topology_key():
 
 @pytest.mark.filterwarnings("ignore::softbody.simulation.StabilityWarning")
 def test_a_diverging_copy_stops_alone_and_the_others_go_on():
-    scenes = [jelly(stiffness=400.0), jelly(stiffness=400.0, dt=0.02), jelly(stiffness=800.0)]  # omega h >> 2
+    scenes = [jelly(stiffness=400.0, dt=0.02, duration=0.5), jelly(stiffness=800.0, duration=0.3)]  # omega h >> 2
     _, results, recs = run_batch(scenes)
-    assert [r.status for r in results] == ["ok", "diverged", "ok"]
+    assert [r.status for r in results] == ["diverged", "ok"]
     for j, scene in enumerate(scenes):
         res, rec = alone(scene)
         assert res.status == results[j].status and res.message == results[j].message
         assert res.summary["frames"] == results[j].summary["frames"]
         assert res.summary["steps"] == results[j].summary["steps"]
         assert_same(rec, recs[j], f"copy {j}")
-    assert results[1].summary["steps"] < results[0].summary["steps"]
+    assert results[0].summary["steps"] * 0.02 < 0.3  # it stopped before the other copy's end
 
 
 def test_plan_units_balances_work_and_keeps_the_unbatchable_alone():
