@@ -23,6 +23,9 @@ from .stability import StabilityEstimate, estimate
 if TYPE_CHECKING:  # the scene is handed to Model.from_scene and kept for the caller, never read here
     from .scene import SceneSpec
 
+#: what ``Simulation([scenes])`` makes: softbody.batch puts BatchSimulation here when it is imported
+BATCH: list = []
+
 #: steps one run may take (duration / dt): beyond it a typo in dt or stiffness would run for days
 MAX_STEPS = 1e9
 
@@ -209,8 +212,11 @@ class Simulation:
 
     Parameters
     ----------
-    scene : SceneSpec
-        A validated scene (:func:`softbody.load_scene`).
+    scene : SceneSpec or list of SceneSpec
+        A validated scene (:func:`softbody.load_scene`).  A list of scenes of one topology
+        (the same nodes, springs, pins, probes, colliders, gravity, integrator and precision)
+        makes a :class:`softbody.batch.BatchSimulation` instead: copies side by side in one
+        simulation whose ``run()`` returns one RunResult per scene, bit for bit those of the scenes alone.
     arch : str
         Taichi back end, "cpu" (default and tested), "cuda" or "vulkan".
     fresh_runtime : bool
@@ -232,6 +238,14 @@ class Simulation:
     >>> result.status
     'ok'
     """
+
+    def __new__(cls, scene, *args, **kwargs):
+        """A list or tuple of scenes makes a :class:`softbody.batch.BatchSimulation` (copies side by side)."""
+        if isinstance(scene, (list, tuple)):
+            if not BATCH:
+                raise TypeError("Simulation of a list of scenes: import softbody.batch first (softbody.Simulation does)")
+            return BATCH[0](scene, *args, **kwargs)
+        return super().__new__(cls)
 
     def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):
         t0 = time.perf_counter()

@@ -18,17 +18,53 @@ from ..io.tables import write_json
 
 def task_memory(task: dict) -> float:
     """The memory estimate (bytes) of one task's scene; 0 for a scene that does not load (its run says why)."""
+    parts = _parts(task)
+    return sum(parts.values()) if parts else 0.0
+
+
+def group_memory(tasks: list) -> float:
+    """The memory estimate (bytes) of tasks run as one batch: one process and its compiled kernels
+    (the largest of theirs), and every copy's bodies."""
+    per = [p for p in map(_parts, tasks) if p]
+    shared = ("process", "compile")
+    return (max((sum(p.get(k, 0.0) for k in shared) for p in per), default=0.0)
+            + sum(v for p in per for k, v in p.items() if k not in shared))
+
+
+def _parts(task: dict):
+    """The task's memory estimate by part (:func:`softbody.budget.memory_estimate`), None where it does not load."""
     from .. import budget
-    from ..scene import SceneError, load_scene, scene_from_data
+    from ..scene import SceneError
 
     try:
-        data = task.get("scene_data")
-        if data is not None and "invalid" in data:
-            return 0.0
-        spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
-        return budget.memory_estimate(spec).total
+        spec = task_spec(task)
+        return budget.memory_estimate(spec).parts if spec is not None else None
     except (SceneError, OSError, ValueError):
-        return 0.0
+        return None
+
+
+#: id(task) -> (task, its scene), loaded once a sweep (planning the batches and the memory gate both read it)
+_SPECS: dict = {}
+
+
+def task_spec(task: dict):
+    """The task's SceneSpec (None for a scene its sweep found invalid); raises the scene's errors."""
+    from ..scene import load_scene, scene_from_data
+
+    held = _SPECS.get(id(task))
+    if held is not None and held[0] is task:
+        return held[1]
+    data = task.get("scene_data")
+    if data is not None and "invalid" in data:
+        return None
+    spec = scene_from_data(data) if data is not None else load_scene(task["scene"], task["overrides"])
+    _SPECS[id(task)] = (task, spec)
+    return spec
+
+
+def forget_specs() -> None:
+    """Drop the scenes :func:`task_spec` holds (a new sweep is planned)."""
+    _SPECS.clear()
 
 
 class MemoryGate:
@@ -42,12 +78,26 @@ class MemoryGate:
         self.running = 0
         self._cond = threading.Condition()
 
+    def run_group(self, execute_group: Callable[..., list], tasks: list, *args) -> list:
+        """``execute_group(tasks, *args)`` (a batch in one process) once the sum of the tasks' estimates fits;
+        a batch that never fits runs its tasks one at a time instead (each refused where it alone does not fit)."""
+        if len(tasks) == 1:
+            return [self.run(lambda t, *a: execute_group([t], *a)[0], tasks[0], *args)]
+        need = group_memory(tasks)
+        if self.capacity is not None and need > self.capacity:
+            return [self.run(lambda t, *a: execute_group([t], *a)[0], t, *args) for t in tasks]
+        return self._hold(need, execute_group, tasks, *args)
+
     def run(self, execute: Callable[..., dict], task: dict, *args) -> dict:
         """``execute(task, *args)`` once the task's estimate fits beside the runs going on; a refused row
         (also written as ``row.json``) when it never can."""
         need = task_memory(task)
         if self.capacity is not None and need > self.capacity:
             return refused_row(task, need, self.capacity)
+        return self._hold(need, execute, task, *args)
+
+    def _hold(self, need: float, execute: Callable, task, *args):
+        """``execute(task, *args)`` once ``need`` bytes fit beside the runs going on."""
         with self._cond:
             self._cond.wait_for(lambda: self.capacity is None or self.running == 0
                                 or self.used + need <= self.capacity)
