@@ -14,7 +14,8 @@ probes and energies; a copy that diverges stops (its step count goes to 0) and t
 
 Not batched (:func:`batch_key` is None, such a scene runs alone): rigid bodies and joints (the
 rigid world is one per simulation), node-node and node-triangle contact (the contact grid spans
-all nodes), stencil springs, the implicit Euler method (its CG solve reduces over all nodes) and
+all nodes), stencil springs, air and pressure (face passes), tearing and plasticity (the damage pass
+and its state), the implicit Euler method (its CG solve reduces over all nodes) and
 scenes without soft nodes.  Colliders are shared by the copies, so a group's colliders are equal
 (a sweep over a collider's friction or pose makes groups of one); each copy sees them at its own time.
 """
@@ -44,7 +45,8 @@ def batch_key(model: Model) -> Optional[str]:
     """A digest that is equal for models that can be copies of one batch, or None when the model cannot be batched."""
     s = model.settings
     if (not model.n_nodes or model.rigid_bodies or model.joints or (model.contact_group >= 0).any()
-            or model.stencils.groups or s.integrator not in BATCHED_INTEGRATORS):
+            or model.stencils.groups or s.integrator not in BATCHED_INTEGRATORS
+            or model.surface_loads is not None or model.tears or model.yields):
         return None
     h = hashlib.sha256(repr((s.integrator, s.precision, model.spring_damped, model.body_contact,
                              [b.n_nodes for b in model.bodies])).encode())
@@ -134,7 +136,8 @@ class BatchSimulation:
         keys = [batch_key(m) for m in models]
         for k, (key, s) in enumerate(zip(keys, self.scenes)):
             if key is None:
-                raise Unbatchable(f"{s.source}: cannot be batched (rigid bodies, node contact, stencils, implicit_euler "
+                raise Unbatchable(f"{s.source}: cannot be batched (rigid bodies, node contact, stencils, air or pressure, "
+                                  "tearing or plasticity, implicit_euler "
                                   "or no soft nodes); run it alone")
             if key != keys[0]:
                 raise Unbatchable(f"{s.source}: scene {k} of the batch differs from scene 0 in topology (nodes, springs, "
