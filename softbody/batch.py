@@ -86,7 +86,8 @@ def concat_models(models: Sequence[Model]) -> Model:
         spring_ij=shifted("spring_ij"), spring_k=cat("spring_k"), spring_c=cat("spring_c"),
         spring_rest=cat("spring_rest"), stencils=stencils, tri_nodes=shifted("tri_nodes"),
         probe_node=shifted("probe_node"), probe_names=[n for m in models for n in m.probe_names],
-        contact_group=cat("contact_group"), self_collision=cat("self_collision"))
+        contact_group=cat("contact_group"), self_collision=cat("self_collision"),
+        spring_damage=None if m0.spring_damage is None else cat("spring_damage"))
 
 
 @dataclasses.dataclass
