@@ -213,25 +213,27 @@ def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones(monkeyp
 
 def test_pace_runs_the_faster_kernel_and_keeps_trying_the_other():
     """integrators.base.Pace: team first, the serial kernel tried after PACE_EVERY launches, whichever
-    ran its last launch faster per step runs next; a trial that loses doubles the wait before the next."""
-    import time
-
+    ran its last launch faster per step runs next; a trial that loses doubles the wait before the next.
+    The fake kernels advance a clock of the test's own, so the load of the machine cannot change the outcome."""
     from softbody.integrators import base
 
-    calls = []
+    calls, now = [], [0.0]
 
     def kernel(name, seconds):
         def run(steps, src, s0, lo, t0, h):
             calls.append(name)
-            time.sleep(seconds)
+            now[0] += seconds
         return run
 
-    pace = base.Pace(kernel("team", 0.004), kernel("serial", 0.0))
+    def clock():
+        return now[0]
+
+    pace = base.Pace(kernel("team", 0.004), kernel("serial", 0.001), clock)
     for _ in range(base.PACE_EVERY + 3):
         pace.launch(4, 0, 0, 0, 0.0, 1.0)
     assert calls[:base.PACE_EVERY] == ["team"] * (base.PACE_EVERY - 1) + ["serial"]
     assert calls[base.PACE_EVERY:] == ["serial"] * 3  # faster: it took over
-    slow = base.Pace(kernel("team", 0.0), kernel("serial", 0.004))
+    slow = base.Pace(kernel("team", 0.001), kernel("serial", 0.004), clock)
     calls.clear()
     for _ in range(3 * base.PACE_EVERY + 1):
         slow.launch(4, 0, 0, 0, 0.0, 1.0)

@@ -300,8 +300,9 @@ class Pace:
     alike), so switching between them changes nothing but the speed.
     """
 
-    def __init__(self, team, serial):
+    def __init__(self, team, serial, clock=time.perf_counter):
         self.kernels = {"team": team, "serial": serial}
+        self.clock = clock  # seconds (a test gives a clock of its own)
         self.per_step = {"team": 0.0, "serial": float("inf")}  # team first, until the serial one is timed
         #: launches until the other kernel is tried; doubles (to PACE_MAX) each time it loses
         self.countdown, self.interval = PACE_EVERY, PACE_EVERY
@@ -312,9 +313,9 @@ class Pace:
         best = min(self.per_step, key=self.per_step.get)
         self.countdown -= 1
         mode = best if self.countdown else ("serial" if best == "team" else "team")
-        start = time.perf_counter()
+        start = self.clock()
         self.kernels[mode](steps, src, s0, lo, t0, h)
-        self.per_step[mode] = (time.perf_counter() - start) / max(steps, 1)
+        self.per_step[mode] = (self.clock() - start) / max(steps, 1)
         self.used[mode] += 1
         if not self.countdown:  # a trial: it lost (interval doubles) or took over (back to PACE_EVERY)
             lost = min(self.per_step, key=self.per_step.get) == best
