@@ -820,8 +820,9 @@ def pyramid_positions(rows: int) -> np.ndarray:
     return np.array(out, dtype=np.float64)
 
 
-def pyramid_scene(rows: int, duration: float, frame_rate: float = 30.0):
-    """The pyramid of ``rows`` rows as a scene (examples/pyramid.toml is rows = 10, duration = 4 s)."""
+def pyramid_scene(rows: int, duration: float, frame_rate: float = 30.0, impulse=None):
+    """The pyramid of ``rows`` rows as a scene (examples/pyramid.toml is rows = 10, duration = 4 s); ``impulse``:
+    ``[impulse]`` settings (a dict) other than the defaults."""
     from .scene import make_scene
 
     h = PYRAMID_EDGE / 2
@@ -830,7 +831,8 @@ def pyramid_scene(rows: int, duration: float, frame_rate: float = 30.0):
              for k, p in enumerate(pyramid_positions(rows))]
     return make_scene(f"pyramid{rows}", simulation={"duration": duration, "dt": PYRAMID_DT, "frame_rate": frame_rate,
                                                     "gravity": [0, -9.81, 0]},
-                      collider=[{"name": "floor", "shape": "plane", "friction": PYRAMID_FRICTION}], rigid=boxes)
+                      collider=[{"name": "floor", "shape": "plane", "friction": PYRAMID_FRICTION}], rigid=boxes,
+                      **({"impulse": impulse} if impulse else {}))
 
 
 #: the box of tumbling spheres: sphere radius (m), mass (kg), restitution, friction; the box's inner half
@@ -954,9 +956,11 @@ def _rigid_line(r: RigidBenchRow) -> str:
             f"{g(r.contact_ms, '.3f'):>11}{g(r.solve_ms, '.3f'):>10}{r.setup_s:>9.2f}")
 
 
-#: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (a 100-row pyramid
-#: takes about half a second a step here: the broad phase tests all 12.7 million pairs)
+#: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (pybullet takes about 20 s
+#: a step on a 100-row pyramid here)
 LARGE_ROWS, LARGE_DURATION = 40, 0.25
+#: the pyramids of at most LARGE_ROWS rows run a second time in softbody with ``[impulse] sleep = true``
+SLEEP = {"sleep": True}
 
 
 def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", peers: bool = True,
@@ -979,15 +983,17 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         if d != duration:
             log(f"{'':<10}pyramid {n}: {d:g} s of simulated time (more than {LARGE_ROWS} rows)")
         here = [bench_rigid_softbody(pyramid_scene(n, d), f"pyramid {n}", resting=True, arch=arch)]
-        if pybullet:
-            here.append(bench_rigid_pybullet(n, d))
-        for r in here:
+        if n <= LARGE_ROWS:
+            here.append(bench_rigid_softbody(pyramid_scene(n, d, impulse=SLEEP), f"pyramid {n} sleep", resting=True,
+                                             arch=arch))
+        peer = bench_rigid_pybullet(n, d) if pybullet else None
+        for r in here + ([peer] if peer else []):
             log(_rigid_line(r))
-        if len(here) == 2:
-            a, b = here
-            log(f"{'':<10}softbody / pybullet at {n} rows: {a.ms_per_step / b.ms_per_step:.2f}x time per step, "
-                f"{a.us_per_contact / b.us_per_contact:.2f}x time per contact point")
-        out += here
+        for a in here if peer else []:
+            log(f"{'':<10}softbody{' (sleep)' if 'sleep' in a.scene else ''} / pybullet at {n} rows: "
+                f"{a.ms_per_step / peer.ms_per_step:.2f}x time per step, "
+                f"{a.us_per_contact / peer.us_per_contact:.2f}x time per contact point")
+        out += here + ([peer] if peer else [])
     if spheres:
         r = bench_rigid_softbody(spheres_scene(spheres, duration), f"{spheres} spheres", resting=False, arch=arch)
         log(_rigid_line(r))
@@ -1004,6 +1010,10 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
     return out
 
 
+def _series(r: RigidBenchRow) -> str:
+    return r.engine + (" (sleep)" if r.scene.endswith("sleep") else "")
+
+
 def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
     """ms per step (left) and microseconds per contact point per step (right) against the bodies."""
     import matplotlib
@@ -1015,10 +1025,11 @@ def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, key, label in ((axes[0], "ms_per_step", "ms per step"), (axes[1], "us_per_contact",
                                                                       "microseconds per contact point per step")):
-        for engine in dict.fromkeys(r.engine for r in rows):
-            pts = sorted((r.bodies, getattr(r, key)) for r in rows if r.engine == engine and r.scene.startswith("pyramid"))
+        pyramids = [r for r in rows if r.scene.startswith("pyramid")]
+        for series in dict.fromkeys(_series(r) for r in pyramids):
+            pts = sorted((r.bodies, getattr(r, key)) for r in pyramids if _series(r) == series)
             if pts:
-                ax.loglog(*zip(*pts), "o-", label=f"{engine}, pyramids")
+                ax.loglog(*zip(*pts), "o-", label=f"{series}, pyramids")
         for r in rows:
             if not r.scene.startswith("pyramid"):
                 ax.loglog([r.bodies], [getattr(r, key)], "s", label=f"{r.engine}, {r.scene}")

@@ -70,6 +70,9 @@ class Impulse:
     collision_iterations: int
     warm_start: float
     warm_friction: float
+    sleep: bool = False
+    sleep_time: float = 0.5
+    sleep_speed: float = 0.05
 
 
 def settings_of(scene: "SceneSpec") -> Settings:

@@ -426,6 +426,10 @@ class ImpulseSpec(_Strict):
     collision_iterations: int = Field(default=20, ge=0, le=10000)
     warm_start: float = _unit("factor on last step's impulses (0: every step starts cold)", default=1.0, ge=0, le=1)
     warm_friction: float = _unit("further factor on the carried friction impulses", default=0.9, ge=0, le=1)
+    #: islands of still bodies sleep (rigid/sleep.py)
+    sleep: bool = False
+    sleep_time: float = _unit("s (an island sleeps once every body in it has been still this long)", default=0.5, gt=0)
+    sleep_speed: float = _unit("m/s (still: |v| + |w| r below this, r the bounding radius)", default=0.05, ge=0)
 
 
 class ProbeSpec(_Strict):

@@ -1,4 +1,4 @@
-"""The first kernel of a rigid step, ``begin(nc, slot, h)``, in four phases:
+"""The first part of a rigid step, the ti.func ``begin(nc, h)``, in four phases:
 
 1. **set-up** of the ``nc`` generated contacts: lever arms, tangents (t1 along the slip), effective masses;
 2. **collision phase** (only in a scene with some restitution above 0; Guendelman, Bridson and Fedkiw
@@ -23,7 +23,7 @@ from .narrow import MAX_POINTS
 
 
 def make_begin(kit):
-    """The kernel ``begin(nc, slot, h)`` of the world behind ``kit`` (world._Kit)."""
+    """The ti.func ``begin(nc, h)`` of the world behind ``kit`` (world._Kit), called in its step kernel."""
     f, wd = kit.f, kit.world
     settings = wd.settings
     setup, targets = _setup_funcs(kit)
@@ -32,19 +32,17 @@ def make_begin(kit):
     forces = _force_func(kit)
     warm = _warm_funcs(kit)
 
-    @ti.kernel
-    def begin(nc: ti.i32, slot: ti.i32, h: f):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for c in range(nc):
-                setup(c)
-            if ti.static(restitution):
-                collisions(nc, h)
-            forces(h)
-            for c in range(nc):
-                targets(c, h)
-            if settings[WARM] > 0:
-                warm(nc)
+    @ti.func
+    def begin(nc, h):
+        for c in range(nc):
+            setup(c)
+        if ti.static(restitution):
+            collisions(nc, h)
+        forces(h)
+        for c in range(nc):
+            targets(c, h)
+        if settings[WARM] > 0:
+            warm(nc)
 
     return begin
 
@@ -61,7 +59,8 @@ def _setup_funcs(kit):
     settings, x, c_ab, c_in = wd.settings, wd.x, wd.c_ab, wd.c_in
     c_ra, c_rb, c_t1, c_t2, c_mass = wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2, wd.c_mass
     c_lam, c_target, c_ptarget, c_plam = wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
-    term, vel, perpendicular = kit.body.term, kit.body.vel, kit.body.perpendicular
+    c_ja, c_jb, c_ka, c_kb, inv_m, Iw = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb, wd.inv_m, wd.Iw
+    vel, perpendicular = kit.body.vel, kit.body.perpendicular
 
     @ti.func
     def setup(c):
@@ -81,9 +80,18 @@ def _setup_funcs(kit):
         t2 = n.cross(t1)
         c_t1[c], c_t2[c] = t1, t2
         mass = ti.Vector.zero(f, 3)
-        for k in ti.static(range(3)):
+        for k in ti.static(range(3)):  # the rows' Jacobians (world._solver_funcs) and effective masses
             dirk = n if k == 0 else (t1 if k == 1 else t2)
-            kk = term(a, ra, dirk) + term(b, rb, dirk)
+            jb = rb.cross(dirk)
+            kb = Iw[b] @ jb
+            kk = inv_m[b] + jb.dot(kb)
+            ja = ti.Vector.zero(f, 3)
+            ka = ti.Vector.zero(f, 3)
+            if a >= 0:
+                ja = ra.cross(dirk)
+                ka = Iw[a] @ ja
+                kk += inv_m[a] + ja.dot(ka)
+            c_ja[c, k], c_jb[c, k], c_ka[c, k], c_kb[c, k] = ja, jb, ka, kb
             if kk > 0:
                 mass[k] = 1.0 / kk
         c_mass[c] = mass
@@ -178,14 +186,17 @@ def _force_func(kit):
     """forces(h): gravity and the soft nodes' reaction on every dynamic body; pseudo velocities zeroed."""
     f, wd, nb, n_nodes, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.coupled
     settings, v, w, vp, wp, Iw, inv_m = wd.settings, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
-    node_force, node_torque = wd.node_force, wd.node_torque
+    node_force, node_torque, s_state, sleeping = wd.node_force, wd.node_torque, wd.s_state, kit.sleep is not None
 
     @ti.func
     def forces(h):
         for b in range(nb):
             vp[b] = ti.Vector.zero(f, 3)
             wp[b] = ti.Vector.zero(f, 3)
-            if inv_m[b] > 0:
+            moves = inv_m[b] > 0
+            if ti.static(sleeping):
+                moves = moves and s_state[b] == 0  # asleep: no gravity (rigid/sleep.py)
+            if moves:
                 force = ti.Vector.zero(f, 3)
                 torque = ti.Vector.zero(f, 3)
                 if ti.static(coupled):

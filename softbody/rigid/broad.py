@@ -1,24 +1,28 @@
 """Contact generation of a rigid world in one Taichi kernel: broad phase, narrow phase, contact list.
 
-The candidate pairs are fixed when the world is made, in the order the solver sweeps them:
-collider-body pairs (by collider, then dynamic body), then body pairs i < j with at least one
-dynamic body.  Every step the kernel
+Every step the kernel
 
 1. puts each collider at its pose at time t (c0 + v t, Rot(w t) R0);
-2. tests each candidate pair's bounding spheres, fattened by the speculative margin
-   ``impulse.margin + (speed_a + speed_b) h`` (speed = |v| + |w| radius), against a plane's
-   half space for a plane;
-3. runs the narrow phase (:mod:`.narrow`; :mod:`.mesh_contact` for a mesh collider) on the pairs that pass and appends their contacts to
-   the world's contact fields (``c_ab``, ``c_in``) with a counter, in pair order and, within a
-   pair, in the narrow phase's point order; ``c_key`` gets each point's identity (pair index,
-   narrow-phase feature id), so the keys come sorted by pair (what the warm start's search of
-   last step's contacts relies on).
+2. tests the collider-body pairs (listed, :mod:`.pairs`) and the body pairs i < j with a dynamic
+   body: bounding spheres, fattened by the speculative margin
+   ``impulse.margin + (speed_a + speed_b) h`` (speed = |v| + |w| radius), against a plane's half
+   space for a plane.  Body pairs come from a uniform grid (:func:`_grid_funcs`): cells as wide as the
+   largest fattened bounding diameter plus the margin, hashed; body i meets the bodies j > i of the 27
+   cells round its own, in increasing j, so a pair is tested as in an all-pairs loop but only pairs
+   that may touch are;
+3. runs the narrow phase (:mod:`.narrow`; :mod:`.mesh_contact` for a mesh collider) on the pairs that pass and
+   appends their contacts to the world's contact fields (``c_ab``, ``c_in``) with a counter, in pair order
+   (collider pairs, then body pairs by i, then j) and, within a pair, in the narrow phase's point order;
+   ``c_key`` gets each point's identity (pair key, :mod:`.pairs`; narrow-phase feature id), so the keys come
+   sorted by pair (what the warm start's search of last step's contacts relies on).
 
-The loop is serialized, so the contact list (and so the whole step) repeats bit for bit; it is
-an all-pairs loop with a bounding-sphere test, cheap next to the solve up to a few hundred bodies.
-The number of contacts found goes to ``n_contacts`` even past the capacity (the rows past it are
-not written), so the caller can stop with a clear error.
+The loop is serialized, so the contact list (and so the whole step) repeats bit for bit.  The grid
+suits bodies of like size: one much larger body widens every cell (still correct, slower).  The
+number of contacts found goes to ``n_contacts`` even past the capacity (the rows past it are not
+written), so the caller can stop with a clear error.
 """
+from types import SimpleNamespace
+
 import taichi as ti
 
 from ..colliders import MESH, PLANE
@@ -27,20 +31,98 @@ from .mesh_contact import make_mesh_collide
 from .narrow import make_narrow
 
 
-def make_generate(wd, f, kind_pairs):
-    """Kernel ``generate(t, h, margin0)`` over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields)."""
+def make_generate(wd, f, kind_pairs, sleep=None):
+    """Kernel ``generate(t, h, margin0)`` over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields);
+    ``sleep``: the ti.funcs of :mod:`.sleep` when bodies may sleep (None: no code for it)."""
     narrow = make_narrow(f, kind_pairs)
     collide = narrow.collide
     has_mesh = bool(wd.mesh_ids)
     mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
-    n_pairs, n_col, cap = wd.n_pairs, wd.n_col, wd.capacity
+    n_cp, n_col, nb, cap, bodies = wd.n_col_pairs, wd.n_col, wd.nb, wd.capacity, wd.n_body_pairs > 0
     x, v, w, R = wd.x, wd.v, wd.w, wd.R
-    b_kind, b_p, b_radius = wd.b_kind, wd.b_p, wd.b_radius
+    b_kind, b_p, b_radius, b_e, b_mu, b_dyn = wd.b_kind, wd.b_p, wd.b_radius, wd.b_e, wd.b_mu, wd.b_dyn
     col_c0, col_R0, col_v, col_w, col_c, col_R = wd.col_c0, wd.col_R0, wd.col_v, wd.col_w, wd.col_c, wd.col_R
     pr_a, pr_b, pr_e, pr_mu = wd.pr_a, wd.pr_b, wd.pr_e, wd.pr_mu
     c_ab, c_key, c_in, n_contacts = wd.c_ab, wd.c_key, wd.c_in, wd.n_contacts
+    g_cand = wd.g_cand
 
     rotation_vector, shape_a = _shape_funcs(wd, f)
+    grid = _grid_funcs(wd, f)
+    sleeping = sleep is not None
+
+    @ti.func
+    def test(n, k, a, b, e, mu, h, margin0):
+        """Pair (a, b) of key k: bounding test, narrow phase, its contacts appended from row n; the next row."""
+        ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
+        xb, rad_b = x[b], b_radius[b]
+        margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
+        near = False
+        if ka == PLANE:
+            near = (xb - ca).dot(ti.Vector([Ra[0, 1], Ra[1, 1], Ra[2, 1]], dt=f)) < rad_b + margin
+        else:
+            near = (xb - ca).norm() < rad_a + rad_b + margin
+        if near:
+            cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
+            if ti.static(has_mesh):
+                if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
+                    cnt, P, N, D, F = mesh_collide(-1 - a, ca, Ra, pa, b_kind[b], b_p[b], xb, R[b], margin)
+            for m in range(cnt):
+                if n < cap:
+                    c_ab[n] = ti.Vector([a, b])
+                    c_key[n] = ti.Vector([k, F[m]])
+                    p = ti.Vector([P[m, 0], P[m, 1], P[m, 2]], dt=f)
+                    vs = ti.Vector.zero(f, 3)
+                    if a < 0:  # a collider's surface velocity at the point
+                        vs = va + wa.cross(p - ca)
+                    for j in ti.static(range(3)):
+                        c_in[n][C_POINT + j] = p[j]
+                        c_in[n][C_NORMAL + j] = N[m, j]
+                        c_in[n][C_SURFACE_V + j] = vs[j]
+                    c_in[n][C_DEPTH] = D[m]
+                    c_in[n][C_RESTITUTION] = e
+                    c_in[n][C_FRICTION] = mu
+                n += 1
+        return n
+
+    @ti.func
+    def one_pass(h, margin0):
+        """One pass over the pairs in sweep order: the contact count, or -1 as soon as a contact wakes a
+        sleeping island (generation starts again)."""
+        n, k, i, s, m = 0, 0, -1, 0, 0
+        done = False
+        while not done:  # one pair a turn (one inlined narrow phase): collider pairs, then the grid's
+            a, b, key, go = 0, 0, 0, False
+            e, mu = ti.cast(0.0, f), ti.cast(0.0, f)
+            if k < n_cp:
+                a, b, key, e, mu, go = pr_a[k], pr_b[k], k, pr_e[k], pr_mu[k], True
+                k += 1
+            else:
+                done = True
+                if ti.static(bodies):
+                    while s >= m and i < nb - 1:
+                        i += 1
+                        m = grid.neighbours(i)
+                        s = 0
+                    if s < m:
+                        done = False
+                        j = g_cand[s]
+                        s += 1
+                        if b_dyn[i] + b_dyn[j] > 0:
+                            a, b, key, e, go = i, j, n_cp + i * nb + j, ti.max(b_e[i], b_e[j]), True
+                            mu = ti.cast(ti.sqrt(b_mu[i] * b_mu[j]), f)  # in float64, as the pair's own figure
+            if ti.static(sleeping):
+                if go:
+                    if sleep.skip(a, b):
+                        go = False
+            if go:
+                before = n
+                n = test(n, key, a, b, e, mu, h, margin0)
+                if ti.static(sleeping):
+                    if n > before:
+                        if sleep.touched(a, b) > 0:
+                            n = -1
+                            done = True
+        return n
 
     @ti.kernel
     def generate(t: f, h: f, margin0: f):
@@ -50,41 +132,85 @@ def make_generate(wd, f, kind_pairs):
                 for ci in range(n_col):
                     col_c[ci] = col_c0[ci] + col_v[ci] * t
                     col_R[ci] = rotation_vector(col_w[ci] * t) @ col_R0[ci]
-            n = 0
-            for k in range(n_pairs):
-                a, b = pr_a[k], pr_b[k]
-                ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
-                xb, rad_b = x[b], b_radius[b]
-                margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
-                near = False
-                if ka == PLANE:
-                    near = (xb - ca).dot(ti.Vector([Ra[0, 1], Ra[1, 1], Ra[2, 1]], dt=f)) < rad_b + margin
-                else:
-                    near = (xb - ca).norm() < rad_a + rad_b + margin
-                if near:
-                    cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
-                    if ti.static(has_mesh):
-                        if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
-                            cnt, P, N, D, F = mesh_collide(-1 - a, ca, Ra, pa, b_kind[b], b_p[b], xb, R[b], margin)
-                    for m in range(cnt):
-                        if n < cap:
-                            c_ab[n] = ti.Vector([a, b])
-                            c_key[n] = ti.Vector([k, F[m]])
-                            p = ti.Vector([P[m, 0], P[m, 1], P[m, 2]], dt=f)
-                            vs = ti.Vector.zero(f, 3)
-                            if a < 0:  # a collider's surface velocity at the point
-                                vs = va + wa.cross(p - ca)
-                            for j in ti.static(range(3)):
-                                c_in[n][C_POINT + j] = p[j]
-                                c_in[n][C_NORMAL + j] = N[m, j]
-                                c_in[n][C_SURFACE_V + j] = vs[j]
-                            c_in[n][C_DEPTH] = D[m]
-                            c_in[n][C_RESTITUTION] = pr_e[k]
-                            c_in[n][C_FRICTION] = pr_mu[k]
-                        n += 1
+            if ti.static(bodies):
+                grid.build(h, margin0)
+            n = -1
+            while n < 0:  # once; again from the start after a wake
+                if ti.static(bodies):
+                    grid.rewind()
+                n = one_pass(h, margin0)
             n_contacts[None] = n
 
     return generate
+
+
+def _grid_funcs(wd, f):
+    """ti.funcs of the broad phase's grid: ``build(h, margin0)`` hashes every body's cell (the cell edge
+    is 2 max(bounding radius + speed h) + margin0, so a pair that may touch is in neighbouring cells);
+    ``neighbours(i)`` puts the bodies j > i of the 27 cells round body i's in ``g_cand``, increasing,
+    and returns their number."""
+    nb, x, v, w, b_radius = wd.nb, wd.x, wd.v, wd.w, wd.b_radius
+    g_cell, g_start, g_fill, g_list, g_cand, g_seen = wd.g_cell, wd.g_start, wd.g_fill, wd.g_list, wd.g_cand, wd.g_seen
+    T = g_start.shape[0] - 1  # buckets, a power of 2
+
+    @ti.func
+    def bucket(c):
+        return (c[0] * 73856093 ^ c[1] * 19349663 ^ c[2] * 83492791) & (T - 1)
+
+    @ti.func
+    def build(h, margin0):
+        big = ti.cast(0.0, f)
+        for b in range(nb):
+            big = ti.max(big, b_radius[b] + (v[b].norm() + w[b].norm() * b_radius[b]) * h)
+        edge = (2 * big + margin0) * (1 + 1e-5) + 1e-9
+        for k in range(T + 1):
+            g_start[k] = 0
+        for b in range(nb):
+            c = ti.Vector([0, 0, 0])
+            for a in ti.static(range(3)):
+                c[a] = ti.cast(ti.floor(ti.min(ti.max(x[b][a] / edge, -1e9), 1e9)), ti.i32)
+            g_cell[b] = c
+            g_start[bucket(c) + 1] += 1
+        for k in range(T):
+            g_start[k + 1] += g_start[k]
+            g_fill[k] = g_start[k]
+        for b in range(nb):  # bodies by bucket, increasing within one
+            k = bucket(g_cell[b])
+            g_list[g_fill[k]] = b
+            g_fill[k] += 1
+
+    @ti.func
+    def rewind():
+        """Before a pass over the pairs: no body taken yet."""
+        for b in range(nb):
+            g_seen[b] = -1
+
+    @ti.func
+    def neighbours(i):
+        m = 0
+        ci = g_cell[i]
+        for d in range(27):
+            c = ci + ti.Vector([d % 3 - 1, (d // 3) % 3 - 1, d // 9 - 1])
+            k = bucket(c)
+            for s in range(g_start[k], g_start[k + 1]):
+                j = g_list[s]
+                if j > i and g_seen[j] != i:  # a bucket two cells share is read once
+                    g_seen[j] = i
+                    g_cand[m] = j
+                    m += 1
+        gap = m // 2  # Shell sort: the candidates in increasing order
+        while gap > 0:
+            for s in range(gap, m):
+                j = g_cand[s]
+                r = s
+                while r >= gap and g_cand[r - gap] > j:
+                    g_cand[r] = g_cand[r - gap]
+                    r -= gap
+                g_cand[r] = j
+            gap //= 2
+        return m
+
+    return SimpleNamespace(build=build, rewind=rewind, neighbours=neighbours)
 
 
 def _shape_funcs(wd, f):

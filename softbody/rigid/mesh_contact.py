@@ -24,10 +24,10 @@ def make_mesh_collide(f, grids, mesh_ids, narrow):
 
     ``grids`` are the distance-grid fields of the mesh colliders whose indices are ``mesh_ids``
     (compile-time); ``pc`` the collider's parameters (cell size, grid origin); ``cc``, ``Rc`` its pose;
-    ``narrow`` the namespace of :func:`.narrow.make_narrow` (its row helpers).
+    ``narrow`` the namespace of :func:`.narrow.make_narrow` (its row helpers and the deepest-corner pick).
     """
     grid_distance = make_grid_distance()
-    row, set_row = narrow.row, narrow.set_row
+    set_row, deepest_corners = narrow.set_row, narrow.deepest_corners
 
     @ti.func
     def sample(ci, cc, Rc, pc, s):
@@ -74,20 +74,7 @@ def make_mesh_collide(f, grids, mesh_ids, narrow):
                 dc[k] = -phi
                 xc = set_row(xc, k, s)
                 nc = set_row(nc, k, n)
-            used = ti.Vector.zero(ti.i32, 8)
-            for _m in range(MAX_POINTS):  # deepest first, the lower corner first on a tie
-                best = -1
-                for k in range(8):
-                    if not used[k] and (best < 0 or dc[k] > dc[best]):
-                        best = k
-                used[best] = 1
-                if dc[best] > -margin:
-                    n, s = row(nc, best), row(xc, best)
-                    P = set_row(P, cnt, s + 0.5 * dc[best] * n)
-                    N = set_row(N, cnt, n)
-                    D[cnt] = dc[best]
-                    F[cnt] = best
-                    cnt += 1
+            cnt, P, N, D, F = deepest_corners(xc, nc, dc, margin)
         return cnt, P, N, D, F
 
     return mesh_collide

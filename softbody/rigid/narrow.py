@@ -44,7 +44,17 @@ FEATURE_SIDE, FEATURE_INC, FEATURE_REF, FEATURE_B, FEATURE_EDGE = 1 << 4, 8, 11,
 def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
     """ti.funcs of contact generation in real type ``f``, compiled for the sorted kind pairs in ``pairs``."""
     pairs = frozenset(tuple(sorted(p)) for p in pairs) & ALL_PAIRS
-    V3 = ti.types.vector(3, f)
+    H = _helpers(f)
+    S = _round_funcs(f, H)
+    B = _box_funcs(f, H, S)
+    tests = _pair_funcs(f, H, S, B)
+    collide = _collide_func(f, pairs, H, tests)
+    return SimpleNamespace(collide=collide, column=H.column, row=H.row, set_row=H.set_row, V3=ti.types.vector(3, f),
+                           deepest_corners=H.deepest_corners)
+
+
+def _helpers(f) -> SimpleNamespace:
+    """Small ti.funcs: sign, matrix columns and rows, an empty contact list, the deepest box corners."""
 
     @ti.func
     def sgn(x):
@@ -68,6 +78,42 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         for m in ti.static(range(3)):
             M[k, m] = v[m]
         return M
+
+    @ti.func
+    def empty():
+        """(count, P, N, D, F) of no contact: points, normals, depths and feature ids (0 unless set)."""
+        return (0, ti.Matrix.zero(f, MAX_POINTS, 3), ti.Matrix.zero(f, MAX_POINTS, 3), ti.Vector.zero(f, MAX_POINTS),
+                ti.Vector.zero(ti.i32, MAX_POINTS))
+
+    @ti.func
+    def deepest_corners(xc, nc, dc, margin):
+        """The contacts of a box's 8 corners (points ``xc``, normals ``nc`` (8 x 3), depths ``dc``): the
+        MAX_POINTS deepest (the lower corner first on a tie) of those deeper than -margin, each at the
+        point midway between the surfaces, its feature id the corner."""
+        cnt, P, N, D, F = empty()
+        used = ti.Vector.zero(ti.i32, 8)
+        for _m in range(MAX_POINTS):
+            best = -1
+            for k in range(8):
+                if not used[k] and (best < 0 or dc[k] > dc[best]):
+                    best = k
+            used[best] = 1
+            if dc[best] > -margin:
+                n = row(nc, best)
+                P = set_row(P, cnt, row(xc, best) + 0.5 * dc[best] * n)
+                N = set_row(N, cnt, n)
+                D[cnt] = dc[best]
+                F[cnt] = best
+                cnt += 1
+        return cnt, P, N, D, F
+
+    return SimpleNamespace(sgn=sgn, column=column, row=row, set_row=set_row, empty=empty,
+                           deepest_corners=deepest_corners)
+
+
+def _round_funcs(f, H) -> SimpleNamespace:
+    """ti.funcs of spheres and capsule axes: sphere-sphere, segment ends, closest points, sphere-box."""
+    column = H.column
 
     @ti.func
     def sphere_sphere(ca, ra, cb, rb):
@@ -139,10 +185,41 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         on_box = cb + R @ closest
         return on_box - 0.5 * depth * n, n, depth
 
+    return SimpleNamespace(sphere_sphere=sphere_sphere, segment=segment, closest_on_segment=closest_on_segment,
+                           segments_closest=segments_closest, sphere_box=sphere_box)
+
+
+def _clip_funcs(f, H) -> SimpleNamespace:
+    """ti.funcs of box-box face clipping: the incident face, Sutherland-Hodgman against the reference
+    face's side planes, and the reduction to MAX_POINTS points."""
+    sgn, column, row, set_row = H.sgn, H.column, H.row, H.set_row
+
     @ti.func
-    def separation(d, L, Ra, ha, Rb, hb):
-        return (ti.abs(d.dot(L)) - ha.dot(ti.abs(Ra.transpose() @ L))
-                - hb.dot(ti.abs(Rb.transpose() @ L)))
+    def incident_face(hi, ci, Ri, n):
+        """The face of box (hi, ci, Ri) most against n: its corners (rows 0-3 of a _POLY x 3 polygon), their
+        line tags (vertex i ends edges i - 1 and i) and the face's id (2 axis + (1 if it faces +axis))."""
+        dots = Ri.transpose() @ n
+        j = 0
+        for k in ti.static(range(1, 3)):
+            if ti.abs(dots[k]) > ti.abs(dots[j]):
+                j = k
+        inc_face = 2 * j
+        if dots[j] > 0:
+            inc_face += 1
+        centre = ci - sgn(dots[j]) * hi[j] * column(Ri, j)
+        k = 0 if j != 0 else 1
+        l = 2 if j != 2 else 1
+        u, w = hi[k] * column(Ri, k), hi[l] * column(Ri, l)
+        poly = ti.Matrix.zero(f, _POLY, 3)
+        poly = set_row(poly, 0, centre + u + w)
+        poly = set_row(poly, 1, centre - u + w)
+        poly = set_row(poly, 2, centre - u - w)
+        poly = set_row(poly, 3, centre + u - w)
+        tags = ti.Vector([0b1001, 0b0011, 0b0110, 0b1100], dt=ti.i32)
+        ptags = ti.Vector.zero(ti.i32, _POLY)
+        for i in ti.static(range(4)):
+            ptags[i] = tags[i]
+        return poly, ptags, inc_face
 
     @ti.func
     def clip(poly, tags, cnt, normal, offset, side):
@@ -170,37 +247,11 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         return out, otags, m
 
     @ti.func
-    def face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin):
-        """Contacts of box (hi, ci, Ri) against face ``axis`` of box (hr, cr, Rr), normals from ref to inc."""
-        na = column(Rr, axis)
-        n = na
-        ref_face = 2 * axis
-        if na.dot(ci - cr) < 0:
-            n = -na
-            ref_face += 1
-        dots = Ri.transpose() @ n
-        j = 0
-        for k in ti.static(range(1, 3)):
-            if ti.abs(dots[k]) > ti.abs(dots[j]):
-                j = k
-        inc_face = 2 * j
-        if dots[j] > 0:
-            inc_face += 1
-        centre = ci - sgn(dots[j]) * hi[j] * column(Ri, j)
-        k = 0 if j != 0 else 1
-        l = 2 if j != 2 else 1
-        u, w = hi[k] * column(Ri, k), hi[l] * column(Ri, l)
-        poly = ti.Matrix.zero(f, _POLY, 3)
-        poly = set_row(poly, 0, centre + u + w)
-        poly = set_row(poly, 1, centre - u + w)
-        poly = set_row(poly, 2, centre - u - w)
-        poly = set_row(poly, 3, centre + u - w)
-        tags = ti.Vector([0b1001, 0b0011, 0b0110, 0b1100], dt=ti.i32)  # vertex i ends edges i - 1 and i
-        ptags = ti.Vector.zero(ti.i32, _POLY)
-        for i in ti.static(range(4)):
-            ptags[i] = tags[i]
+    def clip_sides(poly, ptags, hr, cr, Rr, axis):
+        """The incident polygon clipped by the 4 side planes of reference face ``axis`` (the other two
+        axes in turn, + then -, as the reference)."""
         cnt = 4
-        m0 = 0 if axis != 0 else 1  # the side planes: the other two axes in turn, + then - (as the reference)
+        m0 = 0 if axis != 0 else 1
         m1 = 2 if axis != 2 else 1
         for side in range(4):
             if cnt > 0:
@@ -209,20 +260,12 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                 if side % 2 == 1:
                     normal = -normal
                 poly, ptags, cnt = clip(poly, ptags, cnt, normal, normal.dot(cr) + hr[m], side)
-        face = n.dot(cr) + hr[axis]
-        # the clipped points within the margin (at most 8), then the reduction to 4
-        Q = ti.Matrix.zero(f, _POLY, 3)
-        dq = ti.Vector.zero(f, _POLY)
-        tq = ti.Vector.zero(ti.i32, _POLY)
-        nq = 0
-        for i in range(cnt):
-            p = row(poly, i)
-            dep = face - n.dot(p)
-            if dep > -margin:
-                Q = set_row(Q, nq, p)
-                dq[nq] = dep
-                tq[nq] = ptags[i]
-                nq += 1
+        return poly, ptags, cnt
+
+    @ti.func
+    def reduce(Q, dq, nq, n):
+        """Which of the nq clipped points to keep (1s): all when MAX_POINTS or fewer, else the deepest, the
+        farthest from it, then the two spanning the largest triangles on either side."""
         keep = ti.Vector.zero(ti.i32, _POLY)
         if nq <= MAX_POINTS:
             for i in range(nq):
@@ -256,12 +299,50 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
             keep[i1] = 1
             keep[i2] = 1
             keep[i3] = 1
-        P = ti.Matrix.zero(f, MAX_POINTS, 3)
-        N = ti.Matrix.zero(f, MAX_POINTS, 3)
-        D = ti.Vector.zero(f, MAX_POINTS)
-        F = ti.Vector.zero(ti.i32, MAX_POINTS)
+        return keep
+
+    return SimpleNamespace(incident_face=incident_face, clip_sides=clip_sides, reduce=reduce)
+
+
+def _box_funcs(f, H, S) -> SimpleNamespace:
+    """ti.funcs of box-box: separating axes, face contacts by clipping, the edge-edge contact."""
+    sgn, column, row, set_row, empty = H.sgn, H.column, H.row, H.set_row, H.empty
+    segments_closest = S.segments_closest
+    C = _clip_funcs(f, H)
+
+    @ti.func
+    def separation(d, L, Ra, ha, Rb, hb):
+        return (ti.abs(d.dot(L)) - ha.dot(ti.abs(Ra.transpose() @ L))
+                - hb.dot(ti.abs(Rb.transpose() @ L)))
+
+    @ti.func
+    def face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin):
+        """Contacts of box (hi, ci, Ri) against face ``axis`` of box (hr, cr, Rr), normals from ref to inc."""
+        na = column(Rr, axis)
+        n = na
+        ref_face = 2 * axis
+        if na.dot(ci - cr) < 0:
+            n = -na
+            ref_face += 1
+        poly, ptags, inc_face = C.incident_face(hi, ci, Ri, n)
+        poly, ptags, cnt = C.clip_sides(poly, ptags, hr, cr, Rr, axis)
+        face = n.dot(cr) + hr[axis]
+        # the clipped points within the margin (at most 8), then the reduction to 4
+        Q = ti.Matrix.zero(f, _POLY, 3)
+        dq = ti.Vector.zero(f, _POLY)
+        tq = ti.Vector.zero(ti.i32, _POLY)
+        nq = 0
+        for i in range(cnt):
+            p = row(poly, i)
+            dep = face - n.dot(p)
+            if dep > -margin:
+                Q = set_row(Q, nq, p)
+                dq[nq] = dep
+                tq[nq] = ptags[i]
+                nq += 1
+        keep = C.reduce(Q, dq, nq, n)
+        out, P, N, D, F = empty()
         faces = (inc_face << FEATURE_INC) | (ref_face << FEATURE_REF)
-        out = 0
         for i in range(nq):
             if keep[i] and out < MAX_POINTS:
                 P = set_row(P, out, row(Q, i) + 0.5 * dq[i] * n)
@@ -287,10 +368,8 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
         return 0.5 * (xa + xb), L, -sep
 
     @ti.func
-    def box_box(pa, ca, Ra, pb, cb, Rb, margin):
-        ha = ti.Vector([pa[0], pa[1], pa[2]], dt=f)
-        hb = ti.Vector([pb[0], pb[1], pb[2]], dt=f)
-        d = cb - ca
+    def face_axes(d, Ra, ha, Rb, hb):
+        """(separation, axis) of the best face axis of a and of b."""
         ia, ib = 0, 0
         sa = separation(d, column(Ra, 0), Ra, ha, Rb, hb)
         sb = separation(d, column(Rb, 0), Ra, ha, Rb, hb)
@@ -303,32 +382,43 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
             if s2 > sb:
                 sb = s2
                 ib = k
+        return sa, ia, sb, ib
+
+    @ti.func
+    def edge_axes(d, Ra, ha, Rb, hb, face_best, margin):
+        """The 9 edge axes: (apart, has_edge, separation, i, j, axis): apart when one separates by more than
+        the margin; the best edge axis when it beats the best face axis by EDGE_REL, EDGE_ABS."""
+        apart = False
+        has_edge = False
+        e_sep = ti.cast(0.0, f)
+        e_i, e_j = 0, 0
+        e_L = ti.Vector.zero(f, 3)
+        for ij in range(9):
+            i, j = ij // 3, ij % 3
+            if not apart:
+                L = column(Ra, i).cross(column(Rb, j))
+                norm = L.norm()
+                if norm >= 1e-6:
+                    Ln = L / norm
+                    s = separation(d, Ln, Ra, ha, Rb, hb)
+                    if s > margin:
+                        apart = True
+                    elif (s > face_best + EDGE_REL * ti.abs(face_best) + EDGE_ABS
+                          and (not has_edge or s > e_sep)):
+                        has_edge = True
+                        e_sep, e_i, e_j, e_L = s, i, j, Ln
+        return apart, has_edge, e_sep, e_i, e_j, e_L
+
+    @ti.func
+    def box_box(pa, ca, Ra, pb, cb, Rb, margin):
+        ha = ti.Vector([pa[0], pa[1], pa[2]], dt=f)
+        hb = ti.Vector([pb[0], pb[1], pb[2]], dt=f)
+        d = cb - ca
+        sa, ia, sb, ib = face_axes(d, Ra, ha, Rb, hb)
         face_best = ti.max(sa, sb)
-        cnt = 0
-        P = ti.Matrix.zero(f, MAX_POINTS, 3)
-        N = ti.Matrix.zero(f, MAX_POINTS, 3)
-        D = ti.Vector.zero(f, MAX_POINTS)
-        F = ti.Vector.zero(ti.i32, MAX_POINTS)
+        cnt, P, N, D, F = empty()
         if face_best <= margin:
-            apart = False
-            has_edge = False
-            e_sep = ti.cast(0.0, f)
-            e_i, e_j = 0, 0
-            e_L = ti.Vector.zero(f, 3)
-            for ij in range(9):
-                i, j = ij // 3, ij % 3
-                if not apart:
-                    L = column(Ra, i).cross(column(Rb, j))
-                    norm = L.norm()
-                    if norm >= 1e-6:
-                        Ln = L / norm
-                        s = separation(d, Ln, Ra, ha, Rb, hb)
-                        if s > margin:
-                            apart = True
-                        elif (s > face_best + EDGE_REL * ti.abs(face_best) + EDGE_ABS
-                              and (not has_edge or s > e_sep)):
-                            has_edge = True
-                            e_sep, e_i, e_j, e_L = s, i, j, Ln
+            apart, has_edge, e_sep, e_i, e_j, e_L = edge_axes(d, Ra, ha, Rb, hb, face_best, margin)
             if not apart:
                 if has_edge:
                     p, n, dep = edge_contact(ca, Ra, ha, cb, Rb, hb, e_sep, e_i, e_j, e_L)
@@ -349,130 +439,137 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                             F[k] = F[k] | FEATURE_B
         return cnt, P, N, D, F
 
+    return SimpleNamespace(box_box=box_box)
+
+
+def _pair_funcs(f, H, S, B) -> SimpleNamespace:
+    """One ti.func a pair of kinds (the lower kind first): ``(p0, c0, R0, p1, c1, R1, margin) -> (count, P, N, D, F)``,
+    before the margin filter (:func:`_collide_func`)."""
+    column, row, set_row, empty, deepest_corners = H.column, H.row, H.set_row, H.empty, H.deepest_corners
+    sphere_sphere, segment, closest_on_segment, segments_closest, sphere_box = (
+        S.sphere_sphere, S.segment, S.closest_on_segment, S.segments_closest, S.sphere_box)
+
+    @ti.func
+    def one(p, n, depth):
+        cnt, P, N, D, F = empty()
+        P = set_row(P, 0, p)
+        N = set_row(N, 0, n)
+        D[0] = depth
+        return 1, P, N, D, F
+
+    @ti.func
+    def plane_sphere(p0, c0, R0, p1, c1, R1, margin):
+        n = column(R0, 1)
+        r = p1[0]
+        depth = r - (c1 - c0).dot(n)
+        return one(c1 - n * (r - 0.5 * depth), n, depth)
+
+    @ti.func
+    def plane_box(p0, c0, R0, p1, c1, R1, margin):
+        n = column(R0, 1)
+        h = ti.Vector([p1[0], p1[1], p1[2]], dt=f)
+        corners = ti.Matrix.zero(f, 8, 3)
+        normals = ti.Matrix.zero(f, 8, 3)
+        dc = ti.Vector.zero(f, 8)
+        for k in ti.static(range(8)):
+            local = ti.Vector([h[0] if k & 1 else -h[0], h[1] if k & 2 else -h[1],
+                               h[2] if k & 4 else -h[2]], dt=f)
+            x = R1 @ local + c1
+            corners = set_row(corners, k, x)
+            normals = set_row(normals, k, n)
+            dc[k] = -(x - c0).dot(n)
+        return deepest_corners(corners, normals, dc, margin)
+
+    @ti.func
+    def plane_capsule(p0, c0, R0, p1, c1, R1, margin):
+        cnt, P, N, D, F = empty()
+        n = column(R0, 1)
+        r = p1[0]
+        s0, s1 = segment(p1, c1, R1)
+        for k in ti.static(range(2)):
+            s = s0 if k == 0 else s1
+            depth = r - (s - c0).dot(n)
+            P = set_row(P, k, s - n * (r - 0.5 * depth))
+            N = set_row(N, k, n)
+            D[k] = depth
+            F[k] = k  # the end
+        return 2, P, N, D, F
+
+    @ti.func
+    def sphere_pair(p0, c0, R0, p1, c1, R1, margin):
+        p, n, depth = sphere_sphere(c0, p0[0], c1, p1[0])
+        return one(p, n, depth)
+
+    @ti.func
+    def sphere_box_pair(p0, c0, R0, p1, c1, R1, margin):
+        p, n, depth = sphere_box(c0, p0[0], c1, R1, ti.Vector([p1[0], p1[1], p1[2]], dt=f))
+        return one(p, n, depth)
+
+    @ti.func
+    def sphere_capsule(p0, c0, R0, p1, c1, R1, margin):
+        s0, s1 = segment(p1, c1, R1)
+        p, n, depth = sphere_sphere(c0, p0[0], closest_on_segment(c0, s0, s1), p1[0])
+        return one(p, n, depth)
+
+    @ti.func
+    def box_capsule(p0, c0, R0, p1, c1, R1, margin):
+        cnt, P, N, D, F = empty()
+        s0, s1 = segment(p1, c1, R1)
+        sc = closest_on_segment(c0, s0, s1)
+        h = ti.Vector([p0[0], p0[1], p0[2]], dt=f)
+        for k in range(3):  # the end points, then the axis point nearest the box centre, each once
+            s = s0
+            fresh = 1
+            if k == 1:
+                s = s1
+                if (s - s0).norm() <= 1e-9:
+                    fresh = 0
+            elif k == 2:
+                s = sc
+                if (s - s0).norm() <= 1e-9 or (s - s1).norm() <= 1e-9:
+                    fresh = 0
+            if fresh:
+                p, n, depth = sphere_box(s, p1[0], c0, R0, h)
+                P = set_row(P, cnt, p)
+                N = set_row(N, cnt, -n)
+                D[cnt] = depth
+                F[cnt] = k  # end 0, end 1, the axis point
+                cnt += 1
+        return cnt, P, N, D, F
+
+    @ti.func
+    def capsule_capsule(p0, c0, R0, p1, c1, R1, margin):
+        a0, a1 = segment(p0, c0, R0)
+        b0, b1 = segment(p1, c1, R1)
+        xa, xb = segments_closest(a0, a1, b0, b1)
+        p, n, depth = sphere_sphere(xa, p0[0], xb, p1[0])
+        return one(p, n, depth)
+
+    return {(PLANE, SPHERE): plane_sphere, (PLANE, BOX): plane_box, (PLANE, CAPSULE): plane_capsule,
+            (SPHERE, SPHERE): sphere_pair, (SPHERE, BOX): sphere_box_pair, (SPHERE, CAPSULE): sphere_capsule,
+            (BOX, BOX): B.box_box, (BOX, CAPSULE): box_capsule, (CAPSULE, CAPSULE): capsule_capsule}
+
+
+def _collide_func(f, pairs, H, tests):
+    """ti.func ``collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin)`` over the pair tests ``tests`` of the kind pairs
+    ``pairs`` (only those compiled)."""
+    row, set_row, empty = H.row, H.set_row, H.empty
+    order = sorted(pairs)
+
     @ti.func
     def collide(ka, pa, ca, Ra, kb, pb, cb, Rb, margin):
-        """Contacts of shapes a and b (normals from a to b): (count, P, N, D), as :func:`.contacts.collide`."""
+        """Contacts of shapes a and b (normals from a to b): (count, P, N, D, F), as :func:`.contacts.collide`."""
         # the tests take the lower kind first; the normals turn round when a and b swap
         k0, p0, c0, R0, k1, p1, c1, R1 = ka, pa, ca, Ra, kb, pb, cb, Rb
         flip = ka > kb
         if flip:
             k0, p0, c0, R0, k1, p1, c1, R1 = kb, pb, cb, Rb, ka, pa, ca, Ra
-        cnt = 0
-        P = ti.Matrix.zero(f, MAX_POINTS, 3)
-        N = ti.Matrix.zero(f, MAX_POINTS, 3)
-        D = ti.Vector.zero(f, MAX_POINTS)
-        F = ti.Vector.zero(ti.i32, MAX_POINTS)  # feature ids: 0 unless set below
-        if ti.static((PLANE, SPHERE) in pairs):
-            if k0 == PLANE and k1 == SPHERE:
-                n = column(R0, 1)
-                r = p1[0]
-                depth = r - (c1 - c0).dot(n)
-                P = set_row(P, 0, c1 - n * (r - 0.5 * depth))
-                N = set_row(N, 0, n)
-                D[0] = depth
-                cnt = 1
-        if ti.static((PLANE, BOX) in pairs):
-            if k0 == PLANE and k1 == BOX:
-                n = column(R0, 1)
-                h = ti.Vector([p1[0], p1[1], p1[2]], dt=f)
-                corners = ti.Matrix.zero(f, 8, 3)
-                dc = ti.Vector.zero(f, 8)
-                for k in ti.static(range(8)):
-                    local = ti.Vector([h[0] if k & 1 else -h[0], h[1] if k & 2 else -h[1],
-                                       h[2] if k & 4 else -h[2]], dt=f)
-                    x = R1 @ local + c1
-                    corners = set_row(corners, k, x)
-                    dc[k] = -(x - c0).dot(n)
-                used = ti.Vector.zero(ti.i32, 8)
-                for m in range(MAX_POINTS):  # deepest first, the lower corner first on a tie
-                    best = -1
-                    for k in range(8):
-                        if not used[k] and (best < 0 or dc[k] > dc[best]):
-                            best = k
-                    used[best] = 1
-                    if dc[best] > -margin:
-                        P = set_row(P, cnt, row(corners, best) + 0.5 * dc[best] * n)
-                        N = set_row(N, cnt, n)
-                        D[cnt] = dc[best]
-                        F[cnt] = best  # the corner
-                        cnt += 1
-        if ti.static((PLANE, CAPSULE) in pairs):
-            if k0 == PLANE and k1 == CAPSULE:
-                n = column(R0, 1)
-                r = p1[0]
-                s0, s1 = segment(p1, c1, R1)
-                for k in ti.static(range(2)):
-                    s = s0 if k == 0 else s1
-                    depth = r - (s - c0).dot(n)
-                    P = set_row(P, k, s - n * (r - 0.5 * depth))
-                    N = set_row(N, k, n)
-                    D[k] = depth
-                    F[k] = k  # the end
-                cnt = 2
-        if ti.static((SPHERE, SPHERE) in pairs):
-            if k0 == SPHERE and k1 == SPHERE:
-                p, n, depth = sphere_sphere(c0, p0[0], c1, p1[0])
-                P = set_row(P, 0, p)
-                N = set_row(N, 0, n)
-                D[0] = depth
-                cnt = 1
-        if ti.static((SPHERE, BOX) in pairs):
-            if k0 == SPHERE and k1 == BOX:
-                p, n, depth = sphere_box(c0, p0[0], c1, R1, ti.Vector([p1[0], p1[1], p1[2]], dt=f))
-                P = set_row(P, 0, p)
-                N = set_row(N, 0, n)
-                D[0] = depth
-                cnt = 1
-        if ti.static((SPHERE, CAPSULE) in pairs):
-            if k0 == SPHERE and k1 == CAPSULE:
-                s0, s1 = segment(p1, c1, R1)
-                p, n, depth = sphere_sphere(c0, p0[0], closest_on_segment(c0, s0, s1), p1[0])
-                P = set_row(P, 0, p)
-                N = set_row(N, 0, n)
-                D[0] = depth
-                cnt = 1
-        if ti.static((BOX, BOX) in pairs):
-            if k0 == BOX and k1 == BOX:
-                cnt, P, N, D, F = box_box(p0, c0, R0, p1, c1, R1, margin)
-        if ti.static((BOX, CAPSULE) in pairs):
-            if k0 == BOX and k1 == CAPSULE:
-                s0, s1 = segment(p1, c1, R1)
-                sc = closest_on_segment(c0, s0, s1)
-                h = ti.Vector([p0[0], p0[1], p0[2]], dt=f)
-                for k in range(3):  # the end points, then the axis point nearest the box centre, each once
-                    s = s0
-                    fresh = 1
-                    if k == 1:
-                        s = s1
-                        if (s - s0).norm() <= 1e-9:
-                            fresh = 0
-                    elif k == 2:
-                        s = sc
-                        if (s - s0).norm() <= 1e-9 or (s - s1).norm() <= 1e-9:
-                            fresh = 0
-                    if fresh:
-                        p, n, depth = sphere_box(s, p1[0], c0, R0, h)
-                        P = set_row(P, cnt, p)
-                        N = set_row(N, cnt, -n)
-                        D[cnt] = depth
-                        F[cnt] = k  # end 0, end 1, the axis point
-                        cnt += 1
-        if ti.static((CAPSULE, CAPSULE) in pairs):
-            if k0 == CAPSULE and k1 == CAPSULE:
-                a0, a1 = segment(p0, c0, R0)
-                b0, b1 = segment(p1, c1, R1)
-                xa, xb = segments_closest(a0, a1, b0, b1)
-                p, n, depth = sphere_sphere(xa, p0[0], xb, p1[0])
-                P = set_row(P, 0, p)
-                N = set_row(N, 0, n)
-                D[0] = depth
-                cnt = 1
+        cnt, P, N, D, F = empty()
+        for t in ti.static(range(len(order))):
+            if k0 == order[t][0] and k1 == order[t][1]:
+                cnt, P, N, D, F = tests[order[t]](p0, c0, R0, p1, c1, R1, margin)
         # keep those within the margin, in order; normals from a to b
-        out = 0
-        Po = ti.Matrix.zero(f, MAX_POINTS, 3)
-        No = ti.Matrix.zero(f, MAX_POINTS, 3)
-        Do = ti.Vector.zero(f, MAX_POINTS)
-        Fo = ti.Vector.zero(ti.i32, MAX_POINTS)
+        out, Po, No, Do, Fo = empty()
         for k in range(cnt):
             if D[k] > -margin:
                 Po = set_row(Po, out, row(P, k))
@@ -485,7 +582,7 @@ def make_narrow(f, pairs=ALL_PAIRS) -> SimpleNamespace:
                 out += 1
         return out, Po, No, Do, Fo
 
-    return SimpleNamespace(collide=collide, column=column, row=row, set_row=set_row, V3=V3)
+    return collide
 
 
 def batch_kernel(f, pairs=ALL_PAIRS):

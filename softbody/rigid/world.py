@@ -37,18 +37,18 @@ from typing import Dict, List, Tuple
 import numpy as np
 import taichi as ti
 
-from ..colliders import BOX, CAPSULE, KINDS, MESH, PLANE, SPHERE
+from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
 from .begin import make_begin
 from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
-from .contacts import collide, max_contacts
+from .contacts import collide
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
-                     GRAVITY, N_SETTINGS, SLOP, THRESHOLD, WARM, WARM_T)
+                     GRAVITY, N_SETTINGS, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD, WARM, WARM_T)
+from .pairs import MAX_BODIES, plan_pairs
+from .sleep import ASLEEP, make_sleep
 
-#: shape kinds (colliders.KINDS), for the table of the most contacts a pair of kinds gives
-N_KINDS = len(KINDS)
 #: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
 #: never more than every candidate pair's most); a step that finds more stops with an error
 CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
@@ -93,6 +93,11 @@ class RigidWorld:
         self.joints = model.joints
         self.node_joints = any(kind == NODE_END for j in self.joints for kind in j[0])
         self.substeps = self.coupled or self.node_joints
+        #: islands of still bodies sleep (rigid/sleep.py): a pure rigid scene only
+        self.sleep = bool(cfg.sleep) and self.nb > 0
+        if self.sleep and (self.coupled or self.joints):
+            raise error("impulse.sleep", "bodies sleep only in a scene of rigid bodies without joints or soft bodies; "
+                        "set sleep = false")
         self.body_radius = np.array([b.bounding_radius for b in self.bodies])
         self.dynamic = np.array([not b.fixed for b in self.bodies], dtype=bool)
         self._pairs()
@@ -104,19 +109,25 @@ class RigidWorld:
 
     # ------------------------------------------------------------------ set-up
     def _pairs(self):
-        idx = np.arange(self.nb)
-        I, J = np.triu_indices(self.nb, 1)
-        keep = self.dynamic[I] | self.dynamic[J]
-        self.pair_i, self.pair_j = I[keep], J[keep]
-        self.col_pairs = [(ci, idx[self.dynamic]) for ci in range(len(self.model.colliders))]
+        if self.nb > MAX_BODIES:
+            raise self.model.settings.error("rigid", f"at most {MAX_BODIES} rigid bodies, got {self.nb}")
         self.b_kinds = np.array([b.kind for b in self.bodies], dtype=np.int32)
         self.c_kinds = np.array([c.kind for c in self.model.colliders], dtype=np.int32)
-        most = np.array([[max_contacts(a, b) for b in range(N_KINDS)] for a in range(N_KINDS)])
-        cap = int(most[self.b_kinds[self.pair_i], self.b_kinds[self.pair_j]].sum())
-        cap += sum(int(most[self.c_kinds[ci], self.b_kinds[bs]].sum()) for ci, bs in self.col_pairs)
-        bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * sum(len(bs) for _, bs in self.col_pairs)
-        self.capacity = max(min(cap, bound), 1)
+        e = np.array([b.restitution for b in self.bodies], dtype=np.float64)
+        plan = self.plan = plan_pairs(self.b_kinds, self.dynamic, e, self.c_kinds)
+        self.col_pairs = [(ci, np.flatnonzero(self.dynamic)) for ci in range(len(self.model.colliders))]
+        self.n_col_pairs, self.n_body_pairs = len(plan.col_a), plan.n_body_pairs
+        self.kind_pairs, self.restitution = plan.kind_pairs, plan.restitution
+        bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * self.n_col_pairs
+        self.capacity = max(min(plan.most, bound), 1)
         self.col_radius_list = [_bounding_radius(c) for c in self.model.colliders]
+
+    @property
+    def body_pairs(self):
+        """(i, j): every body pair i < j with a dynamic body, as two arrays (the NumPy reference's all-pairs loop)."""
+        I, J = np.triu_indices(self.nb, 1)
+        keep = self.dynamic[I] | self.dynamic[J]
+        return I[keep], J[keep]
 
     def _fields(self):
         f = real()
@@ -132,6 +143,9 @@ class RigidWorld:
         self.c_in = vec(cap, CONTACT_COLUMNS)
         self.c_ra, self.c_rb, self.c_t1, self.c_t2 = (vec(cap) for _ in range(4))
         self.c_mass = vec(cap)  # effective masses: normal, t1, t2
+        #: per contact and row k (normal, t1, t2, direction d): the angular Jacobians r_a x d, r_b x d and
+        #: I_w^-1 (r x d) of a and b, set once a step (rigid/begin.py) so a sweep is a few dot products
+        self.c_ja, self.c_jb, self.c_ka, self.c_kb = (vec((cap, 3)) for _ in range(4))
         self.c_lam = vec(cap)  # accumulated impulses: normal, t1, t2
         self.c_key = vec(cap, 2, ti.i32)  # identity: (pair index, narrow-phase feature id), written by broad
         #: last step's contacts for the warm start: keys (sorted by pair, as generated), impulses
@@ -176,6 +190,10 @@ class RigidWorld:
         settings[THRESHOLD] = self.cfg.restitution_threshold
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
         settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
+        settings[SLEEP_TIME], settings[SLEEP_SPEED] = self.cfg.sleep_time, self.cfg.sleep_speed
+        #: sleep (rigid/sleep.py): each body's state (0 awake, 1 asleep), time still and island; scratch
+        self.s_state, self.s_island, self.s_parent = (ti.field(ti.i32, shape=nb) for _ in range(3))
+        self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
         up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
                (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32))]
         up += list(zip(self._state_fields(), self._initial_state()))
@@ -192,26 +210,21 @@ class RigidWorld:
         Pairs in the sweep order: collider-body pairs (a = -1 - collider), then body pairs i < j.
         """
         f, fr, B, cols = real(), np_real(), self.bodies, self.model.colliders
-        # arrays over the pairs (NumPy: a 100-row pyramid has 12.7 million)
         e_b = np.array([b.restitution for b in B], dtype=np.float64)
         mu_b = np.array([b.friction for b in B], dtype=np.float64)
-        I, J, parts = self.pair_i, self.pair_j, self.col_pairs
-        pa = np.concatenate([np.full(len(bs), -1 - ci) for ci, bs in parts] + [I]).astype(np.int32)
-        pb = np.concatenate([bs for _, bs in parts] + [J]).astype(np.int32)
-        pe = np.concatenate([e_b[bs] for _, bs in parts] + [np.maximum(e_b[I], e_b[J])])
-        pmu = np.concatenate([mu_b[bs] for _, bs in parts] + [np.sqrt(mu_b[I] * mu_b[J])])
-        self.n_pairs, self.n_col = len(pa), len(cols)
-        self.restitution = bool((pe > 0).any())
-        ka = np.zeros(len(pa), dtype=np.int32)
-        on_col = pa < 0
-        ka[on_col] = self.c_kinds[-1 - pa[on_col]]
-        ka[~on_col] = self.b_kinds[pa[~on_col]]
-        kb = self.b_kinds[pb]
-        both = np.unique(np.stack([np.minimum(ka, kb), np.maximum(ka, kb)], axis=1), axis=0)
-        self.kind_pairs = {(int(a), int(b)) for a, b in both}
-        np_, nb, nc = max(self.n_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
+        pa, pb = self.plan.col_a, self.plan.col_b
+        self.n_col = len(cols)
+        np_, nb, nc = max(self.n_col_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
         self.pr_a, self.pr_b = ti.field(ti.i32, shape=np_), ti.field(ti.i32, shape=np_)
         self.pr_e, self.pr_mu = ti.field(f, shape=np_), ti.field(f, shape=np_)
+        #: per body: restitution, friction (float64: a pair's is sqrt(mu_a mu_b) in float64), dynamic (0, 1)
+        self.b_e, self.b_mu, self.b_dyn = ti.field(f, shape=nb), ti.field(ti.f64, shape=nb), ti.field(ti.i32, shape=nb)
+        #: the broad phase's grid (rigid/broad.py): each body's cell, bucket starts and fill cursors, bodies
+        #: by bucket, a body's candidates and the last body that took each
+        buckets = 1 << max(int(2 * nb - 1).bit_length(), 1)
+        self.g_cell = ti.Vector.field(3, dtype=ti.i32, shape=nb)
+        self.g_start, self.g_fill = ti.field(ti.i32, shape=buckets + 1), ti.field(ti.i32, shape=buckets)
+        self.g_list, self.g_cand, self.g_seen = (ti.field(ti.i32, shape=nb) for _ in range(3))
         self.b_kind, self.b_radius = ti.field(ti.i32, shape=nb), ti.field(f, shape=nb)
         self.b_p = ti.Vector.field(4, dtype=f, shape=nb)
         self.col_kind, self.col_radius = ti.field(ti.i32, shape=nc), ti.field(f, shape=nc)
@@ -222,11 +235,15 @@ class RigidWorld:
         self.mesh_ids = [k for k, c in enumerate(cols) if c.kind == MESH]
         self.col_sdf = [ti.field(f, shape=cols[k].sdf.values.shape) for k in self.mesh_ids]
         self.n_contacts = ti.field(ti.i32, shape=())
+        #: the step kernel's tally of contacts since the last read (sum, most, the first count past the
+        #: capacity) and that step's time
+        self.tally, self.over_t = ti.field(ti.i64, shape=3), ti.field(ti.f64, shape=())
         up = []
-        if self.n_pairs:
-            up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, pe.astype(fr)), (self.pr_mu, pmu.astype(fr))]
+        if self.n_col_pairs:
+            up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, e_b[pb].astype(fr)), (self.pr_mu, mu_b[pb].astype(fr))]
         if self.nb:
-            up += [(self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
+            up += [(self.b_e, e_b.astype(fr)), (self.b_mu, mu_b), (self.b_dyn, self.dynamic.astype(np.int32)),
+                   (self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
         up += [(g, cols[k].sdf.values.astype(fr)) for g, k in zip(self.col_sdf, self.mesh_ids)]
         if up:
@@ -266,6 +283,8 @@ class RigidWorld:
             self._fill_state = Filler(self._state_fields())
         self._fill_state(arrays)
         self.n_old[None] = 0  # a new state: no contact carries its impulses over
+        self.s_state.fill(0)  # and every body is awake
+        self.s_still.fill(0)
         self._after_state()
 
     def _after_state(self) -> None:
@@ -290,6 +309,7 @@ class RigidWorld:
 
     def reset_counters(self) -> None:
         """The counters and timers of :meth:`stats` at zero (the state stays)."""
+        self.tally.fill(0)
         self.contact_s = self.solve_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = 0
 
@@ -308,6 +328,9 @@ class RigidWorld:
         arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
         arrays["rigid/warm_geo"] = self.o_geo.to_numpy()
         arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
+        if self.sleep:  # sleep state, time still, island
+            for name in ("state", "still", "island"):
+                arrays[f"rigid/sleep_{name}"] = getattr(self, f"s_{name}").to_numpy()
         return arrays
 
     def load_carried(self, arrays: Dict[str, np.ndarray]) -> None:
@@ -319,43 +342,57 @@ class RigidWorld:
             if self._fill_warm is None:
                 self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old])
             self._fill_warm([arrays[f"rigid/warm_{k}"] for k in ("key", "lam", "geo", "count")])
+        if self.sleep and "rigid/sleep_state" in arrays:
+            fill([(getattr(self, f"s_{k}"), arrays[f"rigid/sleep_{k}"]) for k in ("state", "still", "island")])
+
+    def asleep(self) -> np.ndarray:
+        """(b,) bool: which bodies sleep now (all False without ``impulse.sleep``)."""
+        if not self.sleep:
+            return np.zeros(self.nb, dtype=bool)
+        return self.s_state.to_numpy()[: self.nb] == ASLEEP
 
     # ------------------------------------------------------------------ kernels
     def _build(self):
         """Make the kernels of :meth:`_step` and the export of R, I_w and the snapshot (module factories below)."""
         kit = _Kit(self)
+        kit.sleep = make_sleep(self, kit.f) if self.sleep else None
         kit.body = _body_funcs(kit)
         kit.ends = _joint_end_funcs(kit)
         kit.solvers = _solver_funcs(kit)
         export, self._export = _export_kernels(kit)
-        self._begin, self._begin_joints = make_begin(kit), _begin_joints_kernel(kit)
-        self._solve, self._correct = _solve_kernel(kit), _correct_kernel(kit)
-        self._finish = _finish_kernel(kit, export)
-        self._generate = make_generate(self, kit.f, self.kind_pairs) if self.n_pairs else None
+        parts = (make_begin(kit), _begin_joints_func(kit), _solve_func(kit), _correct_func(kit),
+                 _finish_func(kit, export))
+        self._step_all = _step_kernel(kit, parts)
+        self._generate = make_generate(self, kit.f, self.kind_pairs, kit.sleep) if self.n_col_pairs + self.n_body_pairs else None
+
+    def _generate_contacts(self, t: float, h: float) -> None:
+        """Generate this step's contacts into the contact fields (one kernel; their number in ``n_contacts``)."""
+        if self._generate is not None:
+            self._upload_colliders()
+            self._generate(t, h, self.cfg.margin)
 
     def _find_contacts(self, t: float, h: float) -> int:
-        """Generate this step's contacts into the contact fields (one kernel); their number."""
-        if self._generate is None:
-            return 0
-        self._upload_colliders()
-        self._generate(t, h, self.cfg.margin)
+        """Generate this step's contacts into the contact fields; their number (checked against the capacity)."""
+        self._generate_contacts(t, h)
         nc = int(self.n_contacts[None])
         if nc > self.capacity:
-            raise RuntimeError(f"rigid contacts: {nc} contacts at t = {t:.6g} s exceed the capacity of {self.capacity} "
-                               f"({CONTACTS_BASE} + {CONTACTS_PER_BODY} a body + 4 a collider-body pair; softbody/rigid/world.py "
-                               "CONTACTS_PER_BODY); the bodies are packed more densely than that allows")
+            self._over_capacity(nc, t)
         return nc
 
-    def _step(self, nc: int, slot: int, h: float) -> None:
-        """One step over the ``nc`` generated contacts: the kernels in turn (the sweeps only with contacts or joints)."""
-        nj = len(self.joints)
-        self._begin(nc, slot, h)
-        if nj:
-            self._begin_joints(slot)
-        if nc or nj:
-            self._solve(nc, slot, h)
-            self._correct(nc, slot, h)
-        self._finish(nc, h, self.snapshot)
+    def _over_capacity(self, nc: int, t: float):
+        raise RuntimeError(f"rigid contacts: {nc} contacts at t = {t:.6g} s exceed the capacity of {self.capacity} "
+                           f"({CONTACTS_BASE} + {CONTACTS_PER_BODY} a body + 4 a collider-body pair; softbody/rigid/world.py "
+                           "CONTACTS_PER_BODY); the bodies are packed more densely than that allows")
+
+    def _read_tally(self) -> None:
+        """Add the step kernel's contact tally to the counters of :meth:`stats` and zero it; a step that found
+        more contacts than the capacity (it solved the first ones) is an error."""
+        total, most, over = (int(c) for c in self.tally.to_numpy())
+        self.tally.fill(0)
+        self.contacts_total += total
+        self.contacts_max = max(self.contacts_max, most)
+        if over:
+            self._over_capacity(over, float(self.over_t[None]))
 
     # ------------------------------------------------------------------ stepping
     def state(self):
@@ -377,16 +414,15 @@ class RigidWorld:
         for s in range(steps):
             t = (step0 + s) * h
             start = time.perf_counter()
-            nc = self._find_contacts(t, h)
+            self._generate_contacts(t, h)
             mid = time.perf_counter()
-            self._step(nc, slot, h)
+            self._step_all(t, slot, h, self.snapshot)  # reads the count itself: no download a step
             if (step0 + s + 1) % probe_every == 0:
                 self.samples.append(((step0 + s + 1) * h, self.state()))
             self.contact_s += mid - start
             self.solve_s += time.perf_counter() - mid
             self.steps += 1
-            self.contacts_total += nc
-            self.contacts_max = max(self.contacts_max, nc)
+        self._read_tally()
 
     def contacts(self, t: float, h: float):
         """The contacts the kernel generates at time ``t`` for a step ``h`` from the current state, as
@@ -427,7 +463,7 @@ class RigidWorld:
                 for p, n, d in collide((col.kind, col.p, cc, Rc), (B[b].kind, B[b].p, x[b], Rs[b]), m):
                     vs = col.v + np.cross(col.w, p - cc)
                     out.append((-1 - ci, int(b), p, n, d, B[b].restitution, B[b].friction, vs))
-        I, J = self.pair_i, self.pair_j
+        I, J = self.body_pairs
         if len(I):
             margin = margin0 + (speed[I] + speed[J]) * h
             near = np.linalg.norm(x[I] - x[J], axis=1) < rad[I] + rad[J] + margin
@@ -488,6 +524,7 @@ class _Kit:
         self.V = soft.node_v if soft is not None else None
         self.node_inv_m = soft.node_inv_m if soft is not None else None
         self.body = self.ends = self.solvers = None
+        self.sleep = None  # the ti.funcs of rigid/sleep.py when bodies may sleep
 
 
 def _body_funcs(kit: _Kit) -> SimpleNamespace:
@@ -624,39 +661,80 @@ def _joint_end_funcs(kit: _Kit) -> SimpleNamespace:
 
 
 def _solver_funcs(kit: _Kit) -> SimpleNamespace:
-    """ti.funcs of one sequential-impulse sweep over contact c and joint j."""
+    """ti.funcs of one sequential-impulse sweep over contact c and joint j.
+
+    A contact row k (0: the normal n, 1, 2: the tangents t1, t2; direction d) reads the Jacobians
+    that the step's set-up keeps (``c_ja``, ``c_jb``: r x d; ``c_ka``, ``c_kb``: I_w^-1 (r x d)), so
+    the relative velocity is d . (v_b - v_a) + (r_b x d) . w_b - (r_a x d) . w_a and an impulse P
+    along d changes v by P d / m and w by P I_w^-1 (r x d): the same as v + w x r and I_w^-1 (r x P).
+    """
     f, wd, split = kit.f, kit.world, kit.split
-    settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2
+    settings, c_ab, c_in, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_t1, wd.c_t2
     c_mass, c_lam, c_target = wd.c_mass, wd.c_lam, wd.c_target
+    c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
+    v, w, vp, wp, inv_m = wd.v, wd.w, wd.vp, wd.wp, wd.inv_m
     j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_lam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
                                                           wd.j_mass, wd.j_lam)
-    vel, push, end_vel, end_push = kit.body.vel, kit.body.push, kit.ends.vel, kit.ends.push
+    end_vel, end_push = kit.ends.vel, kit.ends.push
+
+    @ti.func
+    def ends(c, a, b, d):
+        """(v_a, w_a, 1/m_a, v_b, w_b, 1/m_b) of contact c's bodies as locals (a collider: its surface velocity,
+        no spin, no inverse mass; its Jacobians are zero), so a contact's rows work in registers."""
+        va = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
+        wa, ia = ti.Vector.zero(f, 3), ti.cast(0.0, f)
+        if a >= 0:
+            va, wa, ia = v[a], w[a], inv_m[a]
+        return va, wa, ia, v[b], w[b], inv_m[b]
+
+    @ti.func
+    def row(c, k, d, va, wa, ia, vb, wb, ib, target, lam, lo, hi, m):
+        """Row k (direction d) of contact c: the relative velocity, the accumulated impulse clamped to
+        [lo, hi], the velocities after the change; returns them and the new impulse."""
+        rel = (d.dot(vb) + c_jb[c, k].dot(wb)) - (d.dot(va) + c_ja[c, k].dot(wa))
+        new = ti.min(ti.max(lam + m * (target - rel), lo), hi)
+        P = new - lam
+        vb += (ib * P) * d
+        wb += P * c_kb[c, k]
+        va -= (ia * P) * d
+        wa -= P * c_ka[c, k]
+        return va, wa, vb, wb, new
+
+    @ti.func
+    def row_pvel(c, a, b, n):
+        """The normal row's relative pseudo velocity (split correction)."""
+        out = n.dot(vp[b]) + c_jb[c, 0].dot(wp[b])
+        if a >= 0:
+            out -= n.dot(vp[a]) + c_ja[c, 0].dot(wp[a])
+        return out
+
+    @ti.func
+    def row_ppush(c, a, b, n, P):
+        vp[b] += (inv_m[b] * P) * n
+        wp[b] += P * c_kb[c, 0]
+        if a >= 0:
+            vp[a] -= (inv_m[a] * P) * n
+            wp[a] -= P * c_ka[c, 0]
 
     @ti.func
     def solve_contact(c):
         a, b = c_ab[c][0], c_ab[c][1]
-        ra, rb = c_ra[c], c_rb[c]
         d = c_in[c]
         n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-        vs = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
         m = c_mass[c]
         lam = c_lam[c]
-        vn = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(n)
-        new = ti.max(lam[0] + m[0] * (c_target[c] - vn), 0.0)
-        P = (new - lam[0]) * n
-        push(b, rb, P)
-        push(a, ra, -P)
-        lam[0] = new
-        limit = d[C_FRICTION] * new
+        va, wa, ia, vb, wb, ib = ends(c, a, b, d)
+        big = ti.cast(3.0e38, f)
+        va, wa, vb, wb, lam[0] = row(c, 0, n, va, wa, ia, vb, wb, ib, c_target[c], lam[0], 0.0, big, m[0])
+        limit = d[C_FRICTION] * lam[0]
         for k in ti.static(range(2)):
             t = c_t1[c] if k == 0 else c_t2[c]
-            vt = (vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)).dot(t)
-            nt = ti.min(ti.max(lam[k + 1] - m[k + 1] * vt, -limit), limit)
-            Pt = (nt - lam[k + 1]) * t
-            push(b, rb, Pt)
-            push(a, ra, -Pt)
-            lam[k + 1] = nt
+            va, wa, vb, wb, lam[k + 1] = row(c, k + 1, t, va, wa, ia, vb, wb, ib, 0.0, lam[k + 1], -limit, limit,
+                                             m[k + 1])
         c_lam[c] = lam
+        v[b], w[b] = vb, wb
+        if a >= 0:
+            v[a], w[a] = va, wa
 
     @ti.func
     def solve_joint(j, slot, h):
@@ -672,7 +750,7 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         end_push(kb, ib, j_rb[j], dl * n, slot, h)
         end_push(ka, ia, j_ra[j], -dl * n, slot, h)
 
-    return SimpleNamespace(contact=solve_contact, joint=solve_joint)
+    return SimpleNamespace(contact=solve_contact, joint=solve_joint, pvel=row_pvel, ppush=row_ppush)
 
 
 def _export_kernels(kit: _Kit):
@@ -703,143 +781,168 @@ def _export_kernels(kit: _Kit):
     return export, export_all
 
 
-def _begin_joints_kernel(kit: _Kit):
-    """Kernel ``begin_joints(slot)``: each joint's lever arms, direction, error and effective mass."""
+def _begin_joints_func(kit: _Kit):
+    """ti.func ``begin_joints(slot)``: each joint's lever arms, direction, error and effective mass."""
     f, nj, wd = kit.f, kit.nj, kit.world
     j_kind, j_idx, j_pa, j_pb, j_ra, j_rb, j_n = wd.j_kind, wd.j_idx, wd.j_pa, wd.j_pb, wd.j_ra, wd.j_rb, wd.j_n
     j_rest, j_c, j_mass, j_lam, j_plam = wd.j_rest, wd.j_c, wd.j_mass, wd.j_lam, wd.j_plam
     end_point, end_term = kit.ends.point, kit.ends.term
 
-    @ti.kernel
-    def begin_joints(slot: ti.i32):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for j in range(nj):
-                pa, ra = end_point(j_kind[j][0], j_idx[j][0], j_pa[j], slot)
-                pb, rb = end_point(j_kind[j][1], j_idx[j][1], j_pb[j], slot)
-                dd = pb - pa
-                length = dd.norm()
-                n = ti.Vector([0.0, 1.0, 0.0], dt=f)
-                if length > 1e-12:
-                    n = dd / length
-                j_ra[j], j_rb[j], j_n[j] = ra, rb, n
-                j_c[j] = length - j_rest[j]
-                kk = end_term(j_kind[j][0], j_idx[j][0], ra, n) + end_term(j_kind[j][1], j_idx[j][1], rb, n)
-                j_mass[j] = 1.0 / kk if kk > 0 else 0.0
-                j_lam[j] = 0.0
-                j_plam[j] = 0.0
+    @ti.func
+    def begin_joints(slot):
+        for j in range(nj):
+            pa, ra = end_point(j_kind[j][0], j_idx[j][0], j_pa[j], slot)
+            pb, rb = end_point(j_kind[j][1], j_idx[j][1], j_pb[j], slot)
+            dd = pb - pa
+            length = dd.norm()
+            n = ti.Vector([0.0, 1.0, 0.0], dt=f)
+            if length > 1e-12:
+                n = dd / length
+            j_ra[j], j_rb[j], j_n[j] = ra, rb, n
+            j_c[j] = length - j_rest[j]
+            kk = end_term(j_kind[j][0], j_idx[j][0], ra, n) + end_term(j_kind[j][1], j_idx[j][1], rb, n)
+            j_mass[j] = 1.0 / kk if kk > 0 else 0.0
+            j_lam[j] = 0.0
+            j_plam[j] = 0.0
 
     return begin_joints
 
 
-def _solve_kernel(kit: _Kit):
-    """Kernel ``solve(nc, slot, h)``: ``iterations`` sweeps over the contacts, then the joints."""
+def _solve_func(kit: _Kit):
+    """ti.func ``solve(nc, slot, h)``: ``iterations`` sweeps over the contacts, then the joints."""
     f, nj, n_iterations = kit.f, kit.nj, kit.world.n_iterations
     solve_contact, solve_joint = kit.solvers.contact, kit.solvers.joint
 
-    @ti.kernel
-    def solve(nc: ti.i32, slot: ti.i32, h: f):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for _it in range(n_iterations[None]):
-                for c in range(nc):
-                    solve_contact(c)
-                if ti.static(nj > 0):
-                    for j in range(nj):
-                        solve_joint(j, slot, h)
+    @ti.func
+    def solve(nc, slot, h):
+        for _it in range(n_iterations[None]):
+            for c in range(nc):
+                solve_contact(c)
+            if ti.static(nj > 0):
+                for j in range(nj):
+                    solve_joint(j, slot, h)
 
     return solve
 
 
-def _correct_kernel(kit: _Kit):
-    """Kernel ``correct(nc, slot, h)``: the split pseudo-velocity sweeps (nothing with ``correction = "velocity"``);
+def _correct_func(kit: _Kit):
+    """ti.func ``correct(nc, slot, h)``: the split pseudo-velocity sweeps (nothing with ``correction = "velocity"``);
     soft joint nodes move by theirs."""
     f, wd, nj, split, node_joints, X = kit.f, kit.world, kit.nj, kit.split, kit.node_joints, kit.X
     settings, n_iterations = wd.settings, wd.n_iterations
-    c_ab, c_in, c_ra, c_rb, c_mass, c_ptarget, c_plam = (wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_mass, wd.c_ptarget,
-                                                         wd.c_plam)
+    c_ab, c_in, c_mass, c_ptarget, c_plam = wd.c_ab, wd.c_in, wd.c_mass, wd.c_ptarget, wd.c_plam
     j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_plam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
                                                            wd.j_mass, wd.j_plam)
     joint_nodes, n_jn, node_vp = wd.joint_nodes, wd.n_joint_nodes, wd.node_vp
-    pvel, ppush, end_pvel, end_ppush = kit.body.pvel, kit.body.ppush, kit.ends.pvel, kit.ends.ppush
+    row_pvel, row_ppush, end_pvel, end_ppush = kit.solvers.pvel, kit.solvers.ppush, kit.ends.pvel, kit.ends.ppush
 
-    @ti.kernel
-    def correct(nc: ti.i32, slot: ti.i32, h: f):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            if ti.static(split):
-                if ti.static(node_joints):
-                    for k in range(n_jn):
-                        node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
-                for _it in range(n_iterations[None]):
-                    for c in range(nc):
-                        if c_ptarget[c] > 0:
-                            a, b = c_ab[c][0], c_ab[c][1]
-                            d = c_in[c]
-                            n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-                            vn = (pvel(b, c_rb[c]) - pvel(a, c_ra[c])).dot(n)
-                            new = ti.max(c_plam[c] + c_mass[c][0] * (c_ptarget[c] - vn), 0.0)
-                            P = (new - c_plam[c]) * n
-                            ppush(b, c_rb[c], P)
-                            ppush(a, c_ra[c], -P)
-                            c_plam[c] = new
-                    for j in range(nj):
-                        ka, kb = j_kind[j][0], j_kind[j][1]
-                        ia, ib = j_idx[j][0], j_idx[j][1]
-                        n = j_n[j]
-                        rel = (end_pvel(kb, ib, j_rb[j]) - end_pvel(ka, ia, j_ra[j])).dot(n)
-                        dl = j_mass[j] * (-settings[BETA] * j_c[j] - rel)
-                        j_plam[j] += dl
-                        end_ppush(kb, ib, j_rb[j], dl * n)
-                        end_ppush(ka, ia, j_ra[j], -dl * n)
-                if ti.static(node_joints):
-                    for k in range(n_jn):
-                        i = joint_nodes[k]
-                        X[slot, i] += h * node_vp[i]
+    @ti.func
+    def correct(nc, slot, h):
+        if ti.static(split):
+            if ti.static(node_joints):
+                for k in range(n_jn):
+                    node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
+            for _it in range(n_iterations[None]):
+                for c in range(nc):
+                    if c_ptarget[c] > 0:
+                        a, b = c_ab[c][0], c_ab[c][1]
+                        d = c_in[c]
+                        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+                        vn = row_pvel(c, a, b, n)
+                        new = ti.max(c_plam[c] + c_mass[c][0] * (c_ptarget[c] - vn), 0.0)
+                        row_ppush(c, a, b, n, new - c_plam[c])
+                        c_plam[c] = new
+                for j in range(nj):
+                    ka, kb = j_kind[j][0], j_kind[j][1]
+                    ia, ib = j_idx[j][0], j_idx[j][1]
+                    n = j_n[j]
+                    rel = (end_pvel(kb, ib, j_rb[j]) - end_pvel(ka, ia, j_ra[j])).dot(n)
+                    dl = j_mass[j] * (-settings[BETA] * j_c[j] - rel)
+                    j_plam[j] += dl
+                    end_ppush(kb, ib, j_rb[j], dl * n)
+                    end_ppush(ka, ia, j_ra[j], -dl * n)
+            if ti.static(node_joints):
+                for k in range(n_jn):
+                    i = joint_nodes[k]
+                    X[slot, i] += h * node_vp[i]
 
     return correct
 
 
-def _finish_kernel(kit: _Kit, export):
-    """Kernel ``finish(nc, h, out)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
+def _finish_func(kit: _Kit, export):
+    """ti.func ``finish(nc, h, out)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
     start, integrate the pose, carry the angular momentum round, export the state."""
     f, nb, wd = kit.f, kit.nb, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
     c_key, c_in, c_lam, c_t1, c_t2 = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2
     o_key, o_lam, o_geo, n_old = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old
-    orient = kit.body.orient
+    orient, sleep, s_state = kit.body.orient, kit.sleep, wd.s_state
+    sleeping = sleep is not None
 
-    @ti.kernel
-    def finish(nc: ti.i32, h: f, out: ti.types.ndarray()):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for c in range(nc):
-                lam = c_lam[c]
-                Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
-                o_key[c] = c_key[c]
-                o_lam[c] = ti.Vector([lam[0], Pt[0], Pt[1], Pt[2]], dt=f)
-                d = c_in[c]
-                o_geo[c] = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2],
-                                      d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
-            n_old[None] = nc
-            for b in range(nb):
-                if inv_m[b] > 0:
-                    x[b] += h * (v[b] + vp[b])
-                    Rb = R[b]
-                    L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
-                    rot = h * (w[b] + wp[b])
-                    angle = rot.norm()
-                    if angle > 1e-15:
-                        s = ti.sin(0.5 * angle) / angle
-                        dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
-                        qq = q[b]
-                        qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
-                                        dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
-                                        dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
-                                        dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
-                        q[b] = qn.normalized()
-                        orient(b)
-                        w[b] = Iw[b] @ L
-            export(out)
+    @ti.func
+    def finish(nc, h, out: ti.types.ndarray()):
+        for c in range(nc):
+            lam = c_lam[c]
+            Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
+            o_key[c] = c_key[c]
+            o_lam[c] = ti.Vector([lam[0], Pt[0], Pt[1], Pt[2]], dt=f)
+            d = c_in[c]
+            o_geo[c] = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2],
+                                  d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+        n_old[None] = nc
+        for b in range(nb):
+            moves = inv_m[b] > 0
+            if ti.static(sleeping):
+                moves = moves and s_state[b] == 0
+            if moves:
+                x[b] += h * (v[b] + vp[b])
+                Rb = R[b]
+                L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
+                rot = h * (w[b] + wp[b])
+                angle = rot.norm()
+                if angle > 1e-15:
+                    s = ti.sin(0.5 * angle) / angle
+                    dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
+                    qq = q[b]
+                    qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
+                                    dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
+                                    dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
+                                    dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
+                    q[b] = qn.normalized()
+                    orient(b)
+                    w[b] = Iw[b] @ L
+        if ti.static(sleeping):
+            sleep.settle(nc, h)
+        export(out)
 
     return finish
+
+
+def _step_kernel(kit: _Kit, parts):
+    """Kernel ``step(t, slot, h, out)``: one step over the contacts that generation left in the contact fields
+    (``parts``: the ti.funcs begin, begin_joints, solve, correct and finish, in turn), their number taken
+    from ``n_contacts`` (at most the capacity) and tallied in ``tally`` (sum, most; and the first count
+    past the capacity, with its time in ``over_t``)."""
+    f, nj, wd = kit.f, kit.nj, kit.world
+    n_contacts, tally, over_t, cap = wd.n_contacts, wd.tally, wd.over_t, wd.capacity
+    begin, begin_joints, solve, correct, finish = parts
+
+    @ti.kernel
+    def step(t: ti.f64, slot: ti.i32, h: f, out: ti.types.ndarray()):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            found = n_contacts[None]
+            nc = ti.min(found, cap)
+            tally[0] += nc
+            tally[1] = ti.max(tally[1], nc)
+            if found > cap and tally[2] == 0:
+                tally[2] = found
+                over_t[None] = t
+            begin(nc, h)
+            if ti.static(nj > 0):
+                begin_joints(slot)
+            solve(nc, slot, h)
+            correct(nc, slot, h)
+            finish(nc, h, out)
+
+    return step
