@@ -959,8 +959,10 @@ def _rigid_line(r: RigidBenchRow) -> str:
 #: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (pybullet takes about 20 s
 #: a step on a 100-row pyramid here)
 LARGE_ROWS, LARGE_DURATION = 40, 0.25
-#: the pyramids of at most LARGE_ROWS rows run a second time in softbody with ``[impulse] sleep = true``
+#: the pyramids of at most LARGE_ROWS rows run a second time in softbody with ``[impulse] sleep = true`` when
+#: the run is longer than the default sleep_time (SLEEP_AFTER, s)
 SLEEP = {"sleep": True}
+SLEEP_AFTER = 0.5
 
 
 def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", peers: bool = True,
@@ -983,7 +985,7 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         if d != duration:
             log(f"{'':<10}pyramid {n}: {d:g} s of simulated time (more than {LARGE_ROWS} rows)")
         here = [bench_rigid_softbody(pyramid_scene(n, d), f"pyramid {n}", resting=True, arch=arch)]
-        if n <= LARGE_ROWS:
+        if n <= LARGE_ROWS and d > SLEEP_AFTER:  # a shorter run ends before the pyramid could sleep
             here.append(bench_rigid_softbody(pyramid_scene(n, d, impulse=SLEEP), f"pyramid {n} sleep", resting=True,
                                              arch=arch))
         peer = bench_rigid_pybullet(n, d) if pybullet else None

@@ -284,8 +284,9 @@ def test_rigid_runs_repeat_bit_for_bit_in_f32():
     from softbody.simulation import Simulation
 
     runs = []
+    sim = Simulation(parse_scene(pile("f32")))  # one set-up (an f32 runtime compiles every kernel anew), two runs
     for _ in range(2):
-        sim = Simulation(parse_scene(pile("f32")))
+        sim.restart()
         sim.run()
         runs.append(b"".join(np.ascontiguousarray(a).tobytes() for a in sim.rigid.state()))
         assert sim.rigid.stats()["rigid_contacts_max"] > 10

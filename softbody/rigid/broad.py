@@ -34,55 +34,14 @@ from .narrow import make_narrow
 def make_generate(wd, f, kind_pairs, sleep=None):
     """Kernel ``generate(t, h, margin0)`` over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields);
     ``sleep``: the ti.funcs of :mod:`.sleep` when bodies may sleep (None: no code for it)."""
-    narrow = make_narrow(f, kind_pairs)
-    collide = narrow.collide
-    has_mesh = bool(wd.mesh_ids)
-    mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
-    n_cp, n_col, nb, cap, bodies = wd.n_col_pairs, wd.n_col, wd.nb, wd.capacity, wd.n_body_pairs > 0
-    x, v, w, R = wd.x, wd.v, wd.w, wd.R
-    b_kind, b_p, b_radius, b_e, b_mu, b_dyn = wd.b_kind, wd.b_p, wd.b_radius, wd.b_e, wd.b_mu, wd.b_dyn
+    n_cp, n_col, nb, bodies = wd.n_col_pairs, wd.n_col, wd.nb, wd.n_body_pairs > 0
+    b_e, b_mu, b_dyn, g_cand, n_contacts = wd.b_e, wd.b_mu, wd.b_dyn, wd.g_cand, wd.n_contacts
     col_c0, col_R0, col_v, col_w, col_c, col_R = wd.col_c0, wd.col_R0, wd.col_v, wd.col_w, wd.col_c, wd.col_R
     pr_a, pr_b, pr_e, pr_mu = wd.pr_a, wd.pr_b, wd.pr_e, wd.pr_mu
-    c_ab, c_key, c_in, n_contacts = wd.c_ab, wd.c_key, wd.c_in, wd.n_contacts
-    g_cand = wd.g_cand
-
     rotation_vector, shape_a = _shape_funcs(wd, f)
+    test = _test_func(wd, f, kind_pairs, shape_a)
     grid = _grid_funcs(wd, f)
     sleeping = sleep is not None
-
-    @ti.func
-    def test(n, k, a, b, e, mu, h, margin0):
-        """Pair (a, b) of key k: bounding test, narrow phase, its contacts appended from row n; the next row."""
-        ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
-        xb, rad_b = x[b], b_radius[b]
-        margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
-        near = False
-        if ka == PLANE:
-            near = (xb - ca).dot(ti.Vector([Ra[0, 1], Ra[1, 1], Ra[2, 1]], dt=f)) < rad_b + margin
-        else:
-            near = (xb - ca).norm() < rad_a + rad_b + margin
-        if near:
-            cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
-            if ti.static(has_mesh):
-                if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
-                    cnt, P, N, D, F = mesh_collide(-1 - a, ca, Ra, pa, b_kind[b], b_p[b], xb, R[b], margin)
-            for m in range(cnt):
-                if n < cap:
-                    c_ab[n] = ti.Vector([a, b])
-                    c_key[n] = ti.Vector([k, F[m]])
-                    p = ti.Vector([P[m, 0], P[m, 1], P[m, 2]], dt=f)
-                    vs = ti.Vector.zero(f, 3)
-                    if a < 0:  # a collider's surface velocity at the point
-                        vs = va + wa.cross(p - ca)
-                    for j in ti.static(range(3)):
-                        c_in[n][C_POINT + j] = p[j]
-                        c_in[n][C_NORMAL + j] = N[m, j]
-                        c_in[n][C_SURFACE_V + j] = vs[j]
-                    c_in[n][C_DEPTH] = D[m]
-                    c_in[n][C_RESTITUTION] = e
-                    c_in[n][C_FRICTION] = mu
-                n += 1
-        return n
 
     @ti.func
     def one_pass(h, margin0):
@@ -142,6 +101,52 @@ def make_generate(wd, f, kind_pairs, sleep=None):
             n_contacts[None] = n
 
     return generate
+
+
+def _test_func(wd, f, kind_pairs, shape_a):
+    """ti.func ``test(n, k, a, b, e, mu, h, margin0) -> n'``: pair (a, b) of key k, restitution e and friction mu:
+    the bounding test, the narrow phase, its contacts appended from row n (below the capacity); the next row."""
+    narrow = make_narrow(f, kind_pairs)
+    collide = narrow.collide
+    has_mesh = bool(wd.mesh_ids)
+    mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
+    x, v, w, R, b_kind, b_p, b_radius, cap = wd.x, wd.v, wd.w, wd.R, wd.b_kind, wd.b_p, wd.b_radius, wd.capacity
+    c_ab, c_key, c_in = wd.c_ab, wd.c_key, wd.c_in
+
+    @ti.func
+    def test(n, k, a, b, e, mu, h, margin0):
+        ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
+        xb, rad_b = x[b], b_radius[b]
+        margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
+        near = False
+        if ka == PLANE:
+            near = (xb - ca).dot(ti.Vector([Ra[0, 1], Ra[1, 1], Ra[2, 1]], dt=f)) < rad_b + margin
+        else:
+            near = (xb - ca).norm() < rad_a + rad_b + margin
+        if near:
+            cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
+            if ti.static(has_mesh):
+                if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
+                    cnt, P, N, D, F = mesh_collide(-1 - a, ca, Ra, pa, b_kind[b], b_p[b], xb, R[b], margin)
+            for m in range(cnt):
+                if n < cap:
+                    c_ab[n] = ti.Vector([a, b])
+                    c_key[n] = ti.Vector([k, F[m]])
+                    p = ti.Vector([P[m, 0], P[m, 1], P[m, 2]], dt=f)
+                    vs = ti.Vector.zero(f, 3)
+                    if a < 0:  # a collider's surface velocity at the point
+                        vs = va + wa.cross(p - ca)
+                    for j in ti.static(range(3)):
+                        c_in[n][C_POINT + j] = p[j]
+                        c_in[n][C_NORMAL + j] = N[m, j]
+                        c_in[n][C_SURFACE_V + j] = vs[j]
+                    c_in[n][C_DEPTH] = D[m]
+                    c_in[n][C_RESTITUTION] = e
+                    c_in[n][C_FRICTION] = mu
+                n += 1
+        return n
+
+    return test
 
 
 def _grid_funcs(wd, f):

@@ -86,6 +86,15 @@ def _helpers(f) -> SimpleNamespace:
                 ti.Vector.zero(ti.i32, MAX_POINTS))
 
     @ti.func
+    def one(p, n, depth):
+        """(count, P, N, D, F) of one contact: point p, normal n, depth."""
+        cnt, P, N, D, F = empty()
+        P = set_row(P, 0, p)
+        N = set_row(N, 0, n)
+        D[0] = depth
+        return 1, P, N, D, F
+
+    @ti.func
     def deepest_corners(xc, nc, dc, margin):
         """The contacts of a box's 8 corners (points ``xc``, normals ``nc`` (8 x 3), depths ``dc``): the
         MAX_POINTS deepest (the lower corner first on a tie) of those deeper than -margin, each at the
@@ -107,7 +116,7 @@ def _helpers(f) -> SimpleNamespace:
                 cnt += 1
         return cnt, P, N, D, F
 
-    return SimpleNamespace(sgn=sgn, column=column, row=row, set_row=set_row, empty=empty,
+    return SimpleNamespace(sgn=sgn, column=column, row=row, set_row=set_row, empty=empty, one=one,
                            deepest_corners=deepest_corners)
 
 
@@ -262,6 +271,13 @@ def _clip_funcs(f, H) -> SimpleNamespace:
                 poly, ptags, cnt = clip(poly, ptags, cnt, normal, normal.dot(cr) + hr[m], side)
         return poly, ptags, cnt
 
+    return SimpleNamespace(incident_face=incident_face, clip_sides=clip_sides, reduce=_reduce_func(f, H))
+
+
+def _reduce_func(f, H):
+    """ti.func ``reduce(Q, dq, nq, n)`` of box-box clipping (below)."""
+    row = H.row
+
     @ti.func
     def reduce(Q, dq, nq, n):
         """Which of the nq clipped points to keep (1s): all when MAX_POINTS or fewer, else the deepest, the
@@ -301,19 +317,13 @@ def _clip_funcs(f, H) -> SimpleNamespace:
             keep[i3] = 1
         return keep
 
-    return SimpleNamespace(incident_face=incident_face, clip_sides=clip_sides, reduce=reduce)
+    return reduce
 
 
-def _box_funcs(f, H, S) -> SimpleNamespace:
-    """ti.funcs of box-box: separating axes, face contacts by clipping, the edge-edge contact."""
-    sgn, column, row, set_row, empty = H.sgn, H.column, H.row, H.set_row, H.empty
-    segments_closest = S.segments_closest
+def _face_func(f, H):
+    """ti.func ``face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin)`` of box-box: clipping (below)."""
+    column, row, set_row, empty = H.column, H.row, H.set_row, H.empty
     C = _clip_funcs(f, H)
-
-    @ti.func
-    def separation(d, L, Ra, ha, Rb, hb):
-        return (ti.abs(d.dot(L)) - ha.dot(ti.abs(Ra.transpose() @ L))
-                - hb.dot(ti.abs(Rb.transpose() @ L)))
 
     @ti.func
     def face_contacts(hr, cr, Rr, hi, ci, Ri, axis, margin):
@@ -352,20 +362,17 @@ def _box_funcs(f, H, S) -> SimpleNamespace:
                 out += 1
         return out, P, N, D, F
 
+    return face_contacts
+
+
+def _axis_funcs(f, H) -> SimpleNamespace:
+    """ti.funcs of box-box's separating axes: a separation, the best face axes, the edge axes."""
+    column = H.column
+
     @ti.func
-    def edge_contact(ca, Ra, ha, cb, Rb, hb, sep, i, j, L0):
-        L = L0
-        if L.dot(cb - ca) < 0:
-            L = -L0
-        ea, eb = ca, cb
-        for k in ti.static(range(3)):
-            if k != i:
-                ea += ha[k] * sgn(column(Ra, k).dot(L)) * column(Ra, k)
-            if k != j:
-                eb -= hb[k] * sgn(column(Rb, k).dot(L)) * column(Rb, k)
-        ai, bj = ha[i] * column(Ra, i), hb[j] * column(Rb, j)
-        xa, xb = segments_closest(ea - ai, ea + ai, eb - bj, eb + bj)
-        return 0.5 * (xa + xb), L, -sep
+    def separation(d, L, Ra, ha, Rb, hb):
+        return (ti.abs(d.dot(L)) - ha.dot(ti.abs(Ra.transpose() @ L))
+                - hb.dot(ti.abs(Rb.transpose() @ L)))
 
     @ti.func
     def face_axes(d, Ra, ha, Rb, hb):
@@ -409,6 +416,31 @@ def _box_funcs(f, H, S) -> SimpleNamespace:
                         e_sep, e_i, e_j, e_L = s, i, j, Ln
         return apart, has_edge, e_sep, e_i, e_j, e_L
 
+    return SimpleNamespace(face_axes=face_axes, edge_axes=edge_axes)
+
+
+def _box_funcs(f, H, S) -> SimpleNamespace:
+    """ti.funcs of box-box: separating axes, face contacts by clipping, the edge-edge contact."""
+    sgn, column, set_row, empty = H.sgn, H.column, H.set_row, H.empty
+    segments_closest = S.segments_closest
+    face_contacts, A = _face_func(f, H), _axis_funcs(f, H)
+    face_axes, edge_axes = A.face_axes, A.edge_axes
+
+    @ti.func
+    def edge_contact(ca, Ra, ha, cb, Rb, hb, sep, i, j, L0):
+        L = L0
+        if L.dot(cb - ca) < 0:
+            L = -L0
+        ea, eb = ca, cb
+        for k in ti.static(range(3)):
+            if k != i:
+                ea += ha[k] * sgn(column(Ra, k).dot(L)) * column(Ra, k)
+            if k != j:
+                eb -= hb[k] * sgn(column(Rb, k).dot(L)) * column(Rb, k)
+        ai, bj = ha[i] * column(Ra, i), hb[j] * column(Rb, j)
+        xa, xb = segments_closest(ea - ai, ea + ai, eb - bj, eb + bj)
+        return 0.5 * (xa + xb), L, -sep
+
     @ti.func
     def box_box(pa, ca, Ra, pb, cb, Rb, margin):
         ha = ti.Vector([pa[0], pa[1], pa[2]], dt=f)
@@ -441,21 +473,10 @@ def _box_funcs(f, H, S) -> SimpleNamespace:
 
     return SimpleNamespace(box_box=box_box)
 
-
-def _pair_funcs(f, H, S, B) -> SimpleNamespace:
-    """One ti.func a pair of kinds (the lower kind first): ``(p0, c0, R0, p1, c1, R1, margin) -> (count, P, N, D, F)``,
-    before the margin filter (:func:`_collide_func`)."""
-    column, row, set_row, empty, deepest_corners = H.column, H.row, H.set_row, H.empty, H.deepest_corners
-    sphere_sphere, segment, closest_on_segment, segments_closest, sphere_box = (
-        S.sphere_sphere, S.segment, S.closest_on_segment, S.segments_closest, S.sphere_box)
-
-    @ti.func
-    def one(p, n, depth):
-        cnt, P, N, D, F = empty()
-        P = set_row(P, 0, p)
-        N = set_row(N, 0, n)
-        D[0] = depth
-        return 1, P, N, D, F
+def _plane_funcs(f, H, S) -> dict:
+    """The pair tests of a plane (the lower kind) with a sphere, a box and a capsule, as :func:`_pair_funcs`."""
+    column, set_row, empty, one, deepest_corners = H.column, H.set_row, H.empty, H.one, H.deepest_corners
+    segment = S.segment
 
     @ti.func
     def plane_sphere(p0, c0, R0, p1, c1, R1, margin):
@@ -494,6 +515,17 @@ def _pair_funcs(f, H, S, B) -> SimpleNamespace:
             D[k] = depth
             F[k] = k  # the end
         return 2, P, N, D, F
+
+    return {(PLANE, SPHERE): plane_sphere, (PLANE, BOX): plane_box, (PLANE, CAPSULE): plane_capsule}
+
+
+def _pair_funcs(f, H, S, B) -> dict:
+    """One ti.func a pair of kinds (the lower kind first): ``(p0, c0, R0, p1, c1, R1, margin) -> (count, P, N, D, F)``,
+    before the margin filter (:func:`_collide_func`)."""
+    set_row, empty, one = H.set_row, H.empty, H.one
+    sphere_sphere, segment, closest_on_segment, segments_closest, sphere_box = (
+        S.sphere_sphere, S.segment, S.closest_on_segment, S.segments_closest, S.sphere_box)
+    planes = _plane_funcs(f, H, S)
 
     @ti.func
     def sphere_pair(p0, c0, R0, p1, c1, R1, margin):
@@ -545,7 +577,7 @@ def _pair_funcs(f, H, S, B) -> SimpleNamespace:
         p, n, depth = sphere_sphere(xa, p0[0], xb, p1[0])
         return one(p, n, depth)
 
-    return {(PLANE, SPHERE): plane_sphere, (PLANE, BOX): plane_box, (PLANE, CAPSULE): plane_capsule,
+    return {**planes,
             (SPHERE, SPHERE): sphere_pair, (SPHERE, BOX): sphere_box_pair, (SPHERE, CAPSULE): sphere_capsule,
             (BOX, BOX): B.box_box, (BOX, CAPSULE): box_capsule, (CAPSULE, CAPSULE): capsule_capsule}
 

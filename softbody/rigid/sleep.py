@@ -26,10 +26,8 @@ AWAKE, ASLEEP = 0, 1
 def make_sleep(wd, f) -> SimpleNamespace:
     """ti.funcs over world ``wd``'s sleep fields: ``skip(a, b)`` (a pair generation leaves out), ``touched(a, b)``
     (wake what a contact of a and b wakes; 1 if it woke an island) and ``settle(nc, h)`` (the end of a step)."""
-    nb, settings, v, w, inv_m, c_ab = wd.nb, wd.settings, wd.v, wd.w, wd.inv_m, wd.c_ab
-    b_radius, col_v, col_w = wd.b_radius, wd.col_v, wd.col_w
-    state, still, island, parent, least = wd.s_state, wd.s_still, wd.s_island, wd.s_parent, wd.s_least
-    n_col = wd.n_col
+    nb, inv_m, col_v, col_w, n_col = wd.nb, wd.inv_m, wd.col_v, wd.col_w, wd.n_col
+    state, still, island = wd.s_state, wd.s_still, wd.s_island
 
     @ti.func
     def resting(a):
@@ -71,6 +69,15 @@ def make_sleep(wd, f) -> SimpleNamespace:
                 woke = 1
         return woke
 
+    return SimpleNamespace(skip=skip, touched=touched, settle=_settle_func(wd, f), resting=resting)
+
+
+def _settle_func(wd, f):
+    """ti.func ``settle(nc, h)``: the islands of this step's ``nc`` contacts (union-find, the lower index the
+    root); each awake dynamic body's time still; the islands still for ``sleep_time`` fall asleep."""
+    nb, settings, v, w, inv_m, c_ab, b_radius = wd.nb, wd.settings, wd.v, wd.w, wd.inv_m, wd.c_ab, wd.b_radius
+    state, still, island, parent, least = wd.s_state, wd.s_still, wd.s_island, wd.s_parent, wd.s_least
+
     @ti.func
     def find(i):
         r = i
@@ -108,4 +115,4 @@ def make_sleep(wd, f) -> SimpleNamespace:
                     v[b] = ti.Vector.zero(f, 3)
                     w[b] = ti.Vector.zero(f, 3)
 
-    return SimpleNamespace(skip=skip, touched=touched, settle=settle, resting=resting)
+    return settle

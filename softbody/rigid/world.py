@@ -672,7 +672,7 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
     settings, c_ab, c_in, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_t1, wd.c_t2
     c_mass, c_lam, c_target = wd.c_mass, wd.c_lam, wd.c_target
     c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
-    v, w, vp, wp, inv_m = wd.v, wd.w, wd.vp, wd.wp, wd.inv_m
+    v, w, inv_m = wd.v, wd.w, wd.inv_m
     j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_lam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
                                                           wd.j_mass, wd.j_lam)
     end_vel, end_push = kit.ends.vel, kit.ends.push
@@ -699,22 +699,6 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         va -= (ia * P) * d
         wa -= P * c_ka[c, k]
         return va, wa, vb, wb, new
-
-    @ti.func
-    def row_pvel(c, a, b, n):
-        """The normal row's relative pseudo velocity (split correction)."""
-        out = n.dot(vp[b]) + c_jb[c, 0].dot(wp[b])
-        if a >= 0:
-            out -= n.dot(vp[a]) + c_ja[c, 0].dot(wp[a])
-        return out
-
-    @ti.func
-    def row_ppush(c, a, b, n, P):
-        vp[b] += (inv_m[b] * P) * n
-        wp[b] += P * c_kb[c, 0]
-        if a >= 0:
-            vp[a] -= (inv_m[a] * P) * n
-            wp[a] -= P * c_ka[c, 0]
 
     @ti.func
     def solve_contact(c):
@@ -750,7 +734,7 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         end_push(kb, ib, j_rb[j], dl * n, slot, h)
         end_push(ka, ia, j_ra[j], -dl * n, slot, h)
 
-    return SimpleNamespace(contact=solve_contact, joint=solve_joint, pvel=row_pvel, ppush=row_ppush)
+    return SimpleNamespace(contact=solve_contact, joint=solve_joint)
 
 
 def _export_kernels(kit: _Kit):
@@ -834,7 +818,24 @@ def _correct_func(kit: _Kit):
     j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_plam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
                                                            wd.j_mass, wd.j_plam)
     joint_nodes, n_jn, node_vp = wd.joint_nodes, wd.n_joint_nodes, wd.node_vp
-    row_pvel, row_ppush, end_pvel, end_ppush = kit.solvers.pvel, kit.solvers.ppush, kit.ends.pvel, kit.ends.ppush
+    end_pvel, end_ppush = kit.ends.pvel, kit.ends.ppush
+    vp, wp, inv_m, c_ja, c_jb, c_ka, c_kb = wd.vp, wd.wp, wd.inv_m, wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
+
+    @ti.func
+    def row_pvel(c, a, b, n):
+        """The normal row's relative pseudo velocity (split correction)."""
+        out = n.dot(vp[b]) + c_jb[c, 0].dot(wp[b])
+        if a >= 0:
+            out -= n.dot(vp[a]) + c_ja[c, 0].dot(wp[a])
+        return out
+
+    @ti.func
+    def row_ppush(c, a, b, n, P):
+        vp[b] += (inv_m[b] * P) * n
+        wp[b] += P * c_kb[c, 0]
+        if a >= 0:
+            vp[a] -= (inv_m[a] * P) * n
+            wp[a] -= P * c_ka[c, 0]
 
     @ti.func
     def correct(nc, slot, h):
