@@ -35,18 +35,16 @@ class Forces:
     """
 
     def __init__(self, fields, model):
-        f = real()
         spring_pass, springs_of = make_spring_total(fields, model.spring_damped)
         nodes = SelfContact(fields, model, lists=not len(contact_triangles(model)))
         tris = TriangleContact(fields, model, nodes)
-        self_contact, tri_contact = nodes.enabled, tris.enabled
+        self_contact = nodes.enabled
         #: the node-node and node-triangle contact (their fields and passes; the energy kernel uses them)
         self.nodes, self.tris = nodes, tris
         #: True when node-node contact is compiled
         self.node_contact = self_contact
         #: air and pressure on surface triangles (kernels/faces.py; ``faces.enabled`` False without any)
         faces = self.faces = FaceLoads(fields, model)
-        loaded = faces.enabled
         #: loop sizes of the pass kinds
         self.sizes = {"nodes": model.n_nodes, "springs": fields.n_csr, "cells": nodes.table,
                       "scan": nodes.n_blocks, "checks": nodes.n_checks, "triangles": tris.n_groups, "once": 1,
@@ -59,8 +57,19 @@ class Forces:
             return [(spring_pass(xs, vs), "springs")] + faces.passes(xs, vs) + grid
 
         self.passes = passes
-        has_contact = bool(model.colliders)
-        contact = make_contact(fields, model.colliders) if has_contact else None
+        contact = make_contact(fields, model.colliders) if model.colliders else None
+        self.node_force = self._make_node_force(fields, model, springs_of, contact)
+        #: passes run at the start of every step, before the integrator's: the springs' tearing and
+        #: plastic flow (kernels/damage.py; empty when no spring tears or yields)
+        self.before_step = [] if fields.damage is None else [(fields.damage.spring_pass, "springs")]
+        self.after_step = self._make_after_step(fields, model, contact)
+
+    def _make_node_force(self, fields, model, springs_of, contact):
+        """The ti.func ``node_force`` (class docstring): springs, gravity, face loads, then the contacts."""
+        f = real()
+        nodes, tris, faces = self.nodes, self.tris, self.faces
+        self_contact, tri_contact, loaded = nodes.enabled, tris.enabled, faces.enabled
+        has_contact = contact is not None
         rigid = getattr(fields, "rigid", None)
         coupled = rigid is not None and rigid.coupled
         rigid_force = make_rigid_contact(fields, rigid) if coupled else None
@@ -100,23 +109,24 @@ class Forces:
                 pen_max[i] = ti.max(pen_max[i], pen)
             return force, power
 
-        self.node_force = node_force
-        #: passes run at the start of every step, before the integrator's: the springs' tearing and
-        #: plastic flow (kernels/damage.py; empty when no spring tears or yields)
-        self.before_step = [] if fields.damage is None else [(fields.damage.spring_pass, "springs")]
-        self.after_step = []
-        if any(c.response != "penalty" for c in model.colliders):
-            X, V = fields.node_x, fields.node_v
+        return node_force
 
-            @ti.func
-            def respond_pass(i, src, dst, t, h):
-                if inv_m[i] > 0:
-                    x, v, pen = contact.respond(i, X[dst, i], V[dst, i], t + h)
-                    X[dst, i] = x
-                    V[dst, i] = v
-                    pen_max[i] = ti.max(pen_max[i], pen)
+    @staticmethod
+    def _make_after_step(fields, model, contact):
+        """The end-of-step passes: the colliders with ``response = "impulse"`` or ``"projection"``."""
+        if not any(c.response != "penalty" for c in model.colliders):
+            return []
+        X, V, inv_m, pen_max = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_pen_max
 
-            self.after_step = [(respond_pass, "nodes")]
+        @ti.func
+        def respond_pass(i, src, dst, t, h):
+            if inv_m[i] > 0:
+                x, v, pen = contact.respond(i, X[dst, i], V[dst, i], t + h)
+                X[dst, i] = x
+                V[dst, i] = v
+                pen_max[i] = ti.max(pen_max[i], pen)
+
+        return [(respond_pass, "nodes")]
 
 
 def make_spring_total(fields, damped: bool):
