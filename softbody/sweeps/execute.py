@@ -219,15 +219,22 @@ def plan_units(tasks: List[dict], parts: int, batch: bool = True) -> List[List[d
 MAX_COPIES = 1024
 
 
+#: a scene whose memory estimate exceeds this is never batched: its model is not built in the sweep's own
+#: process to find its batch key (a 20000^2 cloth's model alone is 24 GB); it runs alone, where the memory
+#: gate refuses it if it does not fit.  Batching is for small scenes, whose start-up outweighs their steps.
+BATCH_MEMORY_MAX = 1e9
+
+
 def _batch_key(task: dict):
-    """(batch key or None, node steps) of the task's scene, in this process (no Taichi); None where it does not load."""
+    """(batch key or None, node steps) of the task's scene, in this process (no Taichi); None where it does not
+    load or is too big to batch (BATCH_MEMORY_MAX)."""
     from ..batch import batch_key, step_cost
     from ..model import Model
-    from .memory import task_spec
+    from .memory import task_memory, task_spec
 
     try:
         spec = task_spec(task)
-        if spec is None:
+        if spec is None or task_memory(task) > BATCH_MEMORY_MAX:
             return None, 0.0
         model = Model.from_scene(spec)
         return batch_key(model), step_cost(model)
