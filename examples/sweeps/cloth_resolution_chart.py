@@ -92,6 +92,7 @@ def chart(out: Path, tolerance: float, path: Path) -> None:
     ax.set_title("Cloth held at two edges over a ball: the same material refines, equal per-spring k does not",
                  fontsize=9)
     ax.set_ylim(500 * e_mat[:-1].min(), 2000 * max(e_eq.max(), tolerance))
+    ax.set_xlim(h[-1] / 1.35, h[0] * 1.35)  # room for the labels of the end points
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13))
     fig.tight_layout()
