@@ -31,7 +31,7 @@ import numpy as np
 from . import simulation
 from .model import Model
 from .simulation import RunResult, Watchdog, plan_timing
-from .stability import estimate
+from .stability import estimate, estimate_many
 
 #: integrators whose steps are node and spring passes only (implicit Euler's CG reduces over all nodes)
 BATCHED_INTEGRATORS = ("explicit_euler", "symplectic_euler", "verlet", "rk4")
@@ -152,8 +152,7 @@ class BatchSimulation:
 
     def _copies(self, models) -> List[Copy]:
         copies, n, s, p = [], 0, 0, 0
-        for m in models:
-            stab = estimate(m, self.cls.omega_h_limit)
+        for m, stab in zip(models, estimate_many(models, self.cls.omega_h_limit)):
             tm = plan_timing(m.settings, stab)
             copies.append(Copy(m, stab, tm, slice(n, n + m.n_nodes), slice(s, s + m.n_springs),
                                slice(p, p + len(m.probe_node))))

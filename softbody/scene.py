@@ -7,6 +7,7 @@ Taichi.  The format is documented in ``docs/scene-format.md``.
 """
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import typing
@@ -596,9 +597,30 @@ class _LocatedError(ValueError):
 
 # ----------------------------------------------------------------------------- loading
 
+#: (path, size, mtime) -> the file's parsed TOML, kept: a sweep reads its scene file once a run
+_TOML: dict = {}
+
+
 def read_toml(path: Union[str, Path]) -> dict:
-    """Parse a TOML file into a dict; a missing or malformed file is a :class:`SceneError`."""
-    path = Path(path)
+    """Parse a TOML file into a dict (a fresh copy each call); a missing or malformed file is a :class:`SceneError`."""
+    import copy
+
+    try:
+        st = Path(path).stat()
+        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key is not None and key in _TOML:
+        return copy.deepcopy(_TOML[key])
+    data = _parse_toml_file(Path(path))
+    if key is not None:
+        if len(_TOML) > 64:
+            _TOML.clear()
+        _TOML[key] = copy.deepcopy(data)
+    return data
+
+
+def _parse_toml_file(path: Path) -> dict:
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
@@ -629,10 +651,7 @@ def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "
         key, sep, raw = item.partition("=")
         if not sep or not key:
             raise SceneError(f"{source} {item!r}: expected key.path=value")
-        try:
-            value = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw
+        value = _override_value(raw)
         parts = key.split(".")
         node: Any = data
         for n, part in enumerate(parts[:-1]):
@@ -646,6 +665,21 @@ def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "
             raise SceneError(f"{source} {item!r}: name which item of {'.'.join(parts[:-1])} to set")
         node[parts[-1]] = value
     return data
+
+
+def _override_value(raw: str):
+    """An override's value: ``raw`` read as a TOML value, or the plain string (a fresh copy each call)."""
+    import copy
+
+    return copy.deepcopy(_override_value_cached(raw))
+
+
+@functools.lru_cache(maxsize=4096)
+def _override_value_cached(raw: str):
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
 
 
 def _find_item(items: list, part: str, where: str, source: str, item: str) -> dict:

@@ -50,12 +50,27 @@ def node_bounds(model: Model):
     return K, C
 
 
-def estimate(model: Model, omega_h_limit: Callable[[np.ndarray], np.ndarray]) -> StabilityEstimate:
-    """Stability estimate for ``model`` under an integrator whose stable omega h is ``omega_h_limit(zeta)``."""
-    K, C = node_bounds(model)
+def _zeta(model: Model, K: np.ndarray, C: np.ndarray) -> np.ndarray:
+    return np.divide(C, 2 * np.sqrt(K * model.node_m), out=np.zeros_like(C), where=K > 0)
+
+
+def estimate_many(models, omega_h_limit: Callable[[np.ndarray], np.ndarray]) -> list:
+    """:func:`estimate` of each model, the same numbers; ``omega_h_limit`` is asked once for every model's
+    damping ratios first (an integrator's limits are computed together and remembered: a batch of runs whose
+    dampings all differ costs one pass, not one a run)."""
+    bounds = [node_bounds(m) for m in models]
+    if models:
+        omega_h_limit(np.concatenate([_zeta(m, K, C) for m, (K, C) in zip(models, bounds)]))
+    return [estimate(m, omega_h_limit, b) for m, b in zip(models, bounds)]
+
+
+def estimate(model: Model, omega_h_limit: Callable[[np.ndarray], np.ndarray], bounds=None) -> StabilityEstimate:
+    """Stability estimate for ``model`` under an integrator whose stable omega h is ``omega_h_limit(zeta)``
+    (``bounds``: its :func:`node_bounds`, when already known)."""
+    K, C = node_bounds(model) if bounds is None else bounds
     free = ~model.node_pinned & (K > 0)
     omega = np.sqrt(K / model.node_m)
-    zeta = np.divide(C, 2 * np.sqrt(K * model.node_m), out=np.zeros_like(C), where=K > 0)
+    zeta = _zeta(model, K, C)
     with np.errstate(divide="ignore", invalid="ignore"):
         dt = np.where(free, omega_h_limit(zeta) / omega, np.inf)
     body_omega = {}

@@ -3,6 +3,7 @@
 Structural springs along the three axes, plus the face diagonals and body diagonals of every
 lattice cell so the block resists shear; all share the body's stiffness and damping.
 """
+import functools
 import itertools
 
 import numpy as np
@@ -11,7 +12,13 @@ from . import Built, Springs, kelvin_voigt, lumped_masses, register
 
 
 def lattice_pairs(res, d) -> np.ndarray:
-    """Pairs (p, p + d) of a lattice with resolution ``res`` that stay inside it."""
+    """Pairs (p, p + d) of a lattice with resolution ``res`` that stay inside it (read-only: one array a
+    resolution and offset, kept, since a sweep builds the same lattice many times)."""
+    return _lattice_pairs(tuple(int(n) for n in res), tuple(int(c) for c in d))
+
+
+@functools.lru_cache(maxsize=256)
+def _lattice_pairs(res, d) -> np.ndarray:
     nx, ny, nz = res
     i, j, l = (a.ravel() for a in np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"))
     ok = np.ones(len(i), bool)
@@ -19,7 +26,9 @@ def lattice_pairs(res, d) -> np.ndarray:
         ok &= (c + dc >= 0) & (c + dc < n)
     a = (l[ok] * ny + j[ok]) * nx + i[ok]
     b = ((l[ok] + d[2]) * ny + j[ok] + d[1]) * nx + i[ok] + d[0]
-    return np.stack([a, b], axis=1)
+    pairs = np.stack([a, b], axis=1)
+    pairs.setflags(write=False)
+    return pairs
 
 
 #: one offset per undirected lattice edge: 3 axes, 6 face diagonals, 4 body diagonals
@@ -45,9 +54,17 @@ def lattice_points(origin, size, res) -> np.ndarray:
 
 
 def lattice_springs(res):
-    """(structural, diagonal) node pairs of a lattice: axis neighbours, and face and body diagonals."""
-    return (np.concatenate([lattice_pairs(res, d) for d in _STRUCTURAL]),
-            np.concatenate([lattice_pairs(res, d) for d in _DIAGONAL]))
+    """(structural, diagonal) node pairs of a lattice: axis neighbours, and face and body diagonals (read-only)."""
+    return _lattice_springs(tuple(int(n) for n in res))
+
+
+@functools.lru_cache(maxsize=64)
+def _lattice_springs(res):
+    out = (np.concatenate([lattice_pairs(res, d) for d in _STRUCTURAL]),
+           np.concatenate([lattice_pairs(res, d) for d in _DIAGONAL]))
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 def _cell_share(pairs: np.ndarray, res) -> np.ndarray:

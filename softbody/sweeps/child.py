@@ -116,14 +116,17 @@ def _one_line(e: BaseException) -> str:
 
 def main(argv=None) -> int:
     """``child TASK.json`` runs one task; ``child GROUP.json`` (``{"tasks": [TASK.json, ...]}``) a batch."""
+    from ..io.atomic import deferred_sync
+
     path = Path((argv or sys.argv[1:])[0])
     data = json.loads(path.read_text())
-    if "tasks" not in data:
-        write_json(Path(data["out"]) / "result.json", run_task(data))
-        return 0
-    tasks = [json.loads(Path(p).read_text()) for p in data["tasks"]]
-    for task, result in zip(tasks, run_group(tasks)):
-        write_json(Path(task["out"]) / "result.json", result)
+    with deferred_sync():  # one flush to the disk for all the runs' files, before the sweep writes their rows
+        if "tasks" not in data:
+            write_json(Path(data["out"]) / "result.json", run_task(data))
+            return 0
+        tasks = [json.loads(Path(p).read_text()) for p in data["tasks"]]
+        for task, result in zip(tasks, run_group(tasks)):
+            write_json(Path(task["out"]) / "result.json", result)
     return 0
 
 

@@ -71,6 +71,13 @@ def execute_group(tasks: List[dict], threads=None) -> List[dict]:
     The process's output goes to the first task's ``log.txt``, copied to the others'; each row's
     ``wall_s`` is the process's wall time shared equally by its tasks.
     """
+    from ..io.atomic import deferred_sync
+
+    with deferred_sync():  # the rows are on the disk once this returns; the runs' own files before the child ends
+        return _execute_group(tasks, threads)
+
+
+def _execute_group(tasks: List[dict], threads) -> List[dict]:
     for task in tasks:
         out = Path(task["out"])
         if out.exists():
