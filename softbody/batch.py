@@ -189,7 +189,8 @@ class BatchSimulation:
                         c.message = f"interrupted at t = {c.steps_done * c.timing.dt:.6g} s (step {c.steps_done})"
                 break
             wall += self._frame(observers, watchdog)
-        return [self._result(k, wall) for k in range(len(self.copies))]
+        pen = self.fields.node_pen_max.to_numpy()
+        return [self._result(k, wall, pen) for k in range(len(self.copies))]
 
     def _start(self, observers) -> None:
         """The probes at t = 0 and frame 0 of every copy."""
@@ -225,9 +226,10 @@ class BatchSimulation:
             step, dt, every = c.steps_done, c.timing.dt, c.timing.probe_every
             if buf is not None:
                 names = c.model.probe_names
-                slots = slot_of[c.probes]
-                self._emit_probes(j, [((step + s + 1) * dt, name, buf[s, slots[p]]) for s in range(n)
-                                      if (step + s + 1) % every == 0 for p, name in enumerate(names)], obs)
+                kept = [s for s in range(n) if (step + s + 1) % every == 0]
+                samples = buf[kept][:, slot_of[c.probes]].tolist()  # (kept, probes, 6) as Python floats
+                self._emit_probes(j, [((step + s + 1) * dt, name, row[p]) for s, row in zip(kept, samples)
+                                      for p, name in enumerate(names)], obs)
             c.steps_done, c.src = step + n, (c.src + n) % 2
         self.kernels.set_times([c.steps_done * c.timing.dt for c in self.copies])
         energies = self.kernels.energies()
@@ -260,14 +262,14 @@ class BatchSimulation:
         if getattr(obs, "probe_rows", None) is not None and rows:
             obs.probe_rows(rows)
 
-    def _result(self, j: int, wall: float) -> RunResult:
+    def _result(self, j: int, wall: float, pen_all: np.ndarray) -> RunResult:
         """Copy ``j``'s RunResult, its summary that of its run alone (the group's wall time shared by node steps)."""
         from .solver import SERIAL_MAX_NODES
 
         c, m = self.copies[j], self.copies[j].model
         work = [cc.steps_done * cc.model.n_nodes for cc in self.copies]
         share = wall * work[j] / max(sum(work), 1)
-        pen = self.fields.node_pen_max.to_numpy()[c.nodes]
+        pen = pen_all[c.nodes]
         mode = m.settings.execution
         serial = mode == "serial" or (mode == "auto" and m.n_nodes <= SERIAL_MAX_NODES) or _threads() <= 1
         tm, sim = c.timing, m.settings
@@ -428,7 +430,7 @@ def run_batch(scenes: Sequence, outs: Sequence, arch: str = "cpu", should_stop=N
     writers = []
     for c, out in zip(sim.copies, outs):
         Path(out).mkdir(parents=True, exist_ok=True)
-        writers.append(RunWriter(Path(out), c.model.settings.name, c.model))
+        writers.append(RunWriter(Path(out), c.model.settings.name, c.model, pvd_every_frame=False))
     results = sim.run(observers=writers, should_stop=should_stop)
     for c, w, res in zip(sim.copies, writers, results):
         res.summary.update(out_dir=str(w.out), pvd=str(w.pvd.path), checkpoints=0, checkpoint_bytes=0,

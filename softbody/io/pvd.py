@@ -11,7 +11,8 @@ Layout under the output folder::
     frames/<collider>[_<frame>].vtu  collider surfaces (static ones written once)
 
 Every file is written to a temporary name and renamed, and the ``.pvd`` is rewritten after
-each complete frame, so it only ever lists frames whose files are all on disk.
+each complete frame, so it only ever lists frames whose files are all on disk (the copies of a
+batched sweep write theirs once, at the end: a run that does not finish is run again).
 """
 from pathlib import Path
 from typing import Dict, List, Tuple

@@ -14,6 +14,8 @@ current rest lengths over the springs still whole, and a cell that has lost an e
 between two of its nodes broke) is left out of the frame (:class:`TornCells`), so every frame is
 a valid mesh of what still holds together.
 """
+import csv
+import io
 from pathlib import Path
 from typing import Optional
 
@@ -24,6 +26,8 @@ from ..model import Model
 from .pvd import PvdSeries, write_vtu
 from .tables import CsvTable, write_json
 
+#: a probes.csv row: t, the probe's name (as csv writes it), x, y, z, vx, vy, vz, each to 17 digits
+_PROBE_ROW = "%.17g,%s" + ",%.17g" * 6 + "\r\n"
 ENERGY_COLUMNS = ("kinetic", "gravity", "elastic", "contact", "dissipated")
 RIGID_COLUMNS = ("t", "name", "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz")
 
@@ -32,8 +36,11 @@ class RunWriter:
     """The output folder of one run; ``resume`` (a :meth:`state`) continues a stopped run's folder."""
 
     def __init__(self, out_dir: Path, scene_name: str, model: Model, resume: Optional[dict] = None, rigid=None,
-                 damage=None):
+                 damage=None, pvd_every_frame: bool = True):
         self.out = Path(out_dir)
+        #: rewrite the .pvd after every frame (so a run stopped any time lists what it wrote); False writes it
+        #: once, on :meth:`close`, the same file (a batch of sweep runs, each run again should it not finish)
+        self.pvd_every_frame = pvd_every_frame
         self.model = model
         #: the springs' damage state (softbody.kernels.damage.Damage) or None: read at every frame
         self.damage = damage
@@ -60,6 +67,7 @@ class RunWriter:
         self.stretchy = model.spring_rest > 0  # bending's zero-rest-length springs have no strain
         self.node_springs = np.bincount(model.spring_ij[self.stretchy].ravel(), minlength=model.n_nodes)
         self.static_files = {}
+        self._probe_names = {}
         #: colliders written every frame: those that move (fixed at the start, whatever a script does later)
         self.moving = {c.name for c in model.colliders if c.moving}
         for c in model.colliders:
@@ -110,7 +118,8 @@ class RunWriter:
         self.energy.rows([[f"{t:.9g}"] + [f"{e:.9g}" for e in energy] + ([] if broken is None else [int(broken.sum())])])
         for table in self._tables():
             table.flush()
-        self.pvd.write()
+        if self.pvd_every_frame:
+            self.pvd.write()
         self._mark_good()
 
     def _parts(self, index: int):
@@ -191,7 +200,15 @@ class RunWriter:
 
     def probe_rows(self, rows) -> None:
         """Rows (t, probe name, state[6])."""
-        self.probes.rows([[f"{t:.17g}", name] + [f"{q:.17g}" for q in s] for t, name, s in rows])
+        names = self._probe_names
+        for _, name, _ in rows:
+            if name not in names:  # the name as the csv module writes the field (quoted where it must be)
+                buf = io.StringIO(newline="")
+                csv.writer(buf).writerow([name, ""])
+                names[name] = buf.getvalue()[:-3]
+        # one %-format a row: the text csv.writer makes of [f"{t:.17g}", name, f"{q:.17g}", ...], twice as fast
+        self.probes.text("".join([_PROBE_ROW % (t, names[name], *(s.tolist() if isinstance(s, np.ndarray) else s))
+                                  for t, name, s in rows]))
 
     def rigid_rows(self, rows) -> None:
         """Rows (t, rigid body name, state[13]: x, q, v, w)."""
@@ -202,6 +219,8 @@ class RunWriter:
             self.rigids.close()
         self.probes.close()
         self.energy.close()
+        if not self.pvd_every_frame:
+            self.pvd.write()
         write_json(self.out / "summary.json", summary)
 
 

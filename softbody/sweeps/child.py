@@ -56,7 +56,7 @@ def run_group(tasks) -> list:
             print(f"batch of {len(ready)} not run ({_one_line(e)}); running them one by one", file=sys.stderr)
             return [results[k] if k not in specs else run_task(tasks[k]) for k in range(len(tasks))]
         for k, result in zip(ready, runs):
-            results[k] = _finish(tasks[k], specs[k], result)
+            results[k] = _finish(tasks[k], specs[k], result, result.probes)  # the probes.csv just written, in memory
     return [results[k] for k in range(len(tasks))]
 
 
@@ -88,8 +88,9 @@ def _result(task: dict, status: str, message: str, metrics=None) -> dict:
             "metrics": metrics if metrics is not None else {name: math.nan for name in task["metrics"]}}
 
 
-def _finish(task: dict, spec, result) -> dict:
-    """The result of a run that went through: its metrics when ``ok``."""
+def _finish(task: dict, spec, result, probes=None) -> dict:
+    """The result of a run that went through: its metrics when ``ok`` (``probes``: see
+    :class:`~softbody.sweeps.metrics.Metric`)."""
     from .metrics import parse_metric
 
     if result.status != "ok":
@@ -97,7 +98,7 @@ def _finish(task: dict, spec, result) -> dict:
     out, metrics = Path(task["out"]), {name: math.nan for name in task["metrics"]}
     for name, text in task["metrics"].items():
         try:
-            metrics[name] = _number(parse_metric(text)(out, spec.simulation.gravity))
+            metrics[name] = _number(parse_metric(text)(out, spec.simulation.gravity, probes))
         except Exception as e:
             return _result(task, "failed", f"metric {name} ({text}): {_one_line(e)}", metrics)
     return _result(task, "ok", result.message, metrics)

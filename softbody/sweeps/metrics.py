@@ -51,8 +51,12 @@ class Metric:
         """The probe it reads, if any (checked against the scene when the sweep loads)."""
         return self.args[0] if self.kind in ("probe", "restitution") else None
 
-    def __call__(self, out_dir: Path, gravity: Sequence[float]) -> float:
-        """The metric's value for the run written to ``out_dir`` (``gravity`` sets "up")."""
+    def __call__(self, out_dir: Path, gravity: Sequence[float], probes: Optional[dict] = None) -> float:
+        """The metric's value for the run written to ``out_dir`` (``gravity`` sets "up").
+
+        ``probes``: the run's probe samples as it holds them (name -> (samples, 7) float64 t, x, y, z, vx, vy,
+        vz: :attr:`softbody.simulation.RunResult.probes`), read instead of ``probes.csv``; the same numbers,
+        since the file has every value to 17 digits."""
         if self.kind == "summary":
             value = json.loads((out_dir / "summary.json").read_text())
             for key in self.args:
@@ -64,10 +68,10 @@ class Metric:
             return energy_drift(out_dir / "energy.csv")
         if self.kind == "probe":
             name, qty, reduce = self.args
-            values = _probe_column(out_dir / "probes.csv", name, qty)
+            values = _probe_column(_probe_source(out_dir, probes), name, qty)
             return float({"final": values[-1], "max": values.max(), "min": values.min()}[reduce])
         if self.kind == "restitution":
-            return restitution(_probe_velocity(out_dir / "probes.csv", self.args[0]), gravity)
+            return restitution(_probe_velocity(_probe_source(out_dir, probes), self.args[0]), gravity)
         module, function = self.args
         return getattr(importlib.import_module(module), function)(out_dir)
 
@@ -133,17 +137,31 @@ def restitution(v: np.ndarray, gravity: Sequence[float]) -> float:
 
 def _read_csv(path: Path) -> dict:
     with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
+        rows = [r for r in csv.reader(fh) if r]  # a blank line is no row, as csv.DictReader has it
+    if len(rows) < 2:
         raise ValueError(f"{path.name} has no rows")
-    return {k: np.array([r[k] for r in rows], dtype=None if k == "probe" else float) for k in rows[0]}
+    columns = zip(*rows[1:])
+    return {k: np.array(col, dtype=None if k == "probe" else float) for k, col in zip(rows[0], columns)}
 
 
-def _probe_rows(path: Path, name: str) -> dict:
-    table = _read_csv(path)
+_PROBE_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz")
+
+
+def _probe_source(out_dir: Path, probes: Optional[dict]):
+    return out_dir / "probes.csv" if probes is None else probes
+
+
+def _probe_rows(source, name: str) -> dict:
+    """A probe's columns, from a ``probes.csv`` path or a RunResult's probes."""
+    if isinstance(source, dict):
+        samples = np.asarray(source.get(name, np.zeros((0, 7))), dtype=np.float64)
+        if not len(samples):
+            raise KeyError(f"probe {name!r} has no samples in probes.csv")
+        return dict(zip(_PROBE_COLUMNS, samples.T))
+    table = _read_csv(source)
     mask = table["probe"] == name
     if not mask.any():
-        raise KeyError(f"probe {name!r} has no samples in {path.name}")
+        raise KeyError(f"probe {name!r} has no samples in {source.name}")
     return {k: v[mask] for k, v in table.items()}
 
 
