@@ -51,6 +51,35 @@ def pytest_configure(config):
         "puts the current folder first on sys.path), or install this checkout editable (`pip install -e .`).")
 
 
+def oscillator_toml(damping=None, **simulation) -> str:
+    """The sweep tests' small scene as TOML: node 1 of body ``osc`` on a spring (k = 100 N/m, 1 kg) to a
+    pinned node, leaving it at 1 m/s along the spring, no gravity, probed (``tip``) every step;
+    ``damping`` (N s/m) and ``simulation`` keys (TOML values as text) are added where given."""
+    sim = "".join(f"{k} = {v}\n" for k, v in simulation.items())
+    body = f"damping = {damping}\n" if damping is not None else ""
+    return f"""
+[simulation]
+duration = 0.2
+gravity = [0.0, 0.0, 0.0]
+probe_rate = "step"
+{sim}
+[[body]]
+name = "osc"
+type = "points"
+positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+velocities = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+springs = [[0, 1]]
+stiffness = 100.0
+{body}node_mass = 1.0
+pin = [0]
+
+[[probe]]
+name = "tip"
+body = "osc"
+node = 1
+"""
+
+
 class Frames:
     """A recorder that keeps every frame's x, v and energy (copies)."""
 

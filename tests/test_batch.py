@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 
 import softbody
-from softbody.batch import BatchSimulation, batch_key, split_evenly
+from conftest import oscillator_toml
+from softbody.batch import BatchSimulation, Unbatchable, batch_key, split_evenly
 from softbody.cli import main
 from softbody.model import Model
 from softbody.scene import scene_data
@@ -137,29 +138,7 @@ def test_plan_units_balances_work_and_keeps_the_unbatchable_alone():
     assert plan_units(tasks, 2, batch=False) == [[t] for t in tasks]
 
 
-SCENE = """
-[simulation]
-duration = 0.2
-gravity = [0.0, 0.0, 0.0]
-probe_rate = "step"
-precision = "f64"
-
-[[body]]
-name = "osc"
-type = "points"
-positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-velocities = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-springs = [[0, 1]]
-stiffness = 100.0
-damping = 0.1
-node_mass = 1.0
-pin = [0]
-
-[[probe]]
-name = "tip"
-body = "osc"
-node = 1
-"""
+SCENE = oscillator_toml(damping=0.1, precision='"f64"')
 
 SWEEP = """
 scene = "osc.toml"
@@ -222,3 +201,24 @@ def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
         cls = integrators.get(name)
         base._LIMITS.clear()
         assert base._limits(cls, zetas) == [scalar(cls, z) for z in zetas]
+
+
+def ball_on_cloth(stiffness=800.0):
+    """A rigid ball dropped onto a small pinned cloth (two-way soft-rigid coupling)."""
+    return softbody.make_scene(
+        "ball", simulation={"duration": 0.05, "precision": "f64"},
+        body=[{"type": "cloth", "name": "sheet", "origin": [-0.3, 0.0, -0.3], "size": [0.6, 0.6],
+               "resolution": [4, 4], "stiffness": stiffness, "damping": 0.2, "radius": 0.04, "pin": ["corners"]}],
+        rigid=[{"name": "ball", "shape": "sphere", "radius": 0.1, "mass": 0.3, "position": [0.0, 0.15, 0.0],
+                "stiffness": 3000.0, "damping": 0.5}])
+
+
+def test_coupled_soft_rigid_scenes_run_alone():
+    """A rigid world is one a simulation, so soft-rigid scenes are never copies of a batch: no batch key, a sweep
+    unit each, and a list of them is refused by name (a sweep's group of them falls back to runs alone)."""
+    scenes = [ball_on_cloth(400.0), ball_on_cloth(800.0)]
+    assert batch_key(Model.from_scene(scenes[0])) is None
+    tasks = [{"run": f"{k:04d}", "scene_data": scene_data(s)} for k, s in enumerate(scenes)]
+    assert plan_units(tasks, 1) == [[t] for t in tasks]
+    with pytest.raises(Unbatchable, match="rigid bodies"):
+        softbody.Simulation(scenes)

@@ -14,30 +14,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from conftest import oscillator_toml
 from softbody.cli import main
 from softbody.sweeps import SweepError, load_sweep, sweep
 
-SCENE = """
-[simulation]
-duration = 0.2
-gravity = [0.0, 0.0, 0.0]
-probe_rate = "step"
-
-[[body]]
-name = "osc"
-type = "points"
-positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-velocities = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-springs = [[0, 1]]
-stiffness = 100.0
-node_mass = 1.0
-pin = [0]
-
-[[probe]]
-name = "tip"
-body = "osc"
-node = 1
-"""
+SCENE = oscillator_toml()
 
 # 4 x 3 = 12 runs: k = -5 is a bad parameter (3 rows "invalid"); k = 1e4 with dt = 0.025 is
 # omega h = 2.5 > 2, the one run that diverges.
