@@ -597,7 +597,7 @@ class _LocatedError(ValueError):
 
 # ----------------------------------------------------------------------------- loading
 
-#: (path, size, mtime) -> the file's parsed TOML, kept: a sweep reads its scene file once a run
+#: a file's text -> its parsed TOML, kept: a sweep reads its scene file once a run
 _TOML: dict = {}
 
 
@@ -605,22 +605,7 @@ def read_toml(path: Union[str, Path]) -> dict:
     """Parse a TOML file into a dict (a fresh copy each call); a missing or malformed file is a :class:`SceneError`."""
     import copy
 
-    try:
-        st = Path(path).stat()
-        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
-    except OSError:
-        key = None
-    if key is not None and key in _TOML:
-        return copy.deepcopy(_TOML[key])
-    data = _parse_toml_file(Path(path))
-    if key is not None:
-        if len(_TOML) > 64:
-            _TOML.clear()
-        _TOML[key] = copy.deepcopy(data)
-    return data
-
-
-def _parse_toml_file(path: Path) -> dict:
+    path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
@@ -629,10 +614,15 @@ def _parse_toml_file(path: Path) -> dict:
         raise SceneError(f"{path}: is a directory, expected a .toml scene file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"{path}: cannot read scene file ({e})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{path}: malformed TOML: {e}") from None
+    if text not in _TOML:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise SceneError(f"{path}: malformed TOML: {e}") from None
+        if len(_TOML) > 64:
+            _TOML.clear()
+        _TOML[text] = data
+    return copy.deepcopy(_TOML[text])
 
 
 def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "--set") -> dict:

@@ -222,3 +222,33 @@ def test_coupled_soft_rigid_scenes_run_alone():
     assert plan_units(tasks, 1) == [[t] for t in tasks]
     with pytest.raises(Unbatchable, match="rigid bodies"):
         softbody.Simulation(scenes)
+
+
+def test_deferred_sync_flushes_once_on_leaving(tmp_path, monkeypatch):
+    """A sweep process's files: no fsync a file inside deferred_sync, one os.sync on leaving the outermost."""
+    import softbody.io.atomic as atomic
+
+    calls = []
+    monkeypatch.setattr(atomic.os, "fsync", lambda fd: calls.append("fsync"))
+    monkeypatch.setattr(atomic.os, "sync", lambda: calls.append("sync"))
+    atomic.write_atomic(tmp_path / "a.txt", "alone")
+    assert calls == ["fsync"]
+    with atomic.deferred_sync():
+        with atomic.deferred_sync():
+            atomic.write_atomic(tmp_path / "b.txt", "in a batch")
+        assert calls == ["fsync"]
+    assert calls == ["fsync", "sync"] and (tmp_path / "b.txt").read_text() == "in a batch"
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_scene_files_read_once_give_fresh_copies(tmp_path):
+    """read_toml keeps the parse of a file's text (a sweep reads its scene once a run): each call a fresh copy, new text parsed."""
+    from softbody.scene import read_toml
+
+    path = tmp_path / "osc.toml"
+    path.write_text(SCENE)
+    first = read_toml(path)
+    first["body"][0]["stiffness"] = -1.0
+    assert read_toml(path)["body"][0]["stiffness"] == 100.0
+    path.write_text(SCENE.replace("stiffness = 100.0", "stiffness = 250.0"))  # same size, maybe the same mtime
+    assert read_toml(path)["body"][0]["stiffness"] == 250.0
