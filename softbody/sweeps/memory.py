@@ -36,15 +36,22 @@ def _parts(task: dict):
     from .. import budget
     from ..scene import SceneError
 
+    held = _PARTS.get(id(task))
+    if held is not None and held[0] is task:
+        return held[1]
     try:
         spec = task_spec(task)
-        return budget.memory_estimate(spec).parts if spec is not None else None
+        parts = budget.memory_estimate(spec).parts if spec is not None else None
     except (SceneError, OSError, ValueError):
-        return None
+        parts = None
+    _PARTS[id(task)] = (task, parts)
+    return parts
 
 
 #: id(task) -> (task, its scene), loaded once a sweep (planning the batches and the memory gate both read it)
 _SPECS: dict = {}
+#: id(task) -> (task, its memory estimate by part), likewise
+_PARTS: dict = {}
 
 
 def task_spec(task: dict):
@@ -63,8 +70,9 @@ def task_spec(task: dict):
 
 
 def forget_specs() -> None:
-    """Drop the scenes :func:`task_spec` holds (a new sweep is planned)."""
+    """Drop the scenes :func:`task_spec` holds and their estimates (a new sweep is planned)."""
     _SPECS.clear()
+    _PARTS.clear()
 
 
 class MemoryGate:
