@@ -7,6 +7,7 @@ Taichi.  The format is documented in ``docs/scene-format.md``.
 """
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import typing
@@ -596,8 +597,14 @@ class _LocatedError(ValueError):
 
 # ----------------------------------------------------------------------------- loading
 
+#: a file's text -> its parsed TOML, kept: a sweep reads its scene file once a run
+_TOML: dict = {}
+
+
 def read_toml(path: Union[str, Path]) -> dict:
-    """Parse a TOML file into a dict; a missing or malformed file is a :class:`SceneError`."""
+    """Parse a TOML file into a dict (a fresh copy each call); a missing or malformed file is a :class:`SceneError`."""
+    import copy
+
     path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
@@ -607,10 +614,15 @@ def read_toml(path: Union[str, Path]) -> dict:
         raise SceneError(f"{path}: is a directory, expected a .toml scene file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"{path}: cannot read scene file ({e})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{path}: malformed TOML: {e}") from None
+    if text not in _TOML:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise SceneError(f"{path}: malformed TOML: {e}") from None
+        if len(_TOML) > 64:
+            _TOML.clear()
+        _TOML[text] = data
+    return copy.deepcopy(_TOML[text])
 
 
 def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "--set") -> dict:
@@ -629,10 +641,7 @@ def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "
         key, sep, raw = item.partition("=")
         if not sep or not key:
             raise SceneError(f"{source} {item!r}: expected key.path=value")
-        try:
-            value = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw
+        value = _override_value(raw)
         parts = key.split(".")
         node: Any = data
         for n, part in enumerate(parts[:-1]):
@@ -646,6 +655,21 @@ def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "
             raise SceneError(f"{source} {item!r}: name which item of {'.'.join(parts[:-1])} to set")
         node[parts[-1]] = value
     return data
+
+
+def _override_value(raw: str):
+    """An override's value: ``raw`` read as a TOML value, or the plain string (a fresh copy each call)."""
+    import copy
+
+    return copy.deepcopy(_override_value_cached(raw))
+
+
+@functools.lru_cache(maxsize=4096)
+def _override_value_cached(raw: str):
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
 
 
 def _find_item(items: list, part: str, where: str, source: str, item: str) -> dict:
