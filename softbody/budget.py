@@ -60,6 +60,11 @@ CONTACT_NODE_BYTES = 20.0
 #: bytes per point of a mesh collider's distance grid of 10^6 points (distance, nearest triangle, signs,
 #: field), growing as points^0.12 (measured: 360 B a point at 0.95 M points, 454 at 6.8 M)
 SDF_POINT_BYTES, SDF_GROWTH = 362.0, 0.12
+#: bytes per face of a body under air or pressure (faces, loads, the node-to-face table; measured: a 424^2
+#: flag, 357 858 faces, peaked 59 MB above the same flag without air) and per spring of a scene whose
+#: springs can tear or yield (the damage table; measured: a 50^3 box with yield_strain, 1.56 M springs,
+#: 150 MB above it without; a 424^2 sheet that tears, 1.07 M springs, 113 MB)
+FACE_BYTES, DAMAGE_SPRING_BYTES = 165.0, 100.0
 #: bytes per rigid body and per candidate pair of the rigid broad phase
 RIGID_BODY_BYTES, RIGID_PAIR_BYTES = 4000.0, 200.0
 
@@ -95,6 +100,7 @@ class _Item:
     nodes: int = 0
     springs: int = 0
     cell_vertices: int = 0
+    faces: int = 0  # surface triangles under air or pressure
     grid_points: int = 0
     extra: float = 0.0  # bytes that follow no count above (a filled mesh's distance matrix)
     contact: bool = False
@@ -110,15 +116,19 @@ def memory_estimate(spec) -> MemoryEstimate:
         n = len(spec.rigid)
         pairs = n * (n - 1) // 2 + n * len(spec.collider)
         items.append(_Item("rigid", f"{n} bodies", extra=RIGID_BODY_BYTES * n + RIGID_PAIR_BYTES * pairs))
+    damage = any(_damaged(b) for b in spec.body)
     for item, b in zip(items, spec.body):
         item.contact = bool(b.self_collision or sim.body_contact)
-    wide = F64_FACTOR if sim.precision == "f64" else 1.0
+        if damage:
+            item.extra += DAMAGE_SPRING_BYTES * wide_of(sim) * item.springs
+    wide = wide_of(sim)
     vectors = {"verlet": 2, "rk4": 4}.get(sim.integrator, 0)  # state slots beyond 2, and scratch vectors
     per_node = NODE_BYTES + SLOT_BYTES * vectors + (CG_BYTES if sim.integrator == "implicit_euler" else 0.0)
     sizes = []
     for it in items:
         sizes.append(wide * (per_node * it.nodes + (CONTACT_NODE_BYTES * it.nodes if it.contact else 0.0)
-                             + SPRING_BYTES * it.springs + CELL_VERTEX_BYTES * it.cell_vertices)
+                             + SPRING_BYTES * it.springs + CELL_VERTEX_BYTES * it.cell_vertices
+                             + FACE_BYTES * it.faces)
                      + SDF_POINT_BYTES * it.grid_points * (it.grid_points / 1e6) ** SDF_GROWTH + it.extra)
     parts = {"process": PROCESS_BYTES, "compile": _compile_bytes(spec)}
     for it, size in zip(items, sizes):
@@ -126,6 +136,21 @@ def memory_estimate(spec) -> MemoryEstimate:
     big = max(range(len(items)), key=sizes.__getitem__) if items else None
     key, value = (items[big].key, items[big].value) if big is not None else ("scene", "")
     return MemoryEstimate(parts=parts, key=key, value=value)
+
+
+def wide_of(sim) -> float:
+    """The factor of f64 fields on the bytes that grow with precision."""
+    return F64_FACTOR if sim.precision == "f64" else 1.0
+
+
+def _damaged(b) -> bool:
+    """Whether any spring family of body ``b`` can tear or yield (then every spring carries the damage table)."""
+    sets = [b] + [getattr(b, k, None) for k in ("shear", "bend")]
+    return any(x is not None and (x.tear_strain is not None or x.yield_strain is not None) for x in sets)
+
+
+def _loaded(b) -> bool:
+    return getattr(b, "air", None) is not None or getattr(b, "pressure", None) is not None
 
 
 def _compile_bytes(spec) -> float:
@@ -159,7 +184,9 @@ def _body_item(spec, k: int, b) -> _Item:
         axis, diagonal = _grid_springs([nx, ny])
         bend = max(nx - 2, 0) * ny + nx * max(ny - 2, 0) if b.bend is not None else 0
         springs = axis + (diagonal if b.shear is not None or b.material is not None else 0) + bend
-        return _Item(f"{key}.resolution", f"[{nx}, {ny}]", nx * ny, springs, 3 * 2 * (nx - 1) * (ny - 1))
+        faces = 2 * (nx - 1) * (ny - 1)
+        return _Item(f"{key}.resolution", f"[{nx}, {ny}]", nx * ny, springs, 3 * faces,
+                     faces=faces if _loaded(b) else 0)
     if b.type == "block":
         axis, diagonal = _grid_springs(b.resolution)
         cells = math.prod(n - 1 for n in b.resolution)
@@ -187,7 +214,8 @@ def _mesh_item(spec, k: int, b, key: str) -> _Item:
     springs = sum(len(p) for p in mesh_springs(mesh, bend=b.bend_stiffness is not None).values())
     vertices = sum(c.size for c in mesh.cells.values())
     if b.fill is None:
-        return _Item(f"{key}.file", str(b.file), surface, springs, vertices)
+        return _Item(f"{key}.file", str(b.file), surface, springs, vertices,
+                     faces=len(mesh.triangles()) if _loaded(b) else 0)
     x = transform(mesh.points, b.scale, b.rotate, b.translate)
     extent = x.max(axis=0) - x.min(axis=0)
     h = float(extent.max()) / (b.resolution - 1)

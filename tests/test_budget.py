@@ -87,10 +87,11 @@ def test_parse_and_print_sizes():
                                                                                "320 MB", "999 B"]
 
 
-#: five example scenes of different kinds, a few steps each (what the estimate covers does not depend on duration)
+#: example scenes of different kinds, a few steps each (what the estimate covers does not depend on duration)
 KINDS = [("cloth", "cloth_on_sphere.toml", []), ("block", "jelly_block.toml", []), ("mesh", "mesh_pile.toml", []),
          ("rigid", "newtons_cradle.toml", []), ("self-collision", "cloth_pile.toml", []),
-         ("cloth 300 x 300", "cloth_on_sphere.toml", ["body.sheet.resolution=[300,300]"])]
+         ("cloth 300 x 300", "cloth_on_sphere.toml", ["body.sheet.resolution=[300,300]"]),
+         ("tearing 300 x 300", "tear_sheet.toml", ["body.sheet.resolution=[300,300]"])]
 
 
 @pytest.mark.parametrize("kind,scene,sets", KINDS, ids=[k[0] for k in KINDS])
