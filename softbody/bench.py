@@ -148,8 +148,9 @@ def _timed(step, frames: int, sync, reset):
 
 
 def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
-                   self_collision: bool = False, stencils: bool = False):
-    """One softbody row; ``stencils`` runs the cloth's springs as stencils (build/stencil.py, off by default)."""
+                   self_collision: bool = False, stencils: bool = False, execution: str = "auto"):
+    """One softbody row; ``stencils`` runs the cloth's springs as stencils (build/stencil.py, off by default);
+    ``execution`` is the scene's ``simulation.execution`` ("auto": serial up to 500 nodes, else the team)."""
     import taichi as ti
 
     from .build import stencil
@@ -161,7 +162,8 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
         with warnings.catch_warnings():
             # dt = 1/960 s is the benchmark's, above the (conservative) estimate: stated in the output instead
             warnings.simplefilter("ignore", StabilityWarning)
-            sim = Simulation(load_bench_scene(scene_overrides(dim, colliders, self_collision)), arch=arch)
+            over = scene_overrides(dim, colliders, self_collision) + [f'simulation.execution="{execution}"']
+            sim = Simulation(load_bench_scene(over), arch=arch)
     finally:
         stencil.ENABLED = old
     setup = time.perf_counter() - t0
@@ -181,6 +183,8 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
     y = float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody stencil" if stencils else "softbody")
+    if execution != "auto":
+        name += f" {execution}"
     return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
                     sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
 
@@ -757,6 +761,61 @@ def main(sizes, json_path: Optional[str], plot_path: Optional[str], arch: str = 
     if plot_path:
         plot(rows, Path(plot_path))
     return 1 if problems else 0
+
+
+# ---------------------------------------------------------------------------------------------
+# softbody bench --contended: the plain cloth, team kernel against serial kernel, while another
+# process keeps one core busy
+# ---------------------------------------------------------------------------------------------
+
+#: the competing process: a Python loop that never waits
+BUSY = "while True: pass"
+
+
+def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: int = 1, log=print) -> List[BenchRow]:
+    """Time the plain cloth with ``execution = "parallel"`` (team kernel, paced) and ``"serial"`` at
+    each size while ``busy`` other processes each keep a core busy; both rows of a size must end with
+    the same mean y, bit for bit (``check`` "ok", else "failed")."""
+    import os
+    import subprocess
+
+    from . import runtime
+
+    runtime.ensure("f32", arch)
+    load0 = os.getloadavg()[0]
+    procs = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(busy)]
+    rows: List[BenchRow] = []
+    try:
+        time.sleep(1.0)  # let the competitors take their cores
+        log(f"{busy} busy process(es) beside this one; load average before they started {load0:.2f}")
+        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'Mnode-steps/s':>15}{'mean y':>10}{'check':>8}")
+        for dim in sizes:
+            team = bench_softbody(dim, arch=arch, execution="parallel")
+            serial = bench_softbody(dim, arch=arch, execution="serial")
+            for r in (team, serial):
+                r.ref, r.ref_mean_y = "softbody serial", serial.mean_y
+                r.check = "ok" if r.mean_y == serial.mean_y else "failed"
+                log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
+                    f"{r.mean_y:>10.4f}{r.check:>8}")
+            log(f"{'':<5}parallel / serial: {team.ms_per_frame / serial.ms_per_frame:.2f}x time")
+            rows += [team, serial]
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+    log(f"load average at the end {os.getloadavg()[0]:.2f} (1 min, the competitors included)")
+    return rows
+
+
+def main_contended(sizes, json_path: Optional[str], arch: str = "cpu") -> int:
+    """Exit code 0 when team and serial end with the same bits at every size, 1 when they do not."""
+    rows = run_contended(sizes, arch=arch)
+    bad = [r for r in rows if r.check == "failed"]
+    for r in bad:
+        print(f"check failed: {r.variant} at dim {r.dim}: mean y {r.mean_y!r}, serial {r.ref_mean_y!r}")
+    if json_path:
+        Path(json_path).write_text(json.dumps([asdict(r) for r in rows], indent=1))
+    return 1 if bad else 0
 
 
 def parse_sizes(text: str) -> List[int]:

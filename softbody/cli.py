@@ -67,6 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--no-peers", action="store_true", help="with --rigid: leave out pybullet even when installed")
     b.add_argument("--spheres", type=int, default=500, metavar="N",
                    help="with --rigid: a box of N tumbling spheres as well (default 500; 0 leaves it out)")
+    b.add_argument("--contended", action="store_true",
+                   help="cloth: time the team kernel against the serial kernel while another process keeps a core "
+                        "busy, at each of --sizes (docs/benchmark.md, Threads)")
     b.add_argument("--peers", action="store_true",
                    help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
                         "installed (pip install 'softbody[peers]'), and print the ratios")
@@ -181,6 +184,10 @@ def _bench(args) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if args.contended:
+        from .bench import main_contended
+
+        return main_contended(sizes, args.json, arch=args.arch)
     return bench_main(sizes, args.json, args.plot, arch=args.arch, peers=args.peers)
 
 

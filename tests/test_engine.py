@@ -271,3 +271,29 @@ def test_switching_between_team_and_serial_launches_keeps_the_bits(monkeypatch):
         assert np.array_equal(a, b)
     assert len(serial.rows) == len(mixed.rows) > 10
     assert all(np.array_equal(a, b) for a, b in zip(serial.rows, mixed.rows))
+
+
+def test_threads_that_leave_a_launch_keep_the_bits(monkeypatch):
+    """integrators.base.team_kernel with SPIN_LIMIT 0: a thread leaves the launch at the first barrier
+    it has to wait at, and the threads left behind take its chunks; five tasks on this runtime's
+    threads leave often, and the frames are still the serial kernel's bit for bit."""
+    from softbody.integrators import base
+    from softbody.simulation import Simulation
+
+    def scene(execution):
+        data = cloth_scene(execution)
+        data["body"][0]["resolution"] = [30, 30]
+        data["simulation"]["duration"] = 0.2
+        return data
+
+    _, serial = run_frames(scene("serial"))
+    monkeypatch.setattr(base, "SPIN_LIMIT", 0)
+    monkeypatch.setattr(base, "team_size", lambda: 5)
+    monkeypatch.setattr(base, "PACE_EVERY", 10 ** 6)  # every launch on the team kernel
+    sim, frames = Simulation(parse_scene(scene("parallel"))), Frames()
+    assert sim.run(observer=frames).status == "ok"
+    assert sim.integrator.pace.used["serial"] == 0
+    print("threads that left:", sim.integrator.team_leaves[None], "launches:", sim.integrator.pace.used["team"])
+    assert sim.integrator.team_leaves[None] > 0
+    for a, b in zip(serial.x, frames.x):
+        assert np.array_equal(a, b)

@@ -131,7 +131,7 @@ class Integrator:
         if self.team == 1:  # a one-thread CPU runtime: a team of one is the serial kernel with barriers
             self.serial, self.team = True, 0
         if self.team:
-            run_parallel = team_kernel(self.team, funcs, counts, record, last, f)
+            run_parallel, self.team_leaves = team_kernel(self.team, funcs, counts, record, last, f)
         else:
             @ti.kernel
             def run_parallel(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
@@ -209,6 +209,9 @@ TEAM_MIN_CHUNK = 16
 #: Taichi cuts a CPU parallel loop into tasks of at least 512 iterations (adaptive block_dim,
 #: taichi 1.7.4), so the team loop runs team x 512 iterations and only each task's first one works
 TEAM_SPLIT = 512
+#: polls of a barrier's counter (about 1 ms here) after which a waiting thread leaves the launch
+#: (see :func:`team_kernel`)
+SPIN_LIMIT = 1 << 15
 #: counters sit one cache line (16 int32) apart, so threads do not share lines
 LINE = 16
 
@@ -234,6 +237,13 @@ def team_kernel(team, funcs, counts, record, last, f):
     kernel's.  Taichi's integer atomics are sequentially consistent, so a thread past a barrier
     sees everything written before it.
 
+    A thread that has polled a barrier SPIN_LIMIT times leaves the launch (Taichi kernels cannot
+    sleep or yield, so leaving is how a thread gives its core back): it holds no chunk then, and
+    the threads still in the launch claim its chunks as they would a late thread's.  The other
+    thread was descheduled, so another process wants the cores; the core freed takes that process
+    or the thread left behind, and the launch ends at about the serial kernel's speed instead of
+    spinning against the competitor.  ``leaves`` counts the threads that left.
+
     Why: a parallel loop a pass costs a wake-up of the other thread per loop, and on this 2-core
     VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
     spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
@@ -245,6 +255,7 @@ def team_kernel(team, funcs, counts, record, last, f):
     bounds = [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
     done = team * LINE  # column of the pass's done counter
     ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 1) * LINE))
+    leaves = ti.field(ti.i32, shape=())  # threads that left a launch, all launches together
 
     @ti.kernel
     def run(steps: ti.i32, src0: ti.i32, s0: ti.i32, into: ti.i32, t0: f, h: f):
@@ -256,13 +267,16 @@ def team_kernel(team, funcs, counts, record, last, f):
         for j in range(team * TEAM_SPLIT):  # one task of TEAM_SPLIT iterations a thread (see TEAM_SPLIT)
             w = j // TEAM_SPLIT
             n_steps = steps if j % TEAM_SPLIT == 0 else 0
+            stay = 1  # 0 once this thread has waited SPIN_LIMIT polls at a barrier: it leaves the launch
             for s_ in range(n_steps):
+                if stay == 0:
+                    break
                 s = s0 + s_
                 src = (src0 + s) % 2
                 t = t0 + (into + s) * h  # the serial kernel's expression, for identical bits
                 for p in ti.static(range(n_pass)):
                     r = s_ * n_pass + p
-                    for o_ in range(team):
+                    for o_ in range(team * stay):
                         o = (w + o_) % team
                         first, n_own = bounds[p][0], 0
                         for b in ti.static(range(team)):  # block o's first chunk and count
@@ -278,10 +292,14 @@ def team_kernel(team, funcs, counts, record, last, f):
                                 if ti.static(p == last):
                                     record(i, 1 - src, s)
                             ti.atomic_add(ctr[r, done], 1)
-                    while ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
-                        pass
+                    polls = 0
+                    while stay and ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
+                        polls += 1
+                        if polls > SPIN_LIMIT:
+                            stay = 0
+                            ti.atomic_add(leaves[None], 1)
 
-    return run
+    return run, leaves
 
 
 #: a team run tries the kernel it is not using after this many launches, and after up to
