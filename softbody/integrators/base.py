@@ -254,15 +254,19 @@ def team_kernel(team, funcs, counts, record, last, f):
     n_chunks = [-(-c // z) for c, z in zip(counts, chunk)]
     bounds = [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
     done = team * LINE  # column of the pass's done counter
-    ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 1) * LINE))
+    arrive, gate = (team + 1) * LINE, (team + 1) * LINE + 1  # a guarded pass's arrivals and verdict
+    guards = [getattr(fn, "guard", None) for fn in funcs]  # a field: the pass runs while it is not 0
+    guarded = [g is not None for g in guards]
+    ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 2) * LINE))
     leaves = ti.field(ti.i32, shape=())  # threads that left a launch, all launches together
 
     @ti.kernel
     def run(steps: ti.i32, src0: ti.i32, s0: ti.i32, into: ti.i32, t0: f, h: f):
         ti.loop_config(serialize=True)
         for r in range(steps * n_pass):
-            for k in range(team + 1):
+            for k in range(team + 2):
                 ctr[r, k * LINE] = 0
+            ctr[r, gate] = 0
         ti.loop_config(block_dim=TEAM_SPLIT)
         for j in range(team * TEAM_SPLIT):  # one task of TEAM_SPLIT iterations a thread (see TEAM_SPLIT)
             w = j // TEAM_SPLIT
@@ -276,7 +280,22 @@ def team_kernel(team, funcs, counts, record, last, f):
                 t = t0 + (into + s) * h  # the serial kernel's expression, for identical bits
                 for p in ti.static(range(n_pass)):
                     r = s_ * n_pass + p
-                    for o_ in range(team * stay):
+                    go = stay
+                    if ti.static(guarded[p]):  # the first to arrive posts whether it runs
+                        verdict = 0
+                        if stay:
+                            if ti.atomic_add(ctr[r, arrive], 1) == 0:
+                                verdict = 2 if ti.static(guards[p])[None] != 0 else 1
+                                ti.atomic_add(ctr[r, gate], verdict)
+                            polls = 0
+                            while verdict == 0 and stay:
+                                verdict = ti.atomic_add(ctr[r, gate], 0)
+                                polls += 1
+                                if polls > SPIN_LIMIT and verdict == 0:
+                                    stay = 0
+                                    ti.atomic_add(leaves[None], 1)
+                        go = 1 if verdict == 2 else 0
+                    for o_ in range(team * go):
                         o = (w + o_) % team
                         first, n_own = bounds[p][0], 0
                         for b in ti.static(range(team)):  # block o's first chunk and count
@@ -293,10 +312,10 @@ def team_kernel(team, funcs, counts, record, last, f):
                                     record(i, 1 - src, s)
                             ti.atomic_add(ctr[r, done], 1)
                     polls = 0
-                    while stay and ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
+                    while go and ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
                         polls += 1
                         if polls > SPIN_LIMIT:
-                            stay = 0
+                            stay, go = 0, 0
                             ti.atomic_add(leaves[None], 1)
 
     return run, leaves

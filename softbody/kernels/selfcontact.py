@@ -153,6 +153,7 @@ class SelfContact:
             if rebuild[None] != 0:
                 pass_(i, src, dst, t, h)
 
+        run.guard = rebuild  # the team kernel skips the pass, its barrier too, when it is 0 (integrators.base)
         return run
 
     def _check_passes(self, xs):
