@@ -209,9 +209,10 @@ TEAM_MIN_CHUNK = 16
 #: Taichi cuts a CPU parallel loop into tasks of at least 512 iterations (adaptive block_dim,
 #: taichi 1.7.4), so the team loop runs team x 512 iterations and only each task's first one works
 TEAM_SPLIT = 512
-#: polls of a barrier's counter (about 1 ms here) after which a waiting thread leaves the launch
+#: polls of a barrier's counter after which a waiting thread leaves the launch (2^15 polls took 0.07 to
+#: 0.2 ms on one core here, so about 1 ms; a balanced pass waits far less)
 #: (see :func:`team_kernel`)
-SPIN_LIMIT = 1 << 15
+SPIN_LIMIT = 1 << 18
 #: counters sit one cache line (16 int32) apart, so threads do not share lines
 LINE = 16
 
