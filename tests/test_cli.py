@@ -118,6 +118,17 @@ def test_bench_agrees_with_numpy(tmp_path):
     assert rows["softbody"]["mean_y"] < -0.5  # it fell
 
 
+def test_bench_contended_gives_team_and_serial_the_same_bits(tmp_path):
+    """`softbody bench --contended` at dim 24: the team and the serial kernel, timed beside a busy
+    process, end with the same mean y bit for bit (exit 0)."""
+    r = softbody("bench", "--contended", "--sizes", "24", "--json", tmp_path / "c.json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = json.loads((tmp_path / "c.json").read_text())
+    assert [row["variant"] for row in rows] == ["softbody parallel", "softbody serial"]
+    assert rows[0]["mean_y"] == rows[1]["mean_y"] < -0.5 and {row["check"] for row in rows} == {"ok"}
+    assert "parallel / serial:" in r.stdout and "busy process" in r.stdout
+
+
 def test_render_and_runner_import_without_a_circle():
     """The progress bar lives in softbody.progress: the renderer loads without the runner, and all share one."""
     code = ("import sys, softbody.render as r; assert 'softbody.runner' not in sys.modules, 'render imports runner'; "
