@@ -225,6 +225,17 @@ def team_size() -> int:
     return int(cfg.cpu_max_num_threads) if cfg.arch in (ti.x64, ti.arm64) else 0
 
 
+# A thread that has polled a barrier SPIN_LIMIT times leaves the launch (Taichi kernels cannot
+# sleep or yield, so leaving is how a thread gives its core back): it holds no chunk then, and
+# the threads still in the launch claim its chunks as they would a late thread's.  The other
+# thread was descheduled, so another process wants the cores; the core freed takes that process
+# or the thread left behind, and the launch ends at about the serial kernel's speed instead of
+# spinning against the competitor.  ``leaves`` counts the threads that left.
+#
+# Why: a parallel loop a pass costs a wake-up of the other thread per loop, and on this 2-core
+# VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
+# spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
+# dim 128 8.6 vs 16.0; one parallel loop a pass, 16 steps unrolled a launch: 1.06, 3.5, 9.0).
 def team_kernel(team, funcs, counts, record, last, f):
     """One launch for many steps on a CPU: a parallel loop of ``team`` tasks, one a thread, that
     run every pass of every step themselves and wait for each other between passes.
@@ -236,26 +247,11 @@ def team_kernel(team, funcs, counts, record, last, f):
     for longer than a chunk: the others take its chunks, so a lone thread runs the whole launch.
     Which thread computes a node changes nothing: forces are gathered, so the bits are the serial
     kernel's.  Taichi's integer atomics are sequentially consistent, so a thread past a barrier
-    sees everything written before it.
-
-    A thread that has polled a barrier SPIN_LIMIT times leaves the launch (Taichi kernels cannot
-    sleep or yield, so leaving is how a thread gives its core back): it holds no chunk then, and
-    the threads still in the launch claim its chunks as they would a late thread's.  The other
-    thread was descheduled, so another process wants the cores; the core freed takes that process
-    or the thread left behind, and the launch ends at about the serial kernel's speed instead of
-    spinning against the competitor.  ``leaves`` counts the threads that left.
-
-    Why: a parallel loop a pass costs a wake-up of the other thread per loop, and on this 2-core
-    VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
-    spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
-    dim 128 8.6 vs 16.0; one parallel loop a pass, 16 steps unrolled a launch: 1.06, 3.5, 9.0).
+    sees everything written before it.  Waiting threads leave: see the note above.
     """
     n_pass = len(funcs)
-    chunk = [max(TEAM_MIN_CHUNK, -(-c // (team * TEAM_CHUNKS))) for c in counts]
-    n_chunks = [-(-c // z) for c, z in zip(counts, chunk)]
-    bounds = [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
-    done = team * LINE  # column of the pass's done counter
-    arrive, gate = (team + 1) * LINE, (team + 1) * LINE + 1  # a guarded pass's arrivals and verdict
+    chunk, n_chunks, bounds = _team_layout(team, counts)
+    done, arrive, gate = team * LINE, (team + 1) * LINE, (team + 1) * LINE + 1  # done; a guarded pass's arrivals, verdict
     guards = [getattr(fn, "guard", None) for fn in funcs]  # a field: the pass runs while it is not 0
     guarded = [g is not None for g in guards]
     ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 2) * LINE))
@@ -320,6 +316,13 @@ def team_kernel(team, funcs, counts, record, last, f):
                             ti.atomic_add(leaves[None], 1)
 
     return run, leaves
+
+
+def _team_layout(team, counts):
+    """Per pass: items a chunk, chunks, and the first chunk of each thread's block (team + 1 bounds)."""
+    chunk = [max(TEAM_MIN_CHUNK, -(-c // (team * TEAM_CHUNKS))) for c in counts]
+    n_chunks = [-(-c // z) for c, z in zip(counts, chunk)]
+    return chunk, n_chunks, [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
 
 
 #: a team run tries the kernel it is not using after this many launches, and after up to
