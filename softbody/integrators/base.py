@@ -131,7 +131,7 @@ class Integrator:
         if self.team == 1:  # a one-thread CPU runtime: a team of one is the serial kernel with barriers
             self.serial, self.team = True, 0
         if self.team:
-            run_parallel = team_kernel(self.team, funcs, counts, record, last, f)
+            run_parallel, self.team_leaves = team_kernel(self.team, funcs, counts, record, last, f)
         else:
             @ti.kernel
             def run_parallel(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
@@ -209,6 +209,10 @@ TEAM_MIN_CHUNK = 16
 #: Taichi cuts a CPU parallel loop into tasks of at least 512 iterations (adaptive block_dim,
 #: taichi 1.7.4), so the team loop runs team x 512 iterations and only each task's first one works
 TEAM_SPLIT = 512
+#: polls of a barrier's counter after which a waiting thread leaves the launch (2^15 polls took 0.07 to
+#: 0.2 ms on one core here, so about 1 ms; a balanced pass waits far less)
+#: (see :func:`team_kernel`)
+SPIN_LIMIT = 1 << 18
 #: counters sit one cache line (16 int32) apart, so threads do not share lines
 LINE = 16
 
@@ -221,6 +225,17 @@ def team_size() -> int:
     return int(cfg.cpu_max_num_threads) if cfg.arch in (ti.x64, ti.arm64) else 0
 
 
+# A thread that has polled a barrier SPIN_LIMIT times leaves the launch (Taichi kernels cannot
+# sleep or yield, so leaving is how a thread gives its core back): it holds no chunk then, and
+# the threads still in the launch claim its chunks as they would a late thread's.  The other
+# thread was descheduled, so another process wants the cores; the core freed takes that process
+# or the thread left behind, and the launch ends at about the serial kernel's speed instead of
+# spinning against the competitor.  ``leaves`` counts the threads that left.
+#
+# Why: a parallel loop a pass costs a wake-up of the other thread per loop, and on this 2-core
+# VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
+# spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
+# dim 128 8.6 vs 16.0; one parallel loop a pass, 16 steps unrolled a launch: 1.06, 3.5, 9.0).
 def team_kernel(team, funcs, counts, record, last, f):
     """One launch for many steps on a CPU: a parallel loop of ``team`` tasks, one a thread, that
     run every pass of every step themselves and wait for each other between passes.
@@ -232,37 +247,52 @@ def team_kernel(team, funcs, counts, record, last, f):
     for longer than a chunk: the others take its chunks, so a lone thread runs the whole launch.
     Which thread computes a node changes nothing: forces are gathered, so the bits are the serial
     kernel's.  Taichi's integer atomics are sequentially consistent, so a thread past a barrier
-    sees everything written before it.
-
-    Why: a parallel loop a pass costs a wake-up of the other thread per loop, and on this 2-core
-    VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
-    spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
-    dim 128 8.6 vs 16.0; one parallel loop a pass, 16 steps unrolled a launch: 1.06, 3.5, 9.0).
+    sees everything written before it.  Waiting threads leave: see the note above.
     """
     n_pass = len(funcs)
-    chunk = [max(TEAM_MIN_CHUNK, -(-c // (team * TEAM_CHUNKS))) for c in counts]
-    n_chunks = [-(-c // z) for c, z in zip(counts, chunk)]
-    bounds = [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
-    done = team * LINE  # column of the pass's done counter
-    ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 1) * LINE))
+    chunk, n_chunks, bounds = _team_layout(team, counts)
+    done, arrive, gate = team * LINE, (team + 1) * LINE, (team + 1) * LINE + 1  # done; a guarded pass's arrivals, verdict
+    guards = [getattr(fn, "guard", None) for fn in funcs]  # a field: the pass runs while it is not 0
+    guarded = [g is not None for g in guards]
+    ctr = ti.field(ti.i32, shape=(TEAM_STEPS * n_pass, (team + 2) * LINE))
+    leaves = ti.field(ti.i32, shape=())  # threads that left a launch, all launches together
 
     @ti.kernel
     def run(steps: ti.i32, src0: ti.i32, s0: ti.i32, into: ti.i32, t0: f, h: f):
         ti.loop_config(serialize=True)
         for r in range(steps * n_pass):
-            for k in range(team + 1):
+            for k in range(team + 2):
                 ctr[r, k * LINE] = 0
+            ctr[r, gate] = 0
         ti.loop_config(block_dim=TEAM_SPLIT)
         for j in range(team * TEAM_SPLIT):  # one task of TEAM_SPLIT iterations a thread (see TEAM_SPLIT)
             w = j // TEAM_SPLIT
             n_steps = steps if j % TEAM_SPLIT == 0 else 0
+            stay = 1  # 0 once this thread has waited SPIN_LIMIT polls at a barrier: it leaves the launch
             for s_ in range(n_steps):
+                if stay == 0:
+                    break
                 s = s0 + s_
                 src = (src0 + s) % 2
                 t = t0 + (into + s) * h  # the serial kernel's expression, for identical bits
                 for p in ti.static(range(n_pass)):
                     r = s_ * n_pass + p
-                    for o_ in range(team):
+                    go = stay
+                    if ti.static(guarded[p]):  # the first to arrive posts whether it runs
+                        verdict = 0
+                        if stay:
+                            if ti.atomic_add(ctr[r, arrive], 1) == 0:
+                                verdict = 2 if ti.static(guards[p])[None] != 0 else 1
+                                ti.atomic_add(ctr[r, gate], verdict)
+                            polls = 0
+                            while verdict == 0 and stay:
+                                verdict = ti.atomic_add(ctr[r, gate], 0)
+                                polls += 1
+                                if polls > SPIN_LIMIT and verdict == 0:
+                                    stay = 0
+                                    ti.atomic_add(leaves[None], 1)
+                        go = 1 if verdict == 2 else 0
+                    for o_ in range(team * go):
                         o = (w + o_) % team
                         first, n_own = bounds[p][0], 0
                         for b in ti.static(range(team)):  # block o's first chunk and count
@@ -278,10 +308,21 @@ def team_kernel(team, funcs, counts, record, last, f):
                                 if ti.static(p == last):
                                     record(i, 1 - src, s)
                             ti.atomic_add(ctr[r, done], 1)
-                    while ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
-                        pass
+                    polls = 0
+                    while go and ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
+                        polls += 1
+                        if polls > SPIN_LIMIT:
+                            stay, go = 0, 0
+                            ti.atomic_add(leaves[None], 1)
 
-    return run
+    return run, leaves
+
+
+def _team_layout(team, counts):
+    """Per pass: items a chunk, chunks, and the first chunk of each thread's block (team + 1 bounds)."""
+    chunk = [max(TEAM_MIN_CHUNK, -(-c // (team * TEAM_CHUNKS))) for c in counts]
+    n_chunks = [-(-c // z) for c, z in zip(counts, chunk)]
+    return chunk, n_chunks, [[(w * n) // team for w in range(team + 1)] for n in n_chunks]
 
 
 #: a team run tries the kernel it is not using after this many launches, and after up to
