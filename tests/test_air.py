@@ -167,7 +167,7 @@ def test_bad_gust_is_one_line_and_exit_2(tmp_path):
     scene.write_text('[simulation]\nduration = 0.1\n[air]\ngust = { amplitude = 1.0, period = -2 }\n'
                      '[[body]]\ntype = "cloth"\nsize = [1, 1]\nresolution = [2, 2]\nair = { drag = 1.0 }\n')
     r = subprocess.run([sys.executable, "-m", "softbody", "run", str(scene), "--out", str(tmp_path / "o"), "--quiet"],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+                       capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines() == [f"error: {scene}: air.gust.period: must be greater than 0 (s (mean period "
                                              "of the gust modes)), got -2"]

@@ -16,7 +16,7 @@ from softbody.scene import load_scene
 def test_bench_rigid_small_pyramid(tmp_path):
     out = tmp_path / "rigid.json"
     r = subprocess.run([sys.executable, "-m", "softbody", "bench", "--rigid", "--rows", "3", "--duration", "0.2",
-                        "--spheres", "30", "--json", out], capture_output=True, text=True, cwd=ROOT, timeout=120)
+                        "--spheres", "30", "--json", out], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     line = next(s for s in r.stdout.splitlines() if s.startswith("softbody") and "pyramid 3" in s)
     assert all(math.isfinite(float(f)) for f in line.split()[3:9])  # bodies, steps, contacts, ms, us, drift

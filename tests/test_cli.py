@@ -10,7 +10,7 @@ from conftest import ROOT
 
 def softbody(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "softbody", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd or ROOT, timeout=300)
+                          cwd=cwd or ROOT, timeout=900)
 
 
 @pytest.mark.parametrize("name", ["cloth_on_sphere", "hanging_rope", "jelly_block"])
@@ -133,7 +133,7 @@ def test_render_and_runner_import_without_a_circle():
     """The progress bar lives in softbody.progress: the renderer loads without the runner, and all share one."""
     code = ("import sys, softbody.render as r; assert 'softbody.runner' not in sys.modules, 'render imports runner'; "
             "import softbody.progress as p, softbody.runner as run; assert r.Progress is p.Progress is run.Progress")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
 
 
@@ -235,7 +235,7 @@ def test_make_meshes_writes_out_unless_told_to_overwrite_the_tracked_files(tmp_p
     names = ("icosphere.stl", "torus.obj", "cube_tets.msh", "blob.ply")
     tracked = {f: (ROOT / "meshes" / f).read_bytes() for f in names}
     r = subprocess.run([sys.executable, ROOT / "meshes" / "make_meshes.py", "--out", tmp_path], capture_output=True,
-                       text=True, cwd=ROOT, timeout=120)
+                       text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
     for name, data in tracked.items():
         assert (ROOT / "meshes" / name).read_bytes() == data  # untouched

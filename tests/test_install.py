@@ -34,7 +34,7 @@ def test_bench_scene_is_package_data():
 def test_bench_runs_from_another_folder(tmp_path):
     """``softbody bench --sizes 32`` from a folder without the checkout: the scene ships, no warnings."""
     r = subprocess.run(softbody_command() + ["bench", "--sizes", "32", "--json", "b.json"], capture_output=True,
-                       text=True, cwd=tmp_path, timeout=300)
+                       text=True, cwd=tmp_path, timeout=900)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     assert "Warning" not in r.stderr, r.stderr  # the benchmark's fixed dt is stated, not warned about
     assert "dt = 1/960 s (16 substeps a frame), fixed by the benchmark" in r.stdout

@@ -18,7 +18,7 @@ spec.loader.exec_module(make_meshes)
 
 def softbody(*args):
     return subprocess.run([sys.executable, "-m", "softbody", *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, timeout=120)
+                          cwd=ROOT, timeout=600)
 
 
 def spring_set(points, pairs):

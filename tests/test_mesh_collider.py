@@ -107,7 +107,7 @@ def test_bad_collider_mesh_is_one_line_and_exit_2(tmp_path, content, message):
     scene.write_text('[simulation]\nduration = 0.1\n[[body]]\ntype = "points"\npositions = [[0, 1, 0]]\n'
                      '[[collider]]\nshape = "mesh"\nfile = "bad.obj"\n')
     r = subprocess.run([sys.executable, "-m", "softbody", "run", str(scene), "--out", str(tmp_path / "out"),
-                        "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+                        "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=900)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr

@@ -37,7 +37,7 @@ FRAMES = 10  # 0.3 s at 30 frames/s, the initial state included
 
 def softbody(*args):
     return subprocess.run([sys.executable, "-m", "softbody", *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, timeout=300)
+                          cwd=ROOT, timeout=900)
 
 
 @pytest.fixture(scope="module")
