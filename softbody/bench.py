@@ -805,9 +805,9 @@ class RigidBenchRow:
     #: m, max over the boxes that should rest of |x(t_end) - x(0)| (NaN for a scene where bodies move)
     drift_max: float
     setup_s: float
-    #: ms per step in contact generation and in the impulse solve (softbody only)
-    contact_ms: float = float("nan")
-    solve_ms: float = float("nan")
+    #: ms per step in the rigid step kernel, contact generation and solve (softbody only; the rest of
+    #: ms_per_step is Python: launching, samples, the state download a frame)
+    kernel_ms: float = float("nan")
 
 
 def pyramid_positions(rows: int) -> np.ndarray:
@@ -893,7 +893,7 @@ def bench_rigid_softbody(scene, label: str, resting: bool, arch: str = "cpu") ->
     return RigidBenchRow("softbody", label, s["rigid_bodies"], steps, s["dt"], nc, ms,
                          1e3 * ms / nc if nc > 0 else float("nan"),
                          _drift(result.rigids, names) if resting else float("nan"), setup,
-                         1e3 * s.get("rigid_contact_s", math.nan) / steps, 1e3 * s.get("rigid_solve_s", math.nan) / steps)
+                         1e3 * s.get("rigid_step_s", math.nan) / steps)
 
 
 def have_pybullet() -> bool:
@@ -953,7 +953,7 @@ def _rigid_line(r: RigidBenchRow) -> str:
 
     return (f"{r.engine:<10}{r.scene:<15}{r.bodies:>7}{r.steps:>7}{g(r.contacts_mean, '.1f'):>10}"
             f"{g(r.ms_per_step, '.3f'):>10}{g(r.us_per_contact, '.2f'):>10}{g(r.drift_max, '.4f'):>10}"
-            f"{g(r.contact_ms, '.3f'):>11}{g(r.solve_ms, '.3f'):>10}{r.setup_s:>9.2f}")
+            f"{g(r.kernel_ms, '.3f'):>11}{r.setup_s:>9.2f}")
 
 
 #: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (pybullet takes about 20 s
@@ -979,7 +979,7 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
     if peers and not pybullet:
         log("pybullet is not installed (pip install '.[peers]'): its rows are skipped")
     log(f"{'engine':<10}{'scene':<15}{'bodies':>7}{'steps':>7}{'contacts':>10}{'ms/step':>10}{'us/cont.':>10}"
-        f"{'drift m':>10}{'contact ms':>11}{'solve ms':>10}{'setup s':>9}")
+        f"{'drift m':>10}{'kernel ms':>11}{'setup s':>9}")
     for n in rows:
         d = min(duration, LARGE_DURATION) if n > LARGE_ROWS else duration
         if d != duration:

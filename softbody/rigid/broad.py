@@ -1,6 +1,6 @@
-"""Contact generation of a rigid world in one Taichi kernel: broad phase, narrow phase, contact list.
+"""Contact generation of a rigid world, the first part of its step kernel: broad phase, narrow phase, contact list.
 
-Every step the kernel
+Every step it
 
 1. puts each collider at its pose at time t (c0 + v t, Rot(w t) R0);
 2. tests the collider-body pairs (listed, :mod:`.pairs`) and the body pairs i < j with a dynamic
@@ -32,7 +32,9 @@ from .narrow import make_narrow
 
 
 def make_generate(wd, f, kind_pairs, sleep=None):
-    """Kernel ``generate(t, h, margin0)`` over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields);
+    """Contact generation over world ``wd``'s pair and shape fields (see RigidWorld._contact_fields): ``func``, the
+    ti.func ``generate(t, h, margin0)`` that the step kernel runs first (world._step_kernel), and ``kernel``, a
+    kernel of it alone (RigidWorld.contacts, for tests and inspection; compiled only when called);
     ``sleep``: the ti.funcs of :mod:`.sleep` when bodies may sleep (None: no code for it)."""
     n_cp, n_col, nb, bodies = wd.n_col_pairs, wd.n_col, wd.nb, wd.n_body_pairs > 0
     b_e, b_mu, b_dyn, g_cand, n_contacts = wd.b_e, wd.b_mu, wd.b_dyn, wd.g_cand, wd.n_contacts
@@ -83,24 +85,28 @@ def make_generate(wd, f, kind_pairs, sleep=None):
                             done = True
         return n
 
+    @ti.func
+    def generate(t, h, margin0):
+        if ti.static(n_col > 0):
+            for ci in range(n_col):
+                col_c[ci] = col_c0[ci] + col_v[ci] * t
+                col_R[ci] = rotation_vector(col_w[ci] * t) @ col_R0[ci]
+        if ti.static(bodies):
+            grid.build(h, margin0)
+        n = -1
+        while n < 0:  # once; again from the start after a wake
+            if ti.static(bodies):
+                grid.rewind()
+            n = one_pass(h, margin0)
+        n_contacts[None] = n
+
     @ti.kernel
-    def generate(t: f, h: f, margin0: f):
+    def generate_only(t: f, h: f, margin0: f):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            if ti.static(n_col > 0):
-                for ci in range(n_col):
-                    col_c[ci] = col_c0[ci] + col_v[ci] * t
-                    col_R[ci] = rotation_vector(col_w[ci] * t) @ col_R0[ci]
-            if ti.static(bodies):
-                grid.build(h, margin0)
-            n = -1
-            while n < 0:  # once; again from the start after a wake
-                if ti.static(bodies):
-                    grid.rewind()
-                n = one_pass(h, margin0)
-            n_contacts[None] = n
+            generate(t, h, margin0)
 
-    return generate
+    return SimpleNamespace(func=generate, kernel=generate_only)
 
 
 def _test_func(wd, f, kind_pairs, shape_a):

@@ -1,4 +1,4 @@
-"""The rigid world: state in Taichi fields, one serialized kernel a step.
+"""The rigid world: state in Taichi fields, one serialized kernel for a run of steps (up to the next sample).
 
 A step of size h:
 
@@ -104,7 +104,7 @@ class RigidWorld:
         self._fields()  # the initial state included
         self._build()
         self._after_state()
-        self.contact_s = self.solve_s = 0.0
+        self.step_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = 0  # also zeroed by reset()
 
     # ------------------------------------------------------------------ set-up
@@ -310,7 +310,7 @@ class RigidWorld:
     def reset_counters(self) -> None:
         """The counters and timers of :meth:`stats` at zero (the state stays)."""
         self.tally.fill(0)
-        self.contact_s = self.solve_s = 0.0
+        self.step_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = 0
 
     def carried_arrays(self) -> Dict[str, np.ndarray]:
@@ -362,8 +362,9 @@ class RigidWorld:
         export, self._export = _export_kernels(kit)
         parts = (make_begin(kit), _begin_joints_func(kit), _solve_func(kit), _correct_func(kit),
                  _finish_func(kit, export))
-        self._step_all = _step_kernel(kit, parts)
-        self._generate = make_generate(self, kit.f, self.kind_pairs, kit.sleep) if self.n_col_pairs + self.n_body_pairs else None
+        gen = make_generate(self, kit.f, self.kind_pairs, kit.sleep) if self.n_col_pairs + self.n_body_pairs else None
+        self._generate = gen.kernel if gen is not None else None
+        self._step_all = _step_kernel(kit, parts, gen.func if gen is not None else None)
 
     def _generate_contacts(self, t: float, h: float) -> None:
         """Generate this step's contacts into the contact fields (one kernel; their number in ``n_contacts``)."""
@@ -411,17 +412,18 @@ class RigidWorld:
         coupling read and correct it).  Every ``probe_every`` steps a sample (t, state) is
         appended to :attr:`samples`.
         """
-        for s in range(steps):
-            t = (step0 + s) * h
+        done = 0
+        while done < steps:  # one launch up to the next sample (a launch costs more than a small scene's step)
+            step = step0 + done
+            count = min(steps - done, probe_every - step % probe_every)
             start = time.perf_counter()
-            self._generate_contacts(t, h)
-            mid = time.perf_counter()
-            self._step_all(t, slot, h, self.snapshot)  # reads the count itself: no download a step
-            if (step0 + s + 1) % probe_every == 0:
-                self.samples.append(((step0 + s + 1) * h, self.state()))
-            self.contact_s += mid - start
-            self.solve_s += time.perf_counter() - mid
-            self.steps += 1
+            self._upload_colliders()
+            self._step_all(step, count, h, slot, self.cfg.margin, self.snapshot)
+            done += count
+            if (step + count) % probe_every == 0:
+                self.samples.append(((step + count) * h, self.state()))
+            self.step_s += time.perf_counter() - start
+        self.steps += steps
         self._read_tally()
 
     def contacts(self, t: float, h: float):
@@ -482,11 +484,11 @@ class RigidWorld:
         return self.bodies[int(np.flatnonzero(bad)[0])].name if bad.any() else None
 
     def stats(self) -> dict:
-        """Figures for summary.json: bodies, contacts per step, and the time in contact generation and solve."""
+        """Figures for summary.json: bodies, contacts per step, and the time in the step kernel (contact
+        generation and solve: one launch runs them both, and several steps)."""
         return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
                 "rigid_contacts_mean": self.contacts_total / self.steps if self.steps else 0.0,
-                "rigid_contacts_max": self.contacts_max, "rigid_contact_s": self.contact_s,
-                "rigid_solve_s": self.solve_s}
+                "rigid_contacts_max": self.contacts_max, "rigid_step_s": self.step_s}
 
 
 def _bounding_radius(c) -> float:
@@ -871,8 +873,9 @@ def _correct_func(kit: _Kit):
 
 
 def _finish_func(kit: _Kit, export):
-    """ti.func ``finish(nc, h, out)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
-    start, integrate the pose, carry the angular momentum round, export the state."""
+    """ti.func ``finish(nc, h, out, last)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
+    start, integrate the pose, carry the angular momentum round, export the state (``last``: the launch's
+    last step; R and I_w of a moving body are set here every step)."""
     f, nb, wd = kit.f, kit.nb, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
     c_key, c_in, c_lam, c_t1, c_t2 = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2
@@ -881,7 +884,7 @@ def _finish_func(kit: _Kit, export):
     sleeping = sleep is not None
 
     @ti.func
-    def finish(nc, h, out: ti.types.ndarray()):
+    def finish(nc, h, out: ti.types.ndarray(), last):
         for c in range(nc):
             lam = c_lam[c]
             Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
@@ -914,24 +917,33 @@ def _finish_func(kit: _Kit, export):
                     w[b] = Iw[b] @ L
         if ti.static(sleeping):
             sleep.settle(nc, h)
-        export(out)
+        if last:
+            export(out)
 
     return finish
 
 
-def _step_kernel(kit: _Kit, parts):
-    """Kernel ``step(t, slot, h, out)``: one step over the contacts that generation left in the contact fields
-    (``parts``: the ti.funcs begin, begin_joints, solve, correct and finish, in turn), their number taken
-    from ``n_contacts`` (at most the capacity) and tallied in ``tally`` (sum, most; and the first count
-    past the capacity, with its time in ``over_t``)."""
+def _step_kernel(kit: _Kit, parts, generate):
+    """Kernel ``steps(step0, count, h, slot, margin0, out)``: steps step0 .. step0 + count - 1 of size h (t =
+    step h in float64, as a Python loop would have it), each one contact generation (``generate``, the
+    ti.func of broad.make_generate; None: no pair to test) and then a step over the contacts it left in the
+    contact fields (``parts``: the ti.funcs begin, begin_joints, solve, correct and finish, in turn), their
+    number taken from ``n_contacts`` (at most the capacity) and tallied in ``tally`` (sum, most; and the
+    first count past the capacity, with its time in ``over_t``).  One launch for several steps: a
+    launch costs about as much as a step of a small scene."""
     f, nj, wd = kit.f, kit.nj, kit.world
     n_contacts, tally, over_t, cap = wd.n_contacts, wd.tally, wd.over_t, wd.capacity
     begin, begin_joints, solve, correct, finish = parts
+    has_pairs = generate is not None
 
     @ti.kernel
-    def step(t: ti.f64, slot: ti.i32, h: f, out: ti.types.ndarray()):
+    def steps(step0: ti.i32, count: ti.i32, h64: ti.f64, slot: ti.i32, margin0: f, out: ti.types.ndarray()):
         ti.loop_config(serialize=True)
-        for _ in range(1):
+        for s in range(count):
+            t = ti.cast(step0 + s, ti.f64) * h64
+            h = ti.cast(h64, f)
+            if ti.static(has_pairs):
+                generate(ti.cast(t, f), h, margin0)
             found = n_contacts[None]
             nc = ti.min(found, cap)
             tally[0] += nc
@@ -944,6 +956,6 @@ def _step_kernel(kit: _Kit, parts):
                 begin_joints(slot)
             solve(nc, slot, h)
             correct(nc, slot, h)
-            finish(nc, h, out)
+            finish(nc, h, out, s == count - 1)
 
-    return step
+    return steps
