@@ -191,7 +191,7 @@ def test_a_single_pin_name_from_the_command_line(tmp_path):
 SUMMARY = {"scene": "s", "status": "ok", "frames": 31, "steps": 250, "dt": 4e-3, "nodes": 0, "springs": 0,
            "setup_s": 0.4, "sim_wall_s": 1.25, "node_steps_per_s": 0.0, "max_penetration": 0.0, "pvd": "out/s/s.pvd"}
 RIGID = {"rigid_bodies": 6, "rigid_joints": 0, "rigid_iterations": 30, "rigid_contacts_mean": 12.5,
-         "rigid_contacts_max": 20, "rigid_contact_s": 0.1, "rigid_solve_s": 0.2}
+         "rigid_contacts_max": 20, "rigid_step_s": 0.3}
 
 
 def test_report_of_rigid_soft_and_mixed_runs():

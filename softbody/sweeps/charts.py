@@ -27,7 +27,7 @@ LOG_CHOICES = ("auto", "x", "y", "xy", "none")
 #: column (or metric text) -> unit, for what the scene schema does not say; "" for a pure number
 UNITS = {"wall_s": "s", "max_penetration": "m", "energy_drift": "", "simulation.dt": "s", "dt": "s",
          "sim_wall_s": "s", "setup_s": "s", "node_steps_per_s": "node-steps/s", "stability.dt_limit": "s",
-         "rigid_contact_s": "s", "rigid_solve_s": "s"}
+         "rigid_step_s": "s"}
 #: probe metric quantity -> unit
 PROBE_UNITS = {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s", "speed": "m/s"}
 #: the scene schema's units that label an axis (others, "Coulomb mu", "fraction of ...", do not)
