@@ -38,11 +38,13 @@ MB = 1e6
 #: the process before any scene array: Python, NumPy, pydantic, meshio and the Taichi runtime (bytes)
 PROCESS_BYTES = 148 * MB
 #: LLVM's peak while compiling the kernels: soft bodies, and the extra of node contact, RK4, implicit Euler
-#: (node contact re-measured with its candidate lists: cloth_pile peaked at 356 MB, 102 MB above the old 80)
-COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 22 * MB, 180 * MB, 38 * MB, 12 * MB
+#: (node contact re-measured with the team kernel's guarded passes: cloth_pile peaked at 528 MB, 174 MB above
+#: the old 180)
+COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 22 * MB, 354 * MB, 38 * MB, 12 * MB
 #: and of rigid bodies, with the extra of the box and capsule pair tests (rigid re-measured with the one
-#: step kernel: newtons_cradle peaked at 282 MB, 84 MB above the old 50; boxes not re-measured)
-COMPILE_RIGID, COMPILE_RIGID_BOXES = 135 * MB, 160 * MB
+#: step kernel, and again with contact generation inside it: newtons_cradle peaked at 380 MB, 97 MB above the
+#: old 135; boxes not re-measured)
+COMPILE_RIGID, COMPILE_RIGID_BOXES = 232 * MB, 160 * MB
 #: bytes per node with the two state slots of the double buffer (build, model, fields, frame writer)
 NODE_BYTES = 443.0
 #: bytes per further state slot or scratch vector a node (RK4's stages, Verlet's acceleration)
