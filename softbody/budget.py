@@ -118,12 +118,12 @@ def memory_estimate(spec) -> MemoryEstimate:
         n = len(spec.rigid)
         pairs = n * (n - 1) // 2 + n * len(spec.collider)
         items.append(_Item("rigid", f"{n} bodies", extra=RIGID_BODY_BYTES * n + RIGID_PAIR_BYTES * pairs))
-    damage = any(_damaged(b) for b in spec.body)
+    wide = F64_FACTOR if sim.precision == "f64" else 1.0
+    damage = any(_damaged(b) for b in spec.body)  # then every spring of the scene carries the damage table
     for item, b in zip(items, spec.body):
         item.contact = bool(b.self_collision or sim.body_contact)
         if damage:
-            item.extra += DAMAGE_SPRING_BYTES * wide_of(sim) * item.springs
-    wide = wide_of(sim)
+            item.extra += DAMAGE_SPRING_BYTES * wide * item.springs
     vectors = {"verlet": 2, "rk4": 4}.get(sim.integrator, 0)  # state slots beyond 2, and scratch vectors
     per_node = NODE_BYTES + SLOT_BYTES * vectors + (CG_BYTES if sim.integrator == "implicit_euler" else 0.0)
     sizes = []
@@ -138,11 +138,6 @@ def memory_estimate(spec) -> MemoryEstimate:
     big = max(range(len(items)), key=sizes.__getitem__) if items else None
     key, value = (items[big].key, items[big].value) if big is not None else ("scene", "")
     return MemoryEstimate(parts=parts, key=key, value=value)
-
-
-def wide_of(sim) -> float:
-    """The factor of f64 fields on the bytes that grow with precision."""
-    return F64_FACTOR if sim.precision == "f64" else 1.0
 
 
 def _damaged(b) -> bool:
