@@ -114,3 +114,19 @@ def one_node(x, v=(0.0, 0.0, 0.0), mass=1.0, radius=0.0, **sim):
 @pytest.fixture
 def root():
     return ROOT
+
+
+@pytest.fixture(autouse=True)
+def fresh_taichi_runtime():
+    """Each test starts on a fresh Taichi runtime when no Simulation is alive, as a new process would.
+
+    Taichi's offline cache keys a kernel by the numbers of the field trees it reads, and those count
+    up through a process; from a fresh runtime a test numbers its fields the same way whatever ran
+    before it, so a kernel compiled once (by another test, another worker or an earlier run) is
+    loaded from the cache instead of compiled again."""
+    if os.environ.get("SOFTBODY_TEST_FRESH", "1") != "0":
+        from softbody import runtime
+
+        if runtime.RUNTIME.config is not None:
+            runtime.RUNTIME.acquire(None, *runtime.RUNTIME.config, fresh=True)
+    yield
