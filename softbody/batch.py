@@ -1,9 +1,10 @@
 """Batched runs: many variants of one scene side by side as copies in one simulation.
 
 A batch is a list of scenes of the same topology (:func:`batch_key`: the same nodes, springs,
-pins, probes, colliders, gravity, integrator and precision) whose per-node and per-spring data
-differ: stiffness, damping, masses, radii, initial positions and velocities; and each its own
-``dt`` and substeps a frame.  Their models are concatenated (:func:`concat_models`) into one set
+pins, probes, collider shapes and responses, integrator and precision) whose per-node and
+per-spring data differ: stiffness, damping, masses, radii, initial positions and velocities; each
+its own ``dt`` and substeps a frame; and each its own gravity and collider pose, motion, size,
+stiffness, damping, friction and restitution (:class:`PerCopy`).  Their models are concatenated (:func:`concat_models`) into one set
 of Taichi fields, and one kernel launch advances every copy by one frame of its own steps: the
 launch loops over the copies outermost (in parallel: copies never see each other) and, for each,
 runs the integrator's own passes over that copy's contiguous node and spring ranges with that
@@ -16,8 +17,12 @@ Not batched (:func:`batch_key` is None, such a scene runs alone): rigid bodies a
 rigid world is one per simulation), node-node and node-triangle contact (the contact grid spans
 all nodes), stencil springs, air and pressure (face passes), tearing and plasticity (the damage pass
 and its state), the implicit Euler method (its CG solve reduces over all nodes) and
-scenes without soft nodes.  Colliders are shared by the copies, so a group's colliders are equal
-(a sweep over a collider's friction or pose makes groups of one); each copy sees them at its own time.
+scenes without soft nodes.  What the kernels switch on at compile time stays in the key: each
+collider's shape, response, whether it moves, whether it has friction (mu > 0) and damping (c > 0).
+When every copy has the same gravity and colliders, they are compiled as for a run alone (gravity a
+constant, the colliders one row each); when copies differ in them, the joined model carries a
+:class:`PerCopy` and the kernels read each node's copy's gravity and collider rows instead; each copy
+sees its colliders at its own time.
 """
 from __future__ import annotations
 
@@ -29,6 +34,7 @@ from typing import List, Optional, Sequence
 import numpy as np
 
 from . import simulation
+from .colliders import MESH
 from .model import Model
 from .simulation import RunResult, Watchdog, plan_timing
 from .stability import estimate, estimate_many
@@ -50,11 +56,49 @@ def batch_key(model: Model) -> Optional[str]:
         return None
     h = hashlib.sha256(repr((s.integrator, s.precision, model.spring_damped, model.body_contact,
                              [b.n_nodes for b in model.bodies])).encode())
-    for a in (model.body_offset, model.spring_ij, model.node_pinned, model.tri_nodes, model.probe_node, model.gravity):
+    for a in (model.body_offset, model.spring_ij, model.node_pinned, model.tri_nodes, model.probe_node):
         h.update(repr(a.shape).encode() + np.ascontiguousarray(a).tobytes())
-    for c in model.colliders:
-        for fld in dataclasses.fields(c):
-            _digest(h, getattr(c, fld.name))
+    for c in model.colliders:  # what the kernels compile in (the rest is a row of the collider fields per copy)
+        _digest(h, (c.name, c.kind, c.response, c.moving, c.mu > 0, c.c > 0, c.sdf, c.mesh,
+                    c.p if c.kind == MESH else None))
+    return h.hexdigest()
+
+
+#: the collider data each copy may have its own of (a row of kernels/fields.py's col_* fields)
+PER_COPY_COLLIDER = ("c0", "R0", "p", "v", "w", "k", "c", "mu", "e", "beta", "slop")
+
+
+@dataclasses.dataclass
+class PerCopy:
+    """What the copies of a batch hold of their own beyond nodes and springs (on the joined model's ``per_copy``).
+
+    ``node_copy`` (n,) int32: each node's copy; ``gravity`` (copies, 3) float64 each copy's gravity,
+    None when all are equal (then compiled in); ``colliders``: every copy's colliders, copy j's
+    collider ci at ci + len(colliders of one copy) * j, None when all copies have the same.
+    """
+
+    node_copy: np.ndarray
+    gravity: Optional[np.ndarray]
+    colliders: Optional[list]
+
+    @classmethod
+    def of(cls, models: Sequence[Model]) -> Optional["PerCopy"]:
+        """The PerCopy of ``models`` as one batch, None where every copy has the first one's gravity and colliders."""
+        g = np.array([m.gravity for m in models], dtype=np.float64)
+        gravity = g if (g != g[0]).any() else None
+        digest = lambda m: _collider_digest(m.colliders)  # noqa: E731
+        first = digest(models[0])
+        colliders = [c for m in models for c in m.colliders] if any(digest(m) != first for m in models) else None
+        if gravity is None and colliders is None:
+            return None
+        node_copy = np.repeat(np.arange(len(models), dtype=np.int32), [m.n_nodes for m in models])
+        return cls(node_copy, gravity, colliders)
+
+
+def _collider_digest(colliders) -> str:
+    h = hashlib.sha256()
+    for c in colliders:
+        _digest(h, [getattr(c, a) for a in PER_COPY_COLLIDER])
     return h.hexdigest()
 
 
@@ -72,7 +116,8 @@ def _digest(h, value) -> None:
 
 
 def concat_models(models: Sequence[Model]) -> Model:
-    """One model of ``models`` side by side (node, spring and probe indices shifted), the colliders of the first."""
+    """One model of ``models`` side by side (node, spring and probe indices shifted), the colliders of the first
+    and, where the copies differ in gravity or colliders, their :class:`PerCopy`."""
     m0 = models[0]
     nodes = np.cumsum([0] + [m.n_nodes for m in models])
     cat = lambda attr: np.concatenate([getattr(m, attr) for m in models])  # noqa: E731
@@ -87,7 +132,7 @@ def concat_models(models: Sequence[Model]) -> Model:
         spring_rest=cat("spring_rest"), stencils=stencils, tri_nodes=shifted("tri_nodes"),
         probe_node=shifted("probe_node"), probe_names=[n for m in models for n in m.probe_names],
         contact_group=cat("contact_group"), self_collision=cat("self_collision"),
-        spring_damage=None if m0.spring_damage is None else cat("spring_damage"))
+        spring_damage=None if m0.spring_damage is None else cat("spring_damage"), per_copy=PerCopy.of(models))
 
 
 @dataclasses.dataclass
@@ -142,7 +187,7 @@ class BatchSimulation:
                                   "or no soft nodes); run it alone")
             if key != keys[0]:
                 raise Unbatchable(f"{s.source}: scene {k} of the batch differs from scene 0 in topology (nodes, springs, "
-                                  "pins, probes, colliders, gravity, integrator or precision)")
+                                  "pins, probes, collider shapes, responses, motion or friction, integrator or precision)")
         from . import integrators
         self.cls = integrators.get(models[0].settings.integrator)
         self.copies = self._copies(models)
@@ -389,12 +434,18 @@ def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
     import taichi as ti
 
     from .kernels.contact import make_contact
+    from .kernels.forces import per_copy_colliders
 
     X, V, inv_m, r = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_radius
     ij, k, rest, diss = fields.spring_ij, fields.spring_k, fields.spring_rest, fields.node_dissipated
     g = ti.Vector(list(model.gravity), dt=ti.f64)
+    G = None  # each copy's gravity, where they differ
+    if model.per_copy is not None and model.per_copy.gravity is not None:
+        G = ti.Vector.field(3, dtype=ti.f64, shape=len(b.copies))
+        G.from_numpy(model.per_copy.gravity)
+    copy_g = G is not None
     has_contact = bool(model.colliders)
-    contact_energy = make_contact(fields, model.colliders).energy if has_contact else None
+    contact_energy = make_contact(fields, model.colliders, per_copy_colliders(model)).energy if has_contact else None
     ranges, src, tt, out, n = b.ranges, b.src, b.t, b.out, len(b.copies)
 
     @ti.kernel
@@ -409,9 +460,12 @@ def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
                     m = 1.0 / ti.cast(inv_m[i], ti.f64)
                     x = ti.cast(X[buf, i], ti.f64)
                     out[j, 0] += 0.5 * m * ti.cast(V[buf, i], ti.f64).norm_sqr()
-                    out[j, 1] -= m * g.dot(x)
+                    if ti.static(copy_g):
+                        out[j, 1] -= m * G[j].dot(x)
+                    else:
+                        out[j, 1] -= m * g.dot(x)
                     if ti.static(has_contact):
-                        out[j, 3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
+                        out[j, 3] += ti.cast(contact_energy(X[buf, i], r[i], t, i), ti.f64)
             for e in range(ranges[j, 2], ranges[j, 3]):
                 a, c = ij[e][0], ij[e][1]
                 stretch = ti.cast((X[buf, a] - X[buf, c]).norm() - rest[e], ti.f64)

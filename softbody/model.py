@@ -125,6 +125,8 @@ class Model:
         faces of bodies with ``air`` or ``pressure``, None without any
     rigid_contact_k, rigid_contact_c : stiffest and most damped ``[[rigid]]`` penalty contact with
         soft nodes (N/m, N s/m; 0 without rigid bodies)
+    per_copy : :class:`softbody.batch.PerCopy`, set only on a batch's joined model whose copies differ
+        in gravity or collider parameters (the kernels then read them per copy); None otherwise
     """
 
     bodies: List[BodyArrays]
@@ -157,6 +159,7 @@ class Model:
     rigid_contact_c: float = 0.0
     surface_loads: Optional[SurfaceLoads] = None
     spring_damage: np.ndarray = None
+    per_copy: Optional[object] = None
 
     @property
     def tears(self) -> bool:

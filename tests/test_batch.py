@@ -33,15 +33,15 @@ class Record:
         self.probes += [(t, name, np.array(s)) for t, name, s in rows]
 
 
-def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.15, **sim):
-    """A 3 x 3 x 3 jelly dropped onto a floor with friction, probed at its top corner."""
+def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.15, floor=None, **sim):
+    """A 3 x 3 x 3 jelly dropped onto a floor with friction (``floor``: its keys changed), probed at its top corner."""
     return softbody.make_scene(
         "jelly", simulation={"duration": duration, "frame_rate": 20, "probe_rate": "step", "precision": "f64", **sim},
         body=[{"type": "block", "name": "jelly", "origin": [-0.1, 0.12, -0.1], "size": [0.2, 0.2, 0.2],
                "resolution": [3, 3, 3], "mass": mass, "stiffness": stiffness, "damping": damping, "radius": 0.005,
                "velocity": list(velocity)}],
         collider=[{"shape": "plane", "name": "floor", "point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0],
-                   "stiffness": 3000.0, "damping": 1.0, "friction": 0.5}],
+                   "stiffness": 3000.0, "damping": 1.0, "friction": 0.5, **(floor or {})}],
         probe=[{"name": "top", "body": "jelly", "node": 26}])
 
 
@@ -107,7 +107,10 @@ def test_verlet_batch_and_topology_key():
     key = lambda s: batch_key(Model.from_scene(s))  # noqa: E731
     assert key(jelly(stiffness=300.0)) == key(jelly(stiffness=900.0, damping=2.0, mass=2.0, dt=1e-4))
     assert key(jelly()) != key(jelly(integrator="verlet"))  # another integrator: another batch
-    assert key(jelly()) != key(jelly(gravity=[0.0, -1.0, 0.0]))  # gravity is compiled in
+    # gravity and collider data are per copy where copies differ (PerCopy); what is compiled in is in the key
+    assert key(jelly()) == key(jelly(gravity=[0.0, -1.0, 0.0], floor=dict(friction=0.9, point=[0.0, 0.1, 0.0])))
+    assert key(jelly()) != key(jelly(floor=dict(friction=0.0)))  # friction code or none
+    assert key(jelly()) != key(jelly(floor=dict(response="impulse")))
     assert key(jelly(integrator="implicit_euler")) is None  # its CG solve spans all nodes
     with pytest.raises(ValueError, match="differs from scene 0 in topology"):
         BatchSimulation([jelly(), jelly(integrator="verlet")])
@@ -177,6 +180,91 @@ def test_sweep_batched_equals_no_batch_and_resume_reruns_only_the_missing(tmp_pa
     group = json.loads((a / "runs/0001/group.json").read_text())
     assert [Path(p).parent.name for p in group["tasks"]] == ["0001", "0003"]
     pd.testing.assert_frame_equal(pd.read_csv(a / "results.csv").drop(columns=["wall_s"]), tb)
+
+
+JELLY = """
+[simulation]
+duration = 0.3
+frame_rate = 20
+probe_rate = "step"
+precision = "f64"
+
+[[body]]
+name = "jelly"
+type = "block"
+origin = [-0.1, 0.12, -0.1]
+size = [0.2, 0.2, 0.2]
+resolution = [3, 3, 3]
+stiffness = 400.0
+damping = 0.5
+radius = 0.005
+velocity = [0.4, 0.0, 0.0]
+
+[[collider]]
+name = "floor"
+shape = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+stiffness = 3000.0
+damping = 1.0
+friction = 0.5
+
+[[collider]]
+name = "wall"
+shape = "plane"
+point = [0.13, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+response = "impulse"
+restitution = 0.5
+friction = 0.2
+
+[[probe]]
+name = "top"
+body = "jelly"
+node = 26
+"""
+
+PER_COPY_SWEEP = """
+scene = "jelly.toml"
+
+[zip]
+"simulation.gravity" = [[0.0, -9.81, 0.0], [0.0, -4.0, 0.5], [1.0, -14.0, 0.0]]
+"collider.floor.friction" = [0.5, 0.1, 0.9]
+"collider.floor.point" = [[0.0, 0.0, 0.0], [0.0, 0.03, 0.0], [0.0, -0.01, 0.0]]
+"collider.wall.restitution" = [0.5, 0.0, 0.9]
+"collider.wall.point" = [[0.13, 0.0, 0.0], [0.12, 0.0, 0.0], [0.14, 0.0, 0.0]]
+
+[metrics]
+x_max = "probe.top.x.max"
+y_min = "probe.top.y.min"
+penetration = "max_penetration"
+"""
+
+
+def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_for_bit(tmp_path):
+    """Copies that differ in gravity and collider data read them per copy (batch.PerCopy): one group, and every
+    file of every run (frames, probes, energy, summary) and the table what --no-batch writes."""
+    (tmp_path / "jelly.toml").write_text(JELLY)
+    (tmp_path / "s.toml").write_text(PER_COPY_SWEEP)
+    a, b = tmp_path / "batched", tmp_path / "alone"
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1"]) == 0
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(b), "--workers", "2", "--no-batch"]) == 0
+    ta, tb = (pd.read_csv(o / "results.csv").drop(columns=["wall_s"]) for o in (a, b))
+    pd.testing.assert_frame_equal(ta, tb)
+    assert list(ta["status"]) == ["ok"] * 3
+    assert ta["x_max"].nunique() == 3 and ta["y_min"].nunique() == 3 and (ta["penetration"] > 0).all()
+    assert (ta["x_max"] > np.array([0.13, 0.12, 0.14]) - 0.0055).all()  # every copy reaches its wall (radius 0.005)
+    group = json.loads((a / "runs/0000/group.json").read_text())
+    assert [Path(p).parent.name for p in group["tasks"]] == ["0000", "0001", "0002"]  # one group of three
+    timing = ("setup_s", "sim_wall_s", "node_steps_per_s", "out_dir", "pvd")
+    for run in ("0000", "0001", "0002"):
+        files = sorted(p.relative_to(b / "runs" / run) for p in (b / "runs" / run).rglob("*")
+                       if p.is_file() and p.name not in ("summary.json", "row.json", "result.json", "task.json", "log.txt"))
+        assert any(p.suffix == ".vtu" for p in files) and Path("probes.csv") in files and Path("energy.csv") in files
+        for name in files:
+            assert (a / "runs" / run / name).read_bytes() == (b / "runs" / run / name).read_bytes(), f"{run}/{name}"
+        sa, sb = (json.loads((o / "runs" / run / "summary.json").read_text()) for o in (a, b))
+        assert {k: v for k, v in sa.items() if k not in timing} == {k: v for k, v in sb.items() if k not in timing}
 
 
 def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():

@@ -13,6 +13,11 @@ max(-e v_n, beta max(d - slop, 0)) (the Baumgarte push-out of ``[impulse]``) and
 tangential velocity by Coulomb friction, mu times that normal velocity change; projection moves the
 node back to the surface (d = 0) and leaves its velocity alone.
 
+In a batch whose copies differ in collider pose, motion, stiffness, damping, friction or restitution
+(:class:`softbody.batch.PerCopy`), each copy has its own row of every ``col_*`` field, row
+``ci + colliders * copy``, found from the node's copy (``fields.node_copy``), and the impulse
+constants are read from ``fields.col_ebs`` instead of being compiled in; elsewhere the row is ``ci``.
+
 A mesh collider's phi is the trilinear interpolant of its distance grid (one field per mesh
 collider, ``fields.col_sdf``) and its normal the normalised gradient of that cell's interpolant.
 """
@@ -74,7 +79,7 @@ class Contact(NamedTuple):
     - ``force(i, x, v, f, inv_m, h, t) -> (f', power, pen)``: adds contact and friction forces to
       the force ``f`` already acting on node i, with the damper/friction power and the largest
       penetration;
-    - ``energy(x, r, t)``: penalty potential 1/2 k d^2 summed over colliders;
+    - ``energy(x, r, t, i)``: penalty potential 1/2 k d^2 summed over colliders, of node i at x with radius r;
     - ``jacobian(i, x, v, t) -> (S, D)``: -df/dx and -df/dv of the active normal forces, sum of
       k n n^T and c n n^T (friction is left explicit), for implicit integrators;
     - ``respond(i, x, v, t) -> (x', v', pen)``: the impulse and projection colliders acting on
@@ -113,14 +118,34 @@ class _Statics(NamedTuple):
                    e_beta_slop=[(c.e, c.beta, c.slop) for c in colliders])
 
 
-def make_contact(fields, colliders) -> Contact:
-    """The :class:`Contact` ti.funcs for ``colliders`` (a list of ColliderArrays; kinds and motion are static)."""
+def make_contact(fields, colliders, per_copy: bool = False) -> Contact:
+    """The :class:`Contact` ti.funcs for ``colliders`` (a list of ColliderArrays; kinds and motion are static);
+    ``per_copy``: each batch copy reads its own collider rows (module docstring)."""
     statics = _Statics.of(colliders)
     geometry = make_geometry(fields, statics)
-    return Contact(force=_make_force(fields, statics, geometry),
-                   energy=_make_energy(fields, statics, geometry),
-                   jacobian=_make_jacobian(fields, statics, geometry),
-                   respond=_make_respond(fields, statics, geometry))
+    row = make_row(fields, len(colliders), per_copy)
+    return Contact(force=_make_force(fields, statics, geometry, row),
+                   energy=_make_energy(fields, statics, geometry, row),
+                   jacobian=_make_jacobian(fields, statics, geometry, row),
+                   respond=_make_respond(fields, statics, geometry, row, per_copy))
+
+
+def make_row(fields, n_colliders: int, per_copy: bool):
+    """ti.func ``row(ci, i)``: the ``col_*`` row of collider ci (compile-time) seen by node i: ci, or in a
+    batch of copies with their own colliders, ci + n_colliders * (node i's copy)."""
+    if not per_copy:
+        @ti.func
+        def row(ci: ti.template(), i):
+            return ci
+
+        return row
+    node_copy = fields.node_copy
+
+    @ti.func
+    def row_of_copy(ci: ti.template(), i):
+        return ci + n_colliders * node_copy[i]
+
+    return row_of_copy
 
 
 def make_rotation():
@@ -175,7 +200,7 @@ def make_grid_distance():
 
 
 def make_geometry(fields, statics):
-    """ti.func ``geometry(ci, x, t) -> (phi, n, c)`` of collider ci (a compile-time index)."""
+    """ti.func ``geometry(ci, r, x, t) -> (phi, n, c)`` of collider ci (a compile-time index), its data in row r."""
     f = real()
     kinds, moving = statics.kinds, statics.moving
     C0, R0, P, CV, CW = fields.col_c0, fields.col_R0, fields.col_p, fields.col_v, fields.col_w
@@ -185,35 +210,35 @@ def make_geometry(fields, statics):
     shape_distance = make_shape_distance()
 
     @ti.func
-    def geometry(ci: ti.template(), x, t):
-        """World signed distance, outward normal and centre of collider ci at time t."""
-        c = C0[ci]
-        R = R0[ci]
+    def geometry(ci: ti.template(), r, x, t):
+        """World signed distance, outward normal and centre of collider ci (row r) at time t."""
+        c = C0[r]
+        R = R0[r]
         if ti.static(moving[ci]):
-            c += CV[ci] * t
-            R = rotation(CW[ci] * t) @ R
+            c += CV[r] * t
+            R = rotation(CW[r] * t) @ R
         phi = ti.cast(0.0, f)
         n = ti.Vector([0.0, 1.0, 0.0], dt=f)
         # a sphere's orientation changes neither distance nor normal, and a plane's normal is a
         # column of R: no rotation into the local frame and back for the shapes met most often
         if ti.static(kinds[ci] == SPHERE):
-            phi, n = shape_distance(SPHERE, P[ci], x - c)
+            phi, n = shape_distance(SPHERE, P[r], x - c)
         elif ti.static(kinds[ci] == PLANE):
             n = ti.Vector([R[0, 1], R[1, 1], R[2, 1]])
             phi = n.dot(x - c)
         else:
             q = R.transpose() @ (x - c)
             if ti.static(kinds[ci] == MESH):
-                phi, n = grid_distance(ti.static(grids[ci]), P[ci], q)
+                phi, n = grid_distance(ti.static(grids[ci]), P[r], q)
             else:
-                phi, n = shape_distance(kinds[ci], P[ci], q)
+                phi, n = shape_distance(kinds[ci], P[r], q)
             n = R @ n
         return phi, n, c
 
     return geometry
 
 
-def _make_force(fields, statics, geometry):
+def _make_force(fields, statics, geometry, row):
     """:attr:`Contact.force` over the penalty colliders."""
     f = real()
     penalty, moving, damped, friction = statics.penalty, statics.moving, statics.damped, statics.friction
@@ -225,29 +250,30 @@ def _make_force(fields, statics, geometry):
         power = ti.cast(0.0, f)
         pen_max = ti.cast(0.0, f)
         for ci in ti.static(penalty):
-            phi, n, c = geometry(ci, x, t)
+            r = row(ci, i)
+            phi, n, c = geometry(ci, r, x, t)
             pen = radius[i] - phi
             if pen > 0:
                 pen_max = ti.max(pen_max, pen)
                 vc = ti.Vector.zero(f, 3)
                 if ti.static(moving[ci]):
-                    vc = CV[ci] + CW[ci].cross(x - c)
+                    vc = CV[r] + CW[r].cross(x - c)
                 vrel = v - vc
                 vn = vrel.dot(n)
-                fn = K[ci] * pen
+                fn = K[r] * pen
                 if ti.static(damped[ci]):
-                    fn -= CC[ci] * vn
+                    fn -= CC[r] * vn
                 if fn > 0:
                     force += fn * n
                     if ti.static(damped[ci]):
-                        power += CC[ci] * vn * vn
+                        power += CC[r] * vn * vn
                     if ti.static(friction[ci]):
                         slip = vrel - vn * n
                         trial = v + h * inv_m * force - vc  # relative velocity after this step without friction
                         trial_t = trial - trial.dot(n) * n
                         speed = trial_t.norm()
                         if speed > 0:
-                            ft = ti.min(MU[ci] * fn, speed / (h * inv_m))
+                            ft = ti.min(MU[r] * fn, speed / (h * inv_m))
                             force -= ft / speed * trial_t
                             power += ft * slip.norm()
         return force, power, pen_max
@@ -255,25 +281,26 @@ def _make_force(fields, statics, geometry):
     return contact_force
 
 
-def _make_energy(fields, statics, geometry):
+def _make_energy(fields, statics, geometry, row):
     """:attr:`Contact.energy` over the penalty colliders."""
     f = real()
     penalty, K = statics.penalty, fields.col_k
 
     @ti.func
-    def contact_energy(x, r, t):
+    def contact_energy(x, rad, t, i):
         e = ti.cast(0.0, f)
         for ci in ti.static(penalty):
-            phi, n, c = geometry(ci, x, t)
-            pen = r - phi
+            r = row(ci, i)
+            phi, n, c = geometry(ci, r, x, t)
+            pen = rad - phi
             if pen > 0:
-                e += 0.5 * K[ci] * pen * pen
+                e += 0.5 * K[r] * pen * pen
         return e
 
     return contact_energy
 
 
-def _make_jacobian(fields, statics, geometry):
+def _make_jacobian(fields, statics, geometry, row):
     """:attr:`Contact.jacobian` over the penalty colliders."""
     f = real()
     penalty, moving = statics.penalty, statics.moving
@@ -285,36 +312,39 @@ def _make_jacobian(fields, statics, geometry):
         S = ti.Matrix.zero(f, 3, 3)
         D = ti.Matrix.zero(f, 3, 3)
         for ci in ti.static(penalty):
-            phi, n, c = geometry(ci, x, t)
+            r = row(ci, i)
+            phi, n, c = geometry(ci, r, x, t)
             pen = radius[i] - phi
             if pen > 0:
                 vc = ti.Vector.zero(f, 3)
                 if ti.static(moving[ci]):
-                    vc = CV[ci] + CW[ci].cross(x - c)
+                    vc = CV[r] + CW[r].cross(x - c)
                 vn = (v - vc).dot(n)
-                if K[ci] * pen - CC[ci] * vn > 0:
+                if K[r] * pen - CC[r] * vn > 0:
                     nn = n.outer_product(n)
-                    S += K[ci] * nn
-                    D += CC[ci] * nn
+                    S += K[r] * nn
+                    D += CC[r] * nn
         return S, D
 
     return contact_jacobian
 
 
-def _make_respond(fields, statics, geometry):
-    """:attr:`Contact.respond` over the impulse and projection colliders."""
+def _make_respond(fields, statics, geometry, row, per_copy: bool):
+    """:attr:`Contact.respond` over the impulse and projection colliders (restitution, Baumgarte rate and
+    slop compiled in, or with ``per_copy`` read from ``fields.col_ebs``)."""
     f = real()
     responding, projecting, e_beta_slop = statics.responding, statics.projecting, statics.e_beta_slop
     moving, friction = statics.moving, statics.friction
     CV, CW, MU = fields.col_v, fields.col_w, fields.col_mu
     radius = fields.node_radius
+    target_of = _make_target(fields, e_beta_slop, per_copy)
 
     @ti.func
     def respond(i, x, v, t):
         pen_max = ti.cast(0.0, f)
         for ci in ti.static(responding):
-            e, beta, slop = ti.static(e_beta_slop[ci])
-            phi, n, c = geometry(ci, x, t)
+            r = row(ci, i)
+            phi, n, c = geometry(ci, r, x, t)
             pen = radius[i] - phi
             if pen > 0:
                 pen_max = ti.max(pen_max, pen)
@@ -323,17 +353,38 @@ def _make_respond(fields, statics, geometry):
                 else:
                     vc = ti.Vector.zero(f, 3)
                     if ti.static(moving[ci]):
-                        vc = CV[ci] + CW[ci].cross(x - c)
+                        vc = CV[r] + CW[r].cross(x - c)
                     vrel = v - vc
                     vn = vrel.dot(n)
-                    target = ti.max(-e * ti.min(vn, 0.0), beta * ti.max(pen - slop, 0.0))
+                    target = target_of(ci, r, vn, pen)
                     if vn < target:
                         slip = vrel - vn * n
                         if ti.static(friction[ci]):
                             speed = slip.norm()
                             if speed > 0:
-                                slip *= ti.max(0.0, 1.0 - MU[ci] * (target - vn) / speed)
+                                slip *= ti.max(0.0, 1.0 - MU[r] * (target - vn) / speed)
                         v = vc + target * n + slip
         return x, v, pen_max
 
     return respond
+
+
+def _make_target(fields, e_beta_slop, per_copy: bool):
+    """ti.func ``target(ci, r, vn, pen)``: the normal velocity an impulse collider ci (row r) leaves a node
+    at, max(-e min(vn, 0), beta max(pen - slop, 0)); e, beta and slop compiled in, or read per copy."""
+    if per_copy:
+        EBS = fields.col_ebs
+
+        @ti.func
+        def target_of_copy(ci: ti.template(), r, vn, pen):
+            ebs = EBS[r]
+            return ti.max(-ebs[0] * ti.min(vn, 0.0), ebs[1] * ti.max(pen - ebs[2], 0.0))
+
+        return target_of_copy
+
+    @ti.func
+    def target(ci: ti.template(), r, vn, pen):
+        e, beta, slop = ti.static(e_beta_slop[ci])
+        return ti.max(-e * ti.min(vn, 0.0), beta * ti.max(pen - slop, 0.0))
+
+    return target

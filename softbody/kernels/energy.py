@@ -53,7 +53,7 @@ def make_energy_kernel(fields, model, forces=None):
                 out[0] += 0.5 * m * ti.cast(V[buf, i], ti.f64).norm_sqr()
                 out[1] -= m * g.dot(x)
                 if ti.static(has_contact):
-                    out[3] += ti.cast(contact_energy(X[buf, i], r[i], t), ti.f64)
+                    out[3] += ti.cast(contact_energy(X[buf, i], r[i], t, i), ti.f64)
             if ti.static(node_contact):
                 out[3] += ti.cast(nodes.contact_energy(i, X[buf, i], buf), ti.f64)
             if ti.static(has_stencil):  # the springs each node starts on a stencil

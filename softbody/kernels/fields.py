@@ -37,7 +37,12 @@ class Fields:
     n_csr : int, s; csr : the :class:`~softbody.model.Csr` they came from
     node_stencil : (n,) i32 each node's stencil directions and group (``Stencils.node_mask``);
         stencil_groups : the groups' directions (empty without stencils)
-    col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu
+    col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu; in a batch whose copies
+        have colliders of their own (``model.per_copy``, :class:`softbody.batch.PerCopy`), (c * copies,)
+        with copy j's collider ci in row ci + c j, and col_ebs Vector(3) its restitution, Baumgarte
+        rate and slop
+    node_copy : (n,) i32 each node's copy, and copy_g Vector(3) (copies,) each copy's gravity (m/s^2): only
+        in a batch whose copies differ in gravity or colliders (copy_g when they differ in gravity)
     col_sdf : list (c,) of a mesh collider's distance grid, a (nx, ny, nz) field, or None
     node_pen_max : (n,) largest penetration seen by each node (m)
     node_dissipated : (n,) energy dissipated by each node's dampers and friction (J)
@@ -68,7 +73,9 @@ class Fields:
         self.spring_ij = ti.Vector.field(2, dtype=ti.i32, shape=max(s, 1))
         self.spring_k, self.spring_c, self.spring_rest = (ti.field(f, shape=max(s, 1)) for _ in range(3))
         self.spring_f = ti.Vector.field(4, dtype=f, shape=max(s, 1))
-        cs = max(c, 1)
+        per_copy = model.per_copy
+        col_rows = model.colliders if per_copy is None or per_copy.colliders is None else per_copy.colliders
+        cs = max(len(col_rows), 1)
         self.col_c0, self.col_v, self.col_w = vec(cs), vec(cs), vec(cs)
         self.col_R0 = ti.Matrix.field(3, 3, dtype=f, shape=cs)
         self.col_p = ti.Vector.field(4, dtype=f, shape=cs)
@@ -97,12 +104,13 @@ class Fields:
             for fld, arr in ((self.spring_k, csr.k), (self.spring_c, csr.c), (self.spring_rest, csr.rest)):
                 put(fld, arr.astype(fr))
         self._stencil_tables(model, put)
+        if per_copy is not None:
+            self._per_copy(per_copy, put)
         if c:
-            cols = model.colliders
             for fld, attr in ((self.col_c0, "c0"), (self.col_v, "v"), (self.col_w, "w"), (self.col_R0, "R0"),
                               (self.col_p, "p"), (self.col_k, "k"), (self.col_c, "c"), (self.col_mu, "mu")):
-                put(fld, np.array([getattr(col, attr) for col in cols], dtype=fr))
-            for fld, col in zip(self.col_sdf, cols):
+                put(fld, np.array([getattr(col, attr) for col in col_rows], dtype=fr))
+            for fld, col in zip(self.col_sdf, model.colliders):
                 if fld is not None:
                     put(fld, col.sdf.values.astype(fr))
         slot = np.full(n, -1, dtype=np.int32)
@@ -115,6 +123,17 @@ class Fields:
         fill(up)
         #: tearing and plasticity of the CSR springs (:mod:`.damage`), None when no spring tears or yields
         self.damage = Damage(self, model) if s and (model.tears or model.yields) else None
+
+    def _per_copy(self, per_copy, put) -> None:
+        """The node -> copy map, and each copy's gravity and impulse constants where they differ (``model.per_copy``)."""
+        self.node_copy = ti.field(ti.i32, shape=len(per_copy.node_copy))
+        put(self.node_copy, per_copy.node_copy.astype(np.int32))
+        if per_copy.gravity is not None:
+            self.copy_g = ti.Vector.field(3, dtype=real(), shape=len(per_copy.gravity))
+            put(self.copy_g, per_copy.gravity.astype(np_real()))
+        if per_copy.colliders is not None:
+            self.col_ebs = ti.Vector.field(3, dtype=real(), shape=len(per_copy.colliders))
+            put(self.col_ebs, np.array([(c.e, c.beta, c.slop) for c in per_copy.colliders], dtype=np_real()))
 
     def _stencil_tables(self, model: Model, put) -> None:
         """Each stencil group's directions, read by the stencil loops (kernels/stencil.py): the code

@@ -57,7 +57,7 @@ class Forces:
             return [(spring_pass(xs, vs), "springs")] + faces.passes(xs, vs) + grid
 
         self.passes = passes
-        contact = make_contact(fields, model.colliders) if model.colliders else None
+        contact = make_contact(fields, model.colliders, per_copy_colliders(model)) if model.colliders else None
         self.node_force = self._make_node_force(fields, model, springs_of, contact)
         #: passes run at the start of every step, before the integrator's: the springs' tearing and
         #: plastic flow (kernels/damage.py; empty when no spring tears or yields)
@@ -73,14 +73,14 @@ class Forces:
         rigid = getattr(fields, "rigid", None)
         coupled = rigid is not None and rigid.coupled
         rigid_force = make_rigid_contact(fields, rigid) if coupled else None
-        g = ti.Vector(list(model.gravity), dt=f)
-        inv_m, mass, pen_max = fields.node_inv_m, fields.node_m, fields.node_pen_max
+        weight = make_weight(fields, model)
+        inv_m, pen_max = fields.node_inv_m, fields.node_pen_max
         any_contact = self_contact or coupled or has_contact
 
         @ti.func
         def node_force(i, x, v, t, h, sx, sv):
             sp = springs_of(i, sx, sv)
-            force = ti.Vector([sp[0], sp[1], sp[2]]) + g * mass[i]
+            force = ti.Vector([sp[0], sp[1], sp[2]]) + weight(i)
             power = sp[3]
             if ti.static(loaded):
                 f_a, p_a = faces.node_force(i, v)
@@ -148,3 +148,29 @@ def make_spring_total(fields, damped: bool):
         return sp
 
     return spring_pass, springs_of
+
+
+def per_copy_colliders(model) -> bool:
+    """True on a batch's joined model whose copies have colliders of their own (:class:`softbody.batch.PerCopy`)."""
+    return model.per_copy is not None and model.per_copy.colliders is not None
+
+
+def make_weight(fields, model):
+    """ti.func ``weight(i)``: gravity times node i's mass, the scene's gravity compiled in, or in a batch whose
+    copies differ in gravity (:class:`softbody.batch.PerCopy`) that of node i's copy (``fields.copy_g``)."""
+    mass = fields.node_m
+    if model.per_copy is not None and model.per_copy.gravity is not None:
+        G, node_copy = fields.copy_g, fields.node_copy
+
+        @ti.func
+        def weight_of_copy(i):
+            return G[node_copy[i]] * mass[i]
+
+        return weight_of_copy
+    g = ti.Vector(list(model.gravity), dt=real())
+
+    @ti.func
+    def weight(i):
+        return g * mass[i]
+
+    return weight
