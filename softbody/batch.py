@@ -435,6 +435,7 @@ def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
 
     from .kernels.contact import make_contact
     from .kernels.forces import per_copy_colliders
+    from .runtime import np_real
 
     X, V, inv_m, r = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_radius
     ij, k, rest, diss = fields.spring_ij, fields.spring_k, fields.spring_rest, fields.node_dissipated
@@ -442,7 +443,8 @@ def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
     G = None  # each copy's gravity, where they differ
     if model.per_copy is not None and model.per_copy.gravity is not None:
         G = ti.Vector.field(3, dtype=ti.f64, shape=len(b.copies))
-        G.from_numpy(model.per_copy.gravity)
+        # a run alone's g is a constant of the kernel's default precision, widened to f64: the same here
+        G.from_numpy(model.per_copy.gravity.astype(np_real()).astype(np.float64))
     copy_g = G is not None
     has_contact = bool(model.colliders)
     contact_energy = make_contact(fields, model.colliders, per_copy_colliders(model)).energy if has_contact else None

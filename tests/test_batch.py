@@ -241,10 +241,11 @@ penetration = "max_penetration"
 """
 
 
-def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_for_bit(tmp_path, precision):
     """Copies that differ in gravity and collider data read them per copy (batch.PerCopy): one group, and every
     file of every run (frames, probes, energy, summary) and the table what --no-batch writes."""
-    (tmp_path / "jelly.toml").write_text(JELLY)
+    (tmp_path / "jelly.toml").write_text(JELLY.replace('precision = "f64"', f'precision = "{precision}"'))
     (tmp_path / "s.toml").write_text(PER_COPY_SWEEP)
     a, b = tmp_path / "batched", tmp_path / "alone"
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1"]) == 0
@@ -265,6 +266,23 @@ def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_f
             assert (a / "runs" / run / name).read_bytes() == (b / "runs" / run / name).read_bytes(), f"{run}/{name}"
         sa, sb = (json.loads((o / "runs" / run / "summary.json").read_text()) for o in (a, b))
         assert {k: v for k, v in sa.items() if k not in timing} == {k: v for k, v in sb.items() if k not in timing}
+
+
+def test_copies_slide_as_coulomb_friction_under_their_own_gravity_and_friction():
+    """A jelly resting on the floor (its bottom nodes' radius touching it) and sliding at v0 = 1 m/s: its top corner
+    is at x0 + v0 T - mu g T^2 / 2 at T = 1 s (mu g T < v0: still sliding), each copy with its own floor friction
+    and gravity; within 0.2 % of the slide (0.04 % seen)."""
+    cases = [(0.1, 1.62), (0.4, 1.62), (0.2, 3.71)]  # (mu, g): Moon, Moon, Mars
+    scenes = [softbody.load_scene(Path(__file__).parents[1] / "examples/jelly_block.toml", [
+        "simulation.duration=1.0", "simulation.frame_rate=5", "body.jelly.resolution=[4, 4, 4]",
+        "body.jelly.origin=[-0.2, 0.005, -0.2]", "body.jelly.velocity=[1.0, 0.0, 0.0]", "probe.top.node=63",
+        f"collider.floor.friction={mu}", f"simulation.gravity=[0.0, {-g}, 0.0]"]) for mu, g in cases]
+    sim = softbody.Simulation(scenes)
+    assert sim.model.per_copy.gravity is not None and sim.model.per_copy.colliders is not None
+    for (mu, g), res in zip(cases, sim.run()):
+        top = res.probes["top"]
+        x0, expected = top[0, 1], top[0, 1] + 1.0 - 0.5 * mu * g
+        assert abs(top[-1, 1] - expected) < 0.002 * (expected - x0), (mu, g, top[-1, 1], expected)
 
 
 def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
