@@ -45,14 +45,15 @@ def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, dura
         probe=[{"name": "top", "body": "jelly", "node": 26}])
 
 
-def drape(stiffness=400.0, damping=0.05, **sim):
-    """A small cloth falling onto a ball that moves up through it (the collider's pose depends on t)."""
+def drape(stiffness=400.0, damping=0.05, ball=None, **sim):
+    """A small cloth falling onto a ball that moves up through it (the collider's pose depends on t; ``ball``: its
+    keys changed)."""
     return softbody.make_scene(
         "drape", simulation={"duration": 0.15, "probe_rate": "step", "precision": "f64", **sim},
         body=[{"type": "cloth", "name": "sheet", "origin": [-0.5, 0.3, -0.5], "size": [1.0, 1.0],
                "resolution": [6, 6], "stiffness": stiffness, "damping": damping, "radius": 0.01}],
         collider=[{"shape": "sphere", "name": "ball", "center": [0.0, 0.0, 0.0], "radius": 0.3,
-                   "velocity": [0.0, 0.8, 0.0], "angular_velocity": [0.0, 2.0, 0.0], "friction": 0.3}],
+                   "velocity": [0.0, 0.8, 0.0], "angular_velocity": [0.0, 2.0, 0.0], "friction": 0.3, **(ball or {})}],
         probe=[{"body": "sheet", "node": 18}])
 
 
@@ -83,7 +84,10 @@ def run_batch(scenes):
     (jelly, [dict(stiffness=200.0, damping=0.2), dict(stiffness=1600.0, damping=2.0, velocity=(0.0, -1.0, 0.5)),
              dict(stiffness=600.0, mass=3.0)]),
     (drape, [dict(stiffness=200.0), dict(stiffness=900.0, damping=0.3), dict(stiffness=400.0, dt=2e-4)]),
-], ids=["soft", "moving_collider"])
+    (drape, [dict(ball=dict(velocity=[0.2, 1.2, 0.0], center=[0.1, -0.05, 0.0], radius=0.25, friction=0.8)),
+             dict(stiffness=900.0, ball=dict(angular_velocity=[1.0, -3.0, 0.0], stiffness=4000.0)),
+             dict(stiffness=400.0, dt=2e-4, gravity=[0.0, -5.0, 0.0])]),
+], ids=["soft", "moving_collider", "own_collider_motion"])
 def test_batch_equals_runs_alone_bit_for_bit(make, variants):
     scenes = [make(**v) for v in variants]
     timings, results, recs = run_batch(scenes)
