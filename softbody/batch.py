@@ -13,8 +13,13 @@ the arithmetic of every node is the one its run alone does, bit for bit, and no 
 copies with different dt cost what their steps cost.  Each copy then has its own watchdog, frames,
 probes and energies; a copy that diverges stops (its step count goes to 0) and the others go on.
 
-Not batched (:func:`batch_key` is None, such a scene runs alone): rigid bodies and joints (the
-rigid world is one per simulation), node-node and node-triangle contact (the contact grid spans
+Soft bodies coupled to rigid bodies: each copy has a rigid world of its own (:class:`CopyWorlds`,
+built on the copy's own model and stepped with the copy's own dt), and a node meets only the
+bodies of its copy; such a batch hands over between the soft and the rigid step after every step,
+as a run alone does.
+
+Not batched (:func:`batch_key` is None, such a scene runs alone): joints that hold soft nodes,
+scenes of rigid bodies only, node-node and node-triangle contact (the contact grid spans
 all nodes), stencil springs, air and pressure (face passes), tearing and plasticity (the damage pass
 and its state), the implicit Euler method (its CG solve reduces over all nodes) and
 scenes without soft nodes.  What the kernels switch on at compile time stays in the key: each
@@ -36,6 +41,7 @@ import numpy as np
 from . import simulation
 from .colliders import MESH
 from .model import Model
+from .rigid.bodies import NODE_END
 from .simulation import RunResult, Watchdog, plan_timing
 from .stability import estimate, estimate_many
 
@@ -50,18 +56,19 @@ class Unbatchable(ValueError):
 def batch_key(model: Model) -> Optional[str]:
     """A digest that is equal for models that can be copies of one batch, or None when the model cannot be batched."""
     s = model.settings
-    if (not model.n_nodes or model.rigid_bodies or model.joints or (model.contact_group >= 0).any()
+    node_joints = any(kind == NODE_END for j in model.joints for kind in j.kinds)
+    if (not model.n_nodes or node_joints or (model.contact_group >= 0).any()
             or model.stencils.groups or s.integrator not in BATCHED_INTEGRATORS
             or model.surface_loads is not None or model.tears or model.yields):
         return None
     h = hashlib.sha256(repr((s.integrator, s.precision, model.spring_damped, model.body_contact,
-                             [b.n_nodes for b in model.bodies])).encode())
+                             [b.n_nodes for b in model.bodies], len(model.rigid_bodies), len(model.joints))).encode())
     for a in (model.body_offset, model.spring_ij, model.node_pinned, model.tri_nodes, model.probe_node):
         h.update(repr(a.shape).encode() + np.ascontiguousarray(a).tobytes())
     for c in model.colliders:  # what the kernels compile in (the rest is a row of the collider fields per copy)
         _digest(h, (c.name, c.kind, c.response, c.moving, c.mu > 0, c.c > 0, c.sdf, c.mesh,
                     c.p if c.kind == MESH else None))
-    return h.hexdigest()
+    return ("rigid:" if model.rigid_bodies else "") + h.hexdigest()  # execute.plan_units caps rigid batches
 
 
 #: the collider data each copy may have its own of (a row of kernels/fields.py's col_* fields)
@@ -89,8 +96,8 @@ class PerCopy:
         digest = lambda m: _collider_digest(m.colliders)  # noqa: E731
         first = digest(models[0])
         colliders = [c for m in models for c in m.colliders] if any(digest(m) != first for m in models) else None
-        if gravity is None and colliders is None:
-            return None
+        if gravity is None and colliders is None and not models[0].rigid_bodies:
+            return None  # (a copy's rigid world needs node_copy: the node force pass picks its bodies by it)
         node_copy = np.repeat(np.arange(len(models), dtype=np.int32), [m.n_nodes for m in models])
         return cls(node_copy, gravity, colliders)
 
@@ -132,7 +139,8 @@ def concat_models(models: Sequence[Model]) -> Model:
         spring_rest=cat("spring_rest"), stencils=stencils, tri_nodes=shifted("tri_nodes"),
         probe_node=shifted("probe_node"), probe_names=[n for m in models for n in m.probe_names],
         contact_group=cat("contact_group"), self_collision=cat("self_collision"),
-        spring_damage=None if m0.spring_damage is None else cat("spring_damage"), per_copy=PerCopy.of(models))
+        spring_damage=None if m0.spring_damage is None else cat("spring_damage"), per_copy=PerCopy.of(models),
+        rigid_bodies=[], joints=[])  # each copy's rigid world is its own (CopyWorlds)
 
 
 @dataclasses.dataclass
@@ -182,7 +190,7 @@ class BatchSimulation:
         keys = [batch_key(m) for m in models]
         for k, (key, s) in enumerate(zip(keys, self.scenes)):
             if key is None:
-                raise Unbatchable(f"{s.source}: cannot be batched (rigid bodies, node contact, stencils, air or pressure, "
+                raise Unbatchable(f"{s.source}: cannot be batched (joints on soft nodes, node contact, stencils, air or pressure, "
                                   "tearing or plasticity, implicit_euler "
                                   "or no soft nodes); run it alone")
             if key != keys[0]:
@@ -212,11 +220,20 @@ class BatchSimulation:
         cls = self.cls
         spf = max(c.timing.steps_per_frame for c in self.copies)
         self.fields = Fields(self.model, spf, cls.slots, cls.scratch, cls.stencils)
-        self.fields.rigid = None
+        self.worlds = self._rigid_worlds()
+        self.fields.rigid = CopyWorlds(self.worlds, [c.nodes.start for c in self.copies]) if self.worlds else None
         if self.fields.n_csr != self.model.n_springs:
             raise Unbatchable("stencil springs cannot be batched")
         self.integrator = cls(self.fields, self.model, True, self.model.settings)
         self.kernels = BatchKernels(self.fields, self.model, self.integrator, self.copies)
+
+    def _rigid_worlds(self) -> list:
+        """Each copy's own rigid world (on its own model, with its own dt), or [] without rigid bodies."""
+        if not self.copies[0].model.rigid_bodies:
+            return []
+        from .rigid.world import RigidWorld
+
+        return [RigidWorld(c.model, self.fields, c.timing.dt) for c in self.copies]
 
     # ------------------------------------------------------------------ running
     def run(self, observers: Optional[Sequence] = None, should_stop=None, watchdog: bool = True) -> List[RunResult]:
@@ -224,6 +241,7 @@ class BatchSimulation:
         None) get each copy's frames, probe rows and energies; ``should_stop()`` is polled between frames."""
         observers = list(observers) if observers is not None else [None] * len(self.copies)
         self._probe_rows = [{n: [] for n in c.model.probe_names} for c in self.copies]
+        self._rigid_rows = [{b.name: [] for b in w.bodies} for w in self.worlds]
         self._start(observers)
         wall = 0.0
         while any(c.running for c in self.copies):
@@ -245,6 +263,8 @@ class BatchSimulation:
         energies = k.energies()
         x, v = self._download()
         for j, (c, obs) in enumerate(zip(self.copies, observers)):
+            if self.worlds:
+                self._emit_rigid(j, [(0.0, self.worlds[j].state())], obs)
             xc, vc = x[c.src, c.nodes], v[c.src, c.nodes]
             self._emit_probes(j, [(0.0, n, np.concatenate([xc[c.model.probe_node[p]], vc[c.model.probe_node[p]]]))
                                   for p, n in enumerate(c.model.probe_names)], obs)
@@ -260,39 +280,76 @@ class BatchSimulation:
         counts = [min((c.steps_done // c.timing.steps_per_frame + 1) * c.timing.steps_per_frame,
                       c.timing.total_steps) - c.steps_done if c.running else 0 for c in self.copies]
         start = time.perf_counter()
-        self.kernels.launch(counts)
-        buf = self.fields.probe_buf.to_numpy() if self.model.probe_names else None
+        if self.worlds:
+            self._steps_coupled(counts, observers)
+        else:
+            self._steps(counts, observers)
         x, v = self._download()
         wall = time.perf_counter() - start
-        slot_of = self.fields.probe_slot_of
-        for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
-            if not n:
-                continue
-            step, dt, every = c.steps_done, c.timing.dt, c.timing.probe_every
-            if buf is not None:
-                names = c.model.probe_names
-                kept = [s for s in range(n) if (step + s + 1) % every == 0]
-                samples = buf[kept][:, slot_of[c.probes]].tolist()  # (kept, probes, 6) as Python floats
-                self._emit_probes(j, [((step + s + 1) * dt, name, row[p]) for s, row in zip(kept, samples)
-                                      for p, name in enumerate(names)], obs)
-            c.steps_done, c.src = step + n, (c.src + n) % 2
-        self.kernels.set_times([c.steps_done * c.timing.dt for c in self.copies])
         energies = self.kernels.energies()
         pen = self.fields.node_pen_max.to_numpy()
         for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
             if n:
-                self._check_and_write(c, obs, x[c.src, c.nodes], v[c.src, c.nodes], energies[j], pen, watchdog)
+                self._check_and_write(j, obs, x[c.src, c.nodes], v[c.src, c.nodes], energies[j], pen, watchdog)
         return wall
 
-    def _check_and_write(self, c: Copy, obs, x, v, energy, pen, watchdog: bool) -> None:
-        from .simulation import Diverged
+    def _steps(self, counts, observers) -> None:
+        """``counts[j]`` steps of every copy j in one launch, and their probe samples."""
+        self.kernels.launch(counts)
+        buf = self.fields.probe_buf.to_numpy() if self.model.probe_names else None
+        for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
+            if n:
+                self._stepped(j, c, n, buf, obs)
+        self.kernels.set_times([c.steps_done * c.timing.dt for c in self.copies])
 
+    def _steps_coupled(self, counts, observers) -> None:
+        """``counts[j]`` steps of every copy j, soft and rigid handing over after every step as in a run alone
+        (:meth:`softbody.solver.Solver.advance`): a launch of one soft step of every copy that still has
+        steps, then each such copy's rigid world steps with its own dt."""
+        left = list(counts)
+        while any(left):
+            ones = [1 if n else 0 for n in left]
+            self._steps(ones, observers)
+            for j, (c, obs, one) in enumerate(zip(self.copies, observers, ones)):
+                if one:
+                    world = self.worlds[j]
+                    world.advance(1, c.steps_done - 1, c.timing.dt, c.timing.probe_every, c.src)
+                    self._emit_rigid(j, world.samples, obs)
+                    left[j] -= 1
+
+    def _stepped(self, j: int, c: Copy, n: int, buf, obs) -> None:
+        """Copy j has made ``n`` steps in the launch: its probe samples of them (from ``buf``), its step count and parity."""
+        step, dt, every = c.steps_done, c.timing.dt, c.timing.probe_every
+        if buf is not None:
+            names, slot_of = c.model.probe_names, self.fields.probe_slot_of
+            kept = [s for s in range(n) if (step + s + 1) % every == 0]
+            samples = buf[kept][:, slot_of[c.probes]].tolist()  # (kept, probes, 6) as Python floats
+            self._emit_probes(j, [((step + s + 1) * dt, name, row[p]) for s, row in zip(kept, samples)
+                                  for p, name in enumerate(names)], obs)
+        c.steps_done, c.src = step + n, (c.src + n) % 2
+
+    def _emit_rigid(self, j: int, samples, obs) -> None:
+        """Copy j's rigid rows of ``samples`` ((t, state) of its world), kept and handed to ``obs``; samples emptied."""
+        bodies = self.worlds[j].bodies
+        rows = [(t, b.name, np.concatenate([s[k][r] for k in range(4)])) for t, s in samples for r, b in enumerate(bodies)]
+        for t, name, s in rows:
+            self._rigid_rows[j][name].append((t, *s))
+        if getattr(obs, "rigid_rows", None) is not None and rows:
+            obs.rigid_rows(rows)
+        samples.clear()
+
+    def _check_and_write(self, j: int, obs, x, v, energy, pen, watchdog: bool) -> None:
+        from .simulation import Diverged, check_rigid
+
+        c = self.copies[j]
         t = c.steps_done * c.timing.dt
         if watchdog:
             if c.watchdog is None:
                 c.watchdog = Watchdog(c.model, c.stability, c.timing, lambda c=c: pen[c.nodes])
             try:
                 c.watchdog.check(x, v, t, c.steps_done)
+                if self.worlds:
+                    check_rigid(self.worlds[j], t, c.steps_done)
             except Diverged as e:
                 c.status, c.message = "diverged", str(e)
                 c.frame += 1  # counted as Simulation.run counts it, never written
@@ -325,8 +382,12 @@ class BatchSimulation:
                    "sim_wall_s": share, "node_steps_per_s": work[j] / share if share > 0 else 0.0,
                    "max_penetration": float(np.nanmax(pen, initial=0.0)), "stability": c.stability.as_dict(),
                    "status": c.status, "message": c.message}
+        rigids = {}
+        if self.worlds:
+            summary.update(self.worlds[j].stats())
+            rigids = {n: np.array(r, dtype=np.float64).reshape(-1, 14) for n, r in self._rigid_rows[j].items()}
         probes = {n: np.array(r, dtype=np.float64).reshape(-1, 7) for n, r in self._probe_rows[j].items()}
-        return RunResult(status=c.status, message=c.message, summary=summary, probes=probes)
+        return RunResult(status=c.status, message=c.message, summary=summary, probes=probes, rigids=rigids)
 
     def state(self, j: int):
         """Node positions and velocities ((n, 3) float64, the user's numbering) of copy ``j`` now."""
@@ -336,6 +397,22 @@ class BatchSimulation:
 
 
 simulation.BATCH[:] = [BatchSimulation]
+
+
+class CopyWorlds:
+    """The rigid worlds of a batch's copies, one a copy (its nodes from ``offsets[j]``), as the node force
+    pass sees them (``fields.rigid``, :mod:`softbody.kernels.forces`)."""
+
+    coupled = True
+
+    def __init__(self, worlds: list, offsets: Sequence[int]):
+        self.worlds, self.offsets = worlds, list(offsets)
+
+    def make_soft_contact(self, fields):
+        """The node force pass's ``rigid_force``: node i against the bodies of its own copy only."""
+        from .kernels.rigid_contact import make_copies_rigid_contact
+
+        return make_copies_rigid_contact(fields, self.worlds, self.offsets)
 
 
 def _threads() -> int:
@@ -486,7 +563,8 @@ def run_batch(scenes: Sequence, outs: Sequence, arch: str = "cpu", should_stop=N
     writers = []
     for c, out in zip(sim.copies, outs):
         Path(out).mkdir(parents=True, exist_ok=True)
-        writers.append(RunWriter(Path(out), c.model.settings.name, c.model, pvd_every_frame=False))
+        writers.append(RunWriter(Path(out), c.model.settings.name, c.model, pvd_every_frame=False,
+                                 rigid=sim.worlds[len(writers)] if sim.worlds else None))
     results = sim.run(observers=writers, should_stop=should_stop)
     for c, w, res in zip(sim.copies, writers, results):
         res.summary.update(out_dir=str(w.out), pvd=str(w.pvd.path), checkpoints=0, checkpoint_bytes=0,

@@ -432,11 +432,8 @@ class Simulation:
         return self._watchdog
 
     def _check_rigid(self, t: float) -> None:
-        bad = self.rigid.non_finite() if self.rigid is not None else None
-        if bad is not None:
-            raise Diverged(f"diverged at t = {t:.6g} s (step {self.steps_done}): rigid body {bad!r}: position or velocity "
-                           "is NaN/Inf; likely cause: impulse.beta too close to 1/dt or dt too large for the contact "
-                           "speeds")
+        if self.rigid is not None:
+            check_rigid(self.rigid, t, self.steps_done)
 
     def _record_initial(self, observer, frame: bool) -> None:
         """The probes and rigid rows at t = 0, and frame 0 with ``frame`` (once, before the first step)."""
@@ -559,3 +556,12 @@ class Simulation:
 #: the stability estimate of a scene without soft nodes: no explicit limit
 NO_NODES_STABILITY = StabilityEstimate(omega_max=0.0, zeta=0.0, dt_limit=math.inf, limiting_body="", limiting_node=0,
                                        body_omega_max={})
+
+
+def check_rigid(rigid, t: float, step: int) -> None:
+    """Raise :class:`Diverged` when a body of rigid world ``rigid`` has a NaN/Inf position or velocity."""
+    bad = rigid.non_finite()
+    if bad is not None:
+        raise Diverged(f"diverged at t = {t:.6g} s (step {step}): rigid body {bad!r}: position or velocity "
+                       "is NaN/Inf; likely cause: impulse.beta too close to 1/dt or dt too large for the contact "
+                       "speeds")

@@ -13,7 +13,7 @@ import pytest
 
 import softbody
 from conftest import oscillator_toml
-from softbody.batch import BatchSimulation, Unbatchable, batch_key, split_evenly
+from softbody.batch import BatchSimulation, batch_key, split_evenly
 from softbody.cli import main
 from softbody.model import Model
 from softbody.scene import scene_data
@@ -313,25 +313,40 @@ def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
         assert base._limits(cls, zetas) == [scalar(cls, z) for z in zetas]
 
 
-def ball_on_cloth(stiffness=800.0):
-    """A rigid ball dropped onto a small pinned cloth (two-way soft-rigid coupling)."""
+def ball_on_cloth(stiffness=800.0, duration=0.05, ball=None, **sim):
+    """A rigid ball dropped onto a small pinned cloth (two-way soft-rigid coupling; ``ball``: its keys changed)."""
     return softbody.make_scene(
-        "ball", simulation={"duration": 0.05, "precision": "f64"},
+        "ball", simulation={"duration": duration, "precision": "f64", "frame_rate": 50, **sim},
         body=[{"type": "cloth", "name": "sheet", "origin": [-0.3, 0.0, -0.3], "size": [0.6, 0.6],
-               "resolution": [4, 4], "stiffness": stiffness, "damping": 0.2, "radius": 0.04, "pin": ["corners"]}],
+               "resolution": [5, 5], "stiffness": stiffness, "damping": 0.2, "radius": 0.04, "pin": ["corners"]}],
         rigid=[{"name": "ball", "shape": "sphere", "radius": 0.1, "mass": 0.3, "position": [0.0, 0.15, 0.0],
-                "stiffness": 3000.0, "damping": 0.5}])
+                "stiffness": 3000.0, "damping": 0.5, **(ball or {})}])
 
 
-def test_coupled_soft_rigid_scenes_run_alone():
-    """A rigid world is one a simulation, so soft-rigid scenes are never copies of a batch: no batch key, a sweep
-    unit each, and a list of them is refused by name (a sweep's group of them falls back to runs alone)."""
-    scenes = [ball_on_cloth(400.0), ball_on_cloth(800.0)]
-    assert batch_key(Model.from_scene(scenes[0])) is None
-    tasks = [{"run": f"{k:04d}", "scene_data": scene_data(s)} for k, s in enumerate(scenes)]
-    assert plan_units(tasks, 1) == [[t] for t in tasks]
-    with pytest.raises(Unbatchable, match="rigid bodies"):
-        softbody.Simulation(scenes)
+def test_coupled_soft_rigid_copies_have_worlds_of_their_own_bit_for_bit():
+    """Soft-rigid scenes batch with a rigid world a copy (batch.CopyWorlds, each its own dt, gravity and bodies):
+    every frame, probe, rigid row and summary figure is that of the run alone; the ball lands on each cloth."""
+    scenes = [ball_on_cloth(400.0, duration=0.1, ball={"velocity": [0.0, -1.5, 0.0]}),
+              ball_on_cloth(1600.0, duration=0.1, gravity=[0.0, -14.0, 0.0],
+                            ball={"mass": 0.6, "position": [0.05, 0.16, 0.0], "velocity": [0.0, -2.0, 0.0], "friction": 0.4})]
+    timings, results, recs = run_batch(scenes)
+    assert timings[0].dt != timings[1].dt
+    timing = ("setup_s", "sim_wall_s", "node_steps_per_s", "rigid_step_s")
+    for j, scene in enumerate(scenes):
+        res, rec = alone(scene)
+        assert results[j].status == res.status == "ok" and res.summary["max_penetration"] > 0.0
+        assert_same(rec, recs[j], f"copy {j}")
+        assert res.rigids["ball"].shape[0] > 2 and np.array_equal(res.rigids["ball"], results[j].rigids["ball"])
+        assert {k: v for k, v in res.summary.items() if k not in timing} == \
+            {k: v for k, v in results[j].summary.items() if k not in timing}
+    assert results[0].rigids["ball"][-1, 2] != results[1].rigids["ball"][-1, 2]
+    key = lambda s: batch_key(Model.from_scene(s))  # noqa: E731
+    assert key(scenes[0]) == key(scenes[1]) and key(scenes[0]).startswith("rigid:")
+    tasks = [{"run": f"{k:04d}", "scene_data": scene_data(ball_on_cloth(100.0 * (k + 1)))} for k in range(10)]
+    assert sorted(len(u) for u in plan_units(tasks, 1)) == [5, 5]  # at most MAX_RIGID_COPIES = 8 a batch
+    rigid_only = softbody.make_scene("box", simulation={"duration": 0.1},
+                                     rigid=[{"name": "b", "shape": "box", "half_extents": [0.1, 0.1, 0.1], "position": [0, 1, 0]}])
+    assert batch_key(Model.from_scene(rigid_only)) is None
 
 
 def test_deferred_sync_flushes_once_on_leaving(tmp_path, monkeypatch):

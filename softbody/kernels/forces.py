@@ -72,7 +72,10 @@ class Forces:
         has_contact = contact is not None
         rigid = getattr(fields, "rigid", None)
         coupled = rigid is not None and rigid.coupled
-        rigid_force = make_rigid_contact(fields, rigid) if coupled else None
+        rigid_force = None
+        if coupled:  # a batch's copies each have a world of their own (softbody.batch.CopyWorlds)
+            make = getattr(rigid, "make_soft_contact", None)
+            rigid_force = make(fields) if make is not None else make_rigid_contact(fields, rigid)
         weight = make_weight(fields, model)
         inv_m, pen_max = fields.node_inv_m, fields.node_pen_max
         any_contact = self_contact or coupled or has_contact

@@ -25,12 +25,14 @@ from ..runtime import np_real, real
 from .contact import make_shape_distance
 
 
-def make_rigid_contact(fields, world):
+def make_rigid_contact(fields, world, offset: int = 0):
     """ti.func ``rigid_force(i, x, v, force, inv_m, h) -> (force', power, pen)`` for ``world``'s bodies.
 
     Adds the rigid bodies' contact and friction forces to the force ``force`` already acting on
     node i at (x, v), records their reactions in ``world.node_force`` / ``node_torque``, and
-    returns the damper/friction power and the largest penetration.
+    returns the damper/friction power and the largest penetration.  ``offset``: the world's first
+    node among the fields' (a batch copy's world, :func:`make_copies_rigid_contact`), so that its
+    reactions are kept by its own node numbers.
     """
     f = real()
     bodies = world.bodies
@@ -79,8 +81,29 @@ def make_rigid_contact(fields, world):
                             push -= ft / speed * trial_t
                             power += ft * slip.norm()
             force += push
-            react_f[i, b] = -push
-            react_t[i, b] = r.cross(-push)
+            react_f[i - offset, b] = -push
+            react_t[i - offset, b] = r.cross(-push)
         return force, power, pen_max
+
+    return rigid_force
+
+
+def make_copies_rigid_contact(fields, worlds, offsets):
+    """``rigid_force`` (as :func:`make_rigid_contact`) for a batch whose copy j has its own rigid world
+    ``worlds[j]`` over its nodes from ``offsets[j]``: node i meets only the bodies of its copy
+    (``fields.node_copy``), with the arithmetic of its run alone."""
+    f = real()
+    per_copy = [make_rigid_contact(fields, w, o) for w, o in zip(worlds, offsets)]
+    node_copy = fields.node_copy
+
+    @ti.func
+    def rigid_force(i, x, v, force, inv_m, h):
+        power = ti.cast(0.0, f)
+        pen = ti.cast(0.0, f)
+        j = node_copy[i]
+        for q in ti.static(range(len(per_copy))):
+            if j == q:
+                force, power, pen = per_copy[q](i, x, v, force, inv_m, h)
+        return force, power, pen
 
     return rigid_force

@@ -216,14 +216,18 @@ def plan_units(tasks: List[dict], parts: int, batch: bool = True) -> List[List[d
             keyed.setdefault(key, []).append((t, cost))
     from ..batch import split_evenly
 
-    for members in keyed.values():
-        n = max(parts, -(-len(members) // MAX_COPIES))
+    for key, members in keyed.items():
+        most = MAX_RIGID_COPIES if key.startswith("rigid:") else MAX_COPIES
+        n = max(parts, -(-len(members) // most))
         units += [[members[i][0] for i in g] for g in split_evenly([c for _, c in members], n)]
     return sorted(units, key=lambda u: u[0]["run"])
 
 
 #: copies one batch holds at most
 MAX_COPIES = 1024
+#: copies one batch of soft-rigid scenes holds at most: each copy's world is its own kernels, and the node
+#: force pass holds every copy's body contact code (kernels/rigid_contact.py), so compilation grows with them
+MAX_RIGID_COPIES = 8
 
 
 #: a scene whose memory estimate exceeds this is never batched: its model is not built in the sweep's own
