@@ -52,8 +52,8 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
     progress : bool
         Show a progress bar over runs on stderr.
     batch : bool
-        Run the runs of one topology (same nodes, springs, pins, probes, colliders, gravity,
-        integrator, precision) as copies side by side in one simulation, one process a group
+        Run the runs of one topology (same nodes, springs, pins, probes, collider shapes and
+        responses, integrator, precision) as copies side by side in one simulation, one process a group
         (:mod:`softbody.batch`): the same results bit for bit, far less start-up.  False runs
         every run in its own process (``--no-batch``).
 
