@@ -4,8 +4,8 @@ A batch is a list of scenes of the same topology (:func:`batch_key`: the same no
 pins, probes, collider shapes and responses, integrator and precision) whose per-node and
 per-spring data differ: stiffness, damping, masses, radii, initial positions and velocities; each
 its own ``dt`` and substeps a frame; and each its own gravity and collider pose, motion, size,
-stiffness, damping, friction and restitution (:class:`PerCopy`).  Their models are concatenated (:func:`concat_models`) into one set
-of Taichi fields, and one kernel launch advances every copy by one frame of its own steps: the
+stiffness, damping, friction and restitution (:class:`PerCopy`).  Their models are concatenated
+(:func:`concat_models`) into one set of Taichi fields, and one kernel launch advances every copy by one frame of its own steps: the
 launch loops over the copies outermost (in parallel: copies never see each other) and, for each,
 runs the integrator's own passes over that copy's contiguous node and spring ranges with that
 copy's step size, start time, step count and buffer parity, read from small per-copy fields.  So
