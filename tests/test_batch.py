@@ -13,7 +13,7 @@ import pytest
 
 import softbody
 from conftest import oscillator_toml
-from softbody.batch import BatchSimulation, Unbatchable, batch_key, split_evenly
+from softbody.batch import BatchSimulation, batch_key, split_evenly
 from softbody.cli import main
 from softbody.model import Model
 from softbody.scene import scene_data
@@ -33,26 +33,27 @@ class Record:
         self.probes += [(t, name, np.array(s)) for t, name, s in rows]
 
 
-def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.15, **sim):
-    """A 3 x 3 x 3 jelly dropped onto a floor with friction, probed at its top corner."""
+def jelly(stiffness=400.0, damping=0.5, velocity=(0.3, 0.0, 0.0), mass=1.0, duration=0.15, floor=None, **sim):
+    """A 3 x 3 x 3 jelly dropped onto a floor with friction (``floor``: its keys changed), probed at its top corner."""
     return softbody.make_scene(
         "jelly", simulation={"duration": duration, "frame_rate": 20, "probe_rate": "step", "precision": "f64", **sim},
         body=[{"type": "block", "name": "jelly", "origin": [-0.1, 0.12, -0.1], "size": [0.2, 0.2, 0.2],
                "resolution": [3, 3, 3], "mass": mass, "stiffness": stiffness, "damping": damping, "radius": 0.005,
                "velocity": list(velocity)}],
         collider=[{"shape": "plane", "name": "floor", "point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0],
-                   "stiffness": 3000.0, "damping": 1.0, "friction": 0.5}],
+                   "stiffness": 3000.0, "damping": 1.0, "friction": 0.5, **(floor or {})}],
         probe=[{"name": "top", "body": "jelly", "node": 26}])
 
 
-def drape(stiffness=400.0, damping=0.05, **sim):
-    """A small cloth falling onto a ball that moves up through it (the collider's pose depends on t)."""
+def drape(stiffness=400.0, damping=0.05, ball=None, **sim):
+    """A small cloth falling onto a ball that moves up through it (the collider's pose depends on t; ``ball``: its
+    keys changed)."""
     return softbody.make_scene(
         "drape", simulation={"duration": 0.15, "probe_rate": "step", "precision": "f64", **sim},
         body=[{"type": "cloth", "name": "sheet", "origin": [-0.5, 0.3, -0.5], "size": [1.0, 1.0],
                "resolution": [6, 6], "stiffness": stiffness, "damping": damping, "radius": 0.01}],
         collider=[{"shape": "sphere", "name": "ball", "center": [0.0, 0.0, 0.0], "radius": 0.3,
-                   "velocity": [0.0, 0.8, 0.0], "angular_velocity": [0.0, 2.0, 0.0], "friction": 0.3}],
+                   "velocity": [0.0, 0.8, 0.0], "angular_velocity": [0.0, 2.0, 0.0], "friction": 0.3, **(ball or {})}],
         probe=[{"body": "sheet", "node": 18}])
 
 
@@ -83,7 +84,10 @@ def run_batch(scenes):
     (jelly, [dict(stiffness=200.0, damping=0.2), dict(stiffness=1600.0, damping=2.0, velocity=(0.0, -1.0, 0.5)),
              dict(stiffness=600.0, mass=3.0)]),
     (drape, [dict(stiffness=200.0), dict(stiffness=900.0, damping=0.3), dict(stiffness=400.0, dt=2e-4)]),
-], ids=["soft", "moving_collider"])
+    (drape, [dict(ball=dict(velocity=[0.2, 1.2, 0.0], center=[0.1, -0.05, 0.0], radius=0.25, friction=0.8)),
+             dict(stiffness=900.0, ball=dict(angular_velocity=[1.0, -3.0, 0.0], stiffness=4000.0)),
+             dict(stiffness=400.0, dt=2e-4, gravity=[0.0, -5.0, 0.0])]),
+], ids=["soft", "moving_collider", "own_collider_motion"])
 def test_batch_equals_runs_alone_bit_for_bit(make, variants):
     scenes = [make(**v) for v in variants]
     timings, results, recs = run_batch(scenes)
@@ -107,7 +111,10 @@ def test_verlet_batch_and_topology_key():
     key = lambda s: batch_key(Model.from_scene(s))  # noqa: E731
     assert key(jelly(stiffness=300.0)) == key(jelly(stiffness=900.0, damping=2.0, mass=2.0, dt=1e-4))
     assert key(jelly()) != key(jelly(integrator="verlet"))  # another integrator: another batch
-    assert key(jelly()) != key(jelly(gravity=[0.0, -1.0, 0.0]))  # gravity is compiled in
+    # gravity and collider data are per copy where copies differ (PerCopy); what is compiled in is in the key
+    assert key(jelly()) == key(jelly(gravity=[0.0, -1.0, 0.0], floor=dict(friction=0.9, point=[0.0, 0.1, 0.0])))
+    assert key(jelly()) != key(jelly(floor=dict(friction=0.0)))  # friction code or none
+    assert key(jelly()) != key(jelly(floor=dict(response="impulse")))
     assert key(jelly(integrator="implicit_euler")) is None  # its CG solve spans all nodes
     with pytest.raises(ValueError, match="differs from scene 0 in topology"):
         BatchSimulation([jelly(), jelly(integrator="verlet")])
@@ -179,6 +186,109 @@ def test_sweep_batched_equals_no_batch_and_resume_reruns_only_the_missing(tmp_pa
     pd.testing.assert_frame_equal(pd.read_csv(a / "results.csv").drop(columns=["wall_s"]), tb)
 
 
+JELLY = """
+[simulation]
+duration = 0.3
+frame_rate = 20
+probe_rate = "step"
+precision = "f64"
+
+[[body]]
+name = "jelly"
+type = "block"
+origin = [-0.1, 0.12, -0.1]
+size = [0.2, 0.2, 0.2]
+resolution = [3, 3, 3]
+stiffness = 400.0
+damping = 0.5
+radius = 0.005
+velocity = [0.4, 0.0, 0.0]
+
+[[collider]]
+name = "floor"
+shape = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+stiffness = 3000.0
+damping = 1.0
+friction = 0.5
+
+[[collider]]
+name = "wall"
+shape = "plane"
+point = [0.13, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+response = "impulse"
+restitution = 0.5
+friction = 0.2
+
+[[probe]]
+name = "top"
+body = "jelly"
+node = 26
+"""
+
+PER_COPY_SWEEP = """
+scene = "jelly.toml"
+
+[zip]
+"simulation.gravity" = [[0.0, -9.81, 0.0], [0.0, -4.0, 0.5], [1.0, -14.0, 0.0]]
+"collider.floor.friction" = [0.5, 0.1, 0.9]
+"collider.floor.point" = [[0.0, 0.0, 0.0], [0.0, 0.03, 0.0], [0.0, -0.01, 0.0]]
+"collider.wall.restitution" = [0.5, 0.0, 0.9]
+"collider.wall.point" = [[0.13, 0.0, 0.0], [0.12, 0.0, 0.0], [0.14, 0.0, 0.0]]
+
+[metrics]
+x_max = "probe.top.x.max"
+y_min = "probe.top.y.min"
+penetration = "max_penetration"
+"""
+
+
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_for_bit(tmp_path, precision):
+    """Copies that differ in gravity and collider data read them per copy (batch.PerCopy): one group, and every
+    file of every run (frames, probes, energy, summary) and the table what --no-batch writes."""
+    (tmp_path / "jelly.toml").write_text(JELLY.replace('precision = "f64"', f'precision = "{precision}"'))
+    (tmp_path / "s.toml").write_text(PER_COPY_SWEEP)
+    a, b = tmp_path / "batched", tmp_path / "alone"
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1"]) == 0
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(b), "--workers", "2", "--no-batch"]) == 0
+    ta, tb = (pd.read_csv(o / "results.csv").drop(columns=["wall_s"]) for o in (a, b))
+    pd.testing.assert_frame_equal(ta, tb)
+    assert list(ta["status"]) == ["ok"] * 3
+    assert ta["x_max"].nunique() == 3 and ta["y_min"].nunique() == 3 and (ta["penetration"] > 0).all()
+    assert (ta["x_max"] > np.array([0.13, 0.12, 0.14]) - 0.0055).all()  # every copy reaches its wall (radius 0.005)
+    group = json.loads((a / "runs/0000/group.json").read_text())
+    assert [Path(p).parent.name for p in group["tasks"]] == ["0000", "0001", "0002"]  # one group of three
+    timing = ("setup_s", "sim_wall_s", "node_steps_per_s", "out_dir", "pvd")
+    for run in ("0000", "0001", "0002"):
+        files = sorted(p.relative_to(b / "runs" / run) for p in (b / "runs" / run).rglob("*")
+                       if p.is_file() and p.name not in ("summary.json", "row.json", "result.json", "task.json", "log.txt"))
+        assert any(p.suffix == ".vtu" for p in files) and Path("probes.csv") in files and Path("energy.csv") in files
+        for name in files:
+            assert (a / "runs" / run / name).read_bytes() == (b / "runs" / run / name).read_bytes(), f"{run}/{name}"
+        sa, sb = (json.loads((o / "runs" / run / "summary.json").read_text()) for o in (a, b))
+        assert {k: v for k, v in sa.items() if k not in timing} == {k: v for k, v in sb.items() if k not in timing}
+
+
+def test_copies_slide_as_coulomb_friction_under_their_own_gravity_and_friction():
+    """A jelly resting on the floor (its bottom nodes' radius touching it) and sliding at v0 = 1 m/s: its top corner
+    is at x0 + v0 T - mu g T^2 / 2 at T = 1 s (mu g T < v0: still sliding), each copy with its own floor friction
+    and gravity; within 0.2 % of the slide (0.04 % seen)."""
+    cases = [(0.1, 1.62), (0.4, 1.62), (0.2, 3.71)]  # (mu, g): Moon, Moon, Mars
+    scenes = [softbody.load_scene(Path(__file__).parents[1] / "examples/jelly_block.toml", [
+        "simulation.duration=1.0", "simulation.frame_rate=5", "body.jelly.resolution=[4, 4, 4]",
+        "body.jelly.origin=[-0.2, 0.005, -0.2]", "body.jelly.velocity=[1.0, 0.0, 0.0]", "probe.top.node=63",
+        f"collider.floor.friction={mu}", f"simulation.gravity=[0.0, {-g}, 0.0]"]) for mu, g in cases]
+    sim = softbody.Simulation(scenes)
+    assert sim.model.per_copy.gravity is not None and sim.model.per_copy.colliders is not None
+    for (mu, g), res in zip(cases, sim.run()):
+        top = res.probes["top"]
+        x0, expected = top[0, 1], top[0, 1] + 1.0 - 0.5 * mu * g
+        assert abs(top[-1, 1] - expected) < 0.002 * (expected - x0), (mu, g, top[-1, 1], expected)
+
+
 def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
     """The dt = "auto" limit scan, vectorised (integrators.base._limits), gives the scalar scan's numbers exactly."""
     import math
@@ -203,25 +313,40 @@ def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
         assert base._limits(cls, zetas) == [scalar(cls, z) for z in zetas]
 
 
-def ball_on_cloth(stiffness=800.0):
-    """A rigid ball dropped onto a small pinned cloth (two-way soft-rigid coupling)."""
+def ball_on_cloth(stiffness=800.0, duration=0.05, ball=None, **sim):
+    """A rigid ball dropped onto a small pinned cloth (two-way soft-rigid coupling; ``ball``: its keys changed)."""
     return softbody.make_scene(
-        "ball", simulation={"duration": 0.05, "precision": "f64"},
+        "ball", simulation={"duration": duration, "precision": "f64", "frame_rate": 50, **sim},
         body=[{"type": "cloth", "name": "sheet", "origin": [-0.3, 0.0, -0.3], "size": [0.6, 0.6],
-               "resolution": [4, 4], "stiffness": stiffness, "damping": 0.2, "radius": 0.04, "pin": ["corners"]}],
+               "resolution": [5, 5], "stiffness": stiffness, "damping": 0.2, "radius": 0.04, "pin": ["corners"]}],
         rigid=[{"name": "ball", "shape": "sphere", "radius": 0.1, "mass": 0.3, "position": [0.0, 0.15, 0.0],
-                "stiffness": 3000.0, "damping": 0.5}])
+                "stiffness": 3000.0, "damping": 0.5, **(ball or {})}])
 
 
-def test_coupled_soft_rigid_scenes_run_alone():
-    """A rigid world is one a simulation, so soft-rigid scenes are never copies of a batch: no batch key, a sweep
-    unit each, and a list of them is refused by name (a sweep's group of them falls back to runs alone)."""
-    scenes = [ball_on_cloth(400.0), ball_on_cloth(800.0)]
-    assert batch_key(Model.from_scene(scenes[0])) is None
-    tasks = [{"run": f"{k:04d}", "scene_data": scene_data(s)} for k, s in enumerate(scenes)]
-    assert plan_units(tasks, 1) == [[t] for t in tasks]
-    with pytest.raises(Unbatchable, match="rigid bodies"):
-        softbody.Simulation(scenes)
+def test_coupled_soft_rigid_copies_have_worlds_of_their_own_bit_for_bit():
+    """Soft-rigid scenes batch with a rigid world a copy (batch.CopyWorlds, each its own dt, gravity and bodies):
+    every frame, probe, rigid row and summary figure is that of the run alone; the ball lands on each cloth."""
+    scenes = [ball_on_cloth(400.0, duration=0.1, ball={"velocity": [0.0, -1.5, 0.0]}),
+              ball_on_cloth(1600.0, duration=0.1, gravity=[0.0, -14.0, 0.0],
+                            ball={"mass": 0.6, "position": [0.05, 0.16, 0.0], "velocity": [0.0, -2.0, 0.0], "friction": 0.4})]
+    timings, results, recs = run_batch(scenes)
+    assert timings[0].dt != timings[1].dt
+    timing = ("setup_s", "sim_wall_s", "node_steps_per_s", "rigid_step_s")
+    for j, scene in enumerate(scenes):
+        res, rec = alone(scene)
+        assert results[j].status == res.status == "ok" and res.summary["max_penetration"] > 0.0
+        assert_same(rec, recs[j], f"copy {j}")
+        assert res.rigids["ball"].shape[0] > 2 and np.array_equal(res.rigids["ball"], results[j].rigids["ball"])
+        assert {k: v for k, v in res.summary.items() if k not in timing} == \
+            {k: v for k, v in results[j].summary.items() if k not in timing}
+    assert results[0].rigids["ball"][-1, 2] != results[1].rigids["ball"][-1, 2]
+    key = lambda s: batch_key(Model.from_scene(s))  # noqa: E731
+    assert key(scenes[0]) == key(scenes[1]) and key(scenes[0]).startswith("rigid:")
+    tasks = [{"run": f"{k:04d}", "scene_data": scene_data(ball_on_cloth(100.0 * (k + 1)))} for k in range(10)]
+    assert sorted(len(u) for u in plan_units(tasks, 1)) == [5, 5]  # at most MAX_RIGID_COPIES = 8 a batch
+    rigid_only = softbody.make_scene("box", simulation={"duration": 0.1},
+                                     rigid=[{"name": "b", "shape": "box", "half_extents": [0.1, 0.1, 0.1], "position": [0, 1, 0]}])
+    assert batch_key(Model.from_scene(rigid_only)) is None
 
 
 def test_deferred_sync_flushes_once_on_leaving(tmp_path, monkeypatch):
