@@ -212,8 +212,8 @@ def test_runtime_never_frees_a_live_simulation_and_recycles_dropped_ones(monkeyp
 
 
 def test_pace_runs_the_faster_kernel_and_keeps_trying_the_other():
-    """integrators.base.Pace: team first, the serial kernel tried after PACE_EVERY launches, whichever
-    ran its last launch faster per step runs next; a trial that loses doubles the wait before the next.
+    """integrators.base.Pace: team first, the serial kernel tried for PACE_TRIAL launches after PACE_EVERY,
+    whichever was faster runs next; a trial that loses doubles the wait before the next.
     The fake kernels advance a clock of the test's own, so the load of the machine cannot change the outcome."""
     from softbody.integrators import base
 
@@ -228,17 +228,43 @@ def test_pace_runs_the_faster_kernel_and_keeps_trying_the_other():
     def clock():
         return now[0]
 
+    every, trial = base.PACE_EVERY, base.PACE_TRIAL
     pace = base.Pace(kernel("team", 0.004), kernel("serial", 0.001), clock)
-    for _ in range(base.PACE_EVERY + 3):
+    for _ in range(every + 3):
         pace.launch(4, 0, 0, 0, 0.0, 1.0)
-    assert calls[:base.PACE_EVERY] == ["team"] * (base.PACE_EVERY - 1) + ["serial"]
-    assert calls[base.PACE_EVERY:] == ["serial"] * 3  # faster: it took over
+    assert calls[:every] == ["team"] * (every - 1) + ["serial"]
+    assert calls[every:] == ["serial"] * 3  # faster: it took over
     slow = base.Pace(kernel("team", 0.001), kernel("serial", 0.004), clock)
     calls.clear()
-    for _ in range(3 * base.PACE_EVERY + 1):
+    for _ in range(3 * every + trial):
         slow.launch(4, 0, 0, 0, 0.0, 1.0)
     trials = [k for k, c in enumerate(calls) if c == "serial"]
-    assert trials == [base.PACE_EVERY - 1, 3 * base.PACE_EVERY - 1]  # then 2 x PACE_EVERY later
+    first = list(range(every - 1, every - 1 + trial))
+    assert trials == first + [k + 2 * every + trial - 1 for k in first]  # then 2 x PACE_EVERY later
+
+
+def test_pace_goes_back_to_the_team_after_one_slow_launch():
+    """One team launch slowed by something else (here the 12th: 10 ms instead of 1) hands the run to the
+    serial kernel (3 ms); the team's next trial starts on a cold core (6 ms for its first launch after a
+    serial one, as an idle core of this VM takes milliseconds to wake), and it must still win back the run:
+    a trial's fastest launch counts."""
+    from softbody.integrators import base
+
+    calls, now = [], [0.0]
+
+    def team(steps, src, s0, lo, t0, h):
+        cold = bool(calls) and calls[-1] == "serial"
+        calls.append("team")
+        now[0] += 0.010 if len(calls) == 12 else 0.006 if cold else 0.001
+
+    def serial(steps, src, s0, lo, t0, h):
+        calls.append("serial")
+        now[0] += 0.003
+
+    pace = base.Pace(team, serial, lambda: now[0])
+    for _ in range(300):
+        pace.launch(4, 0, 0, 0, 0.0, 1.0)
+    assert pace.used["team"] >= 0.8 * 300, pace.used
 
 
 def test_switching_between_team_and_serial_launches_keeps_the_bits(monkeypatch):

@@ -328,17 +328,25 @@ def _team_layout(team, counts):
 #: a team run tries the kernel it is not using after this many launches, and after up to
 #: PACE_MAX while that one keeps losing
 PACE_EVERY, PACE_MAX = 8, 128
+#: launches a trial of the other kernel lasts; its fastest counts
+PACE_TRIAL = 2
 
 
 class Pace:
-    """Runs each launch of a team run on the team kernel or the serial kernel, whichever ran its
-    last launch faster per step (wall clock), trying the other one every PACE_EVERY launches.
+    """Runs each launch of a team run on the team kernel or the serial kernel, whichever ran faster
+    per step (wall clock) when last measured, trying the other one every PACE_EVERY launches.
 
     Why: when other processes keep the cores busy, a thread of the team can be descheduled while
     the others spin at a barrier waiting for it, and a team launch then takes longer than the
     serial kernel on one thread (2.2x the serial time at dim 64 with the machine's load at 5).
     Both kernels give the same bits (forces are gathered, the steps' times and slots are computed
     alike), so switching between them changes nothing but the speed.
+
+    A kernel's time is the fastest of its last PACE_TRIAL launches, and a trial lasts PACE_TRIAL
+    launches: the first team launch after serial ones also wakes the idle core (milliseconds on this
+    VM), and one launch can be slowed by anything. Counting single launches, one slow team launch
+    handed the run to the serial kernel, and every later trial of the team lost to its cold first
+    launch (each lost trial doubles the wait before the next), so a quiet machine ran on one core.
     """
 
     def __init__(self, team, serial, clock=time.perf_counter):
@@ -349,17 +357,30 @@ class Pace:
         self.countdown, self.interval = PACE_EVERY, PACE_EVERY
         #: launches run by each kernel (for reports and tests)
         self.used = {"team": 0, "serial": 0}
+        self._trial, self._left = None, 0  # the kernel on trial and its launches left
+        self._recent = {"team": [], "serial": []}  # each kernel's last PACE_TRIAL times per step
+
+    def best(self) -> str:
+        return min(self.per_step, key=self.per_step.get)
 
     def launch(self, steps: int, src: int, s0: int, lo: int, t0: float, h: float) -> None:
-        best = min(self.per_step, key=self.per_step.get)
-        self.countdown -= 1
-        mode = best if self.countdown else ("serial" if best == "team" else "team")
+        if not self._left:
+            self.countdown -= 1
+            if not self.countdown:
+                self._trial, self._left = ("serial" if self.best() == "team" else "team"), PACE_TRIAL
+        mode = self._trial if self._left else self.best()
         start = self.clock()
         self.kernels[mode](steps, src, s0, lo, t0, h)
-        self.per_step[mode] = (self.clock() - start) / max(steps, 1)
+        recent = self._recent[mode]
+        recent.append((self.clock() - start) / max(steps, 1))
+        del recent[:-PACE_TRIAL]
+        self.per_step[mode] = min(recent)
         self.used[mode] += 1
-        if not self.countdown:  # a trial: it lost (interval doubles) or took over (back to PACE_EVERY)
-            lost = min(self.per_step, key=self.per_step.get) == best
+        if not self._left:
+            return
+        self._left -= 1
+        if not self._left:  # the trial is over: it lost (the wait doubles) or took over (back to PACE_EVERY)
+            lost = self.best() != mode
             self.interval = min(2 * self.interval, PACE_MAX) if lost else PACE_EVERY
             self.countdown = self.interval
 
