@@ -12,7 +12,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Callable, Dict, Optional, Protocol
+from typing import TYPE_CHECKING, Callable, Dict, List, Optional, Protocol, Tuple
 
 import numpy as np
 
@@ -419,11 +419,22 @@ class Simulation:
     @property
     def rigids(self) -> Dict[str, np.ndarray]:
         """Rigid body name -> (samples, 14) array of t, x, q, v, w recorded since the start (or a reset)."""
-        return {n: np.array(rows, dtype=np.float64).reshape(-1, 14) for n, rows in self._rigid_rows.items()}
+        return self._rigids_from(0)
+
+    def _rigids_from(self, first: int) -> Dict[str, np.ndarray]:
+        """:attr:`rigids` from sample ``first`` on (the samples are kept as (t, (bodies, 13) state) pairs and
+        split by body here, not at every sample)."""
+        bodies = self.rigid.bodies if self.rigid else []
+        kept = self._rigid_samples[first:]
+        if not kept:
+            return {b.name: np.zeros((0, 14)) for b in bodies}
+        t = np.repeat(np.array([t for t, _ in kept], dtype=np.float64)[:, None, None], len(bodies), axis=1)
+        a = np.concatenate([t, np.stack([s for _, s in kept])], axis=2)  # (samples, bodies, 14)
+        return {b.name: a[:, r] for r, b in enumerate(bodies)}
 
     def _clear_records(self) -> None:
         self._probe_rows = {n: [] for n in self.model.probe_names}
-        self._rigid_rows = {b.name: [] for b in (self.rigid.bodies if self.rigid else [])}
+        self._rigid_samples: List[Tuple[float, np.ndarray]] = []  # (t, (bodies, 13) x, q, v, w)
         self._watchdog = None
 
     def _guard(self) -> "Watchdog":
@@ -457,12 +468,11 @@ class Simulation:
             observer.probe_rows(rows)
 
     def _emit_rigid(self, samples, observer) -> None:
-        bodies = self.rigid.bodies
-        rows = [(t, b.name, np.concatenate([s[k][r] for k in range(4)])) for t, s in samples for r, b in enumerate(bodies)]
-        for t, name, s in rows:
-            self._rigid_rows[name].append((t, *s))
-        if getattr(observer, "rigid_rows", None) is not None and rows:
-            observer.rigid_rows(rows)
+        kept = [(t, np.concatenate(s, axis=1)) for t, s in samples]
+        self._rigid_samples += kept
+        if getattr(observer, "rigid_rows", None) is not None and kept:
+            bodies = self.rigid.bodies
+            observer.rigid_rows([(t, b.name, a[r]) for t, a in kept for r, b in enumerate(bodies)])
         samples.clear()
 
     def _advance(self, n: int, observer=None) -> float:
@@ -511,7 +521,7 @@ class Simulation:
         """
         tm, model, fields = self.timing, self.model, self.fields
         step0, frame, spf = self.steps_done, self.frame, tm.steps_per_frame
-        first = ({n: len(r) for n, r in self._probe_rows.items()}, {n: len(r) for n, r in self._rigid_rows.items()})
+        first = ({n: len(r) for n, r in self._probe_rows.items()}, len(self._rigid_samples))
         if self.steps_done == 0 and not self._started:
             self._record_initial(observer, frame=True)
         summary = self.summary_base()
@@ -552,7 +562,7 @@ class Simulation:
                        node_steps_per_s=(steps - step0) * model.n_nodes / wall if wall > 0 else 0.0,
                        max_penetration=float(np.nanmax(pen, initial=0.0)), status=status, message=message)
         probes = {n: a[first[0][n]:] for n, a in self.probes.items()}  # this call's samples
-        rigids = {n: a[first[1][n]:] for n, a in self.rigids.items()}
+        rigids = self._rigids_from(first[1])
         return RunResult(status=status, message=message, summary=summary, probes=probes, rigids=rigids)
 
 

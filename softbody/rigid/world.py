@@ -236,8 +236,8 @@ class RigidWorld:
         self.col_sdf = [ti.field(f, shape=cols[k].sdf.values.shape) for k in self.mesh_ids]
         self.n_contacts = ti.field(ti.i32, shape=())
         #: the step kernel's tally of contacts since the last read (sum, most, the first count past the
-        #: capacity) and that step's time
-        self.tally, self.over_t = ti.field(ti.i64, shape=3), ti.field(ti.f64, shape=())
+        #: capacity; a host array the kernel writes, read and zeroed without a launch) and that step's time
+        self.tally, self.over_t = np.zeros(3, dtype=np.int64), ti.field(ti.f64, shape=())
         up = []
         if self.n_col_pairs:
             up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, e_b[pb].astype(fr)), (self.pr_mu, mu_b[pb].astype(fr))]
@@ -309,7 +309,7 @@ class RigidWorld:
 
     def reset_counters(self) -> None:
         """The counters and timers of :meth:`stats` at zero (the state stays)."""
-        self.tally.fill(0)
+        self.tally[:] = 0
         self.step_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = 0
 
@@ -388,8 +388,8 @@ class RigidWorld:
     def _read_tally(self) -> None:
         """Add the step kernel's contact tally to the counters of :meth:`stats` and zero it; a step that found
         more contacts than the capacity (it solved the first ones) is an error."""
-        total, most, over = (int(c) for c in self.tally.to_numpy())
-        self.tally.fill(0)
+        total, most, over = (int(c) for c in self.tally)
+        self.tally[:] = 0
         self.contacts_total += total
         self.contacts_max = max(self.contacts_max, most)
         if over:
@@ -418,7 +418,7 @@ class RigidWorld:
             count = min(steps - done, probe_every - step % probe_every)
             start = time.perf_counter()
             self._upload_colliders()
-            self._step_all(step, count, h, slot, self.cfg.margin, self.snapshot)
+            self._step_all(step, count, h, slot, self.cfg.margin, self.snapshot, self.tally)
             done += count
             if (step + count) % probe_every == 0:
                 self.samples.append(((step + count) * h, self.state()))
@@ -924,20 +924,21 @@ def _finish_func(kit: _Kit, export):
 
 
 def _step_kernel(kit: _Kit, parts, generate):
-    """Kernel ``steps(step0, count, h, slot, margin0, out)``: steps step0 .. step0 + count - 1 of size h (t =
+    """Kernel ``steps(step0, count, h, slot, margin0, out, tally)``: steps step0 .. step0 + count - 1 of size h (t =
     step h in float64, as a Python loop would have it), each one contact generation (``generate``, the
     ti.func of broad.make_generate; None: no pair to test) and then a step over the contacts it left in the
     contact fields (``parts``: the ti.funcs begin, begin_joints, solve, correct and finish, in turn), their
-    number taken from ``n_contacts`` (at most the capacity) and tallied in ``tally`` (sum, most; and the
+    number taken from ``n_contacts`` (at most the capacity) and tallied in the host array ``tally`` (sum, most; and the
     first count past the capacity, with its time in ``over_t``).  One launch for several steps: a
     launch costs about as much as a step of a small scene."""
     f, nj, wd = kit.f, kit.nj, kit.world
-    n_contacts, tally, over_t, cap = wd.n_contacts, wd.tally, wd.over_t, wd.capacity
+    n_contacts, over_t, cap = wd.n_contacts, wd.over_t, wd.capacity
     begin, begin_joints, solve, correct, finish = parts
     has_pairs = generate is not None
 
     @ti.kernel
-    def steps(step0: ti.i32, count: ti.i32, h64: ti.f64, slot: ti.i32, margin0: f, out: ti.types.ndarray()):
+    def steps(step0: ti.i32, count: ti.i32, h64: ti.f64, slot: ti.i32, margin0: f, out: ti.types.ndarray(),
+              tally: ti.types.ndarray(dtype=ti.i64, ndim=1)):
         ti.loop_config(serialize=True)
         for s in range(count):
             t = ti.cast(step0 + s, ti.f64) * h64
