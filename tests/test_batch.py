@@ -160,14 +160,22 @@ drift = "energy_drift"
 """
 
 
-def test_sweep_batched_equals_no_batch_and_resume_reruns_only_the_missing(tmp_path, capsys):
-    (tmp_path / "osc.toml").write_text(SCENE)
-    (tmp_path / "s.toml").write_text(SWEEP)
+
+def batched_and_alone(tmp_path):
+    """Run ``tmp_path/s.toml`` batched (one worker) and ``--no-batch`` (two); assert the two tables are equal
+    apart from wall time and return the two folders and the two tables without wall_s."""
     a, b = tmp_path / "batched", tmp_path / "alone"
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1"]) == 0
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(b), "--workers", "2", "--no-batch"]) == 0
     ta, tb = (pd.read_csv(o / "results.csv").drop(columns=["wall_s"]) for o in (a, b))
     pd.testing.assert_frame_equal(ta, tb)
+    return a, b, ta, tb
+
+
+def test_sweep_batched_equals_no_batch_and_resume_reruns_only_the_missing(tmp_path, capsys):
+    (tmp_path / "osc.toml").write_text(SCENE)
+    (tmp_path / "s.toml").write_text(SWEEP)
+    a, b, ta, tb = batched_and_alone(tmp_path)
     assert list(ta["status"]) == ["ok"] * 3 + ["diverged"]  # k = 1e4, dt = 0.025: omega h = 2.5
     assert (a / "runs/0000/group.json").exists() and not list(b.glob("runs/*/group.json"))
     for run in ta["run"]:
@@ -251,11 +259,7 @@ def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_f
     file of every run (frames, probes, energy, summary) and the table what --no-batch writes."""
     (tmp_path / "jelly.toml").write_text(JELLY.replace('precision = "f64"', f'precision = "{precision}"'))
     (tmp_path / "s.toml").write_text(PER_COPY_SWEEP)
-    a, b = tmp_path / "batched", tmp_path / "alone"
-    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(a), "--workers", "1"]) == 0
-    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(b), "--workers", "2", "--no-batch"]) == 0
-    ta, tb = (pd.read_csv(o / "results.csv").drop(columns=["wall_s"]) for o in (a, b))
-    pd.testing.assert_frame_equal(ta, tb)
+    a, b, ta, tb = batched_and_alone(tmp_path)
     assert list(ta["status"]) == ["ok"] * 3
     assert ta["x_max"].nunique() == 3 and ta["y_min"].nunique() == 3 and (ta["penetration"] > 0).all()
     assert (ta["x_max"] > np.array([0.13, 0.12, 0.14]) - 0.0055).all()  # every copy reaches its wall (radius 0.005)
