@@ -42,7 +42,7 @@ from . import simulation
 from .colliders import MESH
 from .model import Model
 from .rigid.bodies import NODE_END
-from .simulation import RunResult, Watchdog, plan_timing
+from .simulation import RunResult, Watchdog, emit_rigid, plan_timing, rigid_arrays
 from .stability import estimate, estimate_many
 
 #: integrators whose steps are node and spring passes only (implicit Euler's CG reduces over all nodes)
@@ -241,7 +241,7 @@ class BatchSimulation:
         None) get each copy's frames, probe rows and energies; ``should_stop()`` is polled between frames."""
         observers = list(observers) if observers is not None else [None] * len(self.copies)
         self._probe_rows = [{n: [] for n in c.model.probe_names} for c in self.copies]
-        self._rigid_rows = [{b.name: [] for b in w.bodies} for w in self.worlds]
+        self._rigid_samples = [[] for _ in self.worlds]  # per copy: (t, (bodies, 13)) pairs (simulation.emit_rigid)
         self._start(observers)
         wall = 0.0
         while any(c.running for c in self.copies):
@@ -329,14 +329,8 @@ class BatchSimulation:
         c.steps_done, c.src = step + n, (c.src + n) % 2
 
     def _emit_rigid(self, j: int, samples, obs) -> None:
-        """Copy j's rigid rows of ``samples`` ((t, state) of its world), kept and handed to ``obs``; samples emptied."""
-        bodies = self.worlds[j].bodies
-        rows = [(t, b.name, np.concatenate([s[k][r] for k in range(4)])) for t, s in samples for r, b in enumerate(bodies)]
-        for t, name, s in rows:
-            self._rigid_rows[j][name].append((t, *s))
-        if getattr(obs, "rigid_rows", None) is not None and rows:
-            obs.rigid_rows(rows)
-        samples.clear()
+        """Copy j's rigid ``samples`` ((t, state) of its world), kept and handed to ``obs``; samples emptied."""
+        emit_rigid(self.worlds[j].bodies, samples, self._rigid_samples[j], obs)
 
     def _check_and_write(self, j: int, obs, x, v, energy, pen, watchdog: bool) -> None:
         from .simulation import Diverged, check_rigid
@@ -385,7 +379,7 @@ class BatchSimulation:
         rigids = {}
         if self.worlds:
             summary.update(self.worlds[j].stats())
-            rigids = {n: np.array(r, dtype=np.float64).reshape(-1, 14) for n, r in self._rigid_rows[j].items()}
+            rigids = rigid_arrays(self.worlds[j].bodies, self._rigid_samples[j])
         probes = {n: np.array(r, dtype=np.float64).reshape(-1, 7) for n, r in self._probe_rows[j].items()}
         return RunResult(status=c.status, message=c.message, summary=summary, probes=probes, rigids=rigids)
 

@@ -423,15 +423,8 @@ class Simulation:
         return self._rigids_from(0)
 
     def _rigids_from(self, first: int) -> Dict[str, np.ndarray]:
-        """:attr:`rigids` from sample ``first`` on (the samples are kept as (t, (bodies, 13) state) pairs and
-        split by body here, not at every sample)."""
-        bodies = self.rigid.bodies if self.rigid else []
-        kept = self._rigid_samples[first:]
-        if not kept:
-            return {b.name: np.zeros((0, 14)) for b in bodies}
-        t = np.repeat(np.array([t for t, _ in kept], dtype=np.float64)[:, None, None], len(bodies), axis=1)
-        a = np.concatenate([t, np.stack([s for _, s in kept])], axis=2)  # (samples, bodies, 14)
-        return {b.name: a[:, r] for r, b in enumerate(bodies)}
+        """:attr:`rigids` from sample ``first`` on."""
+        return rigid_arrays(self.rigid.bodies if self.rigid else [], self._rigid_samples[first:])
 
     def _clear_records(self) -> None:
         self._probe_rows = {n: [] for n in self.model.probe_names}
@@ -466,12 +459,7 @@ class Simulation:
             observer.probe_rows(rows)
 
     def _emit_rigid(self, samples, observer) -> None:
-        kept = [(t, np.concatenate(s, axis=1)) for t, s in samples]
-        self._rigid_samples += kept
-        if getattr(observer, "rigid_rows", None) is not None and kept:
-            bodies = self.rigid.bodies
-            observer.rigid_rows([(t, b.name, a[r]) for t, a in kept for r, b in enumerate(bodies)])
-        samples.clear()
+        emit_rigid(self.rigid.bodies, samples, self._rigid_samples, observer)
 
     def _advance(self, n: int, observer=None) -> float:
         """Advance ``n`` steps in the launches a frame loop makes, recording probes; returns the wall time (s).
@@ -576,3 +564,23 @@ def check_rigid(rigid, t: float, step: int) -> None:
         raise Diverged(f"diverged at t = {t:.6g} s (step {step}): rigid body {bad!r}: position or velocity "
                        "is NaN/Inf; likely cause: impulse.beta too close to 1/dt or dt too large for the contact "
                        "speeds")
+
+
+def emit_rigid(bodies, samples, kept: list, observer) -> None:
+    """A rigid world's ``samples`` ((t, (x, q, v, w)) each) added to ``kept`` as (t, (bodies, 13) array) pairs
+    and handed to ``observer.rigid_rows`` as (t, body name, row) rows; ``samples`` is emptied."""
+    new = [(t, np.concatenate(s, axis=1)) for t, s in samples]
+    kept += new
+    if getattr(observer, "rigid_rows", None) is not None and new:
+        observer.rigid_rows([(t, b.name, a[r]) for t, a in new for r, b in enumerate(bodies)])
+    samples.clear()
+
+
+def rigid_arrays(bodies, kept) -> Dict[str, np.ndarray]:
+    """Body name -> (samples, 14) array of t, x, q, v, w from ``kept`` (pairs made by :func:`emit_rigid`):
+    the samples are split by body here, once, not at every sample."""
+    if not kept:
+        return {b.name: np.zeros((0, 14)) for b in bodies}
+    t = np.repeat(np.array([t for t, _ in kept], dtype=np.float64)[:, None, None], len(bodies), axis=1)
+    a = np.concatenate([t, np.stack([s for _, s in kept])], axis=2)  # (samples, bodies, 14)
+    return {b.name: a[:, r] for r, b in enumerate(bodies)}
