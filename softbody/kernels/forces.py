@@ -14,7 +14,6 @@ import taichi as ti
 from ..runtime import real
 from .contact import make_contact
 from .faces import FaceLoads
-from .rigid_contact import make_rigid_contact
 from .selfcontact import SelfContact
 from .springs import make_springs
 from .stencil import make_stencil
@@ -72,10 +71,8 @@ class Forces:
         has_contact = contact is not None
         rigid = getattr(fields, "rigid", None)
         coupled = rigid is not None and rigid.coupled
-        rigid_force = None
-        if coupled:  # a batch's copies each have a world of their own (softbody.batch.CopyWorlds)
-            make = getattr(rigid, "make_soft_contact", None)
-            rigid_force = make(fields) if make is not None else make_rigid_contact(fields, rigid)
+        # a world (rigid/world.py) or a batch's copies, each with a world of its own (softbody.batch.CopyWorlds)
+        rigid_force = rigid.make_soft_contact(fields) if coupled else None
         weight = make_weight(fields, model)
         inv_m, pen_max = fields.node_inv_m, fields.node_pen_max
         any_contact = self_contact or coupled or has_contact

@@ -483,6 +483,12 @@ class RigidWorld:
         bad = ~np.isfinite(np.concatenate([x, q, v, w], axis=1)).all(axis=1)
         return self.bodies[int(np.flatnonzero(bad)[0])].name if bad.any() else None
 
+    def make_soft_contact(self, fields):
+        """The node force pass's ``rigid_force``: soft nodes against this world's bodies (kernels/rigid_contact.py)."""
+        from ..kernels.rigid_contact import make_rigid_contact
+
+        return make_rigid_contact(fields, self)
+
     def stats(self) -> dict:
         """Figures for summary.json: bodies, contacts per step, and the time in the step kernel (contact
         generation and solve: one launch runs them both, and several steps)."""
