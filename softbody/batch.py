@@ -43,7 +43,7 @@ from .colliders import MESH
 from .model import Model
 from .rigid.bodies import NODE_END
 from .simulation import RunResult, Watchdog, emit_rigid, plan_timing, rigid_arrays
-from .stability import estimate, estimate_many
+from .stability import estimate_many
 
 #: integrators whose steps are node and spring passes only (implicit Euler's CG reduces over all nodes)
 BATCHED_INTEGRATORS = ("explicit_euler", "symplectic_euler", "verlet", "rk4")
@@ -579,11 +579,8 @@ def split_evenly(costs: Sequence[float], parts: int) -> List[List[int]]:
 
 
 def step_cost(model: Model) -> float:
-    """Node steps of a run, estimated without Taichi (auto dt is inverse to the fastest node's omega)."""
-    s = model.settings
-    if s.dt == "auto":
-        stab = estimate(model, lambda z: np.full(np.shape(z), 2.0))
-        rate = max(stab.omega_max, 1.0)
-    else:
-        rate = 1.0 / float(s.dt)
-    return max(s.duration, 0.0) * rate * max(model.n_nodes, 1)
+    """Node steps of a run: its planned steps (dt = "auto" from its integrator's limit, damping included,
+    as the run plans it) times its nodes."""
+    from .simulation import planned_timing
+
+    return float(planned_timing(model).total_steps * max(model.n_nodes, 1))

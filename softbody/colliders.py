@@ -22,6 +22,7 @@ Nothing here imports Taichi or the scene; :mod:`softbody.build.colliders` turns 
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
@@ -150,8 +151,12 @@ def frame_from_y(axis) -> np.ndarray:
     return np.stack([x, y, z], axis=1)
 
 
+@functools.lru_cache(maxsize=64)
 def _uv_sphere(n_lat: int = 12, n_lon: int = 24, stretch: float = 0.0):
-    """Unit sphere triangles; with ``stretch`` > 0 the halves move apart along y (a capsule)."""
+    """Unit sphere triangles; with ``stretch`` > 0 the halves move apart along y (a capsule).
+
+    Made once per shape (a frame draws every rigid ball), so the arrays are read-only.
+    """
     lat = np.linspace(0, np.pi, n_lat + 1)
     lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
     if stretch:  # duplicate the equator ring so the two halves can separate
@@ -169,7 +174,9 @@ def _uv_sphere(n_lat: int = 12, n_lon: int = 24, stretch: float = 0.0):
         a = r * m + np.arange(m)
         b = r * m + (np.arange(m) + 1) % m
         tris += [np.stack([a, a + m, b], 1), np.stack([b, a + m, b + m], 1)]
-    return pts, np.concatenate(tris)
+    pts, tris = pts, np.concatenate(tris)
+    pts.flags.writeable = tris.flags.writeable = False
+    return pts, tris
 
 
 def surface(col: ColliderArrays, extent: float):

@@ -97,17 +97,9 @@ def scene_info(path: Path, overrides=()) -> str:
 
 def _output(spec):
     """The output estimate of a scene's run: its model and timing, as the run plans them (no Taichi fields)."""
-    import warnings
-
     from . import budget
-    from .integrators import get
     from .model import Model
-    from .simulation import NO_NODES_STABILITY, StabilityWarning, plan_timing
-    from .stability import estimate
+    from .simulation import planned_timing
 
     model = Model.from_scene(spec)
-    limit = estimate(model, get(model.settings.integrator).omega_h_limit) if model.n_nodes else NO_NODES_STABILITY
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", StabilityWarning)
-        timing = plan_timing(model.settings, limit)
-    return budget.output_estimate(model, timing)
+    return budget.output_estimate(model, planned_timing(model))

@@ -25,6 +25,8 @@ import io
 import os
 import weakref
 
+from . import taichi_front
+
 
 def _import_taichi():
     """Taichi without its banner (stdout) and info lines (its logger, read from TI_LOG_LEVEL at import).
@@ -43,6 +45,7 @@ def _import_taichi():
 
 
 ti = _import_taichi()
+taichi_front.install(ti)
 
 ARCHS = ("cpu", "cuda", "vulkan")
 #: field trees a CPU runtime holds (Taichi 1.7.4); past it, a segmentation fault

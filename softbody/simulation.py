@@ -85,6 +85,17 @@ def plan_timing(settings: Settings, limit: StabilityEstimate, dt=None) -> Timing
     return Timing(dt=dt, steps_per_frame=spf, total_steps=total, probe_every=probe_every)
 
 
+def planned_timing(model: Model) -> Timing:
+    """The timing a run of ``model`` plans (its integrator's stability limit), without Taichi fields;
+    a given dt above the limit is planned as given, without the warning."""
+    from .integrators import get
+
+    limit = estimate(model, get(model.settings.integrator).omega_h_limit) if model.n_nodes else NO_NODES_STABILITY
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        return plan_timing(model.settings, limit)
+
+
 @dataclass
 class RunResult:
     """What a run produced: status ("ok" | "diverged" | "interrupted"), message, summary, probes."""

@@ -145,6 +145,19 @@ def test_plan_units_balances_work_and_keeps_the_unbatchable_alone():
     assert plan_units(tasks, 2, batch=False) == [[t] for t in tasks]
 
 
+
+def test_the_work_of_a_copy_counts_the_steps_its_damping_asks_for():
+    """A group's work is its copies' planned node steps, with dt = "auto" as each run plans it: damping
+    shortens the stable step, so the most damped jellies take several times the steps of the least."""
+    from softbody.batch import step_cost
+
+    specs = [jelly(damping=c, duration=0.4) for c in (0.2, 1.0, 3.0, 5.0)]
+    costs = [step_cost(Model.from_scene(s)) for s in specs]
+    sims = [softbody.Simulation(s) for s in (specs[0], specs[-1])]
+    assert costs[0] == sims[0].timing.total_steps * 27 and costs[-1] == sims[1].timing.total_steps * 27
+    assert costs[-1] > 2 * costs[0]
+    units = plan_units([{"run": f"{k:04d}", "scene_data": scene_data(s)} for k, s in enumerate(specs)], 2)
+    assert sorted([int(t["run"]) for t in u] for u in units) == [[0, 1, 2], [3]]  # the most damped against the rest
 SCENE = oscillator_toml(damping=0.1, precision='"f64"')
 
 SWEEP = """

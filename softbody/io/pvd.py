@@ -39,6 +39,7 @@ class PvdSeries:
     def __init__(self, path: Path):
         self.path = Path(path)
         self.entries: List[Tuple[float, int, str, str]] = []
+        self._lines: Dict[Tuple[float, int, str, str], str] = {}  # each entry's XML line, made once
 
     def add(self, t: float, part: int, file: str, name: str) -> None:
         self.entries.append((t, part, file, name))
@@ -46,8 +47,12 @@ class PvdSeries:
     def write(self) -> None:
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
-        for t, part, file, name in self.entries:
-            lines.append(f'    <DataSet timestep="{t:.9g}" group="" part="{part}" file={quoteattr(file)} '
-                         f"name={quoteattr(name)}/>")
+        for entry in self.entries:
+            line = self._lines.get(entry)
+            if line is None:
+                t, part, file, name = entry
+                line = self._lines[entry] = (f'    <DataSet timestep="{t:.9g}" group="" part="{part}" '
+                                             f"file={quoteattr(file)} name={quoteattr(name)}/>")
+            lines.append(line)
         lines += ["  </Collection>", "</VTKFile>", ""]
         write_atomic(self.path, "\n".join(lines))

@@ -4,6 +4,9 @@ Axis labels carry the column's unit where it is known (:func:`unit`: the scene s
 key path such as ``body.jelly.stiffness``, :data:`UNITS` for the built-in columns and metrics).
 Log axes label decades when they span two or more, else 1-2-5 steps or a few plain values,
 minor ticks unlabelled, so tick labels never run into each other.
+
+matplotlib and pandas load when a chart is drawn, not when ``--plot`` is parsed: a sweep starts its
+runs without waiting for them.
 """
 from __future__ import annotations
 
@@ -11,16 +14,12 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Iterable, Optional
+from typing import TYPE_CHECKING, Dict, Iterable, Optional
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.ticker import (FixedLocator, FuncFormatter, LogFormatterSciNotation, LogLocator,  # noqa: E402
-                               MaxNLocator, NullFormatter)
+if TYPE_CHECKING:
+    import pandas as pd
 
 PLOT_KEYS = ("x", "y", "hue", "log", "file", "title")
 LOG_CHOICES = ("auto", "x", "y", "xy", "none")
@@ -136,7 +135,7 @@ def _scene_unit(parts) -> Optional[str]:
 def figure(df: pd.DataFrame, spec: PlotSpec, metrics: Optional[Dict[str, str]] = None):
     """The matplotlib figure of ``spec`` drawn from the ``ok`` rows of ``df`` (the caller closes it)."""
     ok = df[df["status"] == "ok"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = _pyplot().subplots(figsize=(6.4, 4.4))
     groups = [(None, ok)] if spec.hue is None else list(ok.groupby(spec.hue, sort=True))
     for value, group in groups:
         group = group.sort_values(spec.x)
@@ -167,14 +166,27 @@ def plot(df: pd.DataFrame, spec: PlotSpec, path: Path, metrics: Optional[Dict[st
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=110)
     finally:
-        plt.close(fig)
+        _pyplot().close(fig)
     return path
+
+
+def _pyplot():
+    """matplotlib.pyplot on the Agg back end (PNG files, no display)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def _log_ticks(axis) -> None:
     """Tick labels of a log axis that cannot collide: decades (at most about seven) over two decades
     or more; below that 1-2-5 (or 1-2-3-5) steps where they give three labels, else a few evenly
     spaced plain values; minor ticks unlabelled."""
+    from matplotlib.ticker import (FixedLocator, FuncFormatter, LogFormatterSciNotation, LogLocator, MaxNLocator,
+                                   NullFormatter)
+
     lo, hi = sorted(axis.get_view_interval())
     if not (0 < lo < hi and math.isfinite(hi)):  # nothing to place ticks on: matplotlib's defaults
         return
@@ -200,6 +212,8 @@ def _log_ticks(axis) -> None:
 def _log(choice: str, axis: str, values: pd.Series) -> bool:
     if choice != "auto":
         return axis in choice
+    import pandas as pd
+
     v = pd.to_numeric(values, errors="coerce").to_numpy(dtype=float)
     v = v[np.isfinite(v)]
     return v.size > 1 and v.min() > 0 and math.log10(v.max() / v.min()) > 2

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, List
-
-import pandas as pd
+from typing import TYPE_CHECKING, Dict, List
 
 from ..io.atomic import write_atomic
 from .spec import SweepSpec, toml_value
+
+if TYPE_CHECKING:  # pandas loads when the table is made, after the runs have started
+    import pandas as pd
 
 TIMING_COLUMNS = ("wall_s",)
 
@@ -23,6 +24,8 @@ def frame(spec: SweepSpec, rows: Dict[str, dict]) -> pd.DataFrame:
     Lists and tables (``[8, 8]``) become their TOML text, and a column that mixes text with
     numbers (``dt = "auto"`` next to ``1e-3``) becomes text, so CSV and parquet hold the same.
     """
+    import pandas as pd
+
     cols = columns(spec)
     records = [{c: rows[k].get(c) for c in cols} for k in sorted(rows)]
     df = pd.DataFrame.from_records(records, columns=cols)
