@@ -579,8 +579,8 @@ def split_evenly(costs: Sequence[float], parts: int) -> List[List[int]]:
 
 
 def step_cost(model: Model) -> float:
-    """Node steps of a run: its planned steps (dt = "auto" from its integrator's limit, damping included,
-    as the run plans it) times its nodes."""
+    """Node steps of a run, as it plans them (dt = "auto" from its integrator's limit, damping included), the
+    limit read off a table: thousands of runs are weighed in a second."""
     from .simulation import planned_timing
 
-    return float(planned_timing(model).total_steps * max(model.n_nodes, 1))
+    return float(planned_timing(model, table=True).total_steps * max(model.n_nodes, 1))

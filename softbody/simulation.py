@@ -85,12 +85,15 @@ def plan_timing(settings: Settings, limit: StabilityEstimate, dt=None) -> Timing
     return Timing(dt=dt, steps_per_frame=spf, total_steps=total, probe_every=probe_every)
 
 
-def planned_timing(model: Model) -> Timing:
+def planned_timing(model: Model, table: bool = False) -> Timing:
     """The timing a run of ``model`` plans (its integrator's stability limit), without Taichi fields;
-    a given dt above the limit is planned as given, without the warning."""
+    a given dt above the limit is planned as given, without the warning.  ``table``: the limit read
+    off a table (Integrator.omega_h_limit_table), for estimates of work over thousands of runs."""
     from .integrators import get
 
-    limit = estimate(model, get(model.settings.integrator).omega_h_limit) if model.n_nodes else NO_NODES_STABILITY
+    cls = get(model.settings.integrator)
+    limit = (estimate(model, cls.omega_h_limit_table if table else cls.omega_h_limit) if model.n_nodes
+             else NO_NODES_STABILITY)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)
         return plan_timing(model.settings, limit)

@@ -146,6 +146,20 @@ def test_plan_units_balances_work_and_keeps_the_unbatchable_alone():
 
 
 
+def test_the_limit_table_follows_the_exact_stability_limit():
+    """The table that weighs a sweep's runs (Integrator.omega_h_limit_table) against the exact limit, between
+    and off its points: 0.2 % for symplectic Euler and Verlet (asserted 0.5 %), 20 % at the kinks of RK4 and
+    explicit Euler at zeta = 1 (asserted 25 %)."""
+    from softbody.integrators import get
+
+    zeta = np.geomspace(1e-3, 10.0, 41)
+    for name, tol in (("symplectic_euler", 0.005), ("verlet", 0.005), ("rk4", 0.25), ("explicit_euler", 0.25)):
+        cls = get(name)
+        table, exact = cls.omega_h_limit_table(zeta), cls.omega_h_limit(zeta)
+        assert np.all(np.abs(table / exact - 1) < tol), name
+    assert np.all(np.isinf(get("implicit_euler").omega_h_limit_table(zeta)))
+
+
 def test_the_work_of_a_copy_counts_the_steps_its_damping_asks_for():
     """A group's work is its copies' planned node steps, with dt = "auto" as each run plans it: damping
     shortens the stable step, so the most damped jellies take several times the steps of the least."""
@@ -154,7 +168,8 @@ def test_the_work_of_a_copy_counts_the_steps_its_damping_asks_for():
     specs = [jelly(damping=c, duration=0.4) for c in (0.2, 1.0, 3.0, 5.0)]
     costs = [step_cost(Model.from_scene(s)) for s in specs]
     sims = [softbody.Simulation(s) for s in (specs[0], specs[-1])]
-    assert costs[0] == sims[0].timing.total_steps * 27 and costs[-1] == sims[1].timing.total_steps * 27
+    for cost, sim in zip((costs[0], costs[-1]), sims):  # the limit from a table: within 0.2 % (base.py)
+        assert cost == pytest.approx(sim.timing.total_steps * 27, rel=0.01)
     assert costs[-1] > 2 * costs[0]
     units = plan_units([{"run": f"{k:04d}", "scene_data": scene_data(s)} for k, s in enumerate(specs)], 2)
     assert sorted([int(t["run"]) for t in u] for u in units) == [[0, 1, 2], [3]]  # the most damped against the rest

@@ -74,6 +74,21 @@ class Integrator:
         return np.array(_limits(cls, [float(z) for z in uniq]))[inverse].reshape(zeta.shape)
 
     @classmethod
+    def omega_h_limit_table(cls, zeta) -> np.ndarray:
+        """:meth:`omega_h_limit` read off a table of LIMIT_TABLE_POINTS damping ratios (log-spaced, made once a
+        process): within 0.2 % for symplectic Euler and Verlet, 20 % at the kink of RK4 and explicit Euler at
+        zeta = 1; for estimates of work (a sweep's batches), never for a run's dt."""
+        zeta = np.asarray(zeta, dtype=np.float64)
+        if cls.unconditionally_stable:
+            return np.full(zeta.shape, np.inf)
+        table = np.array(_limits(cls, [float(z) for z in LIMIT_TABLE_ZETA]))
+        ok = np.isfinite(table)
+        if not ok.any():
+            return np.full(zeta.shape, table[0])
+        z = np.log(np.clip(zeta, LIMIT_TABLE_ZETA[0], LIMIT_TABLE_ZETA[-1]))
+        return np.interp(z, np.log(LIMIT_TABLE_ZETA[ok]), table[ok])
+
+    @classmethod
     def spectral_radii(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         """:meth:`spectral_radius` of each pair (a[i], zeta[i]), the same numbers, in one eigenvalue call."""
         n, eye = len(a), np.eye(cls.state_size)
@@ -403,6 +418,9 @@ def make_recorder(fields):
 
 #: (integrator class, zeta) -> its largest stable omega h, computed once a process
 _LIMITS: dict = {}
+#: the damping ratios of Integrator.omega_h_limit_table
+LIMIT_TABLE_POINTS = 96
+LIMIT_TABLE_ZETA = np.geomspace(1e-4, 20.0, LIMIT_TABLE_POINTS)
 
 
 def _limits(cls, zetas) -> list:
