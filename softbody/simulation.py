@@ -88,8 +88,9 @@ def plan_timing(settings: Settings, limit: StabilityEstimate, dt=None) -> Timing
 def planned_timing(model: Model, table: bool = False) -> Timing:
     """The timing a run of ``model`` plans (its integrator's stability limit), without Taichi fields;
     a given dt above the limit is planned as given, without the warning.  ``table``: the limit read
-    off a table (Integrator.omega_h_limit_table), for estimates of work over thousands of runs."""
-    from .integrators import get
+    off a table (Method.omega_h_limit_table), for estimates of work over thousands of runs.  NumPy alone:
+    the methods' theory (:mod:`softbody.methods`), not their kernels."""
+    from .methods import get
 
     cls = get(model.settings.integrator)
     limit = (estimate(model, cls.omega_h_limit_table if table else cls.omega_h_limit) if model.n_nodes

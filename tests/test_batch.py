@@ -147,10 +147,10 @@ def test_plan_units_balances_work_and_keeps_the_unbatchable_alone():
 
 
 def test_the_limit_table_follows_the_exact_stability_limit():
-    """The table that weighs a sweep's runs (Integrator.omega_h_limit_table) against the exact limit, between
+    """The table that weighs a sweep's runs (Method.omega_h_limit_table) against the exact limit, between
     and off its points: 0.2 % for symplectic Euler and Verlet (asserted 0.5 %), 20 % at the kinks of RK4 and
     explicit Euler at zeta = 1 (asserted 25 %)."""
-    from softbody.integrators import get
+    from softbody.methods import get
 
     zeta = np.geomspace(1e-3, 10.0, 41)
     for name, tol in (("symplectic_euler", 0.005), ("verlet", 0.005), ("rk4", 0.25), ("explicit_euler", 0.25)):
@@ -322,11 +322,10 @@ def test_copies_slide_as_coulomb_friction_under_their_own_gravity_and_friction()
 
 
 def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
-    """The dt = "auto" limit scan, vectorised (integrators.base._limits), gives the scalar scan's numbers exactly."""
+    """The dt = "auto" limit scan, vectorised (methods._limits), gives the scalar scan's numbers exactly."""
     import math
 
-    from softbody import integrators
-    from softbody.integrators import base
+    from softbody import integrators, methods
 
     def scalar(cls, zeta):  # the scan one point at a time
         grid = np.linspace(1e-4, 12.0, 1200)
@@ -341,8 +340,8 @@ def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
 
     for name, zetas in (("explicit_euler", [0.0, 0.37]), ("rk4", [0.05, 1.7])):
         cls = integrators.get(name)
-        base._LIMITS.clear()
-        assert base._limits(cls, zetas) == [scalar(cls, z) for z in zetas]
+        methods._LIMITS.clear()
+        assert methods._limits(cls, zetas) == [scalar(cls, z) for z in zetas]
 
 
 def ball_on_cloth(stiffness=800.0, duration=0.05, ball=None, **sim):

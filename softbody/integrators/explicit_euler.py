@@ -5,18 +5,12 @@ the oscillator by (1 + w^2 h^2).  With damping ratio zeta < 1 it is stable for w
 Kept for comparison; use symplectic Euler instead.  It is symplectic Euler's pass with the
 position update moved before the velocity update.
 """
-import numpy as np
 
+from .. import methods
 from . import register
 from .symplectic_euler import SymplecticEuler
 
 
 @register
-class ExplicitEuler(SymplecticEuler):
-    name = "explicit_euler"
+class ExplicitEuler(methods.ExplicitEuler, SymplecticEuler):
     velocity_first = False
-
-    @staticmethod
-    def oscillator_step(state, a, zeta):
-        x, y = state
-        return np.array([x + a * y, y + a * (-x - 2 * zeta * y)])

@@ -18,9 +18,9 @@ stiff validation cloth: 25 % fewer iterations at dt = 1e-2, 15 % more at 1e-3; n
 """
 from typing import NamedTuple
 
-import numpy as np
 import taichi as ti
 
+from .. import methods
 from ..kernels.contact import make_contact
 from ..kernels.forces import Forces
 from ..runtime import real
@@ -29,17 +29,8 @@ from .base import Integrator, make_recorder
 
 
 @register
-class ImplicitEuler(Integrator):
-    name = "implicit_euler"
-    unconditionally_stable = True
+class ImplicitEuler(methods.ImplicitEuler, Integrator):
     stencils = False  # the CG products walk each node's CSR row (make_spring_product)
-
-    @staticmethod
-    def oscillator_step(state, a, zeta):
-        x, y = state
-        # y1 = y + a (-x1 - 2 zeta y1),  x1 = x + a y1
-        y1 = (y - a * x) / (1 + 2 * zeta * a + a * a)
-        return np.array([x + a * y1, y1])
 
     def __init__(self, fields, model, serial: bool, settings=None):
         self.tolerance = getattr(settings, "cg_tolerance", 1e-6)

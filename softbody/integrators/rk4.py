@@ -4,29 +4,17 @@ Four force evaluations a step; stable for w h <= 2 sqrt(2) = 2.83 undamped, with
 energy loss below it.  Stage states alternate between slots 2 and 3 so no pass reads what
 it writes; node-local sums of the stage slopes accumulate in ``kx``, ``kv``.
 """
-import numpy as np
 import taichi as ti
 
+from .. import methods
 from . import register
 from .base import Integrator
 
 
 @register
-class RK4(Integrator):
-    name = "rk4"
+class RK4(methods.RK4, Integrator):
     slots = 4
     scratch = ("kx", "kv")
-
-    @staticmethod
-    def oscillator_step(state, a, zeta):
-        def slope(s):
-            return np.array([s[1], -s[0] - 2 * zeta * s[1]])
-
-        k1 = slope(state)
-        k2 = slope(state + 0.5 * a * k1)
-        k3 = slope(state + 0.5 * a * k2)
-        k4 = slope(state + a * k3)
-        return state + a / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
     def make_passes(self, fields, model, forces):
         node_force = forces.node_force

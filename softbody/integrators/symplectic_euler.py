@@ -4,24 +4,17 @@ v' = v + h f(x, v) / m;  x' = x + h v'.  First order; for the undamped oscillato
 E_h = 1/2 (v^2 + w^2 x^2 - w^2 h v x) constant and is stable for w h < 2; with damping ratio
 zeta the limit is w h < 2 (sqrt(1 + zeta^2) - zeta)  (1.81 at zeta 0.1, 1.24 at 0.5).
 """
-import numpy as np
 import taichi as ti
 
+from .. import methods
 from . import register
 from .base import Integrator
 
 
 @register
-class SymplecticEuler(Integrator):
-    name = "symplectic_euler"
+class SymplecticEuler(methods.SymplecticEuler, Integrator):
     #: update v before x (symplectic Euler); False gives explicit Euler
     velocity_first = True
-
-    @staticmethod
-    def oscillator_step(state, a, zeta):
-        x, y = state
-        y = y + a * (-x - 2 * zeta * y)
-        return np.array([x + a * y, y])
 
     def make_passes(self, fields, model, forces):
         node_force = forces.node_force

@@ -8,9 +8,9 @@ step; the first step's a is computed once before it).
 Passes: (1) node-local drift x' and prediction (slot 2 holds the predicted v); (2) springs at
 (x', v_pred) (and the contact grid); (3) forces on each node, then the velocity update into ``dst``.
 """
-import numpy as np
 import taichi as ti
 
+from .. import methods
 from . import register
 from .base import Integrator
 
@@ -18,18 +18,9 @@ PRED = 2  # slot of the predicted velocities
 
 
 @register
-class VelocityVerlet(Integrator):
-    name = "verlet"
+class VelocityVerlet(methods.VelocityVerlet, Integrator):
     slots = 3
     scratch = ("acc",)
-    state_size = 3  # x, y and the stored acceleration
-
-    @staticmethod
-    def oscillator_step(state, a, zeta):
-        x, y, acc = state
-        x1 = x + a * y + 0.5 * a * a * acc
-        acc1 = -x1 - 2 * zeta * (y + a * acc)
-        return np.array([x1, y + 0.5 * a * (acc + acc1), acc1])
 
     def make_passes(self, fields, model, forces):
         node_force = forces.node_force

@@ -1,0 +1,178 @@
+"""The integration methods on the linear test oscillator: their step, amplification matrix and stability
+limit, in NumPy alone (no Taichi), so a sweep can weigh its runs and ``softbody info`` plan a run
+without loading the kernels.
+
+Each method of :mod:`softbody.integrators` takes its theory from the class of the same name here
+(``integrators.symplectic_euler.SymplecticEuler`` is a ``methods.SymplecticEuler``): the step of the
+method on x' = y, y' = -x - 2 zeta y (time in units of 1/omega, y = v / omega, ``a`` = omega h), and
+from it the largest omega h whose amplification matrix has spectral radius <= 1 (the dt = "auto"
+limit, :mod:`softbody.stability`).
+"""
+import math
+from typing import Dict, Type
+
+import numpy as np
+
+
+class Method:
+    """A method's theory; subclasses give ``name`` and ``oscillator_step``."""
+
+    name = "base"
+    #: True when no omega h is unstable (then the dt limit is infinite)
+    unconditionally_stable = False
+
+    @staticmethod
+    def oscillator_step(state: np.ndarray, a: float, zeta: float) -> np.ndarray:
+        """One step of the method on x' = y, y' = -x - 2 zeta y (time in units of 1/omega).
+
+        ``state`` holds (x, y, extra...) with y = v / omega; ``a`` = omega h.
+        """
+        raise NotImplementedError
+
+    state_size = 2
+
+    @classmethod
+    def amplification(cls, a: float, zeta: float) -> np.ndarray:
+        """Matrix of one step on the test oscillator (columns: the step applied to unit states)."""
+        eye = np.eye(cls.state_size)
+        return np.stack([cls.oscillator_step(eye[:, k], a, zeta) for k in range(cls.state_size)], axis=1)
+
+    @classmethod
+    def spectral_radius(cls, a: float, zeta: float) -> float:
+        return float(np.max(np.abs(np.linalg.eigvals(cls.amplification(a, zeta)))))
+
+    @classmethod
+    def omega_h_limit(cls, zeta) -> np.ndarray:
+        """Largest stable omega h for each damping ratio in ``zeta`` (0 if none, inf if all)."""
+        zeta = np.asarray(zeta, dtype=np.float64)
+        if cls.unconditionally_stable:
+            return np.full(zeta.shape, np.inf)
+        keys = np.round(zeta, 6)
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        return np.array(_limits(cls, [float(z) for z in uniq]))[inverse].reshape(zeta.shape)
+
+    @classmethod
+    def omega_h_limit_table(cls, zeta) -> np.ndarray:
+        """:meth:`omega_h_limit` read off a table of LIMIT_TABLE_POINTS damping ratios (log-spaced, made once a
+        process): within 0.2 % for symplectic Euler and Verlet, 20 % at the kink of RK4 and explicit Euler at
+        zeta = 1; for estimates of work (a sweep's batches), never for a run's dt."""
+        zeta = np.asarray(zeta, dtype=np.float64)
+        if cls.unconditionally_stable:
+            return np.full(zeta.shape, np.inf)
+        table = np.array(_limits(cls, [float(z) for z in LIMIT_TABLE_ZETA]))
+        ok = np.isfinite(table)
+        if not ok.any():
+            return np.full(zeta.shape, table[0])
+        z = np.log(np.clip(zeta, LIMIT_TABLE_ZETA[0], LIMIT_TABLE_ZETA[-1]))
+        return np.interp(z, np.log(LIMIT_TABLE_ZETA[ok]), table[ok])
+
+    @classmethod
+    def spectral_radii(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """:meth:`spectral_radius` of each pair (a[i], zeta[i]), the same numbers, in one eigenvalue call."""
+        n, eye = len(a), np.eye(cls.state_size)
+        cols = [cls.oscillator_step(np.repeat(eye[:, k:k + 1], n, axis=1), a, zeta) for k in range(cls.state_size)]
+        mats = np.stack(cols, axis=1).transpose(2, 0, 1)  # (n, state, state), column k the step of unit state k
+        return np.max(np.abs(np.linalg.eigvals(mats)), axis=-1)
+
+
+#: (method name, zeta) -> its largest stable omega h, computed once a process
+_LIMITS: dict = {}
+#: the damping ratios of Method.omega_h_limit_table
+LIMIT_TABLE_POINTS = 96
+LIMIT_TABLE_ZETA = np.geomspace(1e-4, 20.0, LIMIT_TABLE_POINTS)
+
+
+def _limits(cls, zetas) -> list:
+    """Largest a with spectral radius <= 1 for each zeta: scan up, then bisect the first crossing.
+
+    Every zeta not seen before is done at once: one eigenvalue call for all their grid points, then
+    the bisections side by side (elementwise NumPy arithmetic and one LAPACK call a matrix, so the
+    numbers are those of one zeta and one point at a time; a batch of runs gets the dt each gets alone).
+    """
+    todo = [z for z in dict.fromkeys(zetas) if (cls.name, z) not in _LIMITS]
+    for start in range(0, len(todo), 64):  # 64 x 1200 matrices a call
+        part = np.array(todo[start:start + 64])
+        for z, limit in zip(part, _scan(cls, part)):
+            _LIMITS[(cls.name, float(z))] = limit
+    return [_LIMITS[(cls.name, z)] for z in zetas]
+
+
+def _scan(cls, zetas: np.ndarray) -> list:
+    tol = 1e-9
+    grid = np.linspace(1e-4, 12.0, 1200)
+    a, z = np.broadcast_to(grid, (len(zetas), len(grid))), np.broadcast_to(zetas[:, None], (len(zetas), len(grid)))
+    stable = (cls.spectral_radii(a.ravel(), z.ravel()) <= 1 + tol).reshape(a.shape)
+    k = np.argmin(stable, axis=1)  # the first unstable point
+    lo, hi = grid[np.maximum(k - 1, 0)], grid[k]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        ok = cls.spectral_radii(mid, zetas) <= 1 + tol
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return [0.0 if not row[0] else math.inf if row.all() else float(x) for row, x in zip(stable, lo)]
+
+
+class SymplecticEuler(Method):
+    name = "symplectic_euler"
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        x, y = state
+        y = y + a * (-x - 2 * zeta * y)
+        return np.array([x + a * y, y])
+
+
+class ExplicitEuler(Method):
+    name = "explicit_euler"
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        x, y = state
+        return np.array([x + a * y, y + a * (-x - 2 * zeta * y)])
+
+
+class VelocityVerlet(Method):
+    name = "verlet"
+    state_size = 3  # x, y and the stored acceleration
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        x, y, acc = state
+        x1 = x + a * y + 0.5 * a * a * acc
+        acc1 = -x1 - 2 * zeta * (y + a * acc)
+        return np.array([x1, y + 0.5 * a * (acc + acc1), acc1])
+
+
+class RK4(Method):
+    name = "rk4"
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        def slope(s):
+            return np.array([s[1], -s[0] - 2 * zeta * s[1]])
+
+        k1 = slope(state)
+        k2 = slope(state + 0.5 * a * k1)
+        k3 = slope(state + 0.5 * a * k2)
+        k4 = slope(state + a * k3)
+        return state + a / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+class ImplicitEuler(Method):
+    name = "implicit_euler"
+    unconditionally_stable = True
+
+    @staticmethod
+    def oscillator_step(state, a, zeta):
+        x, y = state
+        # y1 = y + a (-x1 - 2 zeta y1),  x1 = x + a y1
+        y1 = (y - a * x) / (1 + 2 * zeta * a + a * a)
+        return np.array([x + a * y1, y1])
+
+
+#: name (``simulation.integrator``) -> its theory
+METHODS: Dict[str, Type[Method]] = {m.name: m for m in (SymplecticEuler, ExplicitEuler, VelocityVerlet, RK4,
+                                                        ImplicitEuler)}
+
+
+def get(name: str) -> Type[Method]:
+    return METHODS[name]
