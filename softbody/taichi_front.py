@@ -42,6 +42,7 @@ def install(ti) -> bool:
         return msg
 
     get_pos_info.softbody_memo = True
+    get_pos_info.made = made  # Taichi's own, for tests
     ctx_type.get_pos_info = get_pos_info
     return True
 

@@ -323,3 +323,47 @@ def test_threads_that_leave_a_launch_keep_the_bits(monkeypatch):
     assert sim.integrator.team_leaves[None] > 0
     for a, b in zip(serial.x, frames.x):
         assert np.array_equal(a, b)
+
+
+def test_front_end_messages_are_taichis_own_and_made_once():
+    """softbody/taichi_front.py keeps each source-position message Taichi's front end builds: the messages
+    (and so a compile error's text) are those Taichi makes, and a helper inlined twice makes its messages once."""
+    import taichi as ti
+
+    from softbody import runtime
+    from taichi.lang.ast import ast_transformer_utils as utils
+
+    runtime.ensure("f32")
+    memo = utils.ASTTransformerContext.get_pos_info
+    assert memo.softbody_memo
+    seen = []
+
+    def recording(self, node):
+        out = memo(self, node)
+        assert out == memo.made(self, node)  # what Taichi itself makes for that node
+        seen.append(out)
+        return out
+
+    utils.ASTTransformerContext.get_pos_info = recording
+    try:
+        @ti.func
+        def helper(a):
+            return a * 2.0 + 1.0
+
+        @ti.kernel
+        def uses_it_twice() -> ti.f32:
+            return helper(1.0) + helper(2.0)
+
+        assert uses_it_twice() == 8.0
+
+        @ti.kernel
+        def broken() -> ti.f32:
+            return not_defined_anywhere + 1.0  # noqa: F821
+
+        with pytest.raises(Exception) as err:
+            broken()
+    finally:
+        utils.ASTTransformerContext.get_pos_info = memo
+    assert len(seen) > len(set(seen))  # the helper's nodes again at its second call
+    text = str(err.value)
+    assert "test_engine.py" in text and "not_defined_anywhere" in text and "^" in text
