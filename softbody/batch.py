@@ -422,7 +422,7 @@ class BatchKernels:
     def __init__(self, fields, model: Model, integrator, copies: Sequence[Copy]):
         import taichi as ti
 
-        from .runtime import real
+        from .runtime import np_real, real
 
         f, n = real(), len(copies)
         kinds = {p[1] for p in integrator.pass_list + integrator.prime_list}
@@ -435,14 +435,15 @@ class BatchKernels:
         self.copies = copies
         r = np.array([[c.nodes.start, c.nodes.stop, c.springs.start, c.springs.stop] for c in copies], np.int32)
         self.ranges.from_numpy(r)
-        self.h.from_numpy(np.array([c.timing.dt for c in copies]).astype(self.h.to_numpy().dtype))
+        self.real = np_real()  # the dtype of h and t (asking the fields, by to_numpy, costs a kernel each)
+        self.h.from_numpy(np.array([c.timing.dt for c in copies]).astype(self.real))
         self._step = _step_kernel(integrator, self, f)
         self._prime = _prime_kernel(integrator, self, f)
         self._energy = _energy_kernel(fields, model, integrator.forces, self, f)
 
     def set_times(self, times) -> None:
         """Each copy's time now (its step count times its dt) and buffer parity."""
-        self.t.from_numpy(np.array(times).astype(self.t.to_numpy().dtype))
+        self.t.from_numpy(np.array(times).astype(self.real))
         self.src.from_numpy(np.array([c.src for c in self.copies], np.int32))
 
     def prime(self) -> None:
