@@ -54,6 +54,12 @@ MAX_TREES = 512
 TREES_PER_SIMULATION = 32
 
 
+#: the most Taichi's offline kernel cache (~/.cache/taichi) may hold before it deletes its least recently used
+#: quarter.  Taichi's own default, 100 MB, is less than softbody's kernels take (a rigid world's step kernel
+#: is up to 1.2 MB; this machine's cache sat at the limit, 73 to 97 MB in 1300 kernels, after a test run),
+#: so kernels were deleted and compiled again: a minute or more for each rigid scene
+KERNEL_CACHE_BYTES = 1024 ** 3  # Taichi keeps it in a 32-bit int
+
 #: environment variable: threads of the CPU runtime (unset: one a core)
 THREADS_ENV = "SOFTBODY_THREADS"
 
@@ -162,7 +168,7 @@ class Runtime:
         extra = {"cpu_max_num_threads": threads} if threads else {}
         with contextlib.redirect_stdout(io.StringIO()):
             ti.init(arch=getattr(ti, arch), default_fp=fp, default_ip=ti.i32, offline_cache=True, random_seed=0,
-                    fast_math=False, log_level=ti.WARN, **extra)
+                    fast_math=False, log_level=ti.WARN, offline_cache_max_size_of_files=KERNEL_CACHE_BYTES, **extra)
         self.config = (precision, arch)
         self.inits += 1
 
