@@ -367,3 +367,14 @@ def test_front_end_messages_are_taichis_own_and_made_once():
     assert len(seen) > len(set(seen))  # the helper's nodes again at its second call
     text = str(err.value)
     assert "test_engine.py" in text and "not_defined_anywhere" in text and "^" in text
+
+
+def test_the_runtime_lets_taichis_kernel_cache_hold_a_gigabyte():
+    """runtime.KERNEL_CACHE_BYTES reaches ti.init: at Taichi's own 100 MB the cache deleted kernels softbody still used."""
+    from softbody import runtime
+    from taichi.lang import impl
+
+    runtime.ensure(runtime.RUNTIME.config[0] if runtime.RUNTIME.config else "f32")
+    assert runtime.KERNEL_CACHE_BYTES == 1024 ** 3
+    assert impl.current_cfg().offline_cache_max_size_of_files == runtime.KERNEL_CACHE_BYTES
+    assert impl.current_cfg().offline_cache
