@@ -54,7 +54,8 @@ class Filler:
             b = self.buffers.index(dtype)
             self.offsets.append((b, self.sizes[b]))
             self.sizes[b] += int(np.prod(shape))
-        self._kernel = _make_kernel(_groups(self.fields, self.offsets))
+        self._kernel = _make_kernel([[_plan(f, off) for f, (bb, off) in zip(self.fields, self.offsets) if bb == b]
+                                     for b in range(MAX_DTYPES)])
 
     def __call__(self, arrays: Sequence[np.ndarray]) -> None:
         """Copy ``arrays[k]`` into ``fields[k]`` for every k (one kernel launch)."""
@@ -83,63 +84,73 @@ def _element_shape(fld) -> tuple:
     return ()
 
 
-# The copies: fields of one shape share one loop, each element copied by :func:`_copy_row`.  A loop
-# costs the kernel's first launch about 7 ms of machine code even when the kernel comes from
-# Taichi's cache (a loop a field made a rigid world's filler 0.36 s), the statements in a loop
-# body far less.  Values are read row-major from ``buf[off:]``, as NumPy lays out field.shape +
-# element shape.
+# The copies, one ti.func per kind of field picked in Python (:func:`_plan`), so that a field costs
+# the kernel one call and one loop: the front end's time grows with every statement it unrolls.
+# Values are read row-major from ``buf[off:]``, as NumPy lays out field.shape + element shape.
 @ti.func
-def _copy_row(fld: ti.template(), buf: ti.template(), off: ti.template(), element: ti.template(), I, lin):
-    if ti.static(len(element) == 0):
-        fld[I] = buf[off + lin]
-    elif ti.static(len(element) == 1):
+def _copy_scalars(fld: ti.template(), buf: ti.template(), off: ti.template(), element: ti.template()):
+    for i in range(fld.shape[0]):
+        fld[i] = buf[off + i]
+
+
+@ti.func
+def _copy_vectors(fld: ti.template(), buf: ti.template(), off: ti.template(), element: ti.template()):
+    for i in range(fld.shape[0]):
         for p in ti.static(range(element[0])):
-            fld[I][p] = buf[off + lin * element[0] + p]
-    else:
-        for p, q in ti.static(ti.ndrange(element[0], element[1])):
-            fld[I][p, q] = buf[off + (lin * element[0] + p) * element[1] + q]
+            fld[i][p] = buf[off + i * element[0] + p]
 
 
 @ti.func
-def _copy_group(shape: ti.template(), members: ti.template(), bufs: ti.template()):
-    """Every member (field, buffer index, offset, element shape) of one field shape, in one loop."""
-    if ti.static(len(shape) == 0):
-        for k in ti.static(range(len(members))):
-            members[k][0][None] = bufs[members[k][1]][members[k][2]]
-    elif ti.static(len(shape) == 1):
-        for i in range(shape[0]):
-            for k in ti.static(range(len(members))):
-                _copy_row(members[k][0], bufs[members[k][1]], members[k][2], members[k][3], i, i)
-    else:
-        for I in ti.grouped(ti.ndrange(*shape)):
-            lin = 0
-            for d in ti.static(range(len(shape))):
-                lin = lin * shape[d] + I[d]
-            for k in ti.static(range(len(members))):
-                _copy_row(members[k][0], bufs[members[k][1]], members[k][2], members[k][3], I, lin)
+def _copy_any(fld: ti.template(), buf: ti.template(), off: ti.template(), element: ti.template()):
+    for I in ti.grouped(ti.ndrange(*fld.shape)):
+        lin = 0
+        for d in ti.static(range(len(fld.shape))):
+            lin = lin * fld.shape[d] + I[d]
+        if ti.static(len(element) == 0):
+            fld[I] = buf[off + lin]
+        elif ti.static(len(element) == 1):
+            for p in ti.static(range(element[0])):
+                fld[I][p] = buf[off + lin * element[0] + p]
+        else:
+            for p, q in ti.static(ti.ndrange(element[0], element[1])):
+                fld[I][p, q] = buf[off + (lin * element[0] + p) * element[1] + q]
 
 
-def _groups(fields, offsets) -> tuple:
-    """((shape, members), ...): the fields by shape, in first-seen order; a member is (field, buffer, offset,
-    element shape)."""
-    groups: dict = {}
-    for fld, (b, off) in zip(fields, offsets):
-        groups.setdefault(tuple(fld.shape), []).append((fld, b, off, _element_shape(fld)))
-    return tuple((shape, tuple(members)) for shape, members in groups.items())
+@ti.func
+def _copy_0d(fld: ti.template(), buf: ti.template(), off: ti.template(), element: ti.template()):
+    fld[None] = buf[off]
 
 
-def _make_kernel(groups):
-    """The kernel ``copy_all(b0, b1, b2, b3)``: every group of :func:`_groups` from its buffers.
+def _plan(fld, off: int):
+    """(copy, field, offset, element shape) of one field: 0-D and 1-D scalar and 1-D vector fields take short cuts."""
+    element = _element_shape(fld)
+    copy = _copy_any
+    if not fld.shape and not element:
+        copy = _copy_0d
+    elif len(fld.shape) == 1 and len(element) <= 1:
+        copy = _copy_vectors if element else _copy_scalars
+    return copy, fld, off, element
 
-    One serialized task: a parallel loop per shape would cost an LLVM function each, and a copy
+
+def _make_kernel(plans):
+    """The kernel ``copy_all(b0, b1, b2, b3)``: each :func:`_plan` of ``plans[b]`` from buffer ``b``.
+
+    One serialized task: a parallel loop per field would cost an LLVM function each, and a copy
     needs no order.
     """
+    p0, p1, p2, p3 = plans
 
     @ti.kernel
     def copy_all(b0: ti.types.ndarray(), b1: ti.types.ndarray(), b2: ti.types.ndarray(), b3: ti.types.ndarray()):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            for g in ti.static(range(len(groups))):
-                _copy_group(groups[g][0], groups[g][1], (b0, b1, b2, b3))
+            for k in ti.static(range(len(p0))):
+                p0[k][0](p0[k][1], b0, p0[k][2], p0[k][3])
+            for k in ti.static(range(len(p1))):
+                p1[k][0](p1[k][1], b1, p1[k][2], p1[k][3])
+            for k in ti.static(range(len(p2))):
+                p2[k][0](p2[k][1], b2, p2[k][2], p2[k][3])
+            for k in ti.static(range(len(p3))):
+                p3[k][0](p3[k][1], b3, p3[k][2], p3[k][3])
 
     return copy_all
