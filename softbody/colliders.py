@@ -174,7 +174,7 @@ def _uv_sphere(n_lat: int = 12, n_lon: int = 24, stretch: float = 0.0):
         a = r * m + np.arange(m)
         b = r * m + (np.arange(m) + 1) % m
         tris += [np.stack([a, a + m, b], 1), np.stack([b, a + m, b + m], 1)]
-    pts, tris = pts, np.concatenate(tris)
+    tris = np.concatenate(tris)
     pts.flags.writeable = tris.flags.writeable = False
     return pts, tris
 

@@ -8,6 +8,7 @@ method on x' = y, y' = -x - 2 zeta y (time in units of 1/omega, y = v / omega, `
 from it the largest omega h whose amplification matrix has spectral radius <= 1 (the dt = "auto"
 limit, :mod:`softbody.stability`).
 """
+import functools
 import math
 from typing import Dict, Type
 
@@ -59,12 +60,11 @@ class Method:
         zeta = np.asarray(zeta, dtype=np.float64)
         if cls.unconditionally_stable:
             return np.full(zeta.shape, np.inf)
-        table = np.array(_limits(cls, [float(z) for z in LIMIT_TABLE_ZETA]))
-        ok = np.isfinite(table)
-        if not ok.any():
-            return np.full(zeta.shape, table[0])
+        log_zeta, limit = _table(cls)
+        if not len(limit):  # no finite limit anywhere
+            return np.full(zeta.shape, _limits(cls, [float(LIMIT_TABLE_ZETA[0])])[0])
         z = np.log(np.clip(zeta, LIMIT_TABLE_ZETA[0], LIMIT_TABLE_ZETA[-1]))
-        return np.interp(z, np.log(LIMIT_TABLE_ZETA[ok]), table[ok])
+        return np.interp(z, log_zeta, limit)
 
     @classmethod
     def spectral_radii(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
@@ -80,6 +80,14 @@ _LIMITS: dict = {}
 #: the damping ratios of Method.omega_h_limit_table
 LIMIT_TABLE_POINTS = 96
 LIMIT_TABLE_ZETA = np.geomspace(1e-4, 20.0, LIMIT_TABLE_POINTS)
+
+
+@functools.lru_cache(maxsize=None)
+def _table(cls):
+    """(log zeta, limit) at the finite points of Method.omega_h_limit_table's table, made once a method."""
+    limit = np.array(_limits(cls, [float(z) for z in LIMIT_TABLE_ZETA]))
+    ok = np.isfinite(limit)
+    return np.log(LIMIT_TABLE_ZETA[ok]), limit[ok]
 
 
 def _limits(cls, zetas) -> list:

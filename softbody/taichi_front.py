@@ -7,8 +7,8 @@ inlined, so a helper called from 100 places is walked 100 times, and at every st
 expression the walker formats a source-position message (file, line, the line itself, a caret
 underline, wrapped to 80 columns with :mod:`textwrap`) in case that node fails to compile.  For the
 same source position the message is always the same, so :func:`install` keeps each one the first
-time it is made.  Measured on ``examples/snooker_break.toml`` (16 kernels, about 35,000 such
-messages, 900 distinct): see ``docs/benchmark.md``.
+time it is made.  Measured on ``examples/snooker_break.toml`` (16 kernels, 34,980 such
+messages, 5,099 distinct): see ``docs/benchmark.md``.
 
 Nothing that reaches the compiler changes, so kernels hash to the same offline-cache entries; a
 Taichi other than 1.7.4 is left as it is.

@@ -9,11 +9,9 @@ it never stops the sweep.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import signal
-import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Optional, Union
@@ -131,8 +129,6 @@ def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, p
     skipped = len(rows)
     todo = [t for k, t in tasks.items() if k not in rows]
     bar = _RunBar(len(tasks), skipped) if progress else None
-    # pandas (the table, about 0.4 s to import) loads while this process only waits for the runs
-    threading.Thread(target=importlib.import_module, args=("pandas",), daemon=True).start()
     interrupted = _run_tasks(todo, tasks, rows, workers, scheduler, bar, batch)
     if bar is not None:
         bar.close()
