@@ -74,6 +74,7 @@ class Impulse:
     sleep: bool = False
     sleep_time: float = 0.5
     sleep_speed: float = 0.05
+    tolerance: float = 0.0
 
 
 def settings_of(scene: "SceneSpec") -> Settings:
@@ -82,6 +83,8 @@ def settings_of(scene: "SceneSpec") -> Settings:
     data["simulation"].pop("duration", None)
     if "air" not in scene.model_fields_set:  # scenes without air keys keep the fingerprint they had
         data.pop("air", None)
+    if "impulse" in data and "tolerance" not in scene.impulse.model_fields_set:  # nor those without it
+        data["impulse"].pop("tolerance", None)
     for body in data.get("body", []):
         for key in ("air", "pressure"):
             if body.get(key, 0) is None:

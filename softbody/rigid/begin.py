@@ -163,7 +163,7 @@ def _collision_func(kit):
             sweeps = n_iterations[None] if end - c > 1 else 1  # one point: one sweep is exact
             for _it in range(sweeps):
                 for k in range(c, end):
-                    solve_contact(k)
+                    solve_contact(k, 0.0)
         return ti.min(hits, 1)
 
     @ti.func

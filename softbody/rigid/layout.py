@@ -2,9 +2,9 @@
 
 #: slots of the world's ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from
 #: GRAVITY), warm-start factors (all impulses, then friction)
-#: and sleeping's time and speed (rigid/sleep.py)
-BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T, SLEEP_TIME, SLEEP_SPEED = 0, 1, 2, 3, 6, 7, 8, 9
-N_SETTINGS = 10
+#: sleeping's time and speed (rigid/sleep.py) and the sweeps' tolerance (m/s; world._solve_func)
+BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T, SLEEP_TIME, SLEEP_SPEED, TOLERANCE = 0, 1, 2, 3, 6, 7, 8, 9, 10
+N_SETTINGS = 11
 #: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution,
 #: friction, surface velocity (3)
 C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9

@@ -45,7 +45,7 @@ from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
-                     GRAVITY, N_SETTINGS, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD, WARM, WARM_T)
+                     GRAVITY, N_SETTINGS, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD, TOLERANCE, WARM, WARM_T)
 from .pairs import MAX_BODIES, plan_pairs
 from .sleep import ASLEEP, make_sleep
 
@@ -105,7 +105,7 @@ class RigidWorld:
         self._build()
         self._after_state()
         self.step_s = 0.0
-        self.steps = self.contacts_total = self.contacts_max = 0  # also zeroed by reset()
+        self.steps = self.contacts_total = self.contacts_max = self.sweeps_total = self.psweeps_total = 0  # also zeroed by reset()
 
     # ------------------------------------------------------------------ set-up
     def _pairs(self):
@@ -191,6 +191,7 @@ class RigidWorld:
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
         settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
         settings[SLEEP_TIME], settings[SLEEP_SPEED] = self.cfg.sleep_time, self.cfg.sleep_speed
+        settings[TOLERANCE] = self.cfg.tolerance
         #: sleep (rigid/sleep.py): each body's state (0 awake, 1 asleep), time still and island; scratch
         self.s_state, self.s_island, self.s_parent = (ti.field(ti.i32, shape=nb) for _ in range(3))
         self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
@@ -235,9 +236,10 @@ class RigidWorld:
         self.mesh_ids = [k for k, c in enumerate(cols) if c.kind == MESH]
         self.col_sdf = [ti.field(f, shape=cols[k].sdf.values.shape) for k in self.mesh_ids]
         self.n_contacts = ti.field(ti.i32, shape=())
-        #: the step kernel's tally of contacts since the last read (sum, most, the first count past the
-        #: capacity; a host array the kernel writes, read and zeroed without a launch) and that step's time
-        self.tally, self.over_t = np.zeros(3, dtype=np.int64), ti.field(ti.f64, shape=())
+        #: the step kernel's tally since the last read (contacts: sum, most, the first count past the capacity;
+        #: velocity and position sweeps made; a host array the kernel writes, read and zeroed without a launch)
+        #: and the time of the step past the capacity
+        self.tally, self.over_t = np.zeros(5, dtype=np.int64), ti.field(ti.f64, shape=())
         up = []
         if self.n_col_pairs:
             up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, e_b[pb].astype(fr)), (self.pr_mu, mu_b[pb].astype(fr))]
@@ -311,7 +313,7 @@ class RigidWorld:
         """The counters and timers of :meth:`stats` at zero (the state stays)."""
         self.tally[:] = 0
         self.step_s = 0.0
-        self.steps = self.contacts_total = self.contacts_max = 0
+        self.steps = self.contacts_total = self.contacts_max = self.sweeps_total = self.psweeps_total = 0
 
     def carried_arrays(self) -> Dict[str, np.ndarray]:
         """What carries from one step to the next, for checkpoints (run precision), keyed ``rigid/<name>``.
@@ -324,7 +326,8 @@ class RigidWorld:
         zero every step, and the contacts are regenerated from the pose.
         """
         arrays = {f"rigid/{name}": getattr(self, name).to_numpy() for name in ("x", "q", "v", "w")}
-        arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max], dtype=np.int64)
+        arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max, self.sweeps_total,
+                                             self.psweeps_total], dtype=np.int64)
         arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
         arrays["rigid/warm_geo"] = self.o_geo.to_numpy()
         arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
@@ -337,7 +340,8 @@ class RigidWorld:
         """Restore :meth:`carried_arrays`; the next :meth:`advance` continues bit for bit (a checkpoint
         written before warm starting has no ``rigid/warm_*``: its next step starts cold)."""
         self._set_state([arrays[f"rigid/{name}"] for name in ("x", "q", "v", "w")])
-        self.steps, self.contacts_total, self.contacts_max = (int(c) for c in arrays["rigid/counters"])
+        counters = [int(c) for c in arrays["rigid/counters"]] + [0, 0]  # written before sweeps were counted: 3
+        self.steps, self.contacts_total, self.contacts_max, self.sweeps_total, self.psweeps_total = counters[:5]
         if "rigid/warm_count" in arrays:
             if self._fill_warm is None:
                 self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old])
@@ -388,8 +392,10 @@ class RigidWorld:
     def _read_tally(self) -> None:
         """Add the step kernel's contact tally to the counters of :meth:`stats` and zero it; a step that found
         more contacts than the capacity (it solved the first ones) is an error."""
-        total, most, over = (int(c) for c in self.tally)
+        total, most, over, sweeps, psweeps = (int(c) for c in self.tally)
         self.tally[:] = 0
+        self.sweeps_total += sweeps
+        self.psweeps_total += psweeps
         self.contacts_total += total
         self.contacts_max = max(self.contacts_max, most)
         if over:
@@ -492,8 +498,10 @@ class RigidWorld:
     def stats(self) -> dict:
         """Figures for summary.json: bodies, contacts per step, and the time in the step kernel (contact
         generation and solve: one launch runs them both, and several steps)."""
+        per_step = (lambda n: n / self.steps if self.steps else 0.0)
         return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
-                "rigid_contacts_mean": self.contacts_total / self.steps if self.steps else 0.0,
+                "rigid_sweeps_mean": per_step(self.sweeps_total), "rigid_position_sweeps_mean": per_step(self.psweeps_total),
+                "rigid_contacts_mean": per_step(self.contacts_total),
                 "rigid_contacts_max": self.contacts_max, "rigid_step_s": self.step_s}
 
 
@@ -709,12 +717,14 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         return va, wa, vb, wb, new
 
     @ti.func
-    def solve_contact(c):
+    def solve_contact(c, tol):
+        """Sweep contact c's three rows; 1 if one of them changed its relative velocity by more than ``tol``."""
         a, b = c_ab[c][0], c_ab[c][1]
         d = c_in[c]
         n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
         m = c_mass[c]
         lam = c_lam[c]
+        old = lam
         va, wa, ia, vb, wb, ib = ends(c, a, b, d)
         big = ti.cast(3.0e38, f)
         va, wa, vb, wb, lam[0] = row(c, 0, n, va, wa, ia, vb, wb, ib, c_target[c], lam[0], 0.0, big, m[0])
@@ -727,9 +737,12 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         v[b], w[b] = vb, wb
         if a >= 0:
             v[a], w[a] = va, wa
+        dl = ti.abs(lam - old)  # a row's impulse change / its effective mass: its change of relative velocity
+        return 1 if dl[0] > tol * m[0] or dl[1] > tol * m[1] or dl[2] > tol * m[2] else 0
 
     @ti.func
-    def solve_joint(j, slot, h):
+    def solve_joint(j, slot, h, tol):
+        """Sweep joint j; 1 if its relative velocity changed by more than ``tol``."""
         ka, kb = j_kind[j][0], j_kind[j][1]
         ia, ib = j_idx[j][0], j_idx[j][1]
         n = j_n[j]
@@ -741,6 +754,7 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         j_lam[j] += dl
         end_push(kb, ib, j_rb[j], dl * n, slot, h)
         end_push(ka, ia, j_ra[j], -dl * n, slot, h)
+        return 1 if ti.abs(target - rel) > tol and j_mass[j] > 0 else 0
 
     return SimpleNamespace(contact=solve_contact, joint=solve_joint)
 
@@ -801,18 +815,24 @@ def _begin_joints_func(kit: _Kit):
 
 
 def _solve_func(kit: _Kit):
-    """ti.func ``solve(nc, slot, h)``: ``iterations`` sweeps over the contacts, then the joints."""
-    f, nj, n_iterations = kit.f, kit.nj, kit.world.n_iterations
+    """ti.func ``solve(nc, slot, h)``: at most ``iterations`` sweeps over the contacts, then the joints, ending
+    after a sweep that changed no row's relative velocity by more than ``tolerance``; returns the sweeps made."""
+    f, nj, n_iterations, settings = kit.f, kit.nj, kit.world.n_iterations, kit.world.settings
     solve_contact, solve_joint = kit.solvers.contact, kit.solvers.joint
 
     @ti.func
     def solve(nc, slot, h):
-        for _it in range(n_iterations[None]):
+        tol = settings[TOLERANCE]
+        sweeps, busy = 0, 1
+        while busy > 0 and sweeps < n_iterations[None]:
+            busy = 0
             for c in range(nc):
-                solve_contact(c)
+                busy += solve_contact(c, tol)
             if ti.static(nj > 0):
                 for j in range(nj):
-                    solve_joint(j, slot, h)
+                    busy += solve_joint(j, slot, h, tol)
+            sweeps += 1
+        return sweeps
 
     return solve
 
@@ -847,11 +867,16 @@ def _correct_func(kit: _Kit):
 
     @ti.func
     def correct(nc, slot, h):
+        sweeps = 0
         if ti.static(split):
             if ti.static(node_joints):
                 for k in range(n_jn):
                     node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
-            for _it in range(n_iterations[None]):
+            tol = settings[TOLERANCE]
+            busy = 1
+            while busy > 0 and sweeps < n_iterations[None]:
+                busy = 0
+                sweeps += 1
                 for c in range(nc):
                     if c_ptarget[c] > 0:
                         a, b = c_ab[c][0], c_ab[c][1]
@@ -860,6 +885,8 @@ def _correct_func(kit: _Kit):
                         vn = row_pvel(c, a, b, n)
                         new = ti.max(c_plam[c] + c_mass[c][0] * (c_ptarget[c] - vn), 0.0)
                         row_ppush(c, a, b, n, new - c_plam[c])
+                        if ti.abs(new - c_plam[c]) > tol * c_mass[c][0]:
+                            busy += 1
                         c_plam[c] = new
                 for j in range(nj):
                     ka, kb = j_kind[j][0], j_kind[j][1]
@@ -870,10 +897,13 @@ def _correct_func(kit: _Kit):
                     j_plam[j] += dl
                     end_ppush(kb, ib, j_rb[j], dl * n)
                     end_ppush(ka, ia, j_ra[j], -dl * n)
+                    if ti.abs(-settings[BETA] * j_c[j] - rel) > tol and j_mass[j] > 0:
+                        busy += 1
             if ti.static(node_joints):
                 for k in range(n_jn):
                     i = joint_nodes[k]
                     X[slot, i] += h * node_vp[i]
+        return sweeps
 
     return correct
 
@@ -961,8 +991,8 @@ def _step_kernel(kit: _Kit, parts, generate):
             begin(nc, h)
             if ti.static(nj > 0):
                 begin_joints(slot)
-            solve(nc, slot, h)
-            correct(nc, slot, h)
+            tally[3] += solve(nc, slot, h)
+            tally[4] += correct(nc, slot, h)
             finish(nc, h, out, s == count - 1)
 
     return steps
