@@ -75,6 +75,7 @@ class Impulse:
     sleep_time: float = 0.5
     sleep_speed: float = 0.05
     tolerance: float = 3.0e-4
+    reuse_distance: float = 1.0e-4
 
 
 def settings_of(scene: "SceneSpec") -> Settings:
@@ -83,8 +84,9 @@ def settings_of(scene: "SceneSpec") -> Settings:
     data["simulation"].pop("duration", None)
     if "air" not in scene.model_fields_set:  # scenes without air keys keep the fingerprint they had
         data.pop("air", None)
-    if "impulse" in data and "tolerance" not in scene.impulse.model_fields_set:  # nor those without it
-        data["impulse"].pop("tolerance", None)
+    for key in ("tolerance", "reuse_distance"):  # nor those without these
+        if "impulse" in data and key not in scene.impulse.model_fields_set:
+            data["impulse"].pop(key, None)
     for body in data.get("body", []):
         for key in ("air", "pressure"):
             if body.get(key, 0) is None:

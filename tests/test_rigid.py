@@ -382,3 +382,41 @@ def test_sweeps_end_at_the_tolerance_and_the_pile_still_rests():
     assert out[3e-4][0] < 10 and out[0.0][0] > 19, out
     assert out[3e-4][1] == out[0.0][1] == 1.0, out
     assert out[3e-4][2] < 1e-3 and out[0.0][2] < 1e-3, out
+
+
+def test_kept_manifolds_match_the_narrow_phase_of_a_resting_pile():
+    """A box pair that moved less than ``impulse.reuse_distance`` against itself since its contacts were made keeps
+    them (points carried with the two bodies, depth recomputed, feature ids and order as made): in a resting
+    3-row pyramid each pair keeps as many contacts as its narrow phase makes, each within the distance of one of
+    them, with its normal and depth to 2e-6 (f32 round-off on coordinates of a few m); with the distance 0 the
+    narrow phase makes every one (the same bits)."""
+    from softbody.bench import pyramid_scene
+    from softbody.simulation import Simulation
+
+    for reuse in (1e-4, 0.0):
+        sim = Simulation(pyramid_scene(3, 1.0, impulse={"reuse_distance": reuse}), fresh_runtime=True)
+        sim.step(60)
+        rigid, h = sim.rigid, sim.timing.dt
+        t = 60 * h
+        old = rigid.o_man.to_numpy()[:int(rigid.n_old[None])]
+        full = rigid.contacts(t, h)
+        kept = rigid.contacts(t, h, keep=True)
+        man = rigid.c_man.to_numpy()[:len(kept)]
+        if not reuse:
+            assert all((p1 == p0).all() and (n1 == n0).all() and d1 == d0 and (a1, b1) == (a0, b0)
+                       for (a0, b0, p0, n0, d0, *_), (a1, b1, p1, n1, d1, *_) in zip(full, kept, strict=True))
+            continue
+        pairs = sorted({(a, b) for a, b, *_ in full})
+        assert pairs == sorted({(a, b) for a, b, *_ in kept}) and len(pairs) > 5
+        for pair in pairs:
+            made = [c for c in full if c[:2] == pair]
+            here = [c for c in kept if c[:2] == pair]
+            assert len(here) == len(made)
+            for _, _, p1, n1, d1, *_ in here:
+                near = min(made, key=lambda c: np.linalg.norm(c[2] - p1))
+                assert np.linalg.norm(near[2] - p1) < reuse + 2e-6, (pair, near[2], p1)
+                np.testing.assert_allclose(n1, near[3], atol=2e-6)
+                assert abs(d1 - near[4]) < 2e-6
+        carried = sum(bool((old == row).all(axis=1).any()) for row in man)  # a kept row copies last step's record
+        assert carried >= len(kept) // 2, (carried, len(kept))
+        del sim

@@ -20,6 +20,7 @@ import taichi as ti
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, GRAVITY, MATCH_COS,
                      SLOP, THRESHOLD, WARM, WARM_T)
 from .narrow import MAX_POINTS
+from .pairs import make_first_of_pair
 
 
 def make_begin(kit):
@@ -215,18 +216,7 @@ def _match_funcs(kit):
     the one of the same (pair, feature) key, or the nearest of the pair with a like normal; unused ones only."""
     f, wd = kit.f, kit.world
     c_in, c_key, o_key, o_geo, o_used = wd.c_in, wd.c_key, wd.o_key, wd.o_geo, wd.o_used
-
-    @ti.func
-    def first_of_pair(k, n_o):
-        """The first of last step's contacts of pair k (old keys are sorted by pair), or where it would be."""
-        lo, hi = 0, n_o
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if o_key[mid][0] < k:
-                lo = mid + 1
-            else:
-                hi = mid
-        return lo
+    first_of_pair = make_first_of_pair(o_key)
 
     @ti.func
     def by_key(c, n_o):

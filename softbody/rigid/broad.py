@@ -10,11 +10,20 @@ Every step it
    largest fattened bounding diameter plus the margin, hashed; body i meets the bodies j > i of the 27
    cells round its own, in increasing j, so a pair is tested as in an all-pairs loop but only pairs
    that may touch are;
-3. runs the narrow phase (:mod:`.narrow`; :mod:`.mesh_contact` for a mesh collider) on the pairs that pass and
+3. runs the narrow phase (:mod:`.narrow`; :mod:`.mesh_contact` for a mesh collider) on the pairs that pass, or
+   keeps last step's contacts of a box on a box or a plane that has barely moved against it (below), and
    appends their contacts to the world's contact fields (``c_ab``, ``c_in``) with a counter, in pair order
    (collider pairs, then body pairs by i, then j) and, within a pair, in the narrow phase's point order;
    ``c_key`` gets each point's identity (pair key, :mod:`.pairs`; narrow-phase feature id), so the keys come
    sorted by pair (what the warm start's search of last step's contacts relies on).
+
+**Kept manifolds** (``impulse.reuse_distance`` d, the step kernel only): the narrow phase of a box against a
+box or a plane stores each contact's two surface points and its normal in the frames of the pair's shapes
+(``c_man``), with the pose of b in a's frame then.  While no point of b within its bounding radius r_b has
+moved by d in a's frame since (|dx| + r_b |dR|_F < d), the next steps keep those points, carried with the
+bodies: normal R_a n_a, point midway between the two surface points, depth their distance along the
+normal, the feature ids as they were; past d the narrow phase runs again.  A resting pile so skips
+its separating axes and clipping.  ``generate_only`` (RigidWorld.contacts) keeps them only when asked.
 
 The loop is serialized, so the contact list (and so the whole step) repeats bit for bit.  The grid
 suits bodies of like size: one much larger body widens every cell (still correct, slower).  The
@@ -25,10 +34,11 @@ from types import SimpleNamespace
 
 import taichi as ti
 
-from ..colliders import MESH, PLANE
-from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V
+from ..colliders import BOX, MESH, PLANE
+from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, REUSE
 from .mesh_contact import make_mesh_collide
-from .narrow import make_narrow
+from .narrow import MAX_POINTS, make_narrow
+from .pairs import make_first_of_pair
 
 
 def make_generate(wd, f, kind_pairs, sleep=None):
@@ -46,7 +56,7 @@ def make_generate(wd, f, kind_pairs, sleep=None):
     sleeping = sleep is not None
 
     @ti.func
-    def one_pass(h, margin0):
+    def one_pass(h, margin0, reuse):
         """One pass over the pairs in sweep order: the contact count, or -1 as soon as a contact wakes a
         sleeping island (generation starts again)."""
         n, k, i, s, m = 0, 0, -1, 0, 0
@@ -77,7 +87,7 @@ def make_generate(wd, f, kind_pairs, sleep=None):
                         go = False
             if go:
                 before = n
-                n = test(n, key, a, b, e, mu, h, margin0)
+                n = test(n, key, a, b, e, mu, h, margin0, reuse)
                 if ti.static(sleeping):
                     if n > before:
                         if sleep.touched(a, b) > 0:
@@ -86,7 +96,7 @@ def make_generate(wd, f, kind_pairs, sleep=None):
         return n
 
     @ti.func
-    def generate(t, h, margin0):
+    def generate(t, h, margin0, reuse):
         if ti.static(n_col > 0):
             for ci in range(n_col):
                 col_c[ci] = col_c0[ci] + col_v[ci] * t
@@ -97,30 +107,102 @@ def make_generate(wd, f, kind_pairs, sleep=None):
         while n < 0:  # once; again from the start after a wake
             if ti.static(bodies):
                 grid.rewind()
-            n = one_pass(h, margin0)
+            n = one_pass(h, margin0, reuse)
         n_contacts[None] = n
 
     @ti.kernel
-    def generate_only(t: f, h: f, margin0: f):
+    def generate_only(t: f, h: f, margin0: f, reuse: ti.i32):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            generate(t, h, margin0)
+            generate(t, h, margin0, reuse)
 
     return SimpleNamespace(func=generate, kernel=generate_only)
 
 
+def _kept_funcs(wd, f):
+    """(keep(n, k, a, ca, Ra, b, xb, Rb, rad_b) -> (n', kept), store(n, ca, Ra, xb, Rb)): the kept manifolds of the
+    module docstring.  ``keep`` writes pair k's contacts of last step from row n if b has moved less than
+    ``impulse.reuse_distance`` against a since they were made (kept: 1), else leaves them (kept: 0); ``store``
+    records the frames' points of the contact the narrow phase just wrote in row n."""
+    settings, cap, c_ab, c_key, c_in, c_man = wd.settings, wd.capacity, wd.c_ab, wd.c_key, wd.c_in, wd.c_man
+    o_key, o_man, n_old = wd.o_key, wd.o_man, wd.n_old
+    first_of_pair = make_first_of_pair(o_key)
+
+    @ti.func
+    def pose(ca, Ra, xb, Rb):
+        """b's centre and rotation in a's frame."""
+        RaT = Ra.transpose()
+        return RaT @ (xb - ca), RaT @ Rb
+
+    @ti.func
+    def keep(n, k, a, ca, Ra, b, xb, Rb, rad_b):
+        n_o = n_old[None]
+        lo = first_of_pair(k, n_o)
+        cnt = 0
+        while lo + cnt < n_o and o_key[lo + cnt][0] == k and cnt < MAX_POINTS:
+            cnt += 1
+        kept = 0
+        if cnt > 0:
+            ref = o_man[lo]
+            dx, dR = pose(ca, Ra, xb, Rb)
+            moved = (dx - ti.Vector([ref[9], ref[10], ref[11]], dt=f)).norm()
+            turned = ti.cast(0.0, f)
+            for r in ti.static(range(3)):
+                for s in ti.static(range(3)):
+                    turned += (dR[r, s] - ref[12 + 3 * r + s]) ** 2
+            if moved + rad_b * ti.sqrt(turned) < settings[REUSE]:
+                kept = 1
+                for m in range(cnt):
+                    if n < cap:
+                        g = o_man[lo + m]
+                        pa = ca + Ra @ ti.Vector([g[0], g[1], g[2]], dt=f)
+                        pb = xb + Rb @ ti.Vector([g[3], g[4], g[5]], dt=f)
+                        nn = Ra @ ti.Vector([g[6], g[7], g[8]], dt=f)
+                        p = 0.5 * (pa + pb)
+                        c_ab[n] = ti.Vector([a, b])
+                        c_key[n] = o_key[lo + m]
+                        for j in ti.static(range(3)):
+                            c_in[n][C_POINT + j] = p[j]
+                            c_in[n][C_NORMAL + j] = nn[j]
+                        c_in[n][C_DEPTH] = (pa - pb).dot(nn)
+                        c_man[n] = g
+                    n += 1
+        return n, kept
+
+    @ti.func
+    def store(n, ca, Ra, xb, Rb):
+        d = c_in[n]
+        p = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2]], dt=f)
+        nn = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+        half = 0.5 * d[C_DEPTH] * nn
+        RaT = Ra.transpose()
+        la, lb, na = RaT @ (p + half - ca), Rb.transpose() @ (p - half - xb), RaT @ nn
+        dx, dR = pose(ca, Ra, xb, Rb)
+        g = c_man[n]
+        for j in ti.static(range(3)):
+            g[j], g[3 + j], g[6 + j], g[9 + j] = la[j], lb[j], na[j], dx[j]
+            for s in ti.static(range(3)):
+                g[12 + 3 * j + s] = dR[j, s]
+        c_man[n] = g
+
+    return keep, store
+
+
 def _test_func(wd, f, kind_pairs, shape_a):
-    """ti.func ``test(n, k, a, b, e, mu, h, margin0) -> n'``: pair (a, b) of key k, restitution e and friction mu:
-    the bounding test, the narrow phase, its contacts appended from row n (below the capacity); the next row."""
+    """ti.func ``test(n, k, a, b, e, mu, h, margin0, reuse) -> n'``: pair (a, b) of key k, restitution e and friction
+    mu: the bounding test, the narrow phase (or, with ``reuse``, a kept manifold), its contacts appended from row n
+    (below the capacity); the next row."""
     narrow = make_narrow(f, kind_pairs)
     collide = narrow.collide
     has_mesh = bool(wd.mesh_ids)
     mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
     x, v, w, R, b_kind, b_p, b_radius, cap = wd.x, wd.v, wd.w, wd.R, wd.b_kind, wd.b_p, wd.b_radius, wd.capacity
     c_ab, c_key, c_in = wd.c_ab, wd.c_key, wd.c_in
+    boxes = any(tuple(sorted(p)) in ((PLANE, BOX), (BOX, BOX)) for p in kind_pairs)  # kept manifolds' kinds
+    keep, store = _kept_funcs(wd, f) if boxes else (None, None)
 
     @ti.func
-    def test(n, k, a, b, e, mu, h, margin0):
+    def test(n, k, a, b, e, mu, h, margin0, reuse):
         ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
         xb, rad_b = x[b], b_radius[b]
         margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
@@ -129,7 +211,12 @@ def _test_func(wd, f, kind_pairs, shape_a):
             near = (xb - ca).dot(ti.Vector([Ra[0, 1], Ra[1, 1], Ra[2, 1]], dt=f)) < rad_b + margin
         else:
             near = (xb - ca).norm() < rad_a + rad_b + margin
-        if near:
+        kept, keeps, start = 0, False, n
+        if ti.static(boxes):
+            keeps = b_kind[b] == BOX and (ka == BOX or ka == PLANE)
+            if near and keeps and reuse:
+                n, kept = keep(n, k, a, ca, Ra, b, xb, R[b], rad_b)
+        if near and kept == 0:
             cnt, P, N, D, F = collide(ka, pa, ca, Ra, b_kind[b], b_p[b], xb, R[b], margin)
             if ti.static(has_mesh):
                 if ka == MESH:  # no pair test above: the collider's distance grid (.mesh_contact)
@@ -138,18 +225,22 @@ def _test_func(wd, f, kind_pairs, shape_a):
                 if n < cap:
                     c_ab[n] = ti.Vector([a, b])
                     c_key[n] = ti.Vector([k, F[m]])
-                    p = ti.Vector([P[m, 0], P[m, 1], P[m, 2]], dt=f)
-                    vs = ti.Vector.zero(f, 3)
-                    if a < 0:  # a collider's surface velocity at the point
-                        vs = va + wa.cross(p - ca)
                     for j in ti.static(range(3)):
-                        c_in[n][C_POINT + j] = p[j]
+                        c_in[n][C_POINT + j] = P[m, j]
                         c_in[n][C_NORMAL + j] = N[m, j]
-                        c_in[n][C_SURFACE_V + j] = vs[j]
                     c_in[n][C_DEPTH] = D[m]
-                    c_in[n][C_RESTITUTION] = e
-                    c_in[n][C_FRICTION] = mu
+                    if ti.static(boxes):
+                        if keeps:
+                            store(n, ca, Ra, xb, R[b])
                 n += 1
+        for m in range(start, ti.min(n, cap)):  # the pair's own figures: e, mu, a collider's surface velocity
+            vs = ti.Vector.zero(f, 3)
+            if a < 0:
+                vs = va + wa.cross(ti.Vector([c_in[m][C_POINT], c_in[m][C_POINT + 1], c_in[m][C_POINT + 2]], dt=f) - ca)
+            for j in ti.static(range(3)):
+                c_in[m][C_SURFACE_V + j] = vs[j]
+            c_in[m][C_RESTITUTION] = e
+            c_in[m][C_FRICTION] = mu
         return n
 
     return test

@@ -2,9 +2,13 @@
 
 #: slots of the world's ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from
 #: GRAVITY), warm-start factors (all impulses, then friction)
-#: sleeping's time and speed (rigid/sleep.py) and the sweeps' tolerance (m/s; world._solve_func)
-BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T, SLEEP_TIME, SLEEP_SPEED, TOLERANCE = 0, 1, 2, 3, 6, 7, 8, 9, 10
-N_SETTINGS = 11
+#: sleeping's time and speed (rigid/sleep.py), the sweeps' tolerance (m/s; world._solve_func) and the distance
+#: within which a box pair keeps its manifold (m; broad._kept_funcs)
+BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T, SLEEP_TIME, SLEEP_SPEED, TOLERANCE, REUSE = 0, 1, 2, 3, 6, 7, 8, 9, 10, 11
+N_SETTINGS = 12
+#: columns of a kept manifold's contact (c_man, o_man; broad._kept_funcs): its point on a's surface in a's frame
+#: (3), on b's in b's (3), the normal in a's frame (3), and b's centre (3) and rotation (9) in a's frame when made
+MANIFOLD_COLUMNS = 21
 #: columns of a contact row (c_in, written by broad.make_generate): point (3), normal (3), depth, restitution,
 #: friction, surface velocity (3)
 C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7, 8, 9

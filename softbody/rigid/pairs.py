@@ -10,12 +10,31 @@ body pairs by i, then j), which the warm start's search of last step's contacts 
 from types import SimpleNamespace
 
 import numpy as np
+import taichi as ti
 
 from ..colliders import KINDS
 from .contacts import max_contacts
 
 #: the most bodies a world may hold: body pair keys n_col_pairs + i nb + j stay below 2^31
 MAX_BODIES = 46000
+
+
+def make_first_of_pair(o_key):
+    """ti.func ``first_of_pair(k, n_o)``: the first of last step's ``n_o`` contacts (keys ``o_key``, sorted by
+    pair as generated) of pair k, or where it would be."""
+
+    @ti.func
+    def first_of_pair(k, n_o):
+        lo, hi = 0, n_o
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if o_key[mid][0] < k:
+                lo = mid + 1
+            else:
+                hi = mid
+        return lo
+
+    return first_of_pair
 
 
 def plan_pairs(b_kinds, dynamic, restitution, c_kinds) -> SimpleNamespace:

@@ -45,7 +45,8 @@ from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
-                     GRAVITY, N_SETTINGS, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD, TOLERANCE, WARM, WARM_T)
+                     GRAVITY, MANIFOLD_COLUMNS, N_SETTINGS, REUSE, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD,
+                     TOLERANCE, WARM, WARM_T)
 from .pairs import MAX_BODIES, plan_pairs
 from .sleep import ASLEEP, make_sleep
 
@@ -153,6 +154,9 @@ class RigidWorld:
         #: (normal, then the friction impulse as a world vector), point and normal, and their number
         self.o_key, self.o_lam, self.o_geo = vec(cap, 2, ti.i32), vec(cap, 4), vec(cap, 6)
         self.n_old = ti.field(ti.i32, shape=())
+        #: kept manifolds (rigid/broad.py): each contact's points and normal in its shapes' frames and their pose
+        #: when the narrow phase made it; last step's
+        self.c_man, self.o_man = vec(cap, MANIFOLD_COLUMNS), vec(cap, MANIFOLD_COLUMNS)
         #: scratch of the warm start: the old contact a new one takes over (-1: none), old ones taken
         self.c_src, self.o_used = ti.field(ti.i32, shape=cap), ti.field(ti.i32, shape=cap)
         self.c_target, self.c_ptarget, self.c_plam = (ti.field(f, shape=cap) for _ in range(3))
@@ -191,7 +195,7 @@ class RigidWorld:
         settings[GRAVITY:GRAVITY + 3] = self.model.gravity
         settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
         settings[SLEEP_TIME], settings[SLEEP_SPEED] = self.cfg.sleep_time, self.cfg.sleep_speed
-        settings[TOLERANCE] = self.cfg.tolerance
+        settings[TOLERANCE], settings[REUSE] = self.cfg.tolerance, self.cfg.reuse_distance
         #: sleep (rigid/sleep.py): each body's state (0 awake, 1 asleep), time still and island; scratch
         self.s_state, self.s_island, self.s_parent = (ti.field(ti.i32, shape=nb) for _ in range(3))
         self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
@@ -329,7 +333,7 @@ class RigidWorld:
         arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max, self.sweeps_total,
                                              self.psweeps_total], dtype=np.int64)
         arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
-        arrays["rigid/warm_geo"] = self.o_geo.to_numpy()
+        arrays["rigid/warm_geo"], arrays["rigid/warm_man"] = self.o_geo.to_numpy(), self.o_man.to_numpy()
         arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
         if self.sleep:  # sleep state, time still, island
             for name in ("state", "still", "island"):
@@ -344,8 +348,11 @@ class RigidWorld:
         self.steps, self.contacts_total, self.contacts_max, self.sweeps_total, self.psweeps_total = counters[:5]
         if "rigid/warm_count" in arrays:
             if self._fill_warm is None:
-                self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old])
-            self._fill_warm([arrays[f"rigid/warm_{k}"] for k in ("key", "lam", "geo", "count")])
+                self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old, self.o_man])
+            old = [arrays[f"rigid/warm_{k}"] for k in ("key", "lam", "geo", "count")]
+            # written before manifolds were kept: reuse_distance 0 in a's frame, so the narrow phase runs
+            man = np.full(self.o_man.shape + (MANIFOLD_COLUMNS,), np.inf, dtype=np_real())
+            self._fill_warm(old + [arrays.get("rigid/warm_man", man)])
         if self.sleep and "rigid/sleep_state" in arrays:
             fill([(getattr(self, f"s_{k}"), arrays[f"rigid/sleep_{k}"]) for k in ("state", "still", "island")])
 
@@ -370,15 +377,16 @@ class RigidWorld:
         self._generate = gen.kernel if gen is not None else None
         self._step_all = _step_kernel(kit, parts, gen.func if gen is not None else None)
 
-    def _generate_contacts(self, t: float, h: float) -> None:
-        """Generate this step's contacts into the contact fields (one kernel; their number in ``n_contacts``)."""
+    def _generate_contacts(self, t: float, h: float, keep: bool = False) -> None:
+        """Generate this step's contacts into the contact fields (one kernel; their number in ``n_contacts``);
+        ``keep``: box pairs keep last step's manifolds as the step kernel does (rigid/broad.py)."""
         if self._generate is not None:
             self._upload_colliders()
-            self._generate(t, h, self.cfg.margin)
+            self._generate(t, h, self.cfg.margin, int(keep))
 
-    def _find_contacts(self, t: float, h: float) -> int:
+    def _find_contacts(self, t: float, h: float, keep: bool = False) -> int:
         """Generate this step's contacts into the contact fields; their number (checked against the capacity)."""
-        self._generate_contacts(t, h)
+        self._generate_contacts(t, h, keep)
         nc = int(self.n_contacts[None])
         if nc > self.capacity:
             self._over_capacity(nc, t)
@@ -432,10 +440,11 @@ class RigidWorld:
         self.steps += steps
         self._read_tally()
 
-    def contacts(self, t: float, h: float):
+    def contacts(self, t: float, h: float, keep: bool = False):
         """The contacts the kernel generates at time ``t`` for a step ``h`` from the current state, as
-        :meth:`reference_contacts` lists them (for tests and inspection; the next step makes its own)."""
-        nc = self._find_contacts(t, h)
+        :meth:`reference_contacts` lists them (for tests and inspection; the next step makes its own), each from
+        the narrow phase, or (``keep``) from last step's manifold where the step kernel would keep it."""
+        nc = self._find_contacts(t, h, keep)
         if not nc:
             return []
         ab, data = self.c_ab.to_numpy()[:nc], self.c_in.to_numpy()[:nc].astype(np.float64)
@@ -915,7 +924,7 @@ def _finish_func(kit: _Kit, export):
     f, nb, wd = kit.f, kit.nb, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
     c_key, c_in, c_lam, c_t1, c_t2 = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2
-    o_key, o_lam, o_geo, n_old = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old
+    o_key, o_lam, o_geo, n_old, c_man, o_man = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old, wd.c_man, wd.o_man
     orient, sleep, s_state = kit.body.orient, kit.sleep, wd.s_state
     sleeping = sleep is not None
 
@@ -929,6 +938,7 @@ def _finish_func(kit: _Kit, export):
             d = c_in[c]
             o_geo[c] = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2],
                                   d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+            o_man[c] = c_man[c]
         n_old[None] = nc
         for b in range(nb):
             moves = inv_m[b] > 0
@@ -980,7 +990,7 @@ def _step_kernel(kit: _Kit, parts, generate):
             t = ti.cast(step0 + s, ti.f64) * h64
             h = ti.cast(h64, f)
             if ti.static(has_pairs):
-                generate(ti.cast(t, f), h, margin0)
+                generate(ti.cast(t, f), h, margin0, 1)
             found = n_contacts[None]
             nc = ti.min(found, cap)
             tally[0] += nc
