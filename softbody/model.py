@@ -74,7 +74,7 @@ class Impulse:
     sleep: bool = False
     sleep_time: float = 0.5
     sleep_speed: float = 0.05
-    tolerance: float = 3.0e-4
+    tolerance: float = 0.05
     reuse_distance: float = 1.0e-4
 
 

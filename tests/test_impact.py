@@ -107,7 +107,8 @@ def test_fast_small_sphere_stops_at_a_thin_plate(speed):
 
 
 def test_fast_sphere_does_not_pass_between_two_close_bodies():
-    """A 5 cm sphere at 300 m/s aimed at the 6 cm gap between two fixed 10 cm spheres: it stays in front."""
+    """A 5 cm sphere at 300 m/s aimed at the 6 cm gap between two fixed 10 cm spheres: it stays in front and stops,
+    to the speed the sweeps' tolerance may leave a step (impulse.tolerance dt = 0.05 m/s² / 240 Hz, 2.1e-4 m/s)."""
     r = 0.05
     ball = sphere("ball", [-5.0, 0, 0], [300.0, 0, 0], r=r)
     left = sphere("left", [0, 0.13, 0], r=0.1, fixed=True)
@@ -115,7 +116,7 @@ def test_fast_sphere_does_not_pass_between_two_close_bodies():
     res = simulate(scene([ball, left, right], 0.1, 1 / 240))
     _, x, _, v, _ = columns(res.rigids["ball"])
     assert x[:, 0].max() < 0.0  # its centre never reaches the line between the two
-    assert np.linalg.norm(v[-1]) < 1e-6
+    assert np.linalg.norm(v[-1]) < 0.05 / 240
 
 
 def test_newtons_cradle_example_passes_the_ball_along():

@@ -364,24 +364,24 @@ def test_contact_identities_are_unique_and_every_contact_of_a_resting_pile_carri
 
 
 def test_sweeps_end_at_the_tolerance_and_the_pile_still_rests():
-    """``impulse.tolerance``: the sweeps end after one that changed no row's relative velocity by more than it.
-    A 4-row pyramid resting for 2 s makes a few sweeps a step at the default (3e-4 m/s) and every one of the 20
+    """``impulse.tolerance``: the sweeps end after one that changed no row's relative velocity by more than it times
+    dt. A 4-row pyramid resting for 2 s makes a few sweeps a step at the default (0.05 m/s²) and every one of the 20
     allowed at 0, and moves less than 1 mm either way; its contacts stay within the slop, so one position sweep
     a step finds nothing to correct and ends them."""
     from softbody.bench import pyramid_scene
     from softbody.simulation import Simulation
 
     out = {}
-    for tol in (3e-4, 0.0):
+    for tol in (0.05, 0.0):
         sim = Simulation(pyramid_scene(4, 2.0, frame_rate=2.0, impulse={"tolerance": tol}), fresh_runtime=True)
         res = sim.run()
         names = list(res.rigids)
         drift = max(float(np.linalg.norm(res.rigids[n][-1, 1:4] - res.rigids[n][0, 1:4])) for n in names)
         out[tol] = (res.summary["rigid_sweeps_mean"], res.summary["rigid_position_sweeps_mean"], drift)
         del sim
-    assert out[3e-4][0] < 10 and out[0.0][0] > 19, out
-    assert out[3e-4][1] == out[0.0][1] == 1.0, out
-    assert out[3e-4][2] < 1e-3 and out[0.0][2] < 1e-3, out
+    assert out[0.05][0] < 10 and out[0.0][0] > 19, out
+    assert out[0.05][1] == out[0.0][1] == 1.0, out
+    assert out[0.05][2] < 1e-3 and out[0.0][2] < 1e-3, out
 
 
 def test_kept_manifolds_match_the_narrow_phase_of_a_resting_pile():

@@ -2,7 +2,7 @@
 
 #: slots of the world's ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from
 #: GRAVITY), warm-start factors (all impulses, then friction)
-#: sleeping's time and speed (rigid/sleep.py), the sweeps' tolerance (m/s; world._solve_func) and the distance
+#: sleeping's time and speed (rigid/sleep.py), the sweeps' tolerance (m/s²; world._solve_func) and the distance
 #: within which a box pair keeps its manifold (m; broad._kept_funcs)
 BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T, SLEEP_TIME, SLEEP_SPEED, TOLERANCE, REUSE = 0, 1, 2, 3, 6, 7, 8, 9, 10, 11
 N_SETTINGS = 12

@@ -825,13 +825,14 @@ def _begin_joints_func(kit: _Kit):
 
 def _solve_func(kit: _Kit):
     """ti.func ``solve(nc, slot, h)``: at most ``iterations`` sweeps over the contacts, then the joints, ending
-    after a sweep that changed no row's relative velocity by more than ``tolerance``; returns the sweeps made."""
+    after a sweep that changed no row's relative velocity by more than ``tolerance`` h (``tolerance`` an
+    acceleration, so the velocity a step may leave unsettled shrinks with the step); returns the sweeps made."""
     f, nj, n_iterations, settings = kit.f, kit.nj, kit.world.n_iterations, kit.world.settings
     solve_contact, solve_joint = kit.solvers.contact, kit.solvers.joint
 
     @ti.func
     def solve(nc, slot, h):
-        tol = settings[TOLERANCE]
+        tol = settings[TOLERANCE] * h  # an acceleration: the change of velocity it gives in a step
         sweeps, busy = 0, 1
         while busy > 0 and sweeps < n_iterations[None]:
             busy = 0
@@ -881,7 +882,7 @@ def _correct_func(kit: _Kit):
             if ti.static(node_joints):
                 for k in range(n_jn):
                     node_vp[joint_nodes[k]] = ti.Vector.zero(f, 3)
-            tol = settings[TOLERANCE]
+            tol = settings[TOLERANCE] * h
             busy = 1
             while busy > 0 and sweeps < n_iterations[None]:
                 busy = 0
