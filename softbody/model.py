@@ -75,7 +75,7 @@ class Impulse:
     sleep_time: float = 0.5
     sleep_speed: float = 0.05
     tolerance: float = 0.05
-    reuse_distance: float = 1.0e-4
+    reuse_distance: float = 1.0e-5
 
 
 def settings_of(scene: "SceneSpec") -> Settings:

@@ -495,7 +495,7 @@ class ImpulseSpec(_Strict):
     tolerance: float = _unit("m/s² (the sweeps stop once none changes a contact's relative velocity by more "
                              "than this times dt)", default=0.05, ge=0)
     reuse_distance: float = _unit("m (a box pair keeps last step's contacts while its pose moved less since)",
-                                  default=1.0e-4, ge=0)
+                                  default=1.0e-5, ge=0)
     beta: float = _unit("1/s (Baumgarte rate, below 1/dt)", default=20.0, ge=0)
     slop: float = _unit("m", default=1.0e-3, ge=0)
     correction: Literal["split", "velocity"] = "split"
