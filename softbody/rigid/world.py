@@ -350,7 +350,7 @@ class RigidWorld:
             if self._fill_warm is None:
                 self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old, self.o_man])
             old = [arrays[f"rigid/warm_{k}"] for k in ("key", "lam", "geo", "count")]
-            # written before manifolds were kept: reuse_distance 0 in a's frame, so the narrow phase runs
+            # written before manifolds were kept: no recorded pose (inf) is near, so the narrow phase runs
             man = np.full(self.o_man.shape + (MANIFOLD_COLUMNS,), np.inf, dtype=np_real())
             self._fill_warm(old + [arrays.get("rigid/warm_man", man)])
         if self.sleep and "rigid/sleep_state" in arrays:
@@ -507,7 +507,7 @@ class RigidWorld:
     def stats(self) -> dict:
         """Figures for summary.json: bodies, contacts per step, and the time in the step kernel (contact
         generation and solve: one launch runs them both, and several steps)."""
-        per_step = (lambda n: n / self.steps if self.steps else 0.0)
+        per_step = (lambda n: n / self.steps if self.steps else 0.0)  # noqa: E731
         return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
                 "rigid_sweeps_mean": per_step(self.sweeps_total), "rigid_position_sweeps_mean": per_step(self.psweeps_total),
                 "rigid_contacts_mean": per_step(self.contacts_total),
