@@ -105,8 +105,7 @@ class RigidWorld:
         self._fields()  # the initial state included
         self._build()
         self._after_state()
-        self.step_s = 0.0
-        self.steps = self.contacts_total = self.contacts_max = self.sweeps_total = self.psweeps_total = 0  # also zeroed by reset()
+        self.reset_counters()
 
     # ------------------------------------------------------------------ set-up
     def _pairs(self):
@@ -509,7 +508,8 @@ class RigidWorld:
         generation and solve: one launch runs them both, and several steps)."""
         per_step = (lambda n: n / self.steps if self.steps else 0.0)  # noqa: E731
         return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
-                "rigid_sweeps_mean": per_step(self.sweeps_total), "rigid_position_sweeps_mean": per_step(self.psweeps_total),
+                "rigid_sweeps_mean": per_step(self.sweeps_total),
+                "rigid_position_sweeps_mean": per_step(self.psweeps_total),
                 "rigid_contacts_mean": per_step(self.contacts_total),
                 "rigid_contacts_max": self.contacts_max, "rigid_step_s": self.step_s}
 
@@ -686,12 +686,11 @@ def _joint_end_funcs(kit: _Kit) -> SimpleNamespace:
 
 
 def _solver_funcs(kit: _Kit) -> SimpleNamespace:
-    """ti.funcs of one sequential-impulse sweep over contact c and joint j.
-
-    A contact row k (0: the normal n, 1, 2: the tangents t1, t2; direction d) reads the Jacobians
-    that the step's set-up keeps (``c_ja``, ``c_jb``: r x d; ``c_ka``, ``c_kb``: I_w^-1 (r x d)), so
-    the relative velocity is d . (v_b - v_a) + (r_b x d) . w_b - (r_a x d) . w_a and an impulse P
-    along d changes v by P d / m and w by P I_w^-1 (r x d): the same as v + w x r and I_w^-1 (r x P).
+    """ti.funcs of one sequential-impulse sweep over contact c and joint j. A contact row k (0: the normal n,
+    1, 2: the tangents t1, t2; direction d) reads the Jacobians that the step's set-up keeps (``c_ja``, ``c_jb``:
+    r x d; ``c_ka``, ``c_kb``: I_w^-1 (r x d)), so the relative velocity is d . (v_b - v_a) + (r_b x d) . w_b -
+    (r_a x d) . w_a, and an impulse P along d changes v by P d / m and w by P I_w^-1 (r x d): the same as
+    v + w x r and I_w^-1 (r x P).
     """
     f, wd, split = kit.f, kit.world, kit.split
     settings, c_ab, c_in, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_t1, wd.c_t2
