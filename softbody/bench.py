@@ -870,10 +870,6 @@ class RigidBenchRow:
     #: velocity sweeps per step, mean over the run (softbody only: summary.json's rigid_sweeps_mean; at most
     #: impulse.iterations, fewer where impulse.tolerance ended them)
     sweeps: float = float("nan")
-    #: contacts solved in those sweeps per contact point (softbody only: rigid_contact_solves_mean /
-    #: rigid_contacts_mean): the sweeps' work counted in whole sweeps, since a sweep skips the contacts
-    #: whose bodies did not change velocity since they were last solved
-    solves: float = float("nan")
 
 
 def pyramid_positions(rows: int) -> np.ndarray:
@@ -959,8 +955,7 @@ def bench_rigid_softbody(scene, label: str, resting: bool, arch: str = "cpu") ->
     return RigidBenchRow("softbody", label, s["rigid_bodies"], steps, s["dt"], nc, ms,
                          1e3 * ms / nc if nc > 0 else float("nan"),
                          _drift(result.rigids, names) if resting else float("nan"), setup,
-                         1e3 * s.get("rigid_step_s", math.nan) / steps, s.get("rigid_sweeps_mean", math.nan),
-                         s.get("rigid_contact_solves_mean", math.nan) / nc if nc > 0 else float("nan"))
+                         1e3 * s.get("rigid_step_s", math.nan) / steps, s.get("rigid_sweeps_mean", math.nan))
 
 
 def have_pybullet() -> bool:
@@ -1020,7 +1015,7 @@ def _rigid_line(r: RigidBenchRow) -> str:
 
     return (f"{r.engine:<10}{r.scene:<15}{r.bodies:>7}{r.steps:>7}{g(r.contacts_mean, '.1f'):>10}"
             f"{g(r.ms_per_step, '.3f'):>10}{g(r.us_per_contact, '.2f'):>10}{g(r.drift_max, '.4f'):>10}"
-            f"{g(r.kernel_ms, '.3f'):>11}{g(r.sweeps, '.1f'):>8}{g(r.solves, '.1f'):>8}{r.setup_s:>9.2f}")
+            f"{g(r.kernel_ms, '.3f'):>11}{g(r.sweeps, '.1f'):>8}{r.setup_s:>9.2f}")
 
 
 #: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (pybullet takes about 20 s
@@ -1046,7 +1041,7 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
     if peers and not pybullet:
         log("pybullet is not installed (pip install '.[peers]'): its rows are skipped")
     log(f"{'engine':<10}{'scene':<15}{'bodies':>7}{'steps':>7}{'contacts':>10}{'ms/step':>10}{'us/cont.':>10}"
-        f"{'drift m':>10}{'kernel ms':>11}{'sweeps':>8}{'solves':>8}{'setup s':>9}")
+        f"{'drift m':>10}{'kernel ms':>11}{'sweeps':>8}{'setup s':>9}")
     for n in rows:
         d = min(duration, LARGE_DURATION) if n > LARGE_ROWS else duration
         if d != duration:

@@ -26,7 +26,6 @@ def test_bench_rigid_small_pyramid(tmp_path):
     assert pyr["contacts_mean"] > 0 and 0 < pyr["ms_per_step"] < 1e4 and math.isfinite(pyr["us_per_contact"])
     assert 0 <= pyr["drift_max"] < 0.05  # 0.2 s of a 3-row pyramid at rest
     assert 1 <= pyr["sweeps"] <= 20  # velocity sweeps a step: at most impulse.iterations
-    assert 1 <= pyr["solves"] <= 20  # the first sweep solves every contact, the others at most all of them
     balls = next(x for x in rows if x["scene"] == "30 spheres")
     assert balls["bodies"] == 30 and balls["contacts_mean"] > 0 and balls["drift_max"] is None
     if (ROOT / "examples" / "snooker_break.toml").is_file():

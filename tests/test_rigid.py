@@ -367,9 +367,7 @@ def test_sweeps_end_at_the_tolerance_and_the_pile_still_rests():
     """``impulse.tolerance``: the sweeps end after one that changed no row's relative velocity by more than it times
     dt. A 4-row pyramid resting for 2 s makes a few sweeps a step at the default (0.05 m/s²) and every one of the 20
     allowed at 0, and moves less than 1 mm either way; its contacts stay within the slop, so one position sweep
-    a step finds nothing to correct and ends them. After the first sweep a contact is solved again only where one of
-    its bodies changed velocity by more than the tolerance since: at the default the sweeps after the first solve
-    fewer than 3/4 of the contacts, at 0 every sweep solves every contact."""
+    a step finds nothing to correct and ends them."""
     from softbody.bench import pyramid_scene
     from softbody.simulation import Simulation
 
@@ -379,16 +377,11 @@ def test_sweeps_end_at_the_tolerance_and_the_pile_still_rests():
         res = sim.run()
         names = list(res.rigids)
         drift = max(float(np.linalg.norm(res.rigids[n][-1, 1:4] - res.rigids[n][0, 1:4])) for n in names)
-        s = res.summary
-        out[tol] = (s["rigid_sweeps_mean"], s["rigid_position_sweeps_mean"], drift,
-                    s["rigid_contact_solves_mean"] / s["rigid_contacts_mean"])
+        out[tol] = (res.summary["rigid_sweeps_mean"], res.summary["rigid_position_sweeps_mean"], drift)
         del sim
     assert out[0.05][0] < 10 and out[0.0][0] > 19, out
     assert out[0.05][1] == out[0.0][1] == 1.0, out
     assert out[0.05][2] < 1e-3 and out[0.0][2] < 1e-3, out
-    sweeps, solves = out[0.05][0], out[0.05][3]  # solves: contacts solved a step / contacts (2.07 and 1.54 when made)
-    assert 1 <= solves and solves - 1 < 0.75 * (sweeps - 1), out
-    assert out[0.0][3] == pytest.approx(out[0.0][0], rel=1e-12), out
 
 
 def test_kept_manifolds_match_the_narrow_phase_of_a_resting_pile():

@@ -159,9 +159,6 @@ class RigidWorld:
         #: scratch of the warm start: the old contact a new one takes over (-1: none), old ones taken
         self.c_src, self.o_used = ti.field(ti.i32, shape=cap), ti.field(ti.i32, shape=cap)
         self.c_target, self.c_ptarget, self.c_plam = (ti.field(f, shape=cap) for _ in range(3))
-        #: scratch of the sweeps (_solve_func): the row count at which each contact was last solved and at
-        #: which each body's velocity last changed by more than the tolerance
-        self.c_done, self.b_moved = ti.field(ti.i32, shape=cap), ti.field(ti.i32, shape=nb)
         self.j_kind, self.j_idx = vec(nj, 2, ti.i32), vec(nj, 2, ti.i32)
         self.j_pa, self.j_pb, self.j_ra, self.j_rb, self.j_n = (vec(nj) for _ in range(5))
         self.j_rest, self.j_c, self.j_mass, self.j_lam, self.j_plam = (ti.field(f, shape=nj) for _ in range(5))
@@ -243,9 +240,9 @@ class RigidWorld:
         self.col_sdf = [ti.field(f, shape=cols[k].sdf.values.shape) for k in self.mesh_ids]
         self.n_contacts = ti.field(ti.i32, shape=())
         #: the step kernel's tally since the last read (contacts: sum, most, the first count past the capacity;
-        #: velocity and position sweeps made, contacts solved in the velocity sweeps; a host array the kernel
-        #: writes, read and zeroed without a launch) and the time of the step past the capacity
-        self.tally, self.over_t = np.zeros(6, dtype=np.int64), ti.field(ti.f64, shape=())
+        #: velocity and position sweeps made; a host array the kernel writes, read and zeroed without a launch)
+        #: and the time of the step past the capacity
+        self.tally, self.over_t = np.zeros(5, dtype=np.int64), ti.field(ti.f64, shape=())
         up = []
         if self.n_col_pairs:
             up += [(self.pr_a, pa), (self.pr_b, pb), (self.pr_e, e_b[pb].astype(fr)), (self.pr_mu, mu_b[pb].astype(fr))]
@@ -320,7 +317,6 @@ class RigidWorld:
         self.tally[:] = 0
         self.step_s = 0.0
         self.steps = self.contacts_total = self.contacts_max = self.sweeps_total = self.psweeps_total = 0
-        self.solves_total = 0
 
     def carried_arrays(self) -> Dict[str, np.ndarray]:
         """What carries from one step to the next, for checkpoints (run precision), keyed ``rigid/<name>``.
@@ -334,7 +330,7 @@ class RigidWorld:
         """
         arrays = {f"rigid/{name}": getattr(self, name).to_numpy() for name in ("x", "q", "v", "w")}
         arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max, self.sweeps_total,
-                                             self.psweeps_total, self.solves_total], dtype=np.int64)
+                                             self.psweeps_total], dtype=np.int64)
         arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
         arrays["rigid/warm_geo"], arrays["rigid/warm_man"] = self.o_geo.to_numpy(), self.o_man.to_numpy()
         arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
@@ -347,9 +343,8 @@ class RigidWorld:
         """Restore :meth:`carried_arrays`; the next :meth:`advance` continues bit for bit (a checkpoint
         written before warm starting has no ``rigid/warm_*``: its next step starts cold)."""
         self._set_state([arrays[f"rigid/{name}"] for name in ("x", "q", "v", "w")])
-        counters = [int(c) for c in arrays["rigid/counters"]] + [0, 0, 0]  # older checkpoints: 3 or 5 of them
-        (self.steps, self.contacts_total, self.contacts_max, self.sweeps_total, self.psweeps_total,
-         self.solves_total) = counters[:6]
+        counters = [int(c) for c in arrays["rigid/counters"]] + [0, 0]  # written before sweeps were counted: 3
+        self.steps, self.contacts_total, self.contacts_max, self.sweeps_total, self.psweeps_total = counters[:5]
         if "rigid/warm_count" in arrays:
             if self._fill_warm is None:
                 self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old, self.o_man])
@@ -404,11 +399,10 @@ class RigidWorld:
     def _read_tally(self) -> None:
         """Add the step kernel's contact tally to the counters of :meth:`stats` and zero it; a step that found
         more contacts than the capacity (it solved the first ones) is an error."""
-        total, most, over, sweeps, psweeps, solves = (int(c) for c in self.tally)
+        total, most, over, sweeps, psweeps = (int(c) for c in self.tally)
         self.tally[:] = 0
         self.sweeps_total += sweeps
         self.psweeps_total += psweeps
-        self.solves_total += solves
         self.contacts_total += total
         self.contacts_max = max(self.contacts_max, most)
         if over:
@@ -516,7 +510,6 @@ class RigidWorld:
         return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
                 "rigid_sweeps_mean": per_step(self.sweeps_total),
                 "rigid_position_sweeps_mean": per_step(self.psweeps_total),
-                "rigid_contact_solves_mean": per_step(self.solves_total),
                 "rigid_contacts_mean": per_step(self.contacts_total),
                 "rigid_contacts_max": self.contacts_max, "rigid_step_s": self.step_s}
 
@@ -832,41 +825,23 @@ def _begin_joints_func(kit: _Kit):
 def _solve_func(kit: _Kit):
     """ti.func ``solve(nc, slot, h)``: at most ``iterations`` sweeps over the contacts, then the joints, ending
     after a sweep that changed no row's relative velocity by more than ``tolerance`` h (``tolerance`` an
-    acceleration, so the velocity a step may leave unsettled shrinks with the step); returns the sweeps made
-    and the contacts solved in them.
-
-    After the first sweep a contact is solved again only where one of its bodies changed velocity by more
-    than that since the contact was last solved (a scene without joints, ``tolerance`` > 0): the others would
-    change by less, so a pile where a few contacts still work sweeps only those."""
-    f, nj, wd = kit.f, kit.nj, kit.world
-    n_iterations, settings, c_ab, c_done, b_moved, nb = wd.n_iterations, wd.settings, wd.c_ab, wd.c_done, wd.b_moved, kit.nb
+    acceleration, so the velocity a step may leave unsettled shrinks with the step); returns the sweeps made."""
+    f, nj, n_iterations, settings = kit.f, kit.nj, kit.world.n_iterations, kit.world.settings
     solve_contact, solve_joint = kit.solvers.contact, kit.solvers.joint
 
     @ti.func
     def solve(nc, slot, h):
         tol = settings[TOLERANCE] * h  # an acceleration: the change of velocity it gives in a step
-        skip = tol > 0 and ti.static(nj == 0)
-        for b in range(nb):
-            b_moved[b] = 0
-        sweeps, busy, rows = 0, 1, 0
+        sweeps, busy = 0, 1
         while busy > 0 and sweeps < n_iterations[None]:
             busy = 0
             for c in range(nc):
-                a, b = c_ab[c][0], c_ab[c][1]
-                done = c_done[c]
-                if sweeps == 0 or not skip or b_moved[b] > done or (a >= 0 and b_moved[a] > done):
-                    rows += 1
-                    c_done[c] = rows
-                    if solve_contact(c, tol):
-                        busy += 1
-                        b_moved[b] = rows
-                        if a >= 0:
-                            b_moved[a] = rows
+                busy += solve_contact(c, tol)
             if ti.static(nj > 0):
                 for j in range(nj):
                     busy += solve_joint(j, slot, h, tol)
             sweeps += 1
-        return sweeps, rows
+        return sweeps
 
     return solve
 
@@ -1026,9 +1001,7 @@ def _step_kernel(kit: _Kit, parts, generate):
             begin(nc, h)
             if ti.static(nj > 0):
                 begin_joints(slot)
-            sweeps, solves = solve(nc, slot, h)
-            tally[3] += sweeps
-            tally[5] += solves
+            tally[3] += solve(nc, slot, h)
             tally[4] += correct(nc, slot, h)
             finish(nc, h, out, s == count - 1)
 
