@@ -1054,9 +1054,9 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         for r in here + ([peer] if peer else []):
             log(_rigid_line(r))
         for a in here if peer else []:
-            log(f"{'':<10}softbody{' (sleep)' if 'sleep' in a.scene else ''} / pybullet at {n} rows: "
-                f"{a.ms_per_step / peer.ms_per_step:.2f}x time per step, "
-                f"{a.us_per_contact / peer.us_per_contact:.2f}x time per contact point")
+            log(f"{'':<10}pybullet / softbody{' (sleep)' if 'sleep' in a.scene else ''} at {n} rows: "
+                f"{peer.ms_per_step / a.ms_per_step:.1f}x time per step, "
+                f"{peer.us_per_contact / a.us_per_contact:.1f}x time per contact point")
         out += here + ([peer] if peer else [])
     if spheres:
         r = bench_rigid_softbody(spheres_scene(spheres, duration), f"{spheres} spheres", resting=False, arch=arch)

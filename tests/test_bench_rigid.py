@@ -38,7 +38,8 @@ def test_bench_rigid_small_pyramid(tmp_path):
     (pb,) = peer
     assert pb["scene"] == "pyramid 3" and pb["bodies"] == 6 and pb["steps"] == pyr["steps"]
     assert pb["contacts_mean"] > 0 and pb["ms_per_step"] > 0 and 0 <= pb["drift_max"] < 0.05
-    assert "softbody / pybullet at 3 rows" in r.stdout
+    ratio = next(s for s in r.stdout.splitlines() if "pybullet / softbody at 3 rows" in s)
+    assert f"{pb['ms_per_step'] / pyr['ms_per_step']:.1f}x time per step" in ratio, ratio
 
 
 def test_bench_rigid_bad_rows_is_one_line():
