@@ -60,7 +60,8 @@ class Settings:
 
 @dataclass(frozen=True)
 class Impulse:
-    """The ``[impulse]`` settings of the rigid-body solver (docs/scene-format.md)."""
+    """The ``[impulse]`` settings of the rigid-body solver (docs/scene-format.md), copied field by field from
+    the scene's :class:`~softbody.scene.ImpulseSpec`, which holds their defaults."""
 
     iterations: int
     beta: float
@@ -71,11 +72,11 @@ class Impulse:
     collision_iterations: int
     warm_start: float
     warm_friction: float
-    sleep: bool = False
-    sleep_time: float = 0.5
-    sleep_speed: float = 0.05
-    tolerance: float = 0.05
-    reuse_distance: float = 1.0e-5
+    sleep: bool
+    sleep_time: float
+    sleep_speed: float
+    tolerance: float
+    reuse_distance: float
 
 
 def settings_of(scene: "SceneSpec") -> Settings:
