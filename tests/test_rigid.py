@@ -158,6 +158,22 @@ def test_box_on_incline_sticks_or_slides(mu):
         assert a == pytest.approx(a_ref, rel=0.02)
 
 
+def test_box_spinning_on_the_floor_stops_by_twist_friction():
+    """A cube (half edge a) spinning at w0 about the vertical on a plane rests on its four corners, a sqrt 2 from
+    its centre: friction at its limit round the centre takes mu m g a sqrt 2 of torque, so w falls linearly at
+    mu g a sqrt 2 / (2 a^2 / 3) and stops at w0 / that; its centre stays put (docs/validation.md section 4)."""
+    a, m, mu, w0 = 0.2, 1.5, 0.4, 20.0
+    data = scene([box("box", [0, a, 0], [a, a, a], m=m, mu=mu, angular_velocity=[0, w0, 0])], 1.0, 1e-3,
+                 gravity=(0, -G, 0), collider=[{"shape": "plane"}])
+    t, x, _, _, w = columns(simulate(data).rigids["box"])
+    alpha = mu * G * a * math.sqrt(2) / (2 * a * a / 3)
+    t_stop = w0 / alpha
+    sel = (t > 0.05) & (t < 0.9 * t_stop)
+    np.testing.assert_allclose(w[sel, 1], w0 - alpha * t[sel], rtol=0, atol=0.01 * w0)
+    assert abs(w[-1, 1]) < 1e-6 and t_stop < 0.8  # it stopped and stays stopped
+    assert np.abs(x[:, [0, 2]]).max() < 1e-6
+
+
 # ----------------------------------------------------------------------------- Baumgarte (section 5)
 
 def test_baumgarte_depth_decays_geometrically():

@@ -1,10 +1,11 @@
 """The first part of a rigid step, the ti.func ``begin(nc, h)``, in four phases:
 
-1. **set-up** of the ``nc`` generated contacts: lever arms, tangents (t1 along the slip), effective masses;
+1. **set-up** of the ``nc`` generated contacts: lever arms, normal rows, effective masses; the patches
+   (:mod:`.patch`) and their friction rows;
 2. **collision phase** (only in a scene with some restitution above 0; Guendelman, Bridson and Fedkiw
    2003): sweeps over the body pairs in contact order; a pair with a point that approaches faster
    than ``restitution_threshold`` and touches within the step takes its own restitution impulses
-   (target -e v_n at each approaching point, friction to mu lambda_n, solved over the pair's points
+   (target -e v_n at each approaching point, friction by patch, solved over the pair's points
    alone), so the velocities it leaves with meet the next pair in the next test: momentum runs along
    a touching row pair by pair (Newton's cradle).  Sweeps repeat until no pair approaches, at most
    ``collision_iterations`` times; what still approaches then is stopped inelastically below;
@@ -33,10 +34,16 @@ def make_begin(kit):
     forces = _force_func(kit)
     warm = _warm_funcs(kit)
 
+    group, patch_setup, c_npts = kit.patch.group, kit.patch.setup, wd.c_npts
+
     @ti.func
     def begin(nc, h):
         for c in range(nc):
             setup(c)
+        group(nc)
+        for c in range(nc):
+            if c_npts[c] > 0:
+                patch_setup(c)
         if ti.static(restitution):
             collisions(nc, h)
         forces(h)
@@ -58,43 +65,34 @@ def _setup_funcs(kit):
     """(setup(c), targets(c, h)): contact c's arms, tangents and masses; its contact-phase targets."""
     f, wd, split = kit.f, kit.world, kit.split
     settings, x, c_ab, c_in = wd.settings, wd.x, wd.c_ab, wd.c_in
-    c_ra, c_rb, c_t1, c_t2, c_mass = wd.c_ra, wd.c_rb, wd.c_t1, wd.c_t2, wd.c_mass
+    c_ra, c_rb, c_mass = wd.c_ra, wd.c_rb, wd.c_mass
     c_lam, c_target, c_ptarget, c_plam = wd.c_lam, wd.c_target, wd.c_ptarget, wd.c_plam
     c_ja, c_jb, c_ka, c_kb, inv_m, Iw = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb, wd.inv_m, wd.Iw
-    vel, perpendicular = kit.body.vel, kit.body.perpendicular
 
     @ti.func
     def setup(c):
+        """Contact c's lever arms and normal row (its patch's friction rows: rigid/patch.py)."""
         a, b = c_ab[c][0], c_ab[c][1]
         d = c_in[c]
-        p, n, vs = _row(d, C_POINT), _row(d, C_NORMAL), _row(d, C_SURFACE_V)
+        p, n = _row(d, C_POINT), _row(d, C_NORMAL)
         ra = ti.Vector.zero(f, 3)
         if a >= 0:
             ra = p - x[a]
         rb = p - x[b]
         c_ra[c], c_rb[c] = ra, rb
-        vrel = vel(b, rb, ti.Vector.zero(f, 3)) - vel(a, ra, vs)
-        slip = vrel - vrel.dot(n) * n
-        t1 = perpendicular(n)
-        if slip.norm() > 1e-9:
-            t1 = slip.normalized()
-        t2 = n.cross(t1)
-        c_t1[c], c_t2[c] = t1, t2
-        mass = ti.Vector.zero(f, 3)
-        for k in ti.static(range(3)):  # the rows' Jacobians (world._solver_funcs) and effective masses
-            dirk = n if k == 0 else (t1 if k == 1 else t2)
-            jb = rb.cross(dirk)
-            kb = Iw[b] @ jb
-            kk = inv_m[b] + jb.dot(kb)
-            ja = ti.Vector.zero(f, 3)
-            ka = ti.Vector.zero(f, 3)
-            if a >= 0:
-                ja = ra.cross(dirk)
-                ka = Iw[a] @ ja
-                kk += inv_m[a] + ja.dot(ka)
-            c_ja[c, k], c_jb[c, k], c_ka[c, k], c_kb[c, k] = ja, jb, ka, kb
-            if kk > 0:
-                mass[k] = 1.0 / kk
+        jb = rb.cross(n)  # the row's Jacobians (world._solver_funcs) and effective mass
+        kb = Iw[b] @ jb
+        kk = inv_m[b] + jb.dot(kb)
+        ja = ti.Vector.zero(f, 3)
+        ka = ti.Vector.zero(f, 3)
+        if a >= 0:
+            ja = ra.cross(n)
+            ka = Iw[a] @ ja
+            kk += inv_m[a] + ja.dot(ka)
+        c_ja[c, 0], c_jb[c, 0], c_ka[c, 0], c_kb[c, 0] = ja, jb, ka, kb
+        mass = ti.Vector.zero(f, 4)
+        if kk > 0:
+            mass[0] = 1.0 / kk
         c_mass[c] = mass
 
     @ti.func
@@ -106,7 +104,7 @@ def _setup_funcs(kit):
         elif ti.static(not split):
             target = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
         c_target[c] = target
-        c_lam[c] = ti.Vector.zero(f, 3)
+        c_lam[c] = ti.Vector.zero(f, 4)
         c_plam[c] = 0.0
         c_ptarget[c] = settings[BETA] * ti.max(depth - settings[SLOP], 0.0)
 
@@ -118,7 +116,7 @@ def _collision_func(kit):
     f, wd = kit.f, kit.world
     settings, c_ab, c_in, c_ra, c_rb, c_key = wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_key
     c_lam, c_target, n_iterations, n_collision = wd.c_lam, wd.c_target, wd.n_iterations, wd.n_collision
-    vel, solve_contact = kit.body.vel, kit.solvers.contact
+    vel, solve_patch, c_npts = kit.body.vel, kit.solvers.patch, wd.c_npts
 
     @ti.func
     def approach(c):
@@ -159,12 +157,14 @@ def _collision_func(kit):
             if hit >= 0:
                 hits += 1
             c_target[k] = ti.max(hit, rest)
-            c_lam[k] = ti.Vector.zero(f, 3)
+            c_lam[k] = ti.Vector.zero(f, 4)
         if hits > 0:
             sweeps = n_iterations[None] if end - c > 1 else 1  # one point: one sweep is exact
             for _it in range(sweeps):
-                for k in range(c, end):
-                    solve_contact(k, 0.0)
+                k = c
+                while k < end:
+                    solve_patch(k, 0.0)
+                    k += c_npts[k]
         return ti.min(hits, 1)
 
     @ti.func
@@ -252,9 +252,10 @@ def _match_funcs(kit):
 def _warm_funcs(kit):
     """warm(nc): the warm start.
 
-    A contact that was there last step starts from its impulses, scaled by ``impulse.warm_start``,
-    the friction one (kept as a world vector) scaled further by ``impulse.warm_friction``, turned
-    into this step's tangents and clamped to mu lambda_n.  It is the old contact of the same (pair,
+    A contact that was there last step starts from its normal impulse, scaled by ``impulse.warm_start``;
+    its share of its patch's friction (kept as a world vector, rigid/patch.py) is scaled further by
+    ``impulse.warm_friction`` and summed over the new patch's points into a force at its centre, on this
+    step's tangents, and a twist, each clamped to its limit.  It is the old contact of the same (pair,
     feature); failing that, the nearest one left of the pair whose normal is alike (a point clipped
     on flush faces, whose lines change, and whose place may jump along an edge as the faces shift by
     round-off); each old one at most once.
@@ -263,25 +264,55 @@ def _warm_funcs(kit):
     settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2, c_lam = (wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1,
                                                             wd.c_t2, wd.c_lam)
     c_src, o_lam, o_used, n_old = wd.c_src, wd.o_lam, wd.o_used, wd.n_old
-    push = kit.body.push
+    x, w, c_npts, c_rho, c_pc, c_ka, c_kb = wd.x, wd.w, wd.c_npts, wd.c_rho, wd.c_pc, wd.c_ka, wd.c_kb
+    push, gather = kit.body.push, kit.patch.gather
     by_key, nearest = _match_funcs(kit)
 
     @ti.func
-    def apply(c, found):
+    def apply(c):
+        """The warm start of the patch that starts at contact c: each point's normal impulse, the friction
+        its points kept (summed into a force at the centre and a twist) on this step's rows, within the limits."""
         a, b = c_ab[c][0], c_ab[c][1]
-        d = c_in[c]
-        n = _row(d, C_NORMAL)
-        old = o_lam[found]
-        t1, t2 = c_t1[c], c_t2[c]
-        ln = settings[WARM] * ti.max(old[0], 0.0)
-        Pt = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
-        limit = d[C_FRICTION] * ln
-        l1 = ti.min(ti.max(Pt.dot(t1), -limit), limit)
-        l2 = ti.min(ti.max(Pt.dot(t2), -limit), limit)
-        c_lam[c] = ti.Vector([ln, l1, l2], dt=f)
-        P = ln * n + l1 * t1 + l2 * t2
-        push(b, c_rb[c], P)
-        push(a, c_ra[c], -P)
+        cnt = c_npts[c]
+        Pt, twist = ti.Vector.zero(f, 3), ti.cast(0.0, f)
+        load, moment = ti.cast(0.0, f), ti.cast(0.0, f)
+        for k in range(c, c + cnt):
+            src = c_src[k]
+            if src >= 0:
+                old = o_lam[src]
+                ln = settings[WARM] * ti.max(old[0], 0.0)
+                c_lam[k][0] = ln
+                load += ln
+                moment += ln * c_rho[k]
+                Pk = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
+                Pt += Pk
+                twist += gather(c, Pk, k)
+                P = ln * _row(c_in[k], C_NORMAL)
+                push(b, c_rb[k], P)
+                push(a, c_ra[k], -P)
+        limit = mu_of(c) * load
+        l1 = ti.min(ti.max(Pt.dot(c_t1[c]), -limit), limit)
+        l2 = ti.min(ti.max(Pt.dot(c_t2[c]), -limit), limit)
+        lt = ti.cast(0.0, f)
+        if cnt > 1:
+            lt = ti.min(ti.max(twist, -mu_of(c) * moment), mu_of(c) * moment)
+        c_lam[c][1], c_lam[c][2], c_lam[c][3] = l1, l2, lt
+        pc = c_pc[c]
+        rb = pc - x[b]
+        ra = ti.Vector.zero(f, 3)
+        if a >= 0:
+            ra = pc - x[a]
+        P = l1 * c_t1[c] + l2 * c_t2[c]
+        push(b, rb, P)
+        push(a, ra, -P)
+        if b >= 0:
+            w[b] += lt * c_kb[c, 3]
+        if a >= 0:
+            w[a] -= lt * c_ka[c, 3]
+
+    @ti.func
+    def mu_of(c):
+        return c_in[c][C_FRICTION]
 
     @ti.func
     def warm(nc):
@@ -300,7 +331,7 @@ def _warm_funcs(kit):
                     o_used[found] = 1
                 c_src[c] = found
         for c in range(nc):
-            if c_src[c] >= 0:
-                apply(c, c_src[c])
+            if c_npts[c] > 0:
+                apply(c)
 
     return warm

@@ -9,8 +9,11 @@ A step of size h:
    the soft nodes pushing on it (force and torque, :mod:`softbody.kernels.rigid_contact`):
    v += h (g + F / m), w += h I_w^-1 T, with the world inverse inertia I_w^-1 = R diag(1 / I) R^T;
 2. the contact phase, inelastic: sequential impulses on
-   C = (x_b + r_b - x_a - r_a) . n: accumulated lambda_n clamped to [0, inf), two friction
-   directions (t1 along the slip) with |lambda_t| <= mu lambda_n, and the velocity target
+   C = (x_b + r_b - x_a - r_a) . n at each point: accumulated lambda_n clamped to [0, inf); friction
+   by patch (:mod:`.patch`: a pair's points with a like normal), two tangent rows at the patch's
+   centre (t1 along the slip there) with |lambda_t| <= mu sum lambda_n and a twist row about its
+   normal with |lambda_tw| <= mu sum lambda_n rho (rho a point's distance from the centre); and the
+   velocity target
    - depth / h for a contact still separated by the gap -depth (it may close, not overshoot:
      speculative contacts, so a fast body stops at the surface instead of passing through),
    - beta max(depth - slop, 0) (Baumgarte) with ``correction = "velocity"``, else 0;
@@ -18,15 +21,16 @@ A step of size h:
    a contact that persists from the last step (the same pair and narrow-phase feature id:
    box corner, clipped point, capsule end, ...; else the nearest left of the pair with a like
    normal) starts from last step's impulses (warm start:
-   lambda_n >= 0, the friction impulse kept as a world vector and projected on this step's
-   tangents, |lambda_t| <= mu lambda_n), so resting stacks converge over steps instead of creeping;
+   lambda_n >= 0; each point's share of its patch's friction, kept as a world vector, summed
+   into the new patch's force and twist within the limits), so resting stacks converge over steps;
 3. with ``correction = "split"`` (the default) the Baumgarte bias drives separate pseudo
    velocities that move positions only, so depth decays as (1 - beta h)^n and no energy is added;
 4. x += h (v + v_pseudo); q = exp(h (w + w_pseudo) / 2) q, normalised; w = I_w'^-1 (I_w w), so
    torque-free bodies keep their angular momentum as they turn.
 
 Contacts and joints are swept in a fixed order (collider-body pairs by collider then body,
-then body pairs i < j; points in generation order), so runs repeat bit for bit.
+then body pairs i < j; a patch's points in generation order, then its friction), so runs repeat
+bit for bit.
 """
 
 import math
@@ -48,6 +52,7 @@ from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION
                      GRAVITY, MANIFOLD_COLUMNS, N_SETTINGS, REUSE, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD,
                      TOLERANCE, WARM, WARM_T)
 from .pairs import MAX_BODIES, plan_pairs
+from .patch import make_patch_funcs
 from .sleep import ASLEEP, make_sleep
 
 #: the contact capacity: a base and at most this many contacts a body (plus 4 a collider-body pair, and
@@ -142,15 +147,22 @@ class RigidWorld:
         self.c_ab = vec(cap, 2, ti.i32)
         self.c_in = vec(cap, CONTACT_COLUMNS)
         self.c_ra, self.c_rb, self.c_t1, self.c_t2 = (vec(cap) for _ in range(4))
-        self.c_mass = vec(cap)  # effective masses: normal, t1, t2
-        #: per contact and row k (normal, t1, t2, direction d): the angular Jacobians r_a x d, r_b x d and
-        #: I_w^-1 (r x d) of a and b, set once a step (rigid/begin.py) so a sweep is a few dot products
-        self.c_ja, self.c_jb, self.c_ka, self.c_kb = (vec((cap, 3)) for _ in range(4))
-        self.c_lam = vec(cap)  # accumulated impulses: normal, t1, t2
+        #: effective masses of a contact's rows: normal; and at the first point of a patch (rigid/patch.py)
+        #: its tangent rows t1, t2 and twist row
+        self.c_mass = vec(cap, 4)
+        #: per contact and row k (normal, t1, t2, twist; direction d, for the twist the patch's normal n): the
+        #: angular Jacobians r_a x d, r_b x d (n, n) and I_w^-1 of them for a and b, set once a step
+        #: (rigid/begin.py, rigid/patch.py) so a sweep is a few dot products
+        self.c_ja, self.c_jb, self.c_ka, self.c_kb = (vec((cap, 4)) for _ in range(4))
+        self.c_lam = vec(cap, 4)  # accumulated impulses: normal; t1, t2, twist at a patch's first point
+        #: patches (rigid/patch.py), at a patch's first point: its points (0 at the others), centre, surface
+        #: velocity there; each point's distance from its patch's centre across the normal
+        self.c_npts, self.c_rho = ti.field(ti.i32, shape=cap), ti.field(f, shape=cap)
+        self.c_pc, self.c_vs = vec(cap), vec(cap)
         self.c_key = vec(cap, 2, ti.i32)  # identity: (pair index, narrow-phase feature id), written by broad
         #: last step's contacts for the warm start: keys (sorted by pair, as generated), impulses
-        #: (normal, then the friction impulse as a world vector) and their number
-        #: (normal, then the friction impulse as a world vector), point and normal, and their number
+        #: (normal, then the point's share of its patch's friction as a world vector), point and normal,
+        #: and their number
         self.o_key, self.o_lam, self.o_geo = vec(cap, 2, ti.i32), vec(cap, 4), vec(cap, 6)
         self.n_old = ti.field(ti.i32, shape=())
         #: kept manifolds (rigid/broad.py): each contact's points and normal in its shapes' frames and their pose
@@ -323,7 +335,7 @@ class RigidWorld:
 
         Pose and velocities (x, q, v, w), the contact counters of :meth:`stats`, and last step's
         contacts that warm-start the next (``warm_key``: pair, feature id; ``warm_lam``: normal
-        impulse and friction impulse as a world vector; ``warm_geo``: point and normal;
+        impulse and the point's share of its patch's friction impulse as a world vector; ``warm_geo``: point and normal;
         ``warm_count``: how many rows hold one).
         Nothing else carries: R and I_w follow from q, joints and pseudo velocities start from
         zero every step, and the contacts are regenerated from the pose.
@@ -368,6 +380,7 @@ class RigidWorld:
         kit.sleep = make_sleep(self, kit.f) if self.sleep else None
         kit.body = _body_funcs(kit)
         kit.ends = _joint_end_funcs(kit)
+        kit.patch = make_patch_funcs(kit)
         kit.solvers = _solver_funcs(kit)
         export, self._export = _export_kernels(kit)
         parts = (make_begin(kit), _begin_joints_func(kit), _solve_func(kit), _correct_func(kit),
@@ -548,7 +561,7 @@ class _Kit:
         self.X = soft.node_x if soft is not None else None
         self.V = soft.node_v if soft is not None else None
         self.node_inv_m = soft.node_inv_m if soft is not None else None
-        self.body = self.ends = self.solvers = None
+        self.body = self.ends = self.patch = self.solvers = None
         self.sleep = None  # the ti.funcs of rigid/sleep.py when bodies may sleep
 
 
@@ -695,7 +708,7 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
     f, wd, split = kit.f, kit.world, kit.split
     settings, c_ab, c_in, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_t1, wd.c_t2
     c_mass, c_lam, c_target = wd.c_mass, wd.c_lam, wd.c_target
-    c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
+    c_ja, c_jb, c_ka, c_kb, c_npts, c_rho, c_vs = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb, wd.c_npts, wd.c_rho, wd.c_vs
     v, w, inv_m = wd.v, wd.w, wd.inv_m
     j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_lam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
                                                           wd.j_mass, wd.j_lam)
@@ -725,28 +738,49 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         return va, wa, vb, wb, new
 
     @ti.func
-    def solve_contact(c, tol):
-        """Sweep contact c's three rows; 1 if one of them changed its relative velocity by more than ``tol``."""
+    def solve_patch(c, tol):
+        """Sweep the patch that starts at contact c (rigid/patch.py): each point's normal row, then the
+        patch's tangent rows (|lambda_t| <= mu sum lambda_n) and twist row (|lambda_tw| <= mu sum lambda_n rho);
+        1 if a row changed its relative velocity by more than ``tol``."""
         a, b = c_ab[c][0], c_ab[c][1]
-        d = c_in[c]
-        n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+        cnt = c_npts[c]
+        va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
+        big = ti.cast(3.0e38, f)
+        busy = 0
+        load, moment = ti.cast(0.0, f), ti.cast(0.0, f)  # sum lambda_n, sum lambda_n rho
+        for k in range(c, c + cnt):
+            d = c_in[k]
+            n = ti.Vector([d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
+            if a < 0:
+                va = ti.Vector([d[C_SURFACE_V], d[C_SURFACE_V + 1], d[C_SURFACE_V + 2]], dt=f)
+            m = c_mass[k][0]
+            old = c_lam[k][0]
+            va, wa, vb, wb, lam = row(k, 0, n, va, wa, ia, vb, wb, ib, c_target[k], old, 0.0, big, m)
+            c_lam[k][0] = lam
+            load += lam
+            moment += lam * c_rho[k]
+            if ti.abs(lam - old) > tol * m:
+                busy = 1
+        if a < 0:
+            va = c_vs[c]
+        mu = c_in[c][C_FRICTION]
         m = c_mass[c]
         lam = c_lam[c]
         old = lam
-        va, wa, ia, vb, wb, ib = ends(c, a, b, d)
-        big = ti.cast(3.0e38, f)
-        va, wa, vb, wb, lam[0] = row(c, 0, n, va, wa, ia, vb, wb, ib, c_target[c], lam[0], 0.0, big, m[0])
-        limit = d[C_FRICTION] * lam[0]
-        for k in ti.static(range(2)):
-            t = c_t1[c] if k == 0 else c_t2[c]
-            va, wa, vb, wb, lam[k + 1] = row(c, k + 1, t, va, wa, ia, vb, wb, ib, 0.0, lam[k + 1], -limit, limit,
-                                             m[k + 1])
+        for k in ti.static(range(1, 3)):
+            t = c_t1[c] if k == 1 else c_t2[c]
+            va, wa, vb, wb, lam[k] = row(c, k, t, va, wa, ia, vb, wb, ib, 0.0, lam[k], -mu * load, mu * load, m[k])
+        if cnt > 1:
+            va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3], -mu * moment,
+                                         mu * moment, m[3])
         c_lam[c] = lam
         v[b], w[b] = vb, wb
         if a >= 0:
             v[a], w[a] = va, wa
         dl = ti.abs(lam - old)  # a row's impulse change / its effective mass: its change of relative velocity
-        return 1 if dl[0] > tol * m[0] or dl[1] > tol * m[1] or dl[2] > tol * m[2] else 0
+        if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
+            busy = 1
+        return busy
 
     @ti.func
     def solve_joint(j, slot, h, tol):
@@ -764,7 +798,7 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
         end_push(ka, ia, j_ra[j], -dl * n, slot, h)
         return 1 if ti.abs(target - rel) > tol and j_mass[j] > 0 else 0
 
-    return SimpleNamespace(contact=solve_contact, joint=solve_joint)
+    return SimpleNamespace(patch=solve_patch, joint=solve_joint)
 
 
 def _export_kernels(kit: _Kit):
@@ -827,7 +861,7 @@ def _solve_func(kit: _Kit):
     after a sweep that changed no row's relative velocity by more than ``tolerance`` h (``tolerance`` an
     acceleration, so the velocity a step may leave unsettled shrinks with the step); returns the sweeps made."""
     f, nj, n_iterations, settings = kit.f, kit.nj, kit.world.n_iterations, kit.world.settings
-    solve_contact, solve_joint = kit.solvers.contact, kit.solvers.joint
+    solve_patch, solve_joint, c_npts = kit.solvers.patch, kit.solvers.joint, kit.world.c_npts
 
     @ti.func
     def solve(nc, slot, h):
@@ -835,8 +869,10 @@ def _solve_func(kit: _Kit):
         sweeps, busy = 0, 1
         while busy > 0 and sweeps < n_iterations[None]:
             busy = 0
-            for c in range(nc):
-                busy += solve_contact(c, tol)
+            c = 0
+            while c < nc:
+                busy += solve_patch(c, tol)
+                c += c_npts[c]
             if ti.static(nj > 0):
                 for j in range(nj):
                     busy += solve_joint(j, slot, h, tol)
@@ -923,7 +959,8 @@ def _finish_func(kit: _Kit, export):
     last step; R and I_w of a moving body are set here every step)."""
     f, nb, wd = kit.f, kit.nb, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
-    c_key, c_in, c_lam, c_t1, c_t2 = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2
+    c_key, c_in, c_lam, c_t1, c_t2, c_npts = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2, wd.c_npts
+    share = kit.patch.share
     o_key, o_lam, o_geo, n_old, c_man, o_man = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old, wd.c_man, wd.o_man
     orient, sleep, s_state = kit.body.orient, kit.sleep, wd.s_state
     sleeping = sleep is not None
@@ -931,10 +968,14 @@ def _finish_func(kit: _Kit, export):
     @ti.func
     def finish(nc, h, out: ti.types.ndarray(), last):
         for c in range(nc):
-            lam = c_lam[c]
-            Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
             o_key[c] = c_key[c]
-            o_lam[c] = ti.Vector([lam[0], Pt[0], Pt[1], Pt[2]], dt=f)
+            cnt = c_npts[c]
+            if cnt > 0:  # each point keeps its share of its patch's friction (rigid/patch.py)
+                lam = c_lam[c]
+                Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
+                for k in range(c, c + cnt):
+                    Pk = share(c, k, Pt, lam[3])
+                    o_lam[k] = ti.Vector([c_lam[k][0], Pk[0], Pk[1], Pk[2]], dt=f)
             d = c_in[c]
             o_geo[c] = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2],
                                   d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
