@@ -8,12 +8,12 @@ rows at its centre c (t1 along the slip there, t2 = n x t1; |lambda_t| <= mu sum
 more than one point, a twist row about the mean normal n (|lambda_tw| <= mu sum lambda_n rho_i, rho_i
 a point's distance from c across n: each point's friction at its limit, round the centre).
 
-Three friction rows a patch instead of two a point (eight for a box face) cost less, and leave no
-friction impulses free to cancel each other: two a point over four points are eight unknowns for
-the five that net force, torque and twist pin down, and what they leave over (points pushing against
-each other) changes no velocity, so the sweeps cannot see it and, carried from step to step, it
-grows to the friction limit and lets a stack creep. A patch's three rows pin it down, so its
-friction can be carried from step to step in full.
+Three friction rows a patch instead of two a point (eight for a box face) cost less and leave no
+impulses the sweeps cannot see: two rows a point over four points are eight unknowns for the three
+(net force across n, twist about n) that move the bodies, and what they leave over (points pushing
+against each other) changes no velocity, so a carried impulse may drift in it. A patch's three rows
+pin it down. Friction is still carried at ``warm_friction`` (0.9): at 1 a tall tower of boxes does
+not converge within ``iterations`` sweeps (README, "Rigid bodies").
 
 The first point of a patch holds what the patch has: its point count (``c_npts``; 0 at the others),
 centre (``c_pc``), tangents (``c_t1``, ``c_t2``), surface velocity at the centre (``c_vs``; a
