@@ -42,9 +42,9 @@ PROCESS_BYTES = 148 * MB
 #: the old 180)
 COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 22 * MB, 354 * MB, 38 * MB, 12 * MB
 #: and of rigid bodies, with the extra of the box and capsule pair tests (rigid re-measured with the one
-#: step kernel, and again with contact generation inside it: newtons_cradle peaked at 380 MB, 97 MB above the
-#: old 135; boxes not re-measured)
-COMPILE_RIGID, COMPILE_RIGID_BOXES = 232 * MB, 160 * MB
+#: step kernel, again with contact generation inside it, and again with friction by patch: newtons_cradle
+#: peaked at 525 MB, 145 MB above the 380 before; boxes not re-measured)
+COMPILE_RIGID, COMPILE_RIGID_BOXES = 377 * MB, 160 * MB
 #: bytes per node with the two state slots of the double buffer (build, model, fields, frame writer)
 NODE_BYTES = 443.0
 #: bytes per further state slot or scratch vector a node (RK4's stages, Verlet's acceleration)
