@@ -35,7 +35,7 @@ def _col(d, col: ti.template()):
 
 
 def make_patch_funcs(kit):
-    """SimpleNamespace(group, setup, twist_share): the patches' ti.funcs of the world behind ``kit``."""
+    """SimpleNamespace(group, frame, setup, share, gather): the patches' ti.funcs of the world behind ``kit``."""
     f, wd = kit.f, kit.world
     x, Iw, inv_m = wd.x, wd.Iw, wd.inv_m
     c_ab, c_in, c_key, c_npts, c_pc, c_vs, c_rho = wd.c_ab, wd.c_in, wd.c_key, wd.c_npts, wd.c_pc, wd.c_vs, wd.c_rho

@@ -699,11 +699,11 @@ def _joint_end_funcs(kit: _Kit) -> SimpleNamespace:
 
 
 def _solver_funcs(kit: _Kit) -> SimpleNamespace:
-    """ti.funcs of one sequential-impulse sweep over contact c and joint j. A contact row k (0: the normal n,
-    1, 2: the tangents t1, t2; direction d) reads the Jacobians that the step's set-up keeps (``c_ja``, ``c_jb``:
-    r x d; ``c_ka``, ``c_kb``: I_w^-1 (r x d)), so the relative velocity is d . (v_b - v_a) + (r_b x d) . w_b -
-    (r_a x d) . w_a, and an impulse P along d changes v by P d / m and w by P I_w^-1 (r x d): the same as
-    v + w x r and I_w^-1 (r x P).
+    """ti.funcs of one sequential-impulse sweep over the patch at contact c and joint j. A contact row k (0: a
+    point's normal n; 1, 2, 3 at a patch's first point: its tangents t1, t2 and its twist about n) reads the
+    Jacobians the set-up keeps (``c_ja``, ``c_jb``: r x d, n for the twist; ``c_ka``, ``c_kb``: I_w^-1 of them), so
+    the relative velocity is d . (v_b - v_a) + (r_b x d) . w_b - (r_a x d) . w_a (d = 0 for the twist), and an
+    impulse P changes v by P d / m and w by P I_w^-1 (r x d): the same as v + w x r and I_w^-1 (r x P).
     """
     f, wd, split = kit.f, kit.world, kit.split
     settings, c_ab, c_in, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_t1, wd.c_t2
