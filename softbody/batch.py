@@ -42,8 +42,9 @@ from . import simulation
 from .colliders import MESH
 from .model import Model
 from .rigid.bodies import NODE_END
-from .simulation import RunResult, Watchdog, emit_rigid, plan_timing, rigid_arrays
+from .simulation import RunResult, Watchdog, emit_rigid, plan_timing, rigid_arrays, setup_split
 from .stability import estimate_many
+from .taichi_front import LEDGER
 
 #: integrators whose steps are node and spring passes only (implicit Euler's CG reduces over all nodes)
 BATCHED_INTEGRATORS = ("explicit_euler", "symplectic_euler", "verlet", "rk4")
@@ -182,7 +183,7 @@ class BatchSimulation:
     """
 
     def __init__(self, scenes: Sequence, arch: str = "cpu", fresh_runtime: bool = False):
-        t0 = time.perf_counter()
+        t0, kernels0 = time.perf_counter(), LEDGER.counts()
         self.scenes = list(scenes)
         if not self.scenes:
             raise Unbatchable("a batch needs at least one scene")
@@ -202,6 +203,8 @@ class BatchSimulation:
         self.model = concat_models(models)
         self._build(arch, fresh_runtime)
         self.setup_s = time.perf_counter() - t0
+        #: a copy's share of the set-up's split (simulation.setup_split)
+        self.setup = setup_split(self.setup_s, kernels0, 1.0 / len(self.copies))
 
     def _copies(self, models) -> List[Copy]:
         copies, n, s, p = [], 0, 0, 0
@@ -373,7 +376,7 @@ class BatchSimulation:
                    "steps_per_frame": tm.steps_per_frame, "frames": c.frame + 1 if c.status != "diverged" else c.frame,
                    "nodes": m.n_nodes, "springs": m.n_springs, "precision": sim.precision,
                    "execution": "serial" if serial else "parallel", "setup_s": self.setup_s / len(self.copies),
-                   "sim_wall_s": share, "node_steps_per_s": work[j] / share if share > 0 else 0.0,
+                   **self.setup, "sim_wall_s": share, "node_steps_per_s": work[j] / share if share > 0 else 0.0,
                    "max_penetration": float(np.nanmax(pen, initial=0.0)), "stability": c.stability.as_dict(),
                    "status": c.status, "message": c.message}
         rigids = {}

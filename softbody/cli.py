@@ -304,10 +304,21 @@ def run_report(s: dict) -> str:
         parts.append(f"{n} rigid bod{'ies' if n != 1 else 'y'}{joints} ({s['rigid_contacts_mean']:.3g} contacts "
                      f"per step, at most {s['rigid_contacts_max']})")
     text = (f"{s['scene']}: {s['status']}, {s['frames']} frames, {s['steps']} steps of dt = {s['dt']:.4g} s, "
-            f"{', '.join(parts)}; setup {s['setup_s']:.2f} s, run {s['sim_wall_s']:.2f} s")
+            f"{', '.join(parts)}; setup {s['setup_s']:.2f} s{_setup_detail(s)}, run {s['sim_wall_s']:.2f} s")
+    if "write_s" in s:
+        text += f", writing {s['write_s']:.2f} s"
     if soft or not rigid:
         text += f" ({s['node_steps_per_s']:.3g} node-steps/s); max penetration {s['max_penetration']:.3g} m"
     return f"{text} -> {s['pvd']}"
+
+
+def _setup_detail(s: dict) -> str:
+    """What the set-up's kernels did, for the report line: " (compiled 12 kernels in 8.1 s)", or the cache load."""
+    if s.get("kernels_compiled"):
+        return f" (compiled {s['kernels_compiled']} kernels in {s['compile_s']:.2f} s)"
+    if s.get("kernels_loaded"):
+        return f" (kernels from the cache {s['cache_load_s']:.2f} s)"
+    return ""
 
 
 def render_report(s: dict) -> str:

@@ -45,3 +45,24 @@ class Progress:
     def close(self) -> None:
         if self.shown and self.tty:
             self.stream.write("\n")
+
+
+#: how long a first run's kernels usually take to compile here (an empty kernel cache; docs/benchmark.md, Start-up)
+FIRST_COMPILE = "5 to 20 s"
+
+
+class CompileNotice:
+    """Says once on stderr that the scene's kernels are compiling (the first run of its layout on this
+    machine); a callable for :attr:`softbody.taichi_front.Ledger.on_compile`."""
+
+    def __init__(self, stream=None):
+        self.stream = stream if stream is not None else sys.stderr
+        self.told = False
+
+    def __call__(self, ledger) -> None:
+        if self.told:
+            return
+        self.told = True
+        self.stream.write(f"compiling kernels: the first run of this scene's layout takes {FIRST_COMPILE} more; "
+                          "later runs load them from Taichi's kernel cache\n")
+        self.stream.flush()

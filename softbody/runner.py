@@ -11,8 +11,9 @@ import time
 from pathlib import Path
 from typing import Iterable, Optional, Union
 
-from .progress import Progress
+from .progress import CompileNotice, Progress
 from .scene import SceneError, SceneSpec, load_scene
+from .taichi_front import LEDGER
 
 #: exit codes of ``softbody run`` by status; ``disk_full``: the disk, a quota or the file-size limit ran out mid-run
 EXIT = {"ok": 0, "diverged": 3, "disk_full": 4, "interrupted": 130}
@@ -66,6 +67,7 @@ def _simulate(sim, writer, saver, room, progress, meta):
         writer.pending(meta["pending"])
         sim.write_frame(writer, meta["pending"]["frame"])
         sim.frame = meta["pending"]["frame"]
+    start = time.perf_counter()
     with _StopFlag() as stop:  # a signal during the final checkpoint waits for it too
         result = sim.run(observer=writer, progress=progress, should_stop=stop, checkpoint=saver)
         if result.status == "interrupted":
@@ -77,6 +79,8 @@ def _simulate(sim, writer, saver, room, progress, meta):
     result.summary.update(out_dir=str(writer.out), pvd=str(writer.pvd.path), checkpoints=saver.written,
                           checkpoint_bytes=saver.bytes, resumed_from_step=meta["step"] if meta else 0,
                           gravity=[float(g) for g in sim.model.gravity])  # the renderer's up
+    # the frames, tables and checkpoints: the run's time outside its steps
+    result.summary["write_s"] = max(time.perf_counter() - start - result.summary["sim_wall_s"], 0.0)
     writer.close(result.summary)
     return result
 
@@ -171,7 +175,11 @@ def run(scene: Union[str, Path, SceneSpec], out: Optional[Union[str, Path]] = No
         raise SceneError(f"--checkpoint-every: must be a positive number of simulated seconds, got {checkpoint_every}")
     budget.ignore_file_size_signal()  # a write past `ulimit -f` raises EFBIG instead of killing the process
     budget.check_memory(spec, memory_limit)
-    sim = Simulation(spec, arch=arch, fresh_runtime=True)
+    LEDGER.on_compile = None if quiet else CompileNotice()
+    try:
+        sim = Simulation(spec, arch=arch, fresh_runtime=True)
+    finally:
+        LEDGER.on_compile = None
     meta = arrays = None
     if resume:
         arrays, meta = checkpoint.load(out_dir, sim.model.settings.fingerprint)

@@ -60,6 +60,13 @@ TREES_PER_SIMULATION = 32
 #: so kernels were deleted and compiled again: a minute or more for each rigid scene
 KERNEL_CACHE_BYTES = 1024 ** 3  # Taichi keeps it in a 32-bit int
 
+#: Taichi's compile options softbody sets, each unless its ``TI_<NAME>`` environment variable is set (then
+#: Taichi reads that).  ``cfg_optimization`` is the pass of Taichi's optimiser that forwards stores to loads
+#: and removes dead stores over the control-flow graph of a whole kernel; on the fused step kernels it took
+#: most of a first run (a rigid scene: minutes of CPU and over 1 GB of memory) and bought nothing measurable
+#: at run time (docs/benchmark.md, Start-up)
+COMPILE_OPTIONS = {"cfg_optimization": False}
+
 #: environment variable: threads of the CPU runtime (unset: one a core)
 THREADS_ENV = "SOFTBODY_THREADS"
 
@@ -166,6 +173,7 @@ class Runtime:
         # agree bit for bit; IEEE arithmetic costs nothing measurable on the benchmark cloth
         threads = cpu_threads()  # read before ti.init, so a bad value leaves the runtime as it was
         extra = {"cpu_max_num_threads": threads} if threads else {}
+        extra.update({k: v for k, v in COMPILE_OPTIONS.items() if f"TI_{k.upper()}" not in os.environ})
         with contextlib.redirect_stdout(io.StringIO()):
             ti.init(arch=getattr(ti, arch), default_fp=fp, default_ip=ti.i32, offline_cache=True, random_seed=0,
                     fast_math=False, log_level=ti.WARN, offline_cache_max_size_of_files=KERNEL_CACHE_BYTES, **extra)

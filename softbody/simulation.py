@@ -19,6 +19,7 @@ import numpy as np
 from .model import Model, Settings
 from .state import State
 from .stability import StabilityEstimate, estimate
+from .taichi_front import LEDGER
 
 if TYPE_CHECKING:  # the scene is handed to Model.from_scene and kept for the caller, never read here
     from .scene import SceneSpec
@@ -264,7 +265,7 @@ class Simulation:
         return super().__new__(cls)
 
     def __init__(self, scene: SceneSpec, arch: str = "cpu", fresh_runtime: bool = False):
-        t0 = time.perf_counter()
+        t0, kernels0 = time.perf_counter(), LEDGER.counts()
         #: the scene it was built from (kept for the caller; nothing below reads it)
         self.scene = scene
         self.model = Model.from_scene(scene)
@@ -285,6 +286,8 @@ class Simulation:
         self._clear_records()
         self._movable = {c.name for c in self.model.colliders if c.moving}
         self.setup_s = time.perf_counter() - t0
+        #: where set-up went: compile_s, cache_load_s, build_s and the kernels compiled and loaded (:func:`setup_split`)
+        self.setup = setup_split(self.setup_s, kernels0)
 
     def restart(self, dt=None) -> None:
         """Return to the initial state, optionally with another time step (no recompilation)."""
@@ -335,7 +338,7 @@ class Simulation:
         return {"scene": sim.name, "integrator": sim.integrator, "dt": tm.dt, "steps": 0,
                 "steps_per_frame": tm.steps_per_frame, "frames": 0, "nodes": self.model.n_nodes,
                 "springs": self.model.n_springs, "precision": sim.precision,
-                "execution": "serial" if self.serial else "parallel", "setup_s": self.setup_s,
+                "execution": "serial" if self.serial else "parallel", "setup_s": self.setup_s, **self.setup,
                 "sim_wall_s": 0.0, "node_steps_per_s": 0.0, "max_penetration": 0.0,
                 "stability": self.stability.as_dict(), "status": "ok", "message": ""}
 
@@ -565,6 +568,23 @@ class Simulation:
         probes = {n: a[first[0][n]:] for n, a in self.probes.items()}  # this call's samples
         rigids = self._rigids_from(first[1])
         return RunResult(status=status, message=message, summary=summary, probes=probes, rigids=rigids)
+
+
+#: the summary's keys of set-up time and kernel counts, which differ between runs of one scene
+SETUP_KEYS = ("setup_s", "compile_s", "cache_load_s", "build_s", "kernels_compiled", "kernels_loaded")
+
+
+def setup_split(setup_s: float, kernels0: tuple, share: float = 1.0) -> dict:
+    """``setup_s`` seconds of set-up split by what the kernels' first launches since ``kernels0``
+    (``LEDGER.counts()`` at its start) did: compile_s (kernels compiled), cache_load_s (kernels
+    loaded from Taichi's offline cache; both with Taichi's front end), build_s (the rest: imports,
+    Taichi's start, the model and its fields), and kernels_compiled, kernels_loaded.  ``share``
+    scales the seconds (a batch's copy carries its share)."""
+    out = LEDGER.since(kernels0)
+    out["build_s"] = max(setup_s - out["compile_s"] - out["cache_load_s"], 0.0)
+    for key in ("compile_s", "cache_load_s", "build_s"):
+        out[key] *= share
+    return out
 
 
 #: the stability estimate of a scene without soft nodes: no explicit limit

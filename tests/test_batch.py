@@ -17,6 +17,7 @@ from softbody.batch import BatchSimulation, batch_key, split_evenly
 from softbody.cli import main
 from softbody.model import Model
 from softbody.scene import scene_data
+from softbody.simulation import SETUP_KEYS
 from softbody.sweeps.execute import plan_units
 
 
@@ -293,7 +294,7 @@ def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_f
     assert (ta["x_max"] > np.array([0.13, 0.12, 0.14]) - 0.0055).all()  # every copy reaches its wall (radius 0.005)
     group = json.loads((a / "runs/0000/group.json").read_text())
     assert [Path(p).parent.name for p in group["tasks"]] == ["0000", "0001", "0002"]  # one group of three
-    timing = ("setup_s", "sim_wall_s", "node_steps_per_s", "out_dir", "pvd")
+    timing = SETUP_KEYS + ("sim_wall_s", "node_steps_per_s", "out_dir", "pvd")
     for run in ("0000", "0001", "0002"):
         files = sorted(p.relative_to(b / "runs" / run) for p in (b / "runs" / run).rglob("*")
                        if p.is_file() and p.name not in ("summary.json", "row.json", "result.json", "task.json", "log.txt"))
@@ -362,7 +363,7 @@ def test_coupled_soft_rigid_copies_have_worlds_of_their_own_bit_for_bit():
                             ball={"mass": 0.6, "position": [0.05, 0.16, 0.0], "velocity": [0.0, -2.0, 0.0], "friction": 0.4})]
     timings, results, recs = run_batch(scenes)
     assert timings[0].dt != timings[1].dt
-    timing = ("setup_s", "sim_wall_s", "node_steps_per_s", "rigid_step_s")
+    timing = SETUP_KEYS + ("sim_wall_s", "node_steps_per_s", "rigid_step_s")
     for j, scene in enumerate(scenes):
         res, rec = alone(scene)
         assert results[j].status == res.status == "ok" and res.summary["max_penetration"] > 0.0

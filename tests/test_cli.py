@@ -250,3 +250,29 @@ def test_three_responses_charts_into_out_unless_told_to_update_the_docs():
     assert responses.parse_args(["--png", "x.png"]).png.name == "x.png"
     with pytest.raises(SystemExit):
         responses.parse_args(["--png", "x.png", "--update-docs"])
+
+
+def test_a_first_run_says_its_kernels_compile_and_the_summary_splits_the_setup(tmp_path):
+    """With an empty kernel cache the run says, before its first step, that kernels are compiling, and
+    summary.json counts them as compiled; the second run with the same cache compiles none, loads them all,
+    and says nothing of compiling.  compile_s + cache_load_s + build_s is setup_s, and the report line counts
+    the frames' writing (write_s)."""
+    import os
+
+    env = {**os.environ, "TI_OFFLINE_CACHE_FILE_PATH": str(tmp_path / "ticache")}
+    args = [sys.executable, "-m", "softbody", "run", str(ROOT / "examples" / "hanging_rope.toml"),
+            "--out", str(tmp_path / "o"), "--set", "simulation.duration=0.05"]
+    runs = []
+    for _ in range(2):
+        r = subprocess.run(args, capture_output=True, text=True, env=env, timeout=900)
+        assert r.returncode == 0, r.stderr
+        runs.append((r.stderr, json.loads((tmp_path / "o" / "summary.json").read_text())))
+    (err1, s1), (err2, s2) = runs
+    assert "compiling kernels" in err1 and "compiling kernels" not in err2
+    assert s1["kernels_compiled"] > 0 and s2["kernels_compiled"] == 0
+    assert s2["kernels_loaded"] == s1["kernels_compiled"] + s1["kernels_loaded"]  # every kernel, from the cache
+    for s in (s1, s2):
+        assert s["compile_s"] + s["cache_load_s"] + s["build_s"] == pytest.approx(s["setup_s"], abs=1e-9)
+        assert s["write_s"] > 0
+    assert f"compiled {s1['kernels_compiled']} kernels in " in err1 and "kernels from the cache" in err2
+    assert "writing " in err2

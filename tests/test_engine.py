@@ -1,5 +1,7 @@
 """Engine properties: pins, determinism, field filling, the fresh runtime, collider geometry, the stability estimate."""
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -378,3 +380,53 @@ def test_the_runtime_lets_taichis_kernel_cache_hold_a_gigabyte():
     assert runtime.KERNEL_CACHE_BYTES == 1024 ** 3
     assert impl.current_cfg().offline_cache_max_size_of_files == runtime.KERNEL_CACHE_BYTES
     assert impl.current_cfg().offline_cache
+
+
+def test_front_end_source_lookups_are_inspects_own():
+    """softbody/taichi_front.py keeps the source file and lines of each kernel's and ti.func's code and the
+    answer to "is this decorator in a class body": what Taichi's own lookups give, a fresh list each time."""
+    import inspect
+
+    from softbody import runtime  # noqa: F401  (installs the memos)
+    from taichi.lang import kernel_impl
+    from taichi.lang.ast import checkers
+
+    def helper(a):
+        return a + 1
+
+    for module in (kernel_impl, checkers):
+        assert module.getsourcelines.softbody_memo and module.getsourcefile.softbody_memo
+        lines, start = module.getsourcelines(helper)
+        assert (lines, start) == inspect.getsourcelines(helper)
+        lines.append("changed")
+        assert module.getsourcelines(helper)[0] == inspect.getsourcelines(helper)[0]
+        assert module.getsourcefile(helper) == inspect.getsourcefile(helper)
+    inside = kernel_impl._inside_class
+    assert inside.softbody_memo
+
+    def here():
+        return inside(1), inside.made(1)
+
+    assert here() == here() == (False, False)
+
+    class Body: asked = (inside(1), inside.made(1))  # noqa: E701  (a class statement's own line: True)
+
+    assert Body.asked == (True, True)
+
+
+def test_compile_options_reach_taichi_unless_the_environment_sets_them():
+    """runtime.COMPILE_OPTIONS (cfg_optimization off) are what ti.init got; TI_CFG_OPTIMIZATION=1 in the
+    environment gives Taichi's default back (a child process: Taichi reads it at init)."""
+    import os
+
+    from softbody import runtime
+    from taichi.lang import impl
+
+    runtime.ensure(runtime.RUNTIME.config[0] if runtime.RUNTIME.config else "f32")
+    if "TI_CFG_OPTIMIZATION" not in os.environ:
+        assert impl.current_cfg().cfg_optimization is False
+    code = ("from softbody import runtime; runtime.ensure('f32'); from taichi.lang import impl; "
+            "print(impl.current_cfg().cfg_optimization)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "TI_CFG_OPTIMIZATION": "1"})
+    assert out.stdout.strip().splitlines()[-1] == "True", out.stderr
