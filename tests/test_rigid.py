@@ -436,3 +436,39 @@ def test_kept_manifolds_match_the_narrow_phase_of_a_resting_pile():
         carried = sum(bool((old == row).all(axis=1).any()) for row in man)  # a kept row copies last step's record
         assert carried >= len(kept) // 2, (carried, len(kept))
         del sim
+
+
+# ----------------------------------------------------------------------------- kernels shared across sizes
+
+SIZED_RUN = """
+import sys
+import softbody
+from softbody.bench import pyramid_scene
+softbody.run(pyramid_scene(int(sys.argv[1]), 0.05), out=sys.argv[2])
+"""
+
+
+def test_a_pyramid_of_another_size_loads_every_kernel_from_the_cache(tmp_path):
+    """The rigid world's fields are bucketed and its kernels read the true sizes at run time
+    (rigid/world.py, "Bucketed fields"): a 12-row pyramid (78 boxes) run after a 10-row one (55) with the
+    same offline cache compiles no kernel and adds no cache file."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    cache = tmp_path / "ticache"
+    env = {**os.environ, "TI_OFFLINE_CACHE_FILE_PATH": str(cache)}
+    tics, summaries = [], []
+    for rows in (10, 12):
+        out = tmp_path / f"rows{rows}"
+        r = subprocess.run([sys.executable, "-c", SIZED_RUN, str(rows), str(out)], capture_output=True, text=True,
+                           env=env, timeout=900)
+        assert r.returncode == 0, r.stderr
+        summaries.append(json.loads((out / "summary.json").read_text()))
+        tics.append(sorted(p.name for p in cache.rglob("*.tic")))
+    (s10, s12), (t10, t12) = summaries, tics
+    assert s10["rigid_bodies"] == 55 and s12["rigid_bodies"] == 78
+    assert s10["kernels_compiled"] > 0 and t10
+    assert s12["kernels_compiled"] == 0 and s12["kernels_loaded"] == s10["kernels_compiled"] + s10["kernels_loaded"]
+    assert t12 == t10

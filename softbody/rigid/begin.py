@@ -19,7 +19,7 @@
 import taichi as ti
 
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, GRAVITY, MATCH_COS,
-                     SLOP, THRESHOLD, WARM, WARM_T)
+                     N_BODIES, SLOP, THRESHOLD, WARM, WARM_T)
 from .narrow import MAX_POINTS
 from .pairs import make_first_of_pair
 
@@ -185,13 +185,13 @@ def _collision_func(kit):
 
 def _force_func(kit):
     """forces(h): gravity and the soft nodes' reaction on every dynamic body; pseudo velocities zeroed."""
-    f, wd, nb, n_nodes, coupled = kit.f, kit.world, kit.nb, kit.n_nodes, kit.coupled
+    f, wd, counts, n_nodes, coupled = kit.f, kit.world, kit.counts, kit.n_nodes, kit.coupled
     settings, v, w, vp, wp, Iw, inv_m = wd.settings, wd.v, wd.w, wd.vp, wd.wp, wd.Iw, wd.inv_m
     node_force, node_torque, s_state, sleeping = wd.node_force, wd.node_torque, wd.s_state, kit.sleep is not None
 
     @ti.func
     def forces(h):
-        for b in range(nb):
+        for b in range(counts[N_BODIES]):
             vp[b] = ti.Vector.zero(f, 3)
             wp[b] = ti.Vector.zero(f, 3)
             moves = inv_m[b] > 0

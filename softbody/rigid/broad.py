@@ -35,7 +35,8 @@ from types import SimpleNamespace
 import taichi as ti
 
 from ..colliders import BOX, MESH, PLANE
-from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, REUSE
+from .layout import (C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CAPACITY, N_BODIES,
+                     N_COL_PAIRS, REUSE, TABLE)
 from .mesh_contact import make_mesh_collide
 from .narrow import MAX_POINTS, make_narrow
 from .pairs import make_first_of_pair
@@ -46,7 +47,7 @@ def make_generate(wd, f, kind_pairs, sleep=None):
     ti.func ``generate(t, h, margin0)`` that the step kernel runs first (world._step_kernel), and ``kernel``, a
     kernel of it alone (RigidWorld.contacts, for tests and inspection; compiled only when called);
     ``sleep``: the ti.funcs of :mod:`.sleep` when bodies may sleep (None: no code for it)."""
-    n_cp, n_col, nb, bodies = wd.n_col_pairs, wd.n_col, wd.nb, wd.n_body_pairs > 0
+    counts, n_col, bodies = wd.counts, wd.n_col, wd.n_body_pairs > 0
     b_e, b_mu, b_dyn, g_cand, n_contacts = wd.b_e, wd.b_mu, wd.b_dyn, wd.g_cand, wd.n_contacts
     col_c0, col_R0, col_v, col_w, col_c, col_R = wd.col_c0, wd.col_R0, wd.col_v, wd.col_w, wd.col_c, wd.col_R
     pr_a, pr_b, pr_e, pr_mu = wd.pr_a, wd.pr_b, wd.pr_e, wd.pr_mu
@@ -59,6 +60,7 @@ def make_generate(wd, f, kind_pairs, sleep=None):
     def one_pass(h, margin0, reuse):
         """One pass over the pairs in sweep order: the contact count, or -1 as soon as a contact wakes a
         sleeping island (generation starts again)."""
+        n_cp, nb = counts[N_COL_PAIRS], counts[N_BODIES]  # the true sizes (world.py, "Bucketed fields")
         n, k, i, s, m = 0, 0, -1, 0, 0
         done = False
         while not done:  # one pair a turn (one inlined narrow phase): collider pairs, then the grid's
@@ -124,7 +126,7 @@ def _kept_funcs(wd, f):
     module docstring.  ``keep`` writes pair k's contacts of last step from row n if b has moved less than
     ``impulse.reuse_distance`` against a since they were made (kept: 1), else leaves them (kept: 0); ``store``
     records the frames' points of the contact the narrow phase just wrote in row n."""
-    settings, cap, c_ab, c_key, c_in, c_man = wd.settings, wd.capacity, wd.c_ab, wd.c_key, wd.c_in, wd.c_man
+    settings, counts, c_ab, c_key, c_in, c_man = wd.settings, wd.counts, wd.c_ab, wd.c_key, wd.c_in, wd.c_man
     o_key, o_man, n_old = wd.o_key, wd.o_man, wd.n_old
     first_of_pair = make_first_of_pair(o_key)
 
@@ -136,7 +138,7 @@ def _kept_funcs(wd, f):
 
     @ti.func
     def keep(n, k, a, ca, Ra, b, xb, Rb, rad_b):
-        n_o = n_old[None]
+        n_o, cap = n_old[None], counts[CAPACITY]
         lo = first_of_pair(k, n_o)
         cnt = 0
         while lo + cnt < n_o and o_key[lo + cnt][0] == k and cnt < MAX_POINTS:
@@ -196,13 +198,14 @@ def _test_func(wd, f, kind_pairs, shape_a):
     collide = narrow.collide
     has_mesh = bool(wd.mesh_ids)
     mesh_collide = make_mesh_collide(f, wd.col_sdf, wd.mesh_ids, narrow) if has_mesh else None
-    x, v, w, R, b_kind, b_p, b_radius, cap = wd.x, wd.v, wd.w, wd.R, wd.b_kind, wd.b_p, wd.b_radius, wd.capacity
+    x, v, w, R, b_kind, b_p, b_radius, counts = wd.x, wd.v, wd.w, wd.R, wd.b_kind, wd.b_p, wd.b_radius, wd.counts
     c_ab, c_key, c_in = wd.c_ab, wd.c_key, wd.c_in
     boxes = any(tuple(sorted(p)) in ((PLANE, BOX), (BOX, BOX)) for p in kind_pairs)  # kept manifolds' kinds
     keep, store = _kept_funcs(wd, f) if boxes else (None, None)
 
     @ti.func
     def test(n, k, a, b, e, mu, h, margin0, reuse):
+        cap = counts[CAPACITY]
         ka, pa, ca, Ra, va, wa, rad_a = shape_a(a)
         xb, rad_b = x[b], b_radius[b]
         margin = margin0 + (va.norm() + wa.norm() * rad_a + v[b].norm() + w[b].norm() * rad_b) * h
@@ -250,17 +253,18 @@ def _grid_funcs(wd, f):
     """ti.funcs of the broad phase's grid: ``build(h, margin0)`` hashes every body's cell (the cell edge
     is 2 max(bounding radius + speed h) + margin0, so a pair that may touch is in neighbouring cells);
     ``neighbours(i)`` puts the bodies j > i of the 27 cells round body i's in ``g_cand``, increasing,
-    and returns their number."""
-    nb, x, v, w, b_radius = wd.nb, wd.x, wd.v, wd.w, wd.b_radius
+    and returns their number.  The bodies and the hash table's size T (a power of 2) are the true ones, read from
+    ``counts`` (world.py, "Bucketed fields")."""
+    counts, x, v, w, b_radius = wd.counts, wd.x, wd.v, wd.w, wd.b_radius
     g_cell, g_start, g_fill, g_list, g_cand, g_seen = wd.g_cell, wd.g_start, wd.g_fill, wd.g_list, wd.g_cand, wd.g_seen
-    T = g_start.shape[0] - 1  # buckets, a power of 2
 
     @ti.func
-    def bucket(c):
+    def bucket(c, T):
         return (c[0] * 73856093 ^ c[1] * 19349663 ^ c[2] * 83492791) & (T - 1)
 
     @ti.func
     def build(h, margin0):
+        nb, T = counts[N_BODIES], counts[TABLE]
         big = ti.cast(0.0, f)
         for b in range(nb):
             big = ti.max(big, b_radius[b] + (v[b].norm() + w[b].norm() * b_radius[b]) * h)
@@ -272,28 +276,29 @@ def _grid_funcs(wd, f):
             for a in ti.static(range(3)):
                 c[a] = ti.cast(ti.floor(ti.min(ti.max(x[b][a] / edge, -1e9), 1e9)), ti.i32)
             g_cell[b] = c
-            g_start[bucket(c) + 1] += 1
+            g_start[bucket(c, T) + 1] += 1
         for k in range(T):
             g_start[k + 1] += g_start[k]
             g_fill[k] = g_start[k]
         for b in range(nb):  # bodies by bucket, increasing within one
-            k = bucket(g_cell[b])
+            k = bucket(g_cell[b], T)
             g_list[g_fill[k]] = b
             g_fill[k] += 1
 
     @ti.func
     def rewind():
         """Before a pass over the pairs: no body taken yet."""
-        for b in range(nb):
+        for b in range(counts[N_BODIES]):
             g_seen[b] = -1
 
     @ti.func
     def neighbours(i):
+        T = counts[TABLE]
         m = 0
         ci = g_cell[i]
         for d in range(27):
             c = ci + ti.Vector([d % 3 - 1, (d // 3) % 3 - 1, d // 9 - 1])
-            k = bucket(c)
+            k = bucket(c, T)
             for s in range(g_start[k], g_start[k + 1]):
                 j = g_list[s]
                 if j > i and g_seen[j] != i:  # a bucket two cells share is read once

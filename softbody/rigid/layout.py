@@ -15,3 +15,7 @@ C_POINT, C_NORMAL, C_DEPTH, C_RESTITUTION, C_FRICTION, C_SURFACE_V = 0, 3, 6, 7,
 CONTACT_COLUMNS = 12
 #: the least cosine between the normals of a contact and last step's one it takes over without a key match
 MATCH_COS = 0.9
+#: slots of the world's ``counts`` field (i32): the true sizes that the kernels read at run time (their fields are
+#: bucketed, world.RigidWorld): bodies, collider-body pairs, the contact capacity, the broad phase's hash table size
+N_BODIES, N_COL_PAIRS, CAPACITY, TABLE = 0, 1, 2, 3
+N_COUNTS = 4

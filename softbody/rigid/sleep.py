@@ -17,7 +17,7 @@ from types import SimpleNamespace
 
 import taichi as ti
 
-from .layout import SLEEP_SPEED, SLEEP_TIME
+from .layout import N_BODIES, SLEEP_SPEED, SLEEP_TIME
 
 #: sleep states of a body
 AWAKE, ASLEEP = 0, 1
@@ -26,7 +26,7 @@ AWAKE, ASLEEP = 0, 1
 def make_sleep(wd, f) -> SimpleNamespace:
     """ti.funcs over world ``wd``'s sleep fields: ``skip(a, b)`` (a pair generation leaves out), ``touched(a, b)``
     (wake what a contact of a and b wakes; 1 if it woke an island) and ``settle(nc, h)`` (the end of a step)."""
-    nb, inv_m, col_v, col_w, n_col = wd.nb, wd.inv_m, wd.col_v, wd.col_w, wd.n_col
+    counts, inv_m, col_v, col_w, n_col = wd.counts, wd.inv_m, wd.col_v, wd.col_w, wd.n_col
     state, still, island = wd.s_state, wd.s_still, wd.s_island
 
     @ti.func
@@ -52,7 +52,7 @@ def make_sleep(wd, f) -> SimpleNamespace:
     @ti.func
     def wake(b):
         tag = island[b]
-        for k in range(nb):
+        for k in range(counts[N_BODIES]):
             if state[k] == ASLEEP and island[k] == tag:
                 state[k] = AWAKE
                 still[k] = 0.0
@@ -75,7 +75,7 @@ def make_sleep(wd, f) -> SimpleNamespace:
 def _settle_func(wd, f):
     """ti.func ``settle(nc, h)``: the islands of this step's ``nc`` contacts (union-find, the lower index the
     root); each awake dynamic body's time still; the islands still for ``sleep_time`` fall asleep."""
-    nb, settings, v, w, inv_m, c_ab, b_radius = wd.nb, wd.settings, wd.v, wd.w, wd.inv_m, wd.c_ab, wd.b_radius
+    counts, settings, v, w, inv_m, c_ab, b_radius = wd.counts, wd.settings, wd.v, wd.w, wd.inv_m, wd.c_ab, wd.b_radius
     state, still, island, parent, least = wd.s_state, wd.s_still, wd.s_island, wd.s_parent, wd.s_least
 
     @ti.func
@@ -88,6 +88,7 @@ def _settle_func(wd, f):
 
     @ti.func
     def settle(nc, h):
+        nb = counts[N_BODIES]
         for b in range(nb):
             parent[b] = b
             least[b] = ti.cast(3.0e38, f)

@@ -31,6 +31,20 @@ A step of size h:
 Contacts and joints are swept in a fixed order (collider-body pairs by collider then body,
 then body pairs i < j; a patch's points in generation order, then its friction), so runs repeat
 bit for bit.
+
+**Bucketed fields.**  Taichi's offline cache keys a kernel on its code, every Python int baked into it and
+every field's shape, so the fields that grow with the scene have shapes rounded up to a bucket and the
+kernels read the true sizes at run time: then scenes of rigid bodies that differ only in how many bodies,
+candidate pairs and contacts they have share every compiled kernel.  The body fields hold B =
+:func:`body_bucket` (nb) rows (the least power of two, at least MIN_BUCKET, that holds 3 nb / 2: 55 and 78
+bodies, a 10- and a 12-row pyramid, both take 128); the collider-body pair fields n_col B; the contact fields
+the capacity's bound at B, CONTACTS_BASE + (CONTACTS_PER_BODY + 4 n_col) B; the broad phase's hash table 2 B,
+at least its true size T (the power of two >= 2 nb, which the hash uses: a cell's bucket is as before).  The
+true nb, collider-body pairs, capacity and T are in the i32 field ``counts`` (slots of :mod:`.layout`), every
+loop runs to them, and the padding is never read or written by a step; what reads fields back
+(:meth:`RigidWorld.state`, :meth:`~RigidWorld.carried_arrays`, ...) returns the true rows, and uploads are
+padded.  Fields sized by joints, colliders, mesh grids and soft nodes keep their sizes (baked in: such scenes
+share kernels only at equal counts of those).
 """
 
 import math
@@ -48,9 +62,9 @@ from .begin import make_begin
 from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide
-from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CONTACT_COLUMNS,
-                     GRAVITY, MANIFOLD_COLUMNS, N_SETTINGS, REUSE, SLEEP_SPEED, SLEEP_TIME, SLOP, THRESHOLD,
-                     TOLERANCE, WARM, WARM_T)
+from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CAPACITY,
+                     CONTACT_COLUMNS, GRAVITY, MANIFOLD_COLUMNS, N_BODIES, N_COL_PAIRS, N_COUNTS, N_SETTINGS, REUSE,
+                     SLEEP_SPEED, SLEEP_TIME, SLOP, TABLE, THRESHOLD, TOLERANCE, WARM, WARM_T)
 from .pairs import MAX_BODIES, plan_pairs
 from .patch import make_patch_funcs
 from .sleep import ASLEEP, make_sleep
@@ -61,6 +75,21 @@ CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
 S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
 STATE_COLUMNS = 22
+#: the least body bucket (module docstring, "Bucketed fields")
+MIN_BUCKET = 16
+
+
+def body_bucket(nb: int) -> int:
+    """The rows of the body fields of a world of ``nb`` bodies: the least power of two, at least MIN_BUCKET, that
+    holds 3 nb / 2 (module docstring, "Bucketed fields")."""
+    need = max(MIN_BUCKET, (3 * nb + 1) // 2)
+    return 1 << (need - 1).bit_length()
+
+
+def _pad(a, rows: int) -> np.ndarray:
+    """Array ``a`` with zero rows appended up to ``rows`` (a bucketed field's shape)."""
+    a = np.asarray(a)
+    return np.concatenate([a, np.zeros((rows - len(a),) + a.shape[1:], dtype=a.dtype)]) if len(a) < rows else a
 
 
 class RigidWorld:
@@ -125,6 +154,13 @@ class RigidWorld:
         self.kind_pairs, self.restitution = plan.kind_pairs, plan.restitution
         bound = CONTACTS_BASE + CONTACTS_PER_BODY * self.nb + 4 * self.n_col_pairs
         self.capacity = max(min(plan.most, bound), 1)
+        #: bucketed rows (module docstring, "Bucketed fields") of the body, collider-body pair and contact fields;
+        #: the hash table's true size T, the least power of two >= 2 nb (so at most 2 self.rows)
+        n_col = len(self.model.colliders)
+        self.rows = body_bucket(self.nb)
+        self.pair_rows = max(n_col * self.rows, 1)
+        self.contact_rows = max(CONTACTS_BASE + (CONTACTS_PER_BODY + 4 * n_col) * self.rows, self.capacity)
+        self.table = 1 << max(int(2 * max(self.nb, 1) - 1).bit_length(), 1)
         self.col_radius_list = [_bounding_radius(c) for c in self.model.colliders]
 
     @property
@@ -136,7 +172,7 @@ class RigidWorld:
 
     def _fields(self):
         f = real()
-        nb, cap, nj = max(self.nb, 1), self.capacity, max(len(self.joints), 1)
+        nb, cap, nj = self.rows, self.contact_rows, max(len(self.joints), 1)
         vec = lambda shape, n=3, dt=f: ti.Vector.field(n, dtype=dt, shape=shape)  # noqa: E731
         mat = lambda shape: ti.Matrix.field(3, 3, dtype=f, shape=shape)  # noqa: E731
         self.x, self.v, self.w, self.vp, self.wp = (vec(nb) for _ in range(5))
@@ -177,7 +213,7 @@ class RigidWorld:
         n = self.model.n_nodes
         self.node_force = self.node_torque = None
         if self.coupled:
-            self.node_force, self.node_torque = vec((n, nb)), vec((n, nb))
+            self.node_force, self.node_torque = vec((n, self.nb)), vec((n, self.nb))
         jn = sorted({idx for kinds, ids, *_ in self.joints for kind, idx in zip(kinds, ids) if kind == NODE_END})
         self.joint_nodes = ti.field(ti.i32, shape=max(len(jn), 1))
         self.n_joint_nodes = len(jn)
@@ -188,18 +224,38 @@ class RigidWorld:
             up.append((self.joint_nodes, np.array(jn, dtype=np.int32)))
         if self.nb:
             B = self.bodies
-            up += [(self.inv_m, np.array([b.inv_mass for b in B], dtype=fr)),
-                   (self.inv_I, np.array([b.inv_inertia for b in B], dtype=fr)),
-                   (self.I, np.array([b.inertia for b in B], dtype=fr))]
+            up += [(self.inv_m, _pad(np.array([b.inv_mass for b in B], dtype=fr), nb)),
+                   (self.inv_I, _pad(np.array([b.inv_inertia for b in B], dtype=fr), nb)),
+                   (self.I, _pad(np.array([b.inertia for b in B], dtype=fr), nb))]
         if self.joints:
             kinds, ids, pa, pb, rest = (np.array([j[k] for j in self.joints]) for k in range(5))
             up += [(self.j_kind, kinds.astype(np.int32)), (self.j_idx, ids.astype(np.int32)),
                    (self.j_pa, pa.astype(fr)), (self.j_pb, pb.astype(fr)), (self.j_rest, rest.astype(fr))]
+        #: sleep (rigid/sleep.py): each body's state (0 awake, 1 asleep), time still and island; scratch
+        self.s_state, self.s_island, self.s_parent = (ti.field(ti.i32, shape=nb) for _ in range(3))
+        self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
+        up += self._solver_fields()
+        up += [(fld, _pad(a, nb)) for fld, a in zip(self._state_fields(), self._initial_state())]
+        fill(up)
+        self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
+        self._fill_warm = None  # and one of last step's contacts (o_key, o_lam, n_old)
+        self._contact_fields()
+        #: the state after the last step (read without a download): see STATE_COLUMNS
+        self.snapshot = np.zeros((max(self.nb, 1), STATE_COLUMNS), dtype=fr)
+
+    def _solver_fields(self):
+        """The fields of the solver's settings and counts, made; (field, array) pairs that fill them."""
+        fr = np_real()
         #: solver settings as fields, so kernels compile once for any value (slots BETA, SLOP,
         #: THRESHOLD, GRAVITY); and the iteration count
-        self.settings = ti.field(f, shape=N_SETTINGS)
+        self.settings = ti.field(real(), shape=N_SETTINGS)
         self.n_iterations = ti.field(ti.i32, shape=())
         self.n_collision = ti.field(ti.i32, shape=())  # the collision phase's most sweeps (rigid/begin.py)
+        #: the true sizes the kernels loop to (module docstring, "Bucketed fields"; slots of rigid/layout.py)
+        self.counts = ti.field(ti.i32, shape=N_COUNTS)
+        counts = np.zeros(N_COUNTS, dtype=np.int32)
+        counts[N_BODIES], counts[N_COL_PAIRS], counts[CAPACITY], counts[TABLE] = (self.nb, self.n_col_pairs,
+                                                                                  self.capacity, self.table)
         settings = np.zeros(N_SETTINGS, dtype=fr)
         settings[BETA], settings[SLOP] = self.cfg.beta, self.cfg.slop
         settings[THRESHOLD] = self.cfg.restitution_threshold
@@ -207,18 +263,8 @@ class RigidWorld:
         settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
         settings[SLEEP_TIME], settings[SLEEP_SPEED] = self.cfg.sleep_time, self.cfg.sleep_speed
         settings[TOLERANCE], settings[REUSE] = self.cfg.tolerance, self.cfg.reuse_distance
-        #: sleep (rigid/sleep.py): each body's state (0 awake, 1 asleep), time still and island; scratch
-        self.s_state, self.s_island, self.s_parent = (ti.field(ti.i32, shape=nb) for _ in range(3))
-        self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
-        up += [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
-               (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32))]
-        up += list(zip(self._state_fields(), self._initial_state()))
-        fill(up)
-        self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
-        self._fill_warm = None  # and one of last step's contacts (o_key, o_lam, n_old)
-        self._contact_fields()
-        #: the state after the last step (read without a download): see STATE_COLUMNS
-        self.snapshot = np.zeros((nb, STATE_COLUMNS), dtype=fr)
+        return [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
+                (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32)), (self.counts, counts)]
 
     def _contact_fields(self):
         """The shapes and candidate pairs that contact generation (broad.make_generate) reads.
@@ -230,14 +276,15 @@ class RigidWorld:
         mu_b = np.array([b.friction for b in B], dtype=np.float64)
         pa, pb = self.plan.col_a, self.plan.col_b
         self.n_col = len(cols)
-        np_, nb, nc = max(self.n_col_pairs, 1), max(self.nb, 1), max(self.n_col, 1)
+        np_, nb, nc = self.pair_rows, self.rows, max(self.n_col, 1)
         self.pr_a, self.pr_b = ti.field(ti.i32, shape=np_), ti.field(ti.i32, shape=np_)
         self.pr_e, self.pr_mu = ti.field(f, shape=np_), ti.field(f, shape=np_)
         #: per body: restitution, friction (float64: a pair's is sqrt(mu_a mu_b) in float64), dynamic (0, 1)
         self.b_e, self.b_mu, self.b_dyn = ti.field(f, shape=nb), ti.field(ti.f64, shape=nb), ti.field(ti.i32, shape=nb)
         #: the broad phase's grid (rigid/broad.py): each body's cell, bucket starts and fill cursors, bodies
-        #: by bucket, a body's candidates and the last body that took each
-        buckets = 1 << max(int(2 * nb - 1).bit_length(), 1)
+        #: by bucket, a body's candidates and the last body that took each (2 buckets a body row; the hash uses the
+        #: first self.table)
+        buckets = 2 * nb
         self.g_cell = ti.Vector.field(3, dtype=ti.i32, shape=nb)
         self.g_start, self.g_fill = ti.field(ti.i32, shape=buckets + 1), ti.field(ti.i32, shape=buckets)
         self.g_list, self.g_cand, self.g_seen = (ti.field(ti.i32, shape=nb) for _ in range(3))
@@ -262,6 +309,7 @@ class RigidWorld:
             up += [(self.b_e, e_b.astype(fr)), (self.b_mu, mu_b), (self.b_dyn, self.dynamic.astype(np.int32)),
                    (self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
+        up = [(fld, _pad(a, fld.shape[0])) for fld, a in up]  # bucketed rows
         up += [(g, cols[k].sdf.values.astype(fr)) for g, k in zip(self.col_sdf, self.mesh_ids)]
         if up:
             fill(up)
@@ -289,16 +337,16 @@ class RigidWorld:
         return self.x, self.q, self.v, self.w
 
     def _initial_state(self):
-        """x, q, v, w of every body at t = 0 (zeros for a world of joints only)."""
+        """x, q, v, w of every body at t = 0 (one row of zeros for a world of joints only)."""
         if not self.nb:
-            return [np.zeros(fld.shape + (fld.n,)) for fld in self._state_fields()]
+            return [np.zeros((1, fld.n)) for fld in self._state_fields()]
         return [np.array([getattr(b, a) for b in self.bodies]) for a in ("x0", "q0", "v0", "w0")]
 
     def _set_state(self, arrays) -> None:
-        """Write x, q, v, w (one kernel, compiled on first use) and what follows from them."""
+        """Write x, q, v, w (true rows; one kernel, compiled on first use) and what follows from them."""
         if self._fill_state is None:
             self._fill_state = Filler(self._state_fields())
-        self._fill_state(arrays)
+        self._fill_state([_pad(a, self.rows) for a in arrays])
         self.n_old[None] = 0  # a new state: no contact carries its impulses over
         self.s_state.fill(0)  # and every body is awake
         self.s_still.fill(0)
@@ -340,15 +388,16 @@ class RigidWorld:
         Nothing else carries: R and I_w follow from q, joints and pseudo velocities start from
         zero every step, and the contacts are regenerated from the pose.
         """
-        arrays = {f"rigid/{name}": getattr(self, name).to_numpy() for name in ("x", "q", "v", "w")}
+        nb, cap = max(self.nb, 1), self.capacity  # the true rows of the bucketed fields
+        arrays = {f"rigid/{name}": getattr(self, name).to_numpy()[:nb] for name in ("x", "q", "v", "w")}
         arrays["rigid/counters"] = np.array([self.steps, self.contacts_total, self.contacts_max, self.sweeps_total,
                                              self.psweeps_total], dtype=np.int64)
-        arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy(), self.o_lam.to_numpy()
-        arrays["rigid/warm_geo"], arrays["rigid/warm_man"] = self.o_geo.to_numpy(), self.o_man.to_numpy()
+        arrays["rigid/warm_key"], arrays["rigid/warm_lam"] = self.o_key.to_numpy()[:cap], self.o_lam.to_numpy()[:cap]
+        arrays["rigid/warm_geo"], arrays["rigid/warm_man"] = self.o_geo.to_numpy()[:cap], self.o_man.to_numpy()[:cap]
         arrays["rigid/warm_count"] = np.array(self.n_old[None], dtype=np.int32)
         if self.sleep:  # sleep state, time still, island
             for name in ("state", "still", "island"):
-                arrays[f"rigid/sleep_{name}"] = getattr(self, f"s_{name}").to_numpy()
+                arrays[f"rigid/sleep_{name}"] = getattr(self, f"s_{name}").to_numpy()[:nb]
         return arrays
 
     def load_carried(self, arrays: Dict[str, np.ndarray]) -> None:
@@ -360,12 +409,14 @@ class RigidWorld:
         if "rigid/warm_count" in arrays:
             if self._fill_warm is None:
                 self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old, self.o_man])
-            old = [arrays[f"rigid/warm_{k}"] for k in ("key", "lam", "geo", "count")]
+            old = [_pad(arrays[f"rigid/warm_{k}"], self.contact_rows) for k in ("key", "lam", "geo")]
             # written before manifolds were kept: no recorded pose (inf) is near, so the narrow phase runs
-            man = np.full(self.o_man.shape + (MANIFOLD_COLUMNS,), np.inf, dtype=np_real())
-            self._fill_warm(old + [arrays.get("rigid/warm_man", man)])
+            man = np.full((self.capacity, MANIFOLD_COLUMNS), np.inf, dtype=np_real())
+            man = _pad(arrays.get("rigid/warm_man", man), self.contact_rows)
+            self._fill_warm(old + [arrays["rigid/warm_count"], man])
         if self.sleep and "rigid/sleep_state" in arrays:
-            fill([(getattr(self, f"s_{k}"), arrays[f"rigid/sleep_{k}"]) for k in ("state", "still", "island")])
+            fill([(getattr(self, f"s_{k}"), _pad(arrays[f"rigid/sleep_{k}"], self.rows))
+                  for k in ("state", "still", "island")])
 
     def asleep(self) -> np.ndarray:
         """(b,) bool: which bodies sleep now (all False without ``impulse.sleep``)."""
@@ -552,7 +603,10 @@ class _Kit:
     def __init__(self, world: RigidWorld):
         self.world = world
         self.f = real()
-        self.nb, self.nj, self.n_nodes = world.nb, len(world.joints), world.model.n_nodes
+        #: the true sizes, read at run time (``counts[N_BODIES]``, ...: the module docstring, "Bucketed fields");
+        #: joints and soft nodes are counted at compile time
+        self.counts = world.counts
+        self.nj, self.n_nodes = len(world.joints), world.model.n_nodes
         self.split = world.cfg.correction == "split"
         #: some pair has restitution above 0: the step compiles the collision phase (rigid/begin.py)
         self.restitution = world.restitution
@@ -804,12 +858,12 @@ def _solver_funcs(kit: _Kit) -> SimpleNamespace:
 def _export_kernels(kit: _Kit):
     """(export, export_all): the ti.func writing R, I_w and the state snapshot (STATE_COLUMNS) of every
     body, and a kernel that runs only it."""
-    nb, x, v, w, q, R = kit.nb, kit.world.x, kit.world.v, kit.world.w, kit.world.q, kit.world.R
+    counts, x, v, w, q, R = kit.counts, kit.world.x, kit.world.v, kit.world.w, kit.world.q, kit.world.R
     orient = kit.body.orient
 
     @ti.func
     def export(out: ti.types.ndarray()):
-        for b in range(nb):
+        for b in range(counts[N_BODIES]):
             orient(b)
             for k in ti.static(range(3)):
                 out[b, S_X + k] = x[b][k]
@@ -957,7 +1011,7 @@ def _finish_func(kit: _Kit, export):
     """ti.func ``finish(nc, h, out, last)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
     start, integrate the pose, carry the angular momentum round, export the state (``last``: the launch's
     last step; R and I_w of a moving body are set here every step)."""
-    f, nb, wd = kit.f, kit.nb, kit.world
+    f, counts, wd = kit.f, kit.counts, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
     c_key, c_in, c_lam, c_t1, c_t2, c_npts = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2, wd.c_npts
     share = kit.patch.share
@@ -981,7 +1035,7 @@ def _finish_func(kit: _Kit, export):
                                   d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
             o_man[c] = c_man[c]
         n_old[None] = nc
-        for b in range(nb):
+        for b in range(counts[N_BODIES]):
             moves = inv_m[b] > 0
             if ti.static(sleeping):
                 moves = moves and s_state[b] == 0
@@ -1015,11 +1069,11 @@ def _step_kernel(kit: _Kit, parts, generate):
     step h in float64, as a Python loop would have it), each one contact generation (``generate``, the
     ti.func of broad.make_generate; None: no pair to test) and then a step over the contacts it left in the
     contact fields (``parts``: the ti.funcs begin, begin_joints, solve, correct and finish, in turn), their
-    number taken from ``n_contacts`` (at most the capacity) and tallied in the host array ``tally`` (sum, most; and the
-    first count past the capacity, with its time in ``over_t``).  One launch for several steps: a
-    launch costs about as much as a step of a small scene."""
+    number taken from ``n_contacts`` (at most the capacity, ``counts[CAPACITY]``) and tallied in the host array
+    ``tally`` (sum, most; and the first count past the capacity, with its time in ``over_t``).  One launch for
+    several steps: a launch costs about as much as a step of a small scene."""
     f, nj, wd = kit.f, kit.nj, kit.world
-    n_contacts, over_t, cap = wd.n_contacts, wd.over_t, wd.capacity
+    n_contacts, over_t, counts = wd.n_contacts, wd.over_t, wd.counts
     begin, begin_joints, solve, correct, finish = parts
     has_pairs = generate is not None
 
@@ -1032,7 +1086,7 @@ def _step_kernel(kit: _Kit, parts, generate):
             h = ti.cast(h64, f)
             if ti.static(has_pairs):
                 generate(ti.cast(t, f), h, margin0, 1)
-            found = n_contacts[None]
+            found, cap = n_contacts[None], counts[CAPACITY]
             nc = ti.min(found, cap)
             tally[0] += nc
             tally[1] = ti.max(tally[1], nc)
