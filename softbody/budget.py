@@ -37,22 +37,24 @@ MB = 1e6
 # 150^2 and 300^2, a filled mesh and mesh colliders of 100 and 200 cells (docs/bad-input.md).
 #: the process before any scene array: Python, NumPy, pydantic, meshio and the Taichi runtime (bytes)
 PROCESS_BYTES = 148 * MB
-#: LLVM's peak while compiling the kernels: soft bodies, and the extra of node contact, RK4, implicit Euler
-#: (node contact re-measured with the team kernel's guarded passes: cloth_pile peaked at 528 MB, 174 MB above
-#: the old 180)
-COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 22 * MB, 354 * MB, 38 * MB, 12 * MB
-#: and of rigid bodies, with the extra of the box and capsule pair tests (rigid re-measured with the one
-#: step kernel, again with contact generation inside it, and again with friction by patch: newtons_cradle
-#: peaked at 525 MB, 145 MB above the 380 before; boxes not re-measured)
-COMPILE_RIGID, COMPILE_RIGID_BOXES = 377 * MB, 160 * MB
+#: what compiling the kernels adds at the peak: soft bodies, and the extra of node contact, RK4, implicit Euler;
+#: and of rigid bodies, with the extra of the box and capsule pair tests.  Since Taichi's cfg_optimization is
+#: off (runtime.COMPILE_OPTIONS) a first run peaks 20 to 65 MB above the next one, whose kernels come from the
+#: cache (every example measured both ways: docs/bad-input.md), so each figure sits between the two: the
+#: estimate is within 25 % of both peaks.  (With cfg_optimization on, box_stack peaked at 1341 MB and
+#: newtons_cradle at 529 MB.)
+COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 10 * MB, 43 * MB, 20 * MB, 12 * MB
+COMPILE_RIGID, COMPILE_RIGID_BOXES = 50 * MB, 27 * MB
 #: bytes per node with the two state slots of the double buffer (build, model, fields, frame writer)
 NODE_BYTES = 443.0
 #: bytes per further state slot or scratch vector a node (RK4's stages, Verlet's acceleration)
 SLOT_BYTES = 28.0
 #: implicit Euler's CG vectors (6 vectors and a 3 x 3 matrix a node)
 CG_BYTES = 108.0
-#: bytes per spring (pairs, stiffness, damping, rest length, CSR adjacency, the sort behind it, fields)
-SPRING_BYTES = 212.0
+#: bytes per spring (pairs, stiffness, damping, rest length, CSR adjacency, the sort behind it, fields); 212 in
+#: the fit of 28 runs, raised when the compile share fell and a 300^2 cloth (538 000 springs) then peaked 423 MB
+#: compiling and 401 MB cached against 327 MB estimated (a 300^2 tearing sheet: 474 and 420 against 375)
+SPRING_BYTES = 260.0
 #: bytes per output cell vertex (connectivity as int64 in the model and the writer)
 CELL_VERTEX_BYTES = 29.0
 #: f64 fields: the share of the bytes above that grows (the float fields and downloads double)

@@ -89,16 +89,16 @@ def test_parse_and_print_sizes():
 
 #: example scenes of different kinds, a few steps each (what the estimate covers does not depend on duration)
 KINDS = [("cloth", "cloth_on_sphere.toml", []), ("block", "jelly_block.toml", []), ("mesh", "mesh_pile.toml", []),
-         ("rigid", "newtons_cradle.toml", []), ("self-collision", "cloth_pile.toml", []),
+         ("rigid", "newtons_cradle.toml", []), ("rigid boxes", "box_stack.toml", []),
+         ("soft and rigid", "ball_into_cloth.toml", []), ("self-collision", "cloth_pile.toml", []),
          ("cloth 300 x 300", "cloth_on_sphere.toml", ["body.sheet.resolution=[300,300]"]),
          ("tearing 300 x 300", "tear_sheet.toml", ["body.sheet.resolution=[300,300]"])]
 
 
 @pytest.mark.parametrize("kind,scene,sets", KINDS, ids=[k[0] for k in KINDS])
 def test_memory_estimate_within_25_percent_of_the_peak(kind, scene, sets, tmp_path):
-    """The estimate is the peak of a run that compiles its kernels (a fresh kernel cache: the first run of a
-    scene's structure); a run whose kernels come from the cache peaks lower, or (the 300^2 cloth on a team, once
-    5.7 % above) within the same 25 %."""
+    """The estimate is within 25 % of the peak of a run that compiles its kernels (a fresh kernel cache: the first
+    run of a scene's structure) and of the peak of the next run, whose kernels come from the cache."""
     sets = sets + ["simulation.duration=2e-3"]
     est = budget.memory_estimate(load_scene(EXAMPLES / scene, sets)).total
     args = ["run", EXAMPLES / scene, "--out", tmp_path / "o", "--quiet"] + [a for s in sets for a in ("--set", s)]
@@ -108,7 +108,7 @@ def test_memory_estimate_within_25_percent_of_the_peak(kind, scene, sets, tmp_pa
     assert abs(est / compiled - 1) < 0.25, (kind, est, compiled)
     rc, err, cached, _, _ = child(args, env=cache)
     assert rc == 0, err
-    assert cached <= est * 1.25, (kind, est, cached)  # the estimate's tolerance; usually it peaks well below
+    assert abs(est / cached - 1) < 0.25, (kind, est, cached)
 
 
 def test_a_filled_mesh_and_a_mesh_collider_are_estimated_from_their_files():
