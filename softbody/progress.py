@@ -48,7 +48,7 @@ class Progress:
 
 
 #: how long a first run's kernels usually take to compile here (an empty kernel cache; docs/benchmark.md, Start-up)
-FIRST_COMPILE = "5 to 20 s"
+FIRST_COMPILE = "up to 20 s"
 
 
 class CompileNotice:

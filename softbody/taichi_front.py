@@ -199,8 +199,15 @@ class Ledger:
             front = self.__dict__.get("_softbody_front", {}).pop(id(t_kernel), 0.0)
             return ledger._first(launch, self, t_kernel, args, front)
 
+        reset = kernel.reset
+
+        def reset_launched(self):  # a new runtime: every kernel launches for the first time again
+            self.__dict__.pop("_softbody_launched", None)
+            self.__dict__.pop("_softbody_front", None)
+            return reset(self)
+
         timed_materialize.softbody_ledger = first_launch.softbody_ledger = True
-        kernel.materialize, kernel.launch_kernel = timed_materialize, first_launch
+        kernel.materialize, kernel.launch_kernel, kernel.reset = timed_materialize, first_launch, reset_launched
 
     def _first(self, launch, kernel, t_kernel, args, front: float):
         t0 = time.perf_counter()

@@ -430,3 +430,34 @@ def test_compile_options_reach_taichi_unless_the_environment_sets_them():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
                          env={**os.environ, "TI_CFG_OPTIMIZATION": "1"})
     assert out.stdout.strip().splitlines()[-1] == "True", out.stderr
+
+
+def test_the_ledger_counts_each_kernels_first_launch_once_a_runtime():
+    """taichi_front.LEDGER counts a kernel at its first launch only, and again after a fresh runtime (Taichi
+    compiles or loads it again there): a kernel new to this process and cache compiles, the same code on a
+    fresh runtime comes from Taichi's cache."""
+    import taichi as ti
+
+    from softbody import runtime
+    from softbody.taichi_front import LEDGER
+
+    runtime.ensure("f32", fresh=True)
+    x = ti.field(ti.f32, shape=4)
+    marker = float(np.random.default_rng().integers(1 << 20))  # new code, so compiled whatever the cache holds
+
+    @ti.kernel
+    def fill_marker():
+        for i in x:
+            x[i] = marker
+
+    before = LEDGER.counts()
+    fill_marker()
+    fill_marker()
+    first = LEDGER.since(before)
+    assert (first["kernels_compiled"], first["kernels_loaded"]) == (1, 0) and first["compile_s"] > 0
+    runtime.ensure("f32", fresh=True)
+    x = ti.field(ti.f32, shape=4)
+    before = LEDGER.counts()
+    fill_marker()
+    again = LEDGER.since(before)
+    assert (again["kernels_compiled"], again["kernels_loaded"]) == (0, 1) and again["cache_load_s"] > 0
