@@ -563,10 +563,15 @@ def run_batch(scenes: Sequence, outs: Sequence, arch: str = "cpu", should_stop=N
         Path(out).mkdir(parents=True, exist_ok=True)
         writers.append(RunWriter(Path(out), c.model.settings.name, c.model, pvd_every_frame=False,
                                  rigid=sim.worlds[len(writers)] if sim.worlds else None))
+    start = time.perf_counter()
     results = sim.run(observers=writers, should_stop=should_stop)
+    # the batch's time outside its steps (frames and tables written), shared as its steps are (sim_wall_s)
+    stepping = sum(res.summary["sim_wall_s"] for res in results)
+    writing = max(time.perf_counter() - start - stepping, 0.0)
     for c, w, res in zip(sim.copies, writers, results):
+        share = res.summary["sim_wall_s"] / stepping if stepping > 0 else 1.0 / len(results)
         res.summary.update(out_dir=str(w.out), pvd=str(w.pvd.path), checkpoints=0, checkpoint_bytes=0,
-                           resumed_from_step=0, gravity=[float(q) for q in c.model.gravity])
+                           resumed_from_step=0, gravity=[float(q) for q in c.model.gravity], write_s=writing * share)
         w.close(res.summary)
     return results
 

@@ -294,7 +294,7 @@ def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_f
     assert (ta["x_max"] > np.array([0.13, 0.12, 0.14]) - 0.0055).all()  # every copy reaches its wall (radius 0.005)
     group = json.loads((a / "runs/0000/group.json").read_text())
     assert [Path(p).parent.name for p in group["tasks"]] == ["0000", "0001", "0002"]  # one group of three
-    timing = SETUP_KEYS + ("sim_wall_s", "node_steps_per_s", "out_dir", "pvd")
+    timing = SETUP_KEYS + ("sim_wall_s", "write_s", "node_steps_per_s", "out_dir", "pvd")
     for run in ("0000", "0001", "0002"):
         files = sorted(p.relative_to(b / "runs" / run) for p in (b / "runs" / run).rglob("*")
                        if p.is_file() and p.name not in ("summary.json", "row.json", "result.json", "task.json", "log.txt"))
