@@ -25,6 +25,7 @@ user while kernels are compiling.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import time
 
@@ -66,10 +67,8 @@ def install(ti) -> bool:
 def _memo_inside_class() -> None:
     """Taichi asks at every ``@ti.kernel`` and ``@ti.func`` whether the decorator runs in a class body,
     by reading the calling frame's source line through ``inspect.getframeinfo`` (a scan of every
-    loaded module each time: most of a warm start's Python time outside the front end).  The answer
-    is the same for the same line of the same code, so it is kept by (code, line)."""
-    import sys
-
+    loaded module each time: 1.3 of the 6.2 s of a warm hanging_rope set-up under cProfile).  The
+    answer is the same for the same line of the same code, so it is kept by (code, line)."""
     from taichi.lang import kernel_impl
 
     made = kernel_impl._inside_class
@@ -215,8 +214,6 @@ class Ledger:
         log = tempfile.TemporaryFile(mode="w+b")
         saved = os.dup(2)
         try:
-            import sys
-
             sys.stderr.flush()
             os.dup2(log.fileno(), 2)
             self._ti._logging.set_logging_level("debug")

@@ -92,6 +92,12 @@ def _pad(a, rows: int) -> np.ndarray:
     return np.concatenate([a, np.zeros((rows - len(a),) + a.shape[1:], dtype=a.dtype)]) if len(a) < rows else a
 
 
+def _fill_padded(pairs) -> None:
+    """:func:`~softbody.kernels.upload.fill` of (field, array) pairs, each array padded with zero rows to its
+    field's rows (a bucketed field; exact fields and 0-D ones take theirs as they are)."""
+    fill([(fld, _pad(a, fld.shape[0]) if fld.shape else a) for fld, a in pairs])
+
+
 class RigidWorld:
     """Rigid bodies and joints of a scene, stepped by :meth:`advance`.
 
@@ -224,9 +230,9 @@ class RigidWorld:
             up.append((self.joint_nodes, np.array(jn, dtype=np.int32)))
         if self.nb:
             B = self.bodies
-            up += [(self.inv_m, _pad(np.array([b.inv_mass for b in B], dtype=fr), nb)),
-                   (self.inv_I, _pad(np.array([b.inv_inertia for b in B], dtype=fr), nb)),
-                   (self.I, _pad(np.array([b.inertia for b in B], dtype=fr), nb))]
+            up += [(self.inv_m, np.array([b.inv_mass for b in B], dtype=fr)),
+                   (self.inv_I, np.array([b.inv_inertia for b in B], dtype=fr)),
+                   (self.I, np.array([b.inertia for b in B], dtype=fr))]
         if self.joints:
             kinds, ids, pa, pb, rest = (np.array([j[k] for j in self.joints]) for k in range(5))
             up += [(self.j_kind, kinds.astype(np.int32)), (self.j_idx, ids.astype(np.int32)),
@@ -235,8 +241,8 @@ class RigidWorld:
         self.s_state, self.s_island, self.s_parent = (ti.field(ti.i32, shape=nb) for _ in range(3))
         self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
         up += self._solver_fields()
-        up += [(fld, _pad(a, nb)) for fld, a in zip(self._state_fields(), self._initial_state())]
-        fill(up)
+        up += list(zip(self._state_fields(), self._initial_state()))
+        _fill_padded(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
         self._fill_warm = None  # and one of last step's contacts (o_key, o_lam, n_old)
         self._contact_fields()
@@ -309,10 +315,9 @@ class RigidWorld:
             up += [(self.b_e, e_b.astype(fr)), (self.b_mu, mu_b), (self.b_dyn, self.dynamic.astype(np.int32)),
                    (self.b_kind, np.array([b.kind for b in B], dtype=np.int32)),
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
-        up = [(fld, _pad(a, fld.shape[0])) for fld, a in up]  # bucketed rows
         up += [(g, cols[k].sdf.values.astype(fr)) for g, k in zip(self.col_sdf, self.mesh_ids)]
         if up:
-            fill(up)
+            _fill_padded(up)
         self._colliders_seen = None
         self._upload_colliders()
 
@@ -415,8 +420,7 @@ class RigidWorld:
             man = _pad(arrays.get("rigid/warm_man", man), self.contact_rows)
             self._fill_warm(old + [arrays["rigid/warm_count"], man])
         if self.sleep and "rigid/sleep_state" in arrays:
-            fill([(getattr(self, f"s_{k}"), _pad(arrays[f"rigid/sleep_{k}"], self.rows))
-                  for k in ("state", "still", "island")])
+            _fill_padded((getattr(self, f"s_{k}"), arrays[f"rigid/sleep_{k}"]) for k in ("state", "still", "island"))
 
     def asleep(self) -> np.ndarray:
         """(b,) bool: which bodies sleep now (all False without ``impulse.sleep``)."""
