@@ -69,15 +69,9 @@ class Solver:
             self._warm_rigid(timing.dt)
 
     def _warm_rigid(self, dt: float) -> None:
-        """Compile (or load) the rigid world's kernels with one step, then put the state back.
-
-        So set-up time holds the compilation and a run's time only the stepping; the step is
-        undone bit for bit (the contacts are made anew every step, so nothing else is left).
-        """
-        saved = self.carried_arrays()
-        self.rigid.advance(1, 0, dt, probe_every=1, slot=self.integrator.src)
-        self.load_carried(saved)
-        self.rigid.reset_counters()
+        """Compile (or load) the rigid world's kernels before the first step, so set-up time holds the
+        compilation and a run's time only the stepping (:meth:`~softbody.rigid.world.RigidWorld.warm`)."""
+        self.rigid.warm(dt, self.integrator.src)
 
     def collider_moved(self, ci: int) -> None:
         """Collider ``ci`` of the model was replaced (a scripted move): copy its centre and velocity to the kernels."""

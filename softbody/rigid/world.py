@@ -486,6 +486,11 @@ class RigidWorld:
         """(b, 3, 3) local-to-world rotations."""
         return self.snapshot[: self.nb, S_R:S_R + 9].astype(np.float64).reshape(-1, 3, 3)
 
+    def warm(self, h: float, slot: int = 0) -> None:
+        """Compile (or load from the offline cache) the step kernel by launching it for no step: nothing changes."""
+        self._upload_colliders()
+        self._step_all(0, 0, h, slot, self.cfg.margin, self.snapshot, self.tally)
+
     def advance(self, steps: int, step0: int, h: float, probe_every: int, slot: int = 0) -> None:
         """Advance ``steps`` steps of size ``h`` from step number ``step0``.
 
