@@ -64,8 +64,10 @@ KERNEL_CACHE_BYTES = 1024 ** 3  # Taichi keeps it in a 32-bit int
 #: Taichi reads that).  ``cfg_optimization`` is the pass of Taichi's optimiser that forwards stores to loads
 #: and removes dead stores over the control-flow graph of a whole kernel; on the fused step kernels it took
 #: most of a first run (a rigid scene: minutes of CPU and over 1 GB of memory) and bought nothing measurable
-#: at run time (docs/benchmark.md, Start-up)
-COMPILE_OPTIONS = {"cfg_optimization": False}
+#: at run time.  ``opt_level`` 0 (Taichi's default is 1) leaves out the one more pass it gates in 1.7.4, the
+#: common-subexpression elimination over a whole kernel: it halved a rigid scene's first compile again and
+#: changed neither the outputs nor the step time (docs/benchmark.md, Start-up)
+COMPILE_OPTIONS = {"cfg_optimization": False, "opt_level": 0}
 
 #: environment variable: threads of the CPU runtime (unset: one a core)
 THREADS_ENV = "SOFTBODY_THREADS"

@@ -415,21 +415,25 @@ def test_front_end_source_lookups_are_inspects_own():
 
 
 def test_compile_options_reach_taichi_unless_the_environment_sets_them():
-    """runtime.COMPILE_OPTIONS (cfg_optimization off) are what ti.init got; TI_CFG_OPTIMIZATION=1 in the
-    environment gives Taichi's default back (a child process: Taichi reads it at init)."""
+    """runtime.COMPILE_OPTIONS (cfg_optimization off, opt_level 0) are what ti.init got; TI_CFG_OPTIMIZATION=1
+    and TI_OPT_LEVEL=1 in the environment give Taichi's defaults back (a child process: Taichi reads them at
+    init)."""
     import os
 
     from softbody import runtime
     from taichi.lang import impl
 
     runtime.ensure(runtime.RUNTIME.config[0] if runtime.RUNTIME.config else "f32")
+    assert runtime.COMPILE_OPTIONS == {"cfg_optimization": False, "opt_level": 0}
     if "TI_CFG_OPTIMIZATION" not in os.environ:
         assert impl.current_cfg().cfg_optimization is False
+    if "TI_OPT_LEVEL" not in os.environ:
+        assert impl.current_cfg().opt_level == 0
     code = ("from softbody import runtime; runtime.ensure('f32'); from taichi.lang import impl; "
-            "print(impl.current_cfg().cfg_optimization)")
+            "print(impl.current_cfg().cfg_optimization, impl.current_cfg().opt_level)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                         env={**os.environ, "TI_CFG_OPTIMIZATION": "1"})
-    assert out.stdout.strip().splitlines()[-1] == "True", out.stderr
+                         env={**os.environ, "TI_CFG_OPTIMIZATION": "1", "TI_OPT_LEVEL": "1"})
+    assert out.stdout.strip().splitlines()[-1] == "True 1", out.stderr
 
 
 def test_the_ledger_counts_each_kernels_first_launch_once_a_runtime():
