@@ -100,7 +100,8 @@ def run_child(cmd: list, cache: Path, out: Path | None, label: str, log_dir: Pat
     proc.returncode = rc = os.waitstatus_to_exitcode(status)  # reaped by wait4: tell Popen
     rec = {"label": label, "cmd": [str(c) for c in cmd], "rc": rc, "wall_s": wall,
            "cpu_s": ru.ru_utime + ru.ru_stime, "user_s": ru.ru_utime, "sys_s": ru.ru_stime,
-           "peak_mb": ru.ru_maxrss * 1024 / 1e6,  # MB of 10^6 bytes, as softbody/budget.py counts "tic": count_tic(cache),
+           "peak_mb": ru.ru_maxrss * 1024 / 1e6,  # MB of 10^6 bytes, as softbody/budget.py counts
+           "tic": count_tic(cache),
            "stderr_last": last_line(err_path) if rc != 0 else "", "stderr_file": str(err_path)}
     summary = out / "summary.json" if out is not None else None
     if summary is not None and summary.is_file():

@@ -88,3 +88,21 @@ def test_child_processes_import_the_same_softbody():
                        text=True, cwd=ROOT, timeout=60)
     assert r.returncode == 0, r.stderr
     assert Path(r.stdout.strip()).resolve() == here
+
+
+def test_startup_script_measures_a_cold_and_a_warm_run(tmp_path):
+    """benchmarks/startup.py (the README's first-run table) on the smallest example: the cold run compiles
+    and writes cache entries, the warm run loads them all and compiles nothing."""
+    script = ROOT / "benchmarks" / "startup.py"
+    out = tmp_path / "startup.json"
+    r = subprocess.run([sys.executable, str(script), "--examples", "three_responses", "--no-extras",
+                        "--softbody", softbody_command()[0], "--json", str(out)],
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "three_responses" in r.stdout
+    (row,) = json.loads(out.read_text())["scenes"]
+    cold, warm = row["cold"], row["warm"]
+    assert cold["rc"] == warm["rc"] == 0
+    assert cold["summary"]["kernels_compiled"] > 0 and cold["tic"] > 0
+    assert warm["summary"]["kernels_compiled"] == 0 and warm["tic"] == cold["tic"]
+    assert warm["summary"]["kernels_loaded"] == cold["summary"]["kernels_compiled"]
