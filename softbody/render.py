@@ -64,6 +64,9 @@ COLLIDER_COLOR = "#8c8f96"  # neutral grey once lit (the light kit is warm), dar
 #: Okabe & Ito's colour-blind-safe palette (orange, sky blue, bluish green, yellow, blue,
 #: vermillion, reddish purple, black): rigid bodies, and soft ones with color = "body", in turn
 PALETTE = ("#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#000000")
+#: the colour range ends at this percentile of the values' distance from 0 (:func:`color_range`), taken over at
+#: most RANGE_SAMPLES values of each body in each frame
+RANGE_PERCENTILE, RANGE_SAMPLES = 95.0, 4096
 LEGEND_ROWS = 20  # at most this many bodies named in the legend, then "+ N more"
 VIEW_ANGLE = 30.0  # degrees, vertical
 
@@ -139,13 +142,21 @@ def parse_up(text: str) -> Tuple[float, float, float]:
     return d
 
 
+def _summary(pvd, key: str):
+    """``key`` of the ``summary.json`` beside ``pvd``; None without one (a run still going, or written
+    before softbody recorded that key)."""
+    try:
+        return json.loads((Path(pvd).parent / "summary.json").read_text()).get(key)
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def run_up(pvd) -> np.ndarray:
     """The up of the run that wrote ``pvd``: -gravity from its ``summary.json``, normalised; +y
-    where there is no gravity, or no summary saying (a run still going, or written before
-    softbody recorded gravity)."""
+    where there is no gravity, or no summary saying."""
     try:
-        g = np.asarray(json.loads((Path(pvd).parent / "summary.json").read_text())["gravity"], dtype=np.float64)
-    except (OSError, ValueError, KeyError, TypeError):
+        g = np.asarray(_summary(pvd, "gravity"), dtype=np.float64)
+    except (ValueError, TypeError):
         g = np.zeros(3)
     if g.shape != (3,) or not np.isfinite(g).all() or not np.linalg.norm(g) > 0:
         return np.array(AXES["y"])
@@ -208,14 +219,22 @@ def rigid_names(pvd) -> Set[str]:
     return names
 
 
-def body_colors(frames: List[Frame], soft: Set[str], rigid: Set[str]) -> Dict[str, str]:
-    """Body name -> a :data:`PALETTE` colour, in turn in the order the bodies first appear."""
+def scene_colors(pvd) -> Dict[str, str]:
+    """Name -> colour of what the scene gave a ``color`` (``summary.json``'s ``colors``; none without it)."""
+    given = _summary(pvd, "colors")
+    return {str(k): str(v) for k, v in given.items()} if isinstance(given, dict) else {}
+
+
+def body_colors(frames: List[Frame], soft: Set[str], rigid: Set[str], given=None) -> Dict[str, str]:
+    """Name -> colour: the scene's own (``given``, a collider's too), and for the other bodies a :data:`PALETTE`
+    colour in turn, in the order they first appear."""
+    given = dict(given or {})
     order: List[str] = []
     for frame in frames:
         for _, name in frame.parts:
-            if (name in soft or name in rigid) and name not in order:
+            if (name in soft or name in rigid) and name not in order and name not in given:
                 order.append(name)
-    return {name: PALETTE[i % len(PALETTE)] for i, name in enumerate(order)}
+    return {**given, **{name: PALETTE[i % len(PALETTE)] for i, name in enumerate(order)}}
 
 
 def _read(file: Path, color: Optional[str]):
@@ -267,7 +286,7 @@ def scan(frames: List[Frame], color: Optional[str], soft: Optional[Set[str]] = N
     array ``color``) and whether that array is a vector; the names of the soft bodies (datasets
     with ``velocity``) are added to ``soft``."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    vmin, vmax = np.inf, -np.inf
+    samples: List[np.ndarray] = []  # of each soft body's values in each frame, at most RANGE_SAMPLES
     vector, seen = False, set()
     for frame in frames:
         for file, name in frame.parts:
@@ -281,25 +300,26 @@ def scan(frames: List[Frame], color: Optional[str], soft: Optional[Set[str]] = N
                 pts = np.asarray(mesh.points)
                 lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
             if _is_body(mesh) and color is not None and mesh.n_points:
-                values = mesh.point_data[COLOR_ARRAY]
-                vmin, vmax = min(vmin, float(values.min())), max(vmax, float(values.max()))
+                values = np.asarray(mesh.point_data[COLOR_ARRAY], dtype=np.float64)
+                samples.append(values[::-(-len(values) // RANGE_SAMPLES)])
                 vector = vector or np.ndim(mesh.point_data[color]) > 1
     if not np.isfinite(lo).all():
         lo, hi = -np.ones(3), np.ones(3)
-    return np.stack([lo, hi]), color_range(color, vmin, vmax), vector
+    return np.stack([lo, hi]), color_range(color, np.concatenate(samples) if samples else np.zeros(0)), vector
 
 
-def color_range(color: Optional[str], vmin: float, vmax: float) -> Tuple[float, float]:
-    """The colour map's range: symmetric about 0 for a :data:`DIVERGING` array or one that changes
-    sign, else from 0 to the values' far end."""
-    if not (math.isfinite(vmin) and math.isfinite(vmax)):
+def color_range(color: Optional[str], values: np.ndarray) -> Tuple[float, float]:
+    """The colour map's range over ``values`` (of every frame): from 0 to the values' RANGE_PERCENTILE-th
+    percentile of distance from 0 (a few fast nodes, such as a flag's flapping corner, would leave the rest
+    of the picture in the map's first colour), symmetric about 0 for a :data:`DIVERGING` array or one that
+    changes sign.  Values beyond it take the map's end colour."""
+    values = values[np.isfinite(values)]
+    if not values.size:
         return 0.0, 1.0
-    if color in DIVERGING or vmin < 0 < vmax:
-        m = max(abs(vmin), abs(vmax), 1e-6)
-        return -m, m
-    if vmin >= 0:
-        return 0.0, max(vmax, 1e-6)
-    return min(vmin, -1e-6), 0.0
+    far = max(float(np.percentile(np.abs(values), RANGE_PERCENTILE)), 1e-6)
+    if color in DIVERGING or values.min() < 0 < values.max():
+        return -far, far
+    return (0.0, far) if values.min() >= 0 else (-far, 0.0)
 
 
 def fit_camera(bounds: np.ndarray, camera, size: Tuple[int, int], up=AXES["y"]):
@@ -341,6 +361,7 @@ class Look:
     title: Optional[str]
     colors: Dict[str, str]
     rigid: Set[str]
+    soft: Set[str]
     by_body: bool
 
 
@@ -355,7 +376,8 @@ def _look(pvd: Path, frames: List[Frame], color: str) -> Look:
     rigid = rigid_names(pvd) - soft
     return Look(bounds=bounds, array=array, cmap=CMAPS.get(array, "coolwarm" if clim[0] < 0 else "viridis"),
                 clim=clim, title=color_title(array, vector) if array is not None else None,
-                colors=body_colors(frames, soft, rigid), rigid=rigid, by_body=color == "body")
+                colors=body_colors(frames, soft, rigid, scene_colors(pvd)), rigid=rigid, soft=soft,
+                by_body=color == "body")
 
 
 def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions(),
@@ -394,8 +416,9 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
     plotter.camera.view_angle = VIEW_ANGLE
     plotter.camera_position = fit_camera(look.bounds, options.camera, options.size, up)
     shown: Dict[str, object] = {}  # dataset name -> the mesh on screen, refilled every frame
-    if look.by_body and look.colors:
-        _legend(plotter, look.colors)
+    named = {n: c for n, c in look.colors.items() if n in look.soft or n in look.rigid}  # bodies, not colliders
+    if look.by_body and named:
+        _legend(plotter, named)
 
     pngs: List[Path] = []
     if png_dir is not None:
@@ -413,7 +436,7 @@ def render(pvd, png_dir=None, movie=None, options: RenderOptions = RenderOptions
                     shown[name].copy_from(mesh)
                 else:
                     shown[name] = mesh
-                    _add(plotter, mesh, look.colors.get(name) if look.by_body or name in look.rigid else None, look)
+                    _add(plotter, mesh, look.colors.get(name) if look.by_body or name not in look.soft else None, look)
             plotter.renderer.reset_camera_clipping_range()
             plotter.render()
             image = plotter.screenshot(return_img=True)
@@ -454,8 +477,9 @@ def _movie_writer(movie: Path, fps: float):
 
 
 def _add(plotter, mesh, color, look: "Look") -> None:
-    """Draw one dataset: in ``color`` if given (a rigid body, or any body with color = "body"),
-    else a collider grey, a soft body by ``look.array``'s values (or sandy brown without one)."""
+    """Draw one dataset: in ``color`` if given (a rigid body, a collider the scene gave a colour, or any body
+    with color = "body"), else a collider grey, a soft body by ``look.array``'s values (or sandy brown without
+    one)."""
     if not _is_body(mesh):
         plotter.add_mesh(mesh, color=color or COLLIDER_COLOR)
     elif color is not None or look.array is None:

@@ -78,11 +78,17 @@ def _simulate(sim, writer, saver, room, progress, meta):
         progress.close()
     result.summary.update(out_dir=str(writer.out), pvd=str(writer.pvd.path), checkpoints=saver.written,
                           checkpoint_bytes=saver.bytes, resumed_from_step=meta["step"] if meta else 0,
-                          gravity=[float(g) for g in sim.model.gravity])  # the renderer's up
+                          **_for_pictures(sim))
     # the frames, tables and checkpoints: the run's time outside its steps
     result.summary["write_s"] = max(time.perf_counter() - start - result.summary["sim_wall_s"], 0.0)
     writer.close(result.summary)
     return result
+
+
+def _for_pictures(sim) -> dict:
+    """What ``softbody render`` reads from summary.json: the gravity (the picture's up is against it) and the
+    colours the scene gives its bodies, colliders and rigid bodies."""
+    return {"gravity": [float(g) for g in sim.model.gravity], "colors": sim.scene.colors()}
 
 
 def _check_output(sim, out_dir: Path, meta, checkpoint_every, max_output) -> None:
@@ -129,7 +135,7 @@ def _disk_full(sim, writer, saver, error: OSError, meta, wall: float):
     summary.update(sim_wall_s=wall, node_steps_per_s=steps * sim.model.n_nodes / wall if wall > 0 else 0.0)
     summary.update(steps=sim.steps_done, frames=frames, status="disk_full", message=message, out_dir=str(writer.out),
                    pvd=str(writer.pvd.path), checkpoints=saver.written, checkpoint_bytes=saver.bytes,
-                   resumed_from_step=meta["step"] if meta else 0, gravity=[float(g) for g in sim.model.gravity])
+                   resumed_from_step=meta["step"] if meta else 0, **_for_pictures(sim))
     return RunResult(status="disk_full", message=message, summary=summary, probes=sim.probes, rigids=sim.rigids)
 
 

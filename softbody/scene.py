@@ -14,7 +14,7 @@ import typing
 from pathlib import Path
 from typing import Any, List, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 from typing_extensions import Annotated
 
 from .errors import SceneError, located  # noqa: F401  (SceneError is re-exported: softbody.scene.SceneError)
@@ -91,6 +91,26 @@ def _nonzero(v, what: str):
     if math.sqrt(sum(c * c for c in v)) < 1e-12:
         raise ValueError(f"must be a non-zero {what}, got {v!r}")
     return v
+
+
+def _color(v: Optional[str]) -> Optional[str]:
+    """A colour for pictures: ``"#rrggbb"`` or a CSS colour name (``"white"``, ``"darkgreen"``), lower case."""
+    if v is None:
+        return v
+    import re
+
+    text = v.strip().lower()
+    if re.fullmatch(r"#[0-9a-f]{6}", text):
+        return text
+    from matplotlib.colors import CSS4_COLORS  # only when a colour is named (the import takes ~0.5 s)
+
+    if text not in CSS4_COLORS:
+        raise ValueError(f'must be "#rrggbb" or a CSS colour name ("white", "darkgreen", ...), got {v!r}')
+    return text
+
+
+#: ``color`` key of a body, collider or rigid body: how pictures draw it (``softbody render``)
+ColorKey = Annotated[Optional[str], AfterValidator(_color)]
 
 
 def _is_number(v) -> bool:
@@ -230,6 +250,7 @@ class _BodyBase(_DamageKeys):
     pin: List[Union[Annotated[int, Field(ge=0)], str]] = []
     velocity: Vec3 = _unit("m/s", default=[0.0, 0.0, 0.0])
     self_collision: bool = False
+    color: ColorKey = None
 
     @field_validator("pin", mode="before")
     @classmethod
@@ -355,6 +376,7 @@ class _ColliderBase(_Strict):
     angular_velocity: Vec3 = _unit("rad/s", default=[0.0, 0.0, 0.0])
     response: Literal["penalty", "impulse", "projection"] = "penalty"
     restitution: float = _unit("coefficient e (response = \"impulse\")", default=0.0, ge=0, le=1)
+    color: ColorKey = None
 
     @property
     def moving(self) -> bool:
@@ -432,6 +454,7 @@ class _RigidBase(_Strict):
     stiffness: float = _unit("N/m (penalty contact with soft nodes)", default=1.0e4, gt=0)
     damping: float = _unit("N s/m (penalty contact with soft nodes)", default=0.0, ge=0)
     fixed: bool = False
+    color: ColorKey = None
 
     @field_validator("orientation")
     @classmethod
@@ -568,6 +591,11 @@ class SceneSpec(_Strict):
                     raise _LocatedError(f"joint[{n}].{end}.body", f"no body named {e.body!r}; bodies: "
                                         f"{', '.join(names) or 'none'}")
         return self
+
+    def colors(self) -> dict:
+        """Name -> colour of the bodies, colliders and rigid bodies that give a ``color`` (for pictures)."""
+        return {item.name: item.color for key in ("body", "collider", "rigid") for item in getattr(self, key)
+                if item.color is not None}
 
     _name: str = PrivateAttr("scene")
     _base_dir: Path = PrivateAttr(Path("."))

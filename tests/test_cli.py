@@ -71,6 +71,7 @@ BAD = {
     "malformed TOML": (GOOD.replace("duration = 0.1", "duration = = 0.1"), "malformed TOML"),
     "unknown body type": (GOOD.replace('"points"', '"jelly"'), "body[0].type: must be one of"),
     "bad --set path": (GOOD, "no item 'x' in body"),
+    "unknown colour": (GOOD + 'color = "grassgreen"\n', 'body[0].color: must be "#rrggbb" or a CSS colour name'),
 }
 
 

@@ -349,6 +349,41 @@ def test_color_body_gives_each_body_its_colour_and_a_legend(sheets_run, tmp_path
                for h in PALETTE[:2])  # a swatch of each body's colour
 
 
+def test_the_scenes_colours_draw_rigid_bodies_and_colliders(tmp_path):
+    """``color`` on a rigid body and on a collider (summary.json's ``colors``) is what the picture shows them in,
+    lit: the ball white, the block blue; the floor, with none, stays the colliders' grey."""
+    scene = RIGID_SCENE.replace('name = "ball"\n', 'name = "ball"\ncolor = "white"\n').replace(
+        'name = "block"\n', 'name = "block"\ncolor = "#1030d0"\n')
+    (tmp_path / "ball.toml").write_text(scene)
+    r = softbody("run", tmp_path / "ball.toml", "--out", tmp_path / "run", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["colors"] == {"block": "#1030d0",
+                                                                                   "ball": "white"}
+    size = (320, 240)
+    r = softbody("render", tmp_path / "run" / "ball.pvd", "--png", tmp_path / "png", "--size", "320x240",
+                 "--camera", "front")
+    assert r.returncode == 0, r.stderr
+    image = imageio.imread(tmp_path / "png" / "ball_00000.png").astype(int)
+    pvd = tmp_path / "run" / "ball.pvd"
+    ball = image[pixel(pvd, (-0.5, 0.15, 0.0), "front", size)]
+    block = image[pixel(pvd, (0.5, 0.15, 0.0), "front", size)]
+    assert chroma(ball) < 30 and ball.mean() > 150, ball  # white, lit
+    assert block[2] > block[0] + 60 and block[2] > block[1] + 40, block  # blue
+
+
+def test_the_colour_range_ends_at_a_percentile_not_at_the_fastest_node():
+    """A few fast nodes do not set the colour map's end (docs: RANGE_PERCENTILE); sign-changing values stay
+    symmetric about 0, and no finite values give the default range."""
+    from softbody.render import RANGE_PERCENTILE, color_range
+
+    values = np.concatenate([np.linspace(0.0, 1.0, 990), np.full(10, 14.0)])
+    lo, hi = color_range("speed", values)
+    assert lo == 0.0 and hi == pytest.approx(np.percentile(values, RANGE_PERCENTILE)) and hi < 1.0
+    far = np.percentile([0.2, 0.1, 0.05], RANGE_PERCENTILE)
+    assert color_range("stretch", np.array([-0.2, 0.1, 0.05])) == pytest.approx((-far, far))
+    assert color_range("speed", np.array([np.nan])) == (0.0, 1.0)
+
+
 # A cloth pinned along one edge over a floor slab (a thin box, so the camera fits it whole), once
 # with z up and once the same turned to y up (z-up (x, y, z) is y-up (x, z, -y)).
 Z_UP = """
