@@ -22,6 +22,7 @@ import csv
 import json
 import math
 import os
+import sys
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -35,15 +36,47 @@ from .progress import Progress
 
 
 def _pyvista():
-    """pyvista, set up to render off screen: through EGL, without probing for an X server, when there is no display.
+    """pyvista, set up to render off screen when there is no display: through EGL, or OSMesa where EGL is
+    missing, without probing for an X server (:func:`offscreen_window`).
 
     (Set when a render starts rather than when softbody is imported, so importing changes nothing.)
     """
-    if not os.environ.get("DISPLAY"):
-        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    if not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", offscreen_window())
     import pyvista
 
     return pyvista
+
+
+#: the system libraries each off-screen window needs (VTK's wheels load them at run time; pip installs none)
+EGL_LIBS, EGL_VENDORS, OSMESA_LIBS = ("libEGL.so.1",), ("libEGL_mesa.so.0", "libEGL_nvidia.so.0"), \
+    ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")
+
+
+def offscreen_window(loadable=None) -> str:
+    """VTK's render window for pictures without a display: ``vtkEGLRenderWindow`` where the EGL loader and a
+    driver for it (Mesa's or NVIDIA's) load, else ``vtkOSOpenGLRenderWindow`` where OSMesa does; neither is a
+    RenderError naming the packages to install.  ``loadable(name)`` says whether a library loads (a test
+    gives its own)."""
+    loadable = loadable or _loadable
+    if all(map(loadable, EGL_LIBS)) and any(map(loadable, EGL_VENDORS)):
+        return "vtkEGLRenderWindow"
+    if any(map(loadable, OSMESA_LIBS)):
+        return "vtkOSOpenGLRenderWindow"
+    raise RenderError("softbody render draws off screen through EGL or OSMesa and found neither (libEGL.so.1 with "
+                      "libEGL_mesa.so.0, or libOSMesa.so): install the system's, for example `apt install libegl1 "
+                      "libegl-mesa0 libgl1-mesa-dri` (Debian, Ubuntu) or `dnf install mesa-libEGL mesa-dri-drivers` "
+                      "(Fedora), or render where a display is set (DISPLAY)")
+
+
+def _loadable(name: str) -> bool:
+    import ctypes
+
+    try:
+        ctypes.CDLL(name)
+    except OSError:
+        return False
+    return True
 
 
 #: camera name -> (direction from the scene's centre to the camera, view-up), for +y up; for another

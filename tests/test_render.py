@@ -502,3 +502,17 @@ def test_color_by_any_point_array(run_dir, tmp_path):
     west = image[pixel(run / "drop.pvd", (-0.45, 0.6, 0.0), "top", (320, 240))]
     east = image[pixel(run / "drop.pvd", (0.45, 0.6, 0.0), "top", (320, 240))]
     assert west[2] - west[0] > 60 and east[0] - east[2] > 60, (west, east)
+
+
+def test_offscreen_window_is_egl_then_osmesa_else_one_line_naming_the_packages():
+    """Without a display, pictures go through EGL (its loader and a driver), else OSMesa; a machine with
+    neither gets one line naming what to install (pip installs neither: VTK's wheels load them at run time)."""
+    from softbody.render import RenderError, offscreen_window
+
+    have = lambda *names: (lambda name: name in names)  # noqa: E731
+    assert offscreen_window(have("libEGL.so.1", "libEGL_mesa.so.0", "libOSMesa.so.8")) == "vtkEGLRenderWindow"
+    assert offscreen_window(have("libEGL.so.1", "libOSMesa.so.8")) == "vtkOSOpenGLRenderWindow"  # no EGL driver
+    with pytest.raises(RenderError) as err:
+        offscreen_window(have("libEGL.so.1"))
+    assert "\n" not in str(err.value) and "libegl-mesa0" in str(err.value) and "OSMesa" in str(err.value)
+    assert offscreen_window() in ("vtkEGLRenderWindow", "vtkOSOpenGLRenderWindow")  # what the other tests render with
