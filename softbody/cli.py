@@ -301,7 +301,9 @@ def run_report(s: dict) -> str:
     if rigid:
         n, j = s["rigid_bodies"], s.get("rigid_joints", 0)
         joints = f", {j} joint{'s' * (j != 1)}" if j else ""
-        parts.append(f"{n} rigid bod{'ies' if n != 1 else 'y'}{joints} ({s['rigid_contacts_mean']:.3g} contacts "
+        # the impulse path's contact points (rigid bodies with each other and with colliders); a soft body's
+        # penalty contacts with a rigid one are not among them (its nodes' penetration is in the soft figures)
+        parts.append(f"{n} rigid bod{'ies' if n != 1 else 'y'}{joints} ({s['rigid_contacts_mean']:.3g} rigid contacts "
                      f"per step, at most {s['rigid_contacts_max']})")
     text = (f"{s['scene']}: {s['status']}, {s['frames']} frames, {s['steps']} steps of dt = {s['dt']:.4g} s, "
             f"{', '.join(parts)}; setup {s['setup_s']:.2f} s{_setup_detail(s)}, run {s['sim_wall_s']:.2f} s")

@@ -199,13 +199,13 @@ def test_report_of_rigid_soft_and_mixed_runs():
     from softbody.cli import run_report
 
     rigid = run_report({**SUMMARY, **RIGID})
-    assert "6 rigid bodies (12.5 contacts per step, at most 20)" in rigid and "250 steps" in rigid
+    assert "6 rigid bodies (12.5 rigid contacts per step, at most 20)" in rigid and "250 steps" in rigid
     assert "run 1.25 s" in rigid and "nodes" not in rigid and "node-steps" not in rigid and "penetration" not in rigid
     soft = run_report({**SUMMARY, "nodes": 64, "springs": 112, "node_steps_per_s": 1.6e4, "max_penetration": 2e-3})
     assert "64 nodes, 112 springs" in soft and "1.6e+04 node-steps/s" in soft and "max penetration 0.002 m" in soft
     assert "rigid" not in soft
     mixed = run_report({**SUMMARY, **RIGID, "rigid_bodies": 1, "rigid_joints": 2, "nodes": 64, "springs": 112})
-    assert "64 nodes, 112 springs, 1 rigid body, 2 joints (12.5 contacts per step" in mixed and "penetration" in mixed
+    assert "64 nodes, 112 springs, 1 rigid body, 2 joints (12.5 rigid contacts per step" in mixed and "penetration" in mixed
 
 
 def test_rigid_only_run_reports_rigid_figures(tmp_path):
@@ -213,7 +213,7 @@ def test_rigid_only_run_reports_rigid_figures(tmp_path):
     assert r.returncode == 0, r.stderr
     line = [l for l in r.stderr.splitlines() if l.startswith("box_stack: ok")]
     assert len(line) == 1, r.stderr
-    assert "6 rigid bodies (" in line[0] and "contacts per step" in line[0] and "25 steps" in line[0]
+    assert "6 rigid bodies (" in line[0] and "rigid contacts per step" in line[0] and "25 steps" in line[0]
     assert "nodes" not in line[0] and "node-steps" not in r.stderr and "penetration" not in line[0]
 
 
