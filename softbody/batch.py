@@ -41,7 +41,7 @@ import numpy as np
 from . import simulation
 from .colliders import MESH
 from .model import Model
-from .rigid.bodies import NODE_END
+from .builders.rigid import NODE_END
 from .simulation import RunResult, Watchdog, emit_rigid, plan_timing, rigid_arrays, setup_split
 from .stability import estimate_many
 from .taichi_front import LEDGER

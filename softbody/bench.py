@@ -94,7 +94,7 @@ def load_bench_scene(overrides=()):
 
 def cloth_arrays(dim: int):
     """The benchmark's cloth as plain arrays: positions, springs (i, j), rest lengths, pinned mask."""
-    from .build.cloth import grid_pairs
+    from .builders.cloth import grid_pairs
 
     idx = np.arange(dim * dim)
     x = np.stack([0.1 * (idx % dim), np.zeros(dim * dim), 0.1 * (idx // dim)], axis=1)
@@ -153,7 +153,7 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
     ``execution`` is the scene's ``simulation.execution`` ("auto": serial up to 500 nodes, else the team)."""
     import taichi as ti
 
-    from .build import stencil
+    from .builders import stencil
     from .simulation import Simulation, StabilityWarning
 
     t0 = time.perf_counter()

@@ -201,8 +201,8 @@ def _body_item(spec, k: int, b) -> _Item:
 
 def _mesh_item(spec, k: int, b, key: str) -> _Item:
     """A mesh body's counts from its file: surface or volume nodes, edges, and a lattice's bound."""
-    from .build.mesh import mesh_springs, transform
-    from .build.meshfile import MeshError, load_mesh
+    from .builders.mesh import mesh_springs, transform
+    from .builders.meshfile import MeshError, load_mesh
 
     path = Path(b.file) if Path(b.file).is_absolute() else spec.base_dir / b.file
     try:
@@ -234,8 +234,8 @@ def _mesh_item(spec, k: int, b, key: str) -> _Item:
 
 def _sdf_points(spec, c) -> int:
     """Points of a mesh collider's distance grid (as :func:`softbody.mesh_sdf.build_grid` lays it out)."""
-    from .build.mesh import transform
-    from .build.meshfile import MeshError, load_mesh
+    from .builders.mesh import transform
+    from .builders.meshfile import MeshError, load_mesh
 
     path = Path(c.file) if Path(c.file).is_absolute() else spec.base_dir / c.file
     try:

@@ -18,7 +18,7 @@ NumPy code reads these through the named properties of :class:`ShapeParameters` 
 Signed distances are evaluated in the Taichi kernels (``kernels/contact.py``); this module
 prepares the arrays and the surface meshes that are written next to the bodies, and gives a
 NumPy reference of the distances (:meth:`ColliderArrays.signed_distance`).
-Nothing here imports Taichi or the scene; :mod:`softbody.build.colliders` turns collider specs into these arrays.
+Nothing here imports Taichi or the scene; :mod:`softbody.builders.colliders` turns collider specs into these arrays.
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ KINDS = {"plane": PLANE, "sphere": SPHERE, "box": BOX, "capsule": CAPSULE, "mesh
 class ShapeParameters:
     """Named, read-only views of a shape's packed parameters ``p`` (conventions: module docstring).
 
-    Mixed into :class:`ColliderArrays` and :class:`softbody.rigid.bodies.RigidArrays` (which need
+    Mixed into :class:`ColliderArrays` and :class:`softbody.builders.rigid.RigidArrays` (which need
     ``name``, ``kind`` and ``p``); each refuses a shape without that parameter (AttributeError).
     NumPy code reads these; the kernels read the packed ``p``.
     """

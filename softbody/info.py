@@ -10,8 +10,8 @@ from typing import Optional
 
 import numpy as np
 
-from .build import SPRING_KINDS
-from .build.meshfile import load_mesh
+from .builders import SPRING_KINDS
+from .builders.meshfile import load_mesh
 from .scene import SimulationSpec, parse_scene
 
 

@@ -4,7 +4,7 @@ Static data only (masses, springs, adjacency, colliders, run settings); the dyna
 (:class:`~softbody.state.State`) lives in Taichi fields owned by the solver.  The model is the
 last stage that sees the scene: :meth:`Model.from_scene` reads it, and nothing downstream does.  Springs are stored as a list (for energies
 and output); for the force passes, those of grid bodies that share their family's parameters as
-stencils (:mod:`softbody.build.stencil`) and the others as per-node CSR adjacency (:meth:`Model.csr`);
+stencils (:mod:`softbody.builders.stencil`) and the others as per-node CSR adjacency (:meth:`Model.csr`);
 both are gathered (node i reads its neighbours, writes only itself), so no float atomics and
 bit-for-bit determinism.
 """
@@ -18,13 +18,13 @@ from typing import TYPE_CHECKING, List, Optional, Union
 
 import numpy as np
 
-from .build import BodyArrays, build_body
-from .build.colliders import collider_arrays
-from .build.stencil import Stencils, find_stencils
-from .build.surface import SurfaceLoads, surface_loads
+from .builders import BodyArrays, build_body
+from .builders.colliders import collider_arrays
+from .builders.stencil import Stencils, find_stencils
+from .builders.surface import SurfaceLoads, surface_loads
 from .colliders import ColliderArrays
 from .errors import SceneError, located
-from .rigid.bodies import JointArrays, RigidArrays, build_joints, build_rigids
+from .builders.rigid import JointArrays, RigidArrays, build_joints, build_rigids
 
 if TYPE_CHECKING:  # the schema is read duck-typed: only from_scene sees it
     from .scene import SceneSpec
@@ -111,8 +111,8 @@ class Model:
     spring_ij : (s, 2) int64, each spring from its lower to its higher node index;
         spring_k, spring_c, spring_rest : (s,) float64
     spring_damage : (s, 3) float64 tear strain, yield strain (inf: none) and plastic rate (1/s) of
-        each spring (:func:`softbody.build.damage_table`); :attr:`tears` and :attr:`yields` say whether any
-    stencils : :class:`~softbody.build.stencil.Stencils`, the springs of grid bodies that run as
+        each spring (:func:`softbody.builders.damage_table`); :attr:`tears` and :attr:`yields` say whether any
+    stencils : :class:`~softbody.builders.stencil.Stencils`, the springs of grid bodies that run as
         stencils (per-node direction masks, the groups' offsets and parameters, which springs);
         :meth:`csr` gives the adjacency of the others (or of all, for an integrator without stencils)
     tri_nodes : (t, 3) int64 global nodes of every body's surface triangles (cloth triangles, mesh
@@ -127,7 +127,7 @@ class Model:
     self_collision : (b,) bool per body; body_contact : bool (contact between different bodies)
     node_contact_k, node_contact_c : node-node and node-triangle penalty stiffness (N/m) and damping
         (N s/m)
-    surface_loads : :class:`~softbody.build.surface.SurfaceLoads` the air and pressure loads on the
+    surface_loads : :class:`~softbody.builders.surface.SurfaceLoads` the air and pressure loads on the
         faces of bodies with ``air`` or ``pressure``, None without any
     rigid_contact_k, rigid_contact_c : stiffest and most damped ``[[rigid]]`` penalty contact with
         soft nodes (N/m, N s/m; 0 without rigid bodies)
@@ -280,7 +280,7 @@ def node_contact(scene: "SceneSpec", bodies, offset) -> dict:
 
 def _damage(parts) -> np.ndarray:
     """The model's (s, 3) spring damage table: each body's, or rows of no damage."""
-    from .build import NO_DAMAGE
+    from .builders import NO_DAMAGE
 
     return np.concatenate([b.spring_damage if b.spring_damage is not None else
                            np.tile(np.array(NO_DAMAGE), (b.n_springs, 1)) for b in parts]).reshape(-1, 3)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from softbody.build.surface import gust_modes
+from softbody.builders.surface import gust_modes
 from softbody.errors import SceneError
 from softbody.scene import parse_scene
 

@@ -167,7 +167,7 @@ nodes = 5
     (ROPE, "pin = 2", "pin = [2]"),
 ])
 def test_a_single_pin_is_a_list_of_one(tmp_path, text, one, many):
-    from softbody.build import build_body
+    from softbody.builders import build_body
     from softbody.scene import load_scene
 
     pinned = []

@@ -149,7 +149,7 @@ def test_collider_geometry_matches_numpy_reference():
 
 
 def test_box_signed_distance_reference():
-    from softbody.build.colliders import collider_arrays
+    from softbody.builders.colliders import collider_arrays
     from softbody.scene import BoxSpec
 
     box = collider_arrays(BoxSpec(shape="box", center=[1, 0, 0], half_extents=[1, 2, 3], name="b"))

@@ -18,7 +18,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from softbody.build.meshfile import MeshError, load_mesh
+from softbody.builders.meshfile import MeshError, load_mesh
 from softbody.model import Model
 from softbody.scene import SceneError, load_scene
 from softbody.simulation import StabilityWarning, plan_timing

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from softbody.build.mesh import bend_pairs, fill_lattice, mesh_springs, winding_number
-from softbody.build.meshfile import load_mesh
+from softbody.builders.mesh import bend_pairs, fill_lattice, mesh_springs, winding_number
+from softbody.builders.meshfile import load_mesh
 
 spec = importlib.util.spec_from_file_location("make_meshes", ROOT / "meshes" / "make_meshes.py")
 make_meshes = importlib.util.module_from_spec(spec)

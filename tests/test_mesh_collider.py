@@ -13,7 +13,7 @@ ICOSPHERE = str(ROOT / "meshes" / "icosphere.stl")
 
 def icosphere_inradius():
     """Distance from the centre to the nearest face of the unit icosphere (its largest faceting error is 1 - this)."""
-    from softbody.build.meshfile import load_mesh
+    from softbody.builders.meshfile import load_mesh
 
     m = load_mesh(ICOSPHERE)
     a, b, c = (m.points[m.triangles()[:, k]] for k in range(3))
@@ -22,7 +22,7 @@ def icosphere_inradius():
 
 
 def test_grid_distance_matches_sphere_inside_and_outside():
-    from softbody.build.colliders import collider_arrays
+    from softbody.builders.colliders import collider_arrays
     from softbody.colliders import MESH
     from softbody.scene import parse_scene
 

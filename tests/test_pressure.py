@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from softbody.build.surface import signed_volume
+from softbody.builders.surface import signed_volume
 from softbody.errors import SceneError
 from softbody.scene import parse_scene
 

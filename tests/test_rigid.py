@@ -88,7 +88,7 @@ def test_off_centre_impact_on_box_matches_hand_impulse():
     w_ref = Ib_inv @ np.cross(rb, J * n)
     # a torque-free box keeps its angular momentum as it turns: compare L in the world frame
     q = res.rigids["box"][-1, 4:8]
-    from softbody.rigid.bodies import quat_matrix
+    from softbody.builders.rigid import quat_matrix
     R = quat_matrix(q)
     L = R @ np.linalg.inv(Ib_inv) @ R.T @ wb[-1]
     np.testing.assert_allclose(L, np.linalg.inv(Ib_inv) @ w_ref, rtol=1e-6, atol=1e-12)
@@ -119,7 +119,7 @@ def test_resting_box_settles_below_slop():
     late = t >= 1.0
     speed = np.linalg.norm(v, axis=1) + np.linalg.norm(w, axis=1) * np.linalg.norm(h)
     assert speed[late].max() < 1e-3
-    from softbody.rigid.bodies import quat_matrix
+    from softbody.builders.rigid import quat_matrix
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
     lowest = (corners @ quat_matrix(q[-1]).T + x[-1])[:, 1].min()
     assert 0 <= -lowest < slop

@@ -9,7 +9,7 @@ repeats bit for bit serial or on a team.
 import numpy as np
 import pytest
 
-from softbody.build import stencil
+from softbody.builders import stencil
 from softbody.scene import parse_scene
 from conftest import Frames
 

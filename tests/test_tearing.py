@@ -193,7 +193,7 @@ def test_bad_damage_keys_are_one_line_exit_2(tmp_path, capsys, key, value, messa
 def test_family_keys_override_the_body_and_damaged_bodies_stay_off_the_stencils(monkeypatch):
     """A cloth's shear and bend tables set their own family's keys; zero-rest bending springs never tear;
     with the stencil path on, a body that tears keeps its springs on the CSR path."""
-    from softbody.build import SPRING_KINDS, stencil
+    from softbody.builders import SPRING_KINDS, stencil
     from softbody.model import Model
 
     monkeypatch.setattr(stencil, "ENABLED", True)

@@ -15,7 +15,7 @@ speed v feels 1/2 rho C_d A v^2; a plate at angle of attack alpha in a wind U fe
 (:mod:`.faces` gathers it).
 
 The wind at x, t is ``wind`` plus the gust modes sum_k a_k sin(omega_k t - k_k . x + phi_k)
-(:func:`softbody.build.surface.gust_modes`), compiled in as constants: the same seed gives the
+(:func:`softbody.builders.surface.gust_modes`), compiled in as constants: the same seed gives the
 same bits.
 """
 import taichi as ti

@@ -16,7 +16,7 @@ from .upload import fill
 class Fields:
     """Device copy of a :class:`Model` plus the simulation state.
 
-    Springs run on two paths: the stencils of grid bodies (:mod:`softbody.build.stencil`; with
+    Springs run on two paths: the stencils of grid bodies (:mod:`softbody.builders.stencil`; with
     ``stencils``, for integrators that evaluate forces through ``Forces.node_force``) and the
     general CSR path for the others (all of them without ``stencils``).  The ``spring_*`` and
     ``adj_*`` fields hold the CSR path's springs only (:meth:`Model.csr`); with none, they and the

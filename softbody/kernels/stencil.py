@@ -1,7 +1,7 @@
 """Spring forces of grid bodies by index arithmetic: each node gathers its own stencil springs.
 
 The springs of a grid body that share their family's k, c and rest length
-(:mod:`softbody.build.stencil`) need no spring arrays, no CSR rows and no per-spring force buffer:
+(:mod:`softbody.builders.stencil`) need no spring arrays, no CSR rows and no per-spring force buffer:
 node i reads its mask (which directions exist, and its group), and for each direction q of the
 group (offset o, k, c, rest, read from the small tables ``stencil_off``, ``stencil_par`` of
 :class:`~softbody.kernels.fields.Fields`) the spring to node i + o.  Each spring is
@@ -15,7 +15,7 @@ when a scene has stencil springs.
 """
 import taichi as ti
 
-from ..build.stencil import GROUP_SHIFT
+from ..builders.stencil import GROUP_SHIFT
 from ..runtime import real
 
 

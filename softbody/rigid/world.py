@@ -59,7 +59,7 @@ from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
 from .begin import make_begin
-from .bodies import NODE_END, RIGID_END
+from ..builders.rigid import NODE_END, RIGID_END
 from .broad import make_generate
 from .contacts import collide
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CAPACITY,

@@ -1,6 +1,6 @@
 """Springs of grid bodies as stencils: families along a fixed lattice offset that share k, c and rest length.
 
-A cloth, block or rope body is a lattice (:attr:`~softbody.build.BodyArrays.grid`): node (i, j, l)
+A cloth, block or rope body is a lattice (:attr:`~softbody.builders.BodyArrays.grid`): node (i, j, l)
 at index (l ny + j) nx + i, so a spring along lattice offset d joins node p to node p + o, with
 o = d_x + d_y nx + d_z nx ny the same for the whole family.  When a family's springs share one
 stiffness k, damping c and rest length (the structural, shear and bend springs of a uniform grid),

@@ -3,7 +3,7 @@
 With ``material`` (linear density, EA) the segments of length h get k = EA / h and each node the
 mass of the half segments beside it, so a rope hanging under its own weight stretches by
 lambda g L^2 / (2 EA) at any node count (docs/materials.md).  An optional bending rigidity EI adds
-the zero-rest-length springs of :func:`~softbody.build.bending_springs`, kb = EI / h^3.
+the zero-rest-length springs of :func:`~softbody.builders.bending_springs`, kb = EI / h^3.
 """
 import numpy as np
 

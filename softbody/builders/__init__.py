@@ -38,7 +38,7 @@ class BodyArrays:
         :func:`spatial_order`).  Arrays above are in simulation order, ``cells`` in user order.
     grid : (nx, ny, nz) or None; the nodes form a lattice, node (i, j, l) at index (l ny + j) nx + i
         (cloth, block and rope bodies), so springs along a fixed lattice offset can run as a
-        stencil (:mod:`softbody.build.stencil`)
+        stencil (:mod:`softbody.builders.stencil`)
     spring_damage : (s, 3) float64 or None; per spring its tear strain, yield strain (inf: none)
         and plastic rate (1/s), when the body tears or yields (:func:`damage_table`), else None
     """
@@ -83,7 +83,7 @@ class BodyArrays:
     @property
     def triangles(self) -> np.ndarray:
         """(t, 3) int64 surface triangles (local simulation indices) of the output cells, quads split
-        in two (:func:`~softbody.build.meshfile.surface_triangles`); empty for bodies without faces."""
+        in two (:func:`~softbody.builders.meshfile.surface_triangles`); empty for bodies without faces."""
         tris = surface_triangles(self.cells)
         return tris if self.order is None else self.rank[tris]
 

@@ -14,7 +14,7 @@
 The file is scaled, then rotated (degrees about x, then y, then z), then translated.  Node i
 < (vertices kept) is vertex i of the cleaned file; lattice nodes follow (this numbering is the
 one of pins, probes, joints and the output; inside, nodes are simulated in Z-order, see
-:func:`softbody.build.spatial_order`).  Output cells are the
+:func:`softbody.builders.spatial_order`).  Output cells are the
 file's kept cells.  Every spring uses the body's stiffness and damping (bend springs their own).
 """
 from __future__ import annotations
