@@ -19,3 +19,6 @@ MATCH_COS = 0.9
 #: bucketed, world.RigidWorld): bodies, collider-body pairs, the contact capacity, the broad phase's hash table size
 N_BODIES, N_COL_PAIRS, CAPACITY, TABLE = 0, 1, 2, 3
 N_COUNTS = 4
+#: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
+S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
+STATE_COLUMNS = 22
