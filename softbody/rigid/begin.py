@@ -260,13 +260,42 @@ def _warm_funcs(kit):
     on flush faces, whose lines change, and whose place may jump along an edge as the faces shift by
     round-off); each old one at most once.
     """
+    wd = kit.world
+    c_src, o_used, n_old, c_npts = wd.c_src, wd.o_used, wd.n_old, wd.c_npts
+    by_key, nearest = _match_funcs(kit)
+    apply = _apply_func(kit)
+
+    @ti.func
+    def warm(nc):
+        n_o = n_old[None]
+        for i in range(n_o):
+            o_used[i] = 0
+        for c in range(nc):
+            found = by_key(c, n_o)
+            if found >= 0:
+                o_used[found] = 1
+            c_src[c] = found
+        for c in range(nc):
+            if c_src[c] < 0:
+                found = nearest(c, n_o)
+                if found >= 0:
+                    o_used[found] = 1
+                c_src[c] = found
+        for c in range(nc):
+            if c_npts[c] > 0:
+                apply(c)
+
+    return warm
+
+
+def _apply_func(kit):
+    """apply(c): the warm start of one patch, for :func:`_warm_funcs`."""
     f, wd = kit.f, kit.world
     settings, c_ab, c_in, c_ra, c_rb, c_t1, c_t2, c_lam = (wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_t1,
                                                             wd.c_t2, wd.c_lam)
-    c_src, o_lam, o_used, n_old = wd.c_src, wd.o_lam, wd.o_used, wd.n_old
+    c_src, o_lam = wd.c_src, wd.o_lam
     x, w, c_npts, c_rho, c_pc, c_ka, c_kb = wd.x, wd.w, wd.c_npts, wd.c_rho, wd.c_pc, wd.c_ka, wd.c_kb
     push, gather = kit.body.push, kit.patch.gather
-    by_key, nearest = _match_funcs(kit)
 
     @ti.func
     def apply(c):
@@ -314,24 +343,4 @@ def _warm_funcs(kit):
     def mu_of(c):
         return c_in[c][C_FRICTION]
 
-    @ti.func
-    def warm(nc):
-        n_o = n_old[None]
-        for i in range(n_o):
-            o_used[i] = 0
-        for c in range(nc):
-            found = by_key(c, n_o)
-            if found >= 0:
-                o_used[found] = 1
-            c_src[c] = found
-        for c in range(nc):
-            if c_src[c] < 0:
-                found = nearest(c, n_o)
-                if found >= 0:
-                    o_used[found] = 1
-                c_src[c] = found
-        for c in range(nc):
-            if c_npts[c] > 0:
-                apply(c)
-
-    return warm
+    return apply

@@ -37,11 +37,9 @@ def _col(d, col: ti.template()):
 def make_patch_funcs(kit):
     """SimpleNamespace(group, frame, setup, share, gather): the patches' ti.funcs of the world behind ``kit``."""
     f, wd = kit.f, kit.world
-    x, Iw, inv_m = wd.x, wd.Iw, wd.inv_m
-    c_ab, c_in, c_key, c_npts, c_pc, c_vs, c_rho = wd.c_ab, wd.c_in, wd.c_key, wd.c_npts, wd.c_pc, wd.c_vs, wd.c_rho
-    c_t1, c_t2, c_mass = wd.c_t1, wd.c_t2, wd.c_mass
-    c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
-    vel, perpendicular = kit.body.vel, kit.body.perpendicular
+    c_in, c_key, c_npts, c_pc, c_rho = wd.c_in, wd.c_key, wd.c_npts, wd.c_pc, wd.c_rho
+    c_t1, c_t2 = wd.c_t1, wd.c_t2
+    frame, setup = _setup_funcs(kit)
 
     @ti.func
     def group(nc):
@@ -55,6 +53,41 @@ def make_patch_funcs(kit):
                 end += 1
             c_npts[c] = end - c
             c = end
+
+    @ti.func
+    def share(c, k, Pt, twist):
+        """Point k's share of the friction of the patch that starts at c (force Pt, twist about n)."""
+        cnt = c_npts[c]
+        n = c_t1[c].cross(c_t2[c])
+        out = Pt / cnt
+        if cnt > 1:
+            rr = ti.cast(0.0, f)
+            for i in range(c, c + cnt):
+                rr += c_rho[i] * c_rho[i]
+            if rr > 0:
+                rho = _col(c_in[k], C_POINT) - c_pc[c]
+                out += (twist / rr) * n.cross(rho - rho.dot(n) * n)
+        return out
+
+    @ti.func
+    def gather(c, Pk, k):
+        """The twist about the patch's normal of point k's friction Pk (the inverse of :func:`share`)."""
+        n = c_t1[c].cross(c_t2[c])
+        rho = _col(c_in[k], C_POINT) - c_pc[c]
+        return rho.cross(Pk).dot(n)
+
+    return SimpleNamespace(group=group, frame=frame, setup=setup, share=share, gather=gather)
+
+
+def _setup_funcs(kit):
+    """(frame, setup): the ti.funcs that find a patch's centre, mean normal and surface velocity and set up its
+    friction rows, for :func:`make_patch_funcs`."""
+    f, wd = kit.f, kit.world
+    x, Iw, inv_m = wd.x, wd.Iw, wd.inv_m
+    c_ab, c_in, c_npts, c_pc, c_vs, c_rho = wd.c_ab, wd.c_in, wd.c_npts, wd.c_pc, wd.c_vs, wd.c_rho
+    c_t1, c_t2, c_mass = wd.c_t1, wd.c_t2, wd.c_mass
+    c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
+    vel, perpendicular = kit.body.vel, kit.body.perpendicular
 
     @ti.func
     def frame(c):
@@ -116,26 +149,4 @@ def make_patch_funcs(kit):
                 mass[k] = 1.0 / kk
         c_mass[c] = mass
 
-    @ti.func
-    def share(c, k, Pt, twist):
-        """Point k's share of the friction of the patch that starts at c (force Pt, twist about n)."""
-        cnt = c_npts[c]
-        n = c_t1[c].cross(c_t2[c])
-        out = Pt / cnt
-        if cnt > 1:
-            rr = ti.cast(0.0, f)
-            for i in range(c, c + cnt):
-                rr += c_rho[i] * c_rho[i]
-            if rr > 0:
-                rho = _col(c_in[k], C_POINT) - c_pc[c]
-                out += (twist / rr) * n.cross(rho - rho.dot(n) * n)
-        return out
-
-    @ti.func
-    def gather(c, Pk, k):
-        """The twist about the patch's normal of point k's friction Pk (the inverse of :func:`share`)."""
-        n = c_t1[c].cross(c_t2[c])
-        rho = _col(c_in[k], C_POINT) - c_pc[c]
-        return rho.cross(Pk).dot(n)
-
-    return SimpleNamespace(group=group, frame=frame, setup=setup, share=share, gather=gather)
+    return frame, setup
