@@ -107,18 +107,6 @@ def test_divergence_exits_3_and_keeps_frames(tmp_path):
     assert len(reader.time_values) == summary["frames"] >= 1
 
 
-def test_bench_agrees_with_numpy(tmp_path):
-    """`softbody bench` at dim 24 (576 nodes: the team kernel) exits 0 only if softbody's mean y
-    after 60 frames is NumPy's within 1e-3; the JSON has every variant."""
-    r = softbody("bench", "--sizes", "24", "--json", tmp_path / "b.json")
-    assert r.returncode == 0, r.stdout + r.stderr
-    rows = {row["variant"]: row for row in json.loads((tmp_path / "b.json").read_text())}
-    assert set(rows) == {"softbody", "softbody stencil", "softbody + sphere/floor", "softbody + self-collision",
-                         "taichi scatter", "numpy"}
-    assert abs(rows["softbody"]["mean_y"] / rows["numpy"]["mean_y"] - 1) < 1e-3
-    assert rows["softbody"]["mean_y"] < -0.5  # it fell
-
-
 def test_bench_contended_gives_team_and_serial_the_same_bits(tmp_path):
     """`softbody bench --contended` at dim 24: the team and the serial kernel, timed beside a busy
     process, end with the same mean y bit for bit (exit 0)."""

@@ -32,7 +32,8 @@ def test_bench_scene_is_package_data():
 
 
 def test_bench_runs_from_another_folder(tmp_path):
-    """``softbody bench --sizes 32`` from a folder without the checkout: the scene ships, no warnings."""
+    """``softbody bench --sizes 32`` (1024 nodes: the team kernel) from a folder without the checkout: the scene
+    ships, no warnings, every variant, softbody's mean y after 60 frames NumPy's within 1e-3 (the cloth fell)."""
     r = subprocess.run(softbody_command() + ["bench", "--sizes", "32", "--json", "b.json"], capture_output=True,
                        text=True, cwd=tmp_path, timeout=900)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
@@ -43,7 +44,7 @@ def test_bench_runs_from_another_folder(tmp_path):
                                                 "softbody + self-collision", "taichi scatter", "numpy"}
     assert all(row["dim"] == 32 and row["frames"] == 60 for row in rows)
     y = {row["variant"]: row["mean_y"] for row in rows}
-    assert y["softbody"] == pytest.approx(y["numpy"], rel=1e-3)
+    assert y["softbody"] == pytest.approx(y["numpy"], rel=1e-3) and y["softbody"] < -0.5
     # every variant checked against a reference run of its own frame count (issue 15, item 5)
     assert {row["variant"]: row["check"] for row in rows} == {row["variant"]: "ok" for row in rows}
     assert next(r for r in rows if r["variant"] == "softbody + sphere/floor")["ref"] == "numpy + colliders"
