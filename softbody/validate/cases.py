@@ -63,7 +63,7 @@ def make_sim(data: dict, integrator: str):
     data = {**data, "simulation": {"dt": 1e-3, **data["simulation"], "integrator": integrator}}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)
-        return Simulation(parse_scene(data, f"validate:{integrator}"))
+        return Simulation(parse_scene(data, f"validate:{integrator}"), fresh_runtime=True)
 
 
 def run_at(sim, dt, watchdog=True):
