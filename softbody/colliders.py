@@ -207,3 +207,16 @@ def world_surface(col: ColliderArrays, extent: float, t: float):
     pts, tris = surface(col, extent)
     c, R = col.pose(t)
     return pts @ R.T + c, tris
+
+
+def bounding_radius(c) -> float:
+    """The radius about its centre that holds collider c (0 for a plane, tested as a half space)."""
+    if c.kind == SPHERE:
+        return c.radius
+    if c.kind == CAPSULE:
+        return c.radius + c.half_length
+    if c.kind == BOX:
+        return float(np.linalg.norm(c.half_extents))
+    if c.kind == MESH:
+        return float(np.linalg.norm(c.mesh[0], axis=1).max())
+    return 0.0

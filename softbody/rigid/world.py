@@ -55,7 +55,7 @@ import numpy as np
 import taichi as ti
 
 from ..builders.rigid import NODE_END
-from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
+from ..colliders import MESH, PLANE, bounding_radius
 from ..kernels.upload import Filler, fill
 from ..runtime import np_real, real
 from .begin import make_begin
@@ -167,7 +167,7 @@ class RigidWorld:
         self.pair_rows = max(n_col * self.rows, 1)
         self.contact_rows = max(CONTACTS_BASE + (CONTACTS_PER_BODY + 4 * n_col) * self.rows, self.capacity)
         self.table = 1 << max(int(2 * max(self.nb, 1) - 1).bit_length(), 1)
-        self.col_radius_list = [_bounding_radius(c) for c in self.model.colliders]
+        self.col_radius_list = [bounding_radius(c) for c in self.model.colliders]
 
     @property
     def body_pairs(self):
@@ -586,16 +586,3 @@ class RigidWorld:
                 "rigid_position_sweeps_mean": per_step(self.psweeps_total),
                 "rigid_contacts_mean": per_step(self.contacts_total),
                 "rigid_contacts_max": self.contacts_max, "rigid_step_s": self.step_s}
-
-
-def _bounding_radius(c) -> float:
-    """The radius about its centre that holds collider c (0 for a plane, tested as a half space)."""
-    if c.kind == SPHERE:
-        return c.radius
-    if c.kind == CAPSULE:
-        return c.radius + c.half_length
-    if c.kind == BOX:
-        return float(np.linalg.norm(c.half_extents))
-    if c.kind == MESH:
-        return float(np.linalg.norm(c.mesh[0], axis=1).max())
-    return 0.0
