@@ -19,8 +19,7 @@
 import taichi as ti
 
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, GRAVITY, MATCH_COS,
-                     N_BODIES, SLOP, THRESHOLD, WARM, WARM_T)
-from .narrow import MAX_POINTS
+                     MAX_POINTS, N_BODIES, SLOP, THRESHOLD, WARM, WARM_T)
 from .pairs import make_first_of_pair
 
 

@@ -35,10 +35,10 @@ from types import SimpleNamespace
 import taichi as ti
 
 from ..colliders import BOX, MESH, PLANE
-from .layout import (C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CAPACITY, N_BODIES,
-                     N_COL_PAIRS, REUSE, TABLE)
+from .layout import (C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CAPACITY, MAX_POINTS,
+                     N_BODIES, N_COL_PAIRS, REUSE, TABLE)
 from .mesh_contact import make_mesh_collide
-from .narrow import MAX_POINTS, make_narrow
+from .narrow import make_narrow
 from .pairs import make_first_of_pair
 
 

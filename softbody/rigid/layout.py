@@ -22,3 +22,5 @@ N_COUNTS = 4
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
 S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
 STATE_COLUMNS = 22
+#: the most contacts one pair gives (the narrow phase, rigid/narrow.py)
+MAX_POINTS = 4

@@ -16,7 +16,7 @@ import taichi as ti
 
 from ..colliders import BOX, CAPSULE, SPHERE
 from ..kernels.contact import make_grid_distance
-from .narrow import MAX_POINTS
+from .layout import MAX_POINTS
 
 
 def make_mesh_collide(f, grids, mesh_ids, narrow):
