@@ -42,7 +42,8 @@ from . import simulation
 from .colliders import MESH
 from .model import Model
 from .builders.rigid import NODE_END
-from .simulation import RunResult, Watchdog, emit_rigid, plan_timing, rigid_arrays, setup_split
+from .simulation import RunResult, emit_rigid, plan_timing, rigid_arrays, setup_split
+from .watchdog import Watchdog
 from .stability import estimate_many
 from .taichi_front import LEDGER
 
@@ -336,7 +337,8 @@ class BatchSimulation:
         emit_rigid(self.worlds[j].bodies, samples, self._rigid_samples[j], obs)
 
     def _check_and_write(self, j: int, obs, x, v, energy, pen, watchdog: bool) -> None:
-        from .simulation import Diverged, check_rigid
+        from .simulation import check_rigid
+        from .watchdog import Diverged
 
         c = self.copies[j]
         t = c.steps_done * c.timing.dt
