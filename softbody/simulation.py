@@ -36,6 +36,28 @@ class StabilityWarning(UserWarning):
     pass
 
 
+class OverlapWarning(UserWarning):
+    """A body starts inside a collider (:func:`warn_initial_overlap`)."""
+
+
+def warn_initial_overlap(model: Model) -> None:
+    """Warn when a soft node starts inside a collider (its centre below the surface): the penalty force pushes
+    it out in the first steps, and ``max_penetration`` counts that start (examples/cloth_on_mesh.toml once
+    began 3 cm inside its mesh's top, and reported 0.0396 m where the drape itself reached 5 mm)."""
+    if not model.n_nodes:
+        return
+    for c in model.colliders:
+        phi = c.signed_distance(model.node_x, 0.0)
+        inside = np.flatnonzero(phi < 0)
+        if inside.size:
+            node = int(inside[np.argmin(phi[inside])])
+            body, local = model.locate(node)
+            others = f" (and {inside.size - 1} more nodes)" if inside.size > 1 else ""
+            warnings.warn(f"{model.settings.source}: body {body!r} node {local} starts {-phi[node]:.3g} m inside "
+                          f"collider {c.name!r}{others}: contact pushes it out in the first steps and max_penetration "
+                          "counts it; move the body or the collider", OverlapWarning, stacklevel=3)
+
+
 @dataclass
 class Timing:
     """How the scene is stepped: dt, substeps per frame, total steps, probe interval (steps)."""
@@ -186,6 +208,7 @@ class Simulation:
         cls = integrators.get(sim.integrator)
         self.stability = estimate(self.model, cls.omega_h_limit) if self.model.n_nodes else NO_NODES_STABILITY
         self.timing = plan_timing(sim, self.stability)
+        warn_initial_overlap(self.model)
         runtime.RUNTIME.acquire(self, sim.precision, arch, fresh=fresh_runtime)
         #: integrator, forces and rigid world: what advances the state (:class:`~softbody.solver.Solver`)
         self.solver = Solver(self.model, cls, self.timing)

@@ -113,3 +113,24 @@ def test_bad_collider_mesh_is_one_line_and_exit_2(tmp_path, content, message):
     assert len(lines) == 1, r.stderr
     assert str(scene) in lines[0] and "collider[0].file" in lines[0] and "bad.obj" in lines[0]
     assert message in lines[0]
+
+
+def test_a_body_that_starts_inside_a_collider_is_warned_of():
+    """A node whose centre starts below a collider's surface is one OverlapWarning naming the body, node, depth
+    and collider (examples/cloth_on_mesh.toml once started 3 cm inside its blob); one that starts clear is not."""
+    import warnings
+
+    from softbody.model import Model
+    from softbody.scene import make_scene
+    from softbody.simulation import OverlapWarning, warn_initial_overlap
+
+    def scene(y):
+        return make_scene(simulation={"duration": 0.1},
+                          body=[{"name": "dots", "type": "points", "positions": [[0, 1, 0], [0, y, 0]]}],
+                          collider=[{"name": "ball", "shape": "sphere", "center": [0, 0, 0], "radius": 0.5}])
+
+    with pytest.warns(OverlapWarning, match=r"body 'dots' node 1 starts 0.2 m inside collider 'ball'"):
+        warn_initial_overlap(Model.from_scene(scene(0.3)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warn_initial_overlap(Model.from_scene(scene(0.6)))
