@@ -28,16 +28,19 @@ class Progress:
         else:  # rigid bodies only: no soft nodes to count
             self.show(done, f"t = {t:.3f}/{duration:g} s", t, "simulated s")
 
-    def show(self, done: float, what: str, count: float, unit: str) -> None:
-        """Draw the bar at fraction ``done`` with the text ``what`` and the rate ``count`` ``unit``/s."""
+    def show(self, done: float, what: str, count: float, unit: str, eta=...) -> None:
+        """Draw the bar at fraction ``done`` with the text ``what`` and the rate ``count`` ``unit``/s; ``eta``
+        (s) if the caller knows better than the time so far scaled by what is left (None: not known yet)."""
         now = time.perf_counter()
         elapsed = now - self.start
         if elapsed < self.after or (now - self.last < (0.2 if self.tty else 5.0) and done < 1.0):
             return
         self.last = now
-        eta = elapsed * (1 - done) / done if done > 0 else float("inf")
+        if eta is ...:
+            eta = elapsed * (1 - done) / done if done > 0 else float("inf")
         bar = "#" * int(30 * done)
-        line = f"[{bar:<30}] {what}  ETA {eta:5.1f} s  {count / elapsed:.3g} {unit}/s"
+        left = "ETA     ? s" if eta is None else f"ETA {eta:5.1f} s"
+        line = f"[{bar:<30}] {what}  {left}  {count / elapsed:.3g} {unit}/s"
         self.stream.write(("\r" + line) if self.tty else line + "\n")
         self.stream.flush()
         self.shown = True

@@ -266,3 +266,19 @@ def test_chart_axes_carry_units():
     assert axis_label("tip", {"tip": "probe.tip.speed.max"}) == "tip (m/s)"
     for plain in ("restitution", "error", "simulation.integrator", "body.sheet.resolution", "collider.floor.friction"):
         assert axis_label(plain) == plain  # no unit, or none known
+
+
+def test_the_sweep_eta_is_the_pace_after_the_first_runs_not_their_start_up():
+    """The first run to finish carries the start-up (imports, Taichi, compiling): the ETA is unknown until runs
+    have finished over a second after it, then the runs left at the pace since (a 23 s sweep's first ETA
+    once read 336 s)."""
+    from softbody.sweeps import _RunBar
+
+    now = [20.0]  # the first run finishes 20 s in, most of it start-up
+    bar = _RunBar(total=16, skipped=0, clock=lambda: now[0])
+    bar.done = 1
+    assert bar.eta() is None
+    now[0], bar.done = 20.5, 2
+    assert bar.eta() is None  # too soon after the first to tell a pace
+    now[0], bar.done = 23.0, 4  # 3 more runs in 3 s: 1 s a run, 12 left
+    assert bar.eta() == pytest.approx(12.0)

@@ -173,20 +173,41 @@ def _write_results(spec: SweepSpec, rows, out: Path, charts, skipped, start, int
 
 
 class _RunBar:
-    """The run's progress bar, counting runs (and those not ok) instead of simulated time."""
+    """The run's progress bar, counting runs (and those not ok) instead of simulated time.
 
-    def __init__(self, total: int, skipped: int):
+    The ETA is the runs left at the pace of the runs that finished after the first ones (the first
+    completions carry every worker's start-up: the imports, Taichi's start and, the first time, the
+    compilation; a 23 s sweep's first ETA read 336 s when it scaled them): unknown ("?") until runs have
+    finished over at least ETA_AFTER seconds since then."""
+
+    #: seconds of completions after the first before the pace is trusted
+    ETA_AFTER = 1.0
+
+    def __init__(self, total: int, skipped: int, clock=time.perf_counter):
         from ..progress import Progress
 
         self.total, self.done, self.new, self.bad = total, skipped, 0, 0
         self.progress = Progress(after=0.0)
+        self.clock = clock
+        self.first = None  # (time, runs done) at the first completion
+
+    def eta(self):
+        """Seconds left at the pace since the first completion, or None while that pace is not known."""
+        now = self.clock()
+        if self.first is None:
+            self.first = (now, self.done)
+            return None
+        t0, done0 = self.first
+        if now - t0 < self.ETA_AFTER or self.done <= done0:
+            return None
+        return (self.total - self.done) * (now - t0) / (self.done - done0)
 
     def update(self, row: dict) -> None:
         self.done += 1
         self.new += 1
         self.bad += row["status"] != "ok"
         what = f"{self.done}/{self.total} runs" + (f", {self.bad} not ok" if self.bad else "")
-        self.progress.show(self.done / self.total, what, self.new, "runs")
+        self.progress.show(self.done / self.total, what, self.new, "runs", eta=self.eta())
 
     def close(self) -> None:
         self.progress.close()
