@@ -21,6 +21,7 @@ import taichi as ti
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, GRAVITY, MATCH_COS,
                      MAX_POINTS, N_BODIES, SLOP, THRESHOLD, WARM, WARM_T)
 from .pairs import make_first_of_pair
+from .patch import row3
 
 
 def make_begin(kit):
@@ -54,11 +55,6 @@ def make_begin(kit):
     return begin
 
 
-@ti.func
-def _row(d, col: ti.template()):
-    """Columns col..col+2 of a contact row as a 3-vector."""
-    return ti.Vector([d[col], d[col + 1], d[col + 2]])
-
 
 def _setup_funcs(kit):
     """(setup(c), targets(c, h)): contact c's arms, tangents and masses; its contact-phase targets."""
@@ -73,7 +69,7 @@ def _setup_funcs(kit):
         """Contact c's lever arms and normal row (its patch's friction rows: rigid/patch.py)."""
         a, b = c_ab[c][0], c_ab[c][1]
         d = c_in[c]
-        p, n = _row(d, C_POINT), _row(d, C_NORMAL)
+        p, n = row3(d, C_POINT), row3(d, C_NORMAL)
         ra = ti.Vector.zero(f, 3)
         if a >= 0:
             ra = p - x[a]
@@ -122,8 +118,8 @@ def _collision_func(kit):
         """Contact c's normal velocity (b relative to a)."""
         a, b = c_ab[c][0], c_ab[c][1]
         d = c_in[c]
-        rel = vel(b, c_rb[c], ti.Vector.zero(f, 3)) - vel(a, c_ra[c], _row(d, C_SURFACE_V))
-        return rel.dot(_row(d, C_NORMAL))
+        rel = vel(b, c_rb[c], ti.Vector.zero(f, 3)) - vel(a, c_ra[c], row3(d, C_SURFACE_V))
+        return rel.dot(row3(d, C_NORMAL))
 
     @ti.func
     def impact_target(c, h):
@@ -232,7 +228,7 @@ def _match_funcs(kit):
         key = c_key[c]
         lo = first_of_pair(key[0], n_o)
         d = c_in[c]
-        p, n = _row(d, C_POINT), _row(d, C_NORMAL)
+        p, n = row3(d, C_POINT), row3(d, C_NORMAL)
         found = -1
         best = ti.cast(0.0, f)
         for i in range(lo, ti.min(lo + MAX_POINTS, n_o)):
@@ -315,15 +311,16 @@ def _apply_func(kit):
                 Pk = settings[WARM] * settings[WARM_T] * ti.Vector([old[1], old[2], old[3]], dt=f)
                 Pt += Pk
                 twist += gather(c, Pk, k)
-                P = ln * _row(c_in[k], C_NORMAL)
+                P = ln * row3(c_in[k], C_NORMAL)
                 push(b, c_rb[k], P)
                 push(a, c_ra[k], -P)
-        limit = mu_of(c) * load
+        mu = c_in[c][C_FRICTION]
+        limit = mu * load
         l1 = ti.min(ti.max(Pt.dot(c_t1[c]), -limit), limit)
         l2 = ti.min(ti.max(Pt.dot(c_t2[c]), -limit), limit)
         lt = ti.cast(0.0, f)
         if cnt > 1:
-            lt = ti.min(ti.max(twist, -mu_of(c) * moment), mu_of(c) * moment)
+            lt = ti.min(ti.max(twist, -mu * moment), mu * moment)
         c_lam[c][1], c_lam[c][2], c_lam[c][3] = l1, l2, lt
         pc = c_pc[c]
         rb = pc - x[b]
@@ -333,13 +330,8 @@ def _apply_func(kit):
         P = l1 * c_t1[c] + l2 * c_t2[c]
         push(b, rb, P)
         push(a, ra, -P)
-        if b >= 0:
-            w[b] += lt * c_kb[c, 3]
+        w[b] += lt * c_kb[c, 3]  # b is always a body (a collider is always a)
         if a >= 0:
             w[a] -= lt * c_ka[c, 3]
-
-    @ti.func
-    def mu_of(c):
-        return c_in[c][C_FRICTION]
 
     return apply

@@ -30,12 +30,13 @@ from .layout import C_NORMAL, C_POINT, C_SURFACE_V, MATCH_COS
 
 
 @ti.func
-def _col(d, col: ti.template()):
+def row3(d, col: ti.template()):
+    """Columns col..col+2 of a contact row as a 3-vector."""
     return ti.Vector([d[col], d[col + 1], d[col + 2]])
 
 
 def make_patch_funcs(kit):
-    """SimpleNamespace(group, frame, setup, share, gather): the patches' ti.funcs of the world behind ``kit``."""
+    """SimpleNamespace(group, frame, setup, spread, share, gather): the patches' ti.funcs of the world behind ``kit``."""
     f, wd = kit.f, kit.world
     c_in, c_key, c_npts, c_pc, c_rho = wd.c_in, wd.c_key, wd.c_npts, wd.c_pc, wd.c_rho
     c_t1, c_t2 = wd.c_t1, wd.c_t2
@@ -46,26 +47,32 @@ def make_patch_funcs(kit):
         """Mark the patches of the ``nc`` contacts: c_npts[first] = its points, 0 at the others."""
         c = 0
         while c < nc:
-            n0 = _col(c_in[c], C_NORMAL)
+            n0 = row3(c_in[c], C_NORMAL)
             end = c + 1
-            while end < nc and c_key[end][0] == c_key[c][0] and _col(c_in[end], C_NORMAL).dot(n0) > MATCH_COS:
+            while end < nc and c_key[end][0] == c_key[c][0] and row3(c_in[end], C_NORMAL).dot(n0) > MATCH_COS:
                 c_npts[end] = 0
                 end += 1
             c_npts[c] = end - c
             c = end
 
     @ti.func
-    def share(c, k, Pt, twist):
-        """Point k's share of the friction of the patch that starts at c (force Pt, twist about n)."""
+    def spread(c):
+        """The sum of rho^2 over the points of the patch that starts at c (what :func:`share` divides a twist by)."""
+        rr = ti.cast(0.0, f)
+        for i in range(c, c + c_npts[c]):
+            rr += c_rho[i] * c_rho[i]
+        return rr
+
+    @ti.func
+    def share(c, k, Pt, twist, rr):
+        """Point k's share of the friction of the patch that starts at c (force Pt, twist about n; ``rr`` its
+        :func:`spread`, summed once a patch rather than once a point)."""
         cnt = c_npts[c]
         n = c_t1[c].cross(c_t2[c])
         out = Pt / cnt
         if cnt > 1:
-            rr = ti.cast(0.0, f)
-            for i in range(c, c + cnt):
-                rr += c_rho[i] * c_rho[i]
             if rr > 0:
-                rho = _col(c_in[k], C_POINT) - c_pc[c]
+                rho = row3(c_in[k], C_POINT) - c_pc[c]
                 out += (twist / rr) * n.cross(rho - rho.dot(n) * n)
         return out
 
@@ -73,10 +80,10 @@ def make_patch_funcs(kit):
     def gather(c, Pk, k):
         """The twist about the patch's normal of point k's friction Pk (the inverse of :func:`share`)."""
         n = c_t1[c].cross(c_t2[c])
-        rho = _col(c_in[k], C_POINT) - c_pc[c]
+        rho = row3(c_in[k], C_POINT) - c_pc[c]
         return rho.cross(Pk).dot(n)
 
-    return SimpleNamespace(group=group, frame=frame, setup=setup, share=share, gather=gather)
+    return SimpleNamespace(group=group, frame=frame, setup=setup, spread=spread, share=share, gather=gather)
 
 
 def _setup_funcs(kit):
@@ -96,9 +103,9 @@ def _setup_funcs(kit):
         pc, ns, vs = ti.Vector.zero(f, 3), ti.Vector.zero(f, 3), ti.Vector.zero(f, 3)
         for k in range(c, c + cnt):
             d = c_in[k]
-            pc += _col(d, C_POINT)
-            ns += _col(d, C_NORMAL)
-            vs += _col(d, C_SURFACE_V)
+            pc += row3(d, C_POINT)
+            ns += row3(d, C_NORMAL)
+            vs += row3(d, C_SURFACE_V)
         return pc / cnt, ns.normalized(), vs / cnt
 
     @ti.func
@@ -120,7 +127,7 @@ def _setup_funcs(kit):
         t2 = n.cross(t1)
         c_t1[c], c_t2[c] = t1, t2
         for k in range(c, c + cnt):
-            rho = _col(c_in[k], C_POINT) - pc
+            rho = row3(c_in[k], C_POINT) - pc
             c_rho[k] = (rho - rho.dot(n) * n).norm()
         mass = c_mass[c]
         for k in ti.static(range(1, 4)):  # tangent rows 1, 2 (linear and angular), the twist row 3 (angular only)

@@ -42,7 +42,7 @@ def finish_func(kit: Kit, export):
     f, counts, wd = kit.f, kit.counts, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
     c_key, c_in, c_lam, c_t1, c_t2, c_npts = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2, wd.c_npts
-    share = kit.patch.share
+    spread, share = kit.patch.spread, kit.patch.share
     o_key, o_lam, o_geo, n_old, c_man, o_man = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old, wd.c_man, wd.o_man
     orient, sleep, s_state = kit.body.orient, kit.sleep, wd.s_state
     sleeping = sleep is not None
@@ -55,8 +55,9 @@ def finish_func(kit: Kit, export):
             if cnt > 0:  # each point keeps its share of its patch's friction (rigid/patch.py)
                 lam = c_lam[c]
                 Pt = lam[1] * c_t1[c] + lam[2] * c_t2[c]
+                rr = spread(c)
                 for k in range(c, c + cnt):
-                    Pk = share(c, k, Pt, lam[3])
+                    Pk = share(c, k, Pt, lam[3], rr)
                     o_lam[k] = ti.Vector([c_lam[k][0], Pk[0], Pk[1], Pk[2]], dt=f)
             d = c_in[c]
             o_geo[c] = ti.Vector([d[C_POINT], d[C_POINT + 1], d[C_POINT + 2],
