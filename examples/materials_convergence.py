@@ -6,8 +6,8 @@ Runs the cases of softbody/validate/materials.py (the cantilever strip against E
 and against the elastica, the same strip with its coarsest run's per-spring bending stiffness
 kept at every resolution, the hanging rope's lowest frequency) at 4 to 64 cells, prints each
 run's relative error and the fitted order, and draws |error| against the cell size with the
-slopes: out/materials/materials_convergence.png, or docs/img/ with --update-docs.  Takes about a
-minute here.
+slopes: out/materials/materials_convergence.png, or docs/img/ with --update-docs.  Took 76 s (63 CPU s)
+with an empty kernel cache on the 2-core VM at load 1.5 to 2 (2026-12-22).
 """
 import argparse
 from pathlib import Path
