@@ -79,14 +79,14 @@ def build_grid(points: np.ndarray, tris: np.ndarray, resolution: int, margin: fl
     axes = [origin[k] + h * np.arange(shape[k]) for k in range(3)]
     dist = np.empty(shape)
     nearest = np.empty(shape, dtype=np.int64)
-    tri = (points[tris[:, 0]], points[tris[:, 1]], points[tris[:, 2]])
+    tri = _Triangles.of(points[tris[:, 0]], points[tris[:, 1]], points[tris[:, 2]])
     stack = [((0, 0, 0), shape, np.arange(len(tris)))]
     while stack:  # octree descent: each box keeps the triangles that can be nearest to one of its points
         start, size, cand = stack.pop()
         box = [ax[s0:s0 + n] for ax, s0, n in zip(axes, start, size)]
         lo_b, hi_b = np.array([x[0] for x in box]), np.array([x[-1] for x in box])
         centre, reach = 0.5 * (lo_b + hi_b), 0.5 * float(np.linalg.norm(hi_b - lo_b))
-        dc = np.sqrt(_sq_dist(centre[None], *(v[cand] for v in tri)))[0]
+        dc = np.sqrt(_sq_dist(centre[None], tri.take(cand)))[0]
         cand = cand[dc <= dc.min() + 2 * reach + 1e-9 * h]
         count = math.prod(size)
         if count * len(cand) > LEAF_PAIRS and max(size) > 1:
@@ -98,7 +98,7 @@ def build_grid(points: np.ndarray, tris: np.ndarray, resolution: int, margin: fl
                     stack.append((tuple(s0), tuple(n), cand))
             continue
         p = np.stack(np.meshgrid(*box, indexing="ij"), axis=-1).reshape(-1, 3)
-        d, t = _nearest(p, *(v[cand] for v in tri))
+        d, t = _nearest(p, tri.take(cand))
         sl = tuple(slice(s0, s0 + n) for s0, n in zip(start, size))
         dist[sl] = d.reshape(size)
         nearest[sl] = cand[t].reshape(size)
@@ -108,13 +108,13 @@ def build_grid(points: np.ndarray, tris: np.ndarray, resolution: int, margin: fl
     return SdfGrid(values=dist, origin=origin, h=h, signed=signed)
 
 
-def _nearest(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray):
-    """Distance from each point of ``p`` to the nearest triangle (a, b, c) and that triangle's index."""
+def _nearest(p: np.ndarray, tri: "_Triangles"):
+    """Distance from each point of ``p`` to the nearest triangle of ``tri`` and that triangle's index."""
     best = np.full(len(p), np.inf)
     arg = np.zeros(len(p), dtype=np.int64)
     step = max(1, PAIRS // max(len(p), 1))
-    for t0 in range(0, len(a), step):
-        d = _sq_dist(p, a[t0:t0 + step], b[t0:t0 + step], c[t0:t0 + step])
+    for t0 in range(0, len(tri.a), step):
+        d = _sq_dist(p, tri.take(slice(t0, t0 + step)))
         k = d.argmin(axis=1)
         dk = d[np.arange(len(p)), k]
         better = dk < best
@@ -122,24 +122,47 @@ def _nearest(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray):
     return np.sqrt(best), arg
 
 
-def _sq_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Squared distances (m, t) from points ``p`` (m, 3) to triangles ``a, b, c`` (t, 3).
+@dataclass(frozen=True)
+class _Triangles:
+    """Triangles (a, b, c) with what :func:`_sq_dist` needs of each made once: the unit normal ``n`` and, per
+    edge (v0, v1) of (a, b), (b, c), (c, a), ``v0 - a``, ``e = v1 - v0``, ``e x n`` and ``e . e``.  The grid's
+    octree asks for the distances to subsets thousands of times; making these per call was most of a
+    48-cell grid's 6.9 s."""
+
+    a: np.ndarray
+    n: np.ndarray
+    edges: tuple  # of (v0 - a, e, e x n, e . e), each indexed like a
+
+    @classmethod
+    def of(cls, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> "_Triangles":
+        n = np.cross(b - a, c - a)
+        n /= np.linalg.norm(n, axis=1)[:, None]
+        edges = []
+        for v0, v1 in ((a, b), (b, c), (c, a)):
+            e = v1 - v0
+            edges.append((v0 - a, e, np.cross(e, n), np.einsum("ij,ij->i", e, e)))
+        return cls(a, n, tuple(edges))
+
+    def take(self, idx) -> "_Triangles":
+        """The triangles ``idx`` (an index array or a slice)."""
+        return _Triangles(self.a[idx], self.n[idx], tuple(tuple(x[idx] for x in edge) for edge in self.edges))
+
+
+def _sq_dist(p: np.ndarray, tri: _Triangles) -> np.ndarray:
+    """Squared distances (m, t) from points ``p`` (m, 3) to triangles ``tri`` (t).
 
     The face's plane distance where p projects inside the triangle, else the nearest of its
     three edges (as segments); components are kept as (m, t) arrays to spare temporaries.
     """
-    n = np.cross(b - a, c - a)
-    n /= np.linalg.norm(n, axis=1)[:, None]
+    a, n = tri.a, tri.n
     rel = [p[:, None, k] - a[None, :, k] for k in range(3)]  # p - a, (m, t) per component
     plane = sum(rel[k] * n[:, k] for k in range(3))
     inside = np.ones(plane.shape, dtype=bool)
     edge_sq = np.full(plane.shape, np.inf)
-    for v0, v1 in ((a, b), (b, c), (c, a)):
-        e = v1 - v0
-        out = np.cross(e, n)  # in the face's plane, pointing away from the triangle
-        off = [rel[k] - (v0 - a)[:, k] for k in range(3)]  # p - v0
+    for d0, e, out, ee in tri.edges:  # out: in the face's plane, pointing away from the triangle
+        off = [rel[k] - d0[:, k] for k in range(3)]  # p - v0
         inside &= sum(off[k] * out[:, k] for k in range(3)) <= 0
-        t = np.clip(sum(off[k] * e[:, k] for k in range(3)) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+        t = np.clip(sum(off[k] * e[:, k] for k in range(3)) / ee, 0.0, 1.0)
         edge_sq = np.minimum(edge_sq, sum((off[k] - t * e[:, k]) ** 2 for k in range(3)))
     return np.where(inside, plane * plane, edge_sq)
 
