@@ -420,47 +420,60 @@ def _threads() -> int:
 
 class BatchKernels:
     """The batch's kernels: one frame of every copy in one launch (the integrator's passes over each
-    copy's ranges), the prime passes, and every copy's energies (kernels/energy.py's sums, per copy)."""
+    copy's ranges), the prime passes, and every copy's energies (kernels/energy.py's sums, per copy).
+
+    The per-copy fields hold a bucket of rows (:func:`softbody.runtime.bucket` of the copies) and the
+    kernels loop to the true number of copies, read from ``n_copies`` at run time: a batch of another
+    size compiles nothing new (kernels/fields.py, "Bucketed fields")."""
 
     def __init__(self, fields, model: Model, integrator, copies: Sequence[Copy]):
         import taichi as ti
 
-        from .runtime import np_real, real
+        from .kernels.upload import fill
+        from .runtime import bucket, np_real, real
 
         f, n = real(), len(copies)
+        rows = self.rows = bucket(n)
         kinds = {p[1] for p in integrator.pass_list + integrator.prime_list}
         if not kinds <= {"nodes", "springs"}:
             raise Unbatchable(f"passes of kind {sorted(kinds - {'nodes', 'springs'})} cannot be batched")
-        self.ranges = ti.field(ti.i32, shape=(n, 4))  # nodes lo, hi; springs lo, hi
-        self.steps, self.src = ti.field(ti.i32, shape=n), ti.field(ti.i32, shape=n)
-        self.h, self.t = ti.field(f, shape=n), ti.field(f, shape=n)
-        self.out = ti.field(ti.f64, shape=(n, 5))
+        self.ranges = ti.field(ti.i32, shape=(rows, 4))  # nodes lo, hi; springs lo, hi
+        self.steps, self.src = ti.field(ti.i32, shape=rows), ti.field(ti.i32, shape=rows)
+        self.h, self.t = ti.field(f, shape=rows), ti.field(f, shape=rows)
+        self.out = ti.field(ti.f64, shape=(rows, 5))
+        self.n_copies = ti.field(ti.i32, shape=())
         self.copies = copies
         r = np.array([[c.nodes.start, c.nodes.stop, c.springs.start, c.springs.stop] for c in copies], np.int32)
-        self.ranges.from_numpy(r)
         self.real = np_real()  # the dtype of h and t (asking the fields, by to_numpy, costs a kernel each)
-        self.h.from_numpy(np.array([c.timing.dt for c in copies]).astype(self.real))
+        fill([(self.ranges, self.padded(r)), (self.n_copies, np.array(n, np.int32)),
+              (self.h, self.padded(np.array([c.timing.dt for c in copies]).astype(self.real)))])
         self._step = _step_kernel(integrator, self, f)
         self._prime = _prime_kernel(integrator, self, f)
         self._energy = _energy_kernel(fields, model, integrator.forces, self, f)
 
+    def padded(self, a) -> np.ndarray:
+        """A per-copy array padded to the fields' rows."""
+        from .kernels.upload import pad
+
+        return pad(a, self.rows)
+
     def set_times(self, times) -> None:
         """Each copy's time now (its step count times its dt) and buffer parity."""
-        self.t.from_numpy(np.array(times).astype(self.real))
-        self.src.from_numpy(np.array([c.src for c in self.copies], np.int32))
+        self.t.from_numpy(self.padded(np.array(times).astype(self.real)))
+        self.src.from_numpy(self.padded(np.array([c.src for c in self.copies], np.int32)))
 
     def prime(self) -> None:
         self._prime()
 
     def launch(self, counts) -> None:
         """``counts[j]`` steps of copy j from its current step (times set by :meth:`set_times`)."""
-        self.steps.from_numpy(np.array(counts, np.int32))
+        self.steps.from_numpy(self.padded(np.array(counts, np.int32)))
         self._step()
 
     def energies(self) -> np.ndarray:
         """(copies, 5) kinetic, gravity, elastic, contact, dissipated of every copy at its time and slot (J)."""
         self._energy()
-        return self.out.to_numpy()
+        return self.out.to_numpy()[:len(self.copies)]
 
 
 def _step_kernel(integrator, b: BatchKernels, f):
@@ -468,12 +481,12 @@ def _step_kernel(integrator, b: BatchKernels, f):
 
     funcs = [p[0] for p in integrator.pass_list]
     col = [0 if p[1] == "nodes" else 2 for p in integrator.pass_list]
-    last, record, n = len(funcs) - 1, integrator.record, len(b.copies)
+    last, record, n_copies = len(funcs) - 1, integrator.record, b.n_copies
     ranges, steps, src0, t0, h = b.ranges, b.steps, b.src, b.t, b.h
 
     @ti.kernel
     def step():
-        for j in range(n):  # copies in parallel; each copy's steps as the serial kernel runs them
+        for j in range(n_copies[None]):  # copies in parallel; each copy's steps as the serial kernel runs them
             hj, tj, sj = h[j], t0[j], src0[j]
             for s in range(steps[j]):
                 src = (sj + s) % 2
@@ -492,11 +505,11 @@ def _prime_kernel(integrator, b: BatchKernels, f):
 
     funcs = [p[0] for p in integrator.prime_list]
     col = [0 if p[1] == "nodes" else 2 for p in integrator.prime_list]
-    ranges, src0, t0, h, n = b.ranges, b.src, b.t, b.h, len(b.copies)
+    ranges, src0, t0, h, n_copies = b.ranges, b.src, b.t, b.h, b.n_copies
 
     @ti.kernel
     def prime():
-        for j in range(n):
+        for j in range(n_copies[None]):
             for p in ti.static(range(len(funcs))):
                 for i in range(ranges[j, col[p]], ranges[j, col[p] + 1]):
                     funcs[p](i, src0[j], src0[j], t0[j], h[j])
@@ -517,17 +530,17 @@ def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
     g = ti.Vector(list(model.gravity), dt=ti.f64)
     G = None  # each copy's gravity, where they differ
     if model.per_copy is not None and model.per_copy.gravity is not None:
-        G = ti.Vector.field(3, dtype=ti.f64, shape=len(b.copies))
+        G = ti.Vector.field(3, dtype=ti.f64, shape=b.rows)
         # a run alone's g is a constant of the kernel's default precision, widened to f64: the same here
-        G.from_numpy(model.per_copy.gravity.astype(np_real()).astype(np.float64))
+        G.from_numpy(b.padded(model.per_copy.gravity.astype(np_real()).astype(np.float64)))
     copy_g = G is not None
     has_contact = bool(model.colliders)
     contact_energy = make_contact(fields, model.colliders, per_copy_colliders(model)).energy if has_contact else None
-    ranges, src, tt, out, n = b.ranges, b.src, b.t, b.out, len(b.copies)
+    ranges, src, tt, out, n_copies = b.ranges, b.src, b.t, b.out, b.n_copies
 
     @ti.kernel
     def energy():
-        for j in range(n):
+        for j in range(n_copies[None]):
             buf, t = src[j], tt[j]
             for q in range(5):
                 out[j, q] = 0.0

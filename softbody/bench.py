@@ -180,7 +180,7 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
         state["step"] = 0
 
     spf = _timed(step, frames, ti.sync, reset)
-    y = float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
+    y = float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody stencil" if stencils else "softbody")
     if execution != "auto":
@@ -610,7 +610,7 @@ def softbody_reference(dim: int, frames: int, arch: str = "cpu") -> float:
     integ, h = sim.integrator, sim.timing.dt
     for fr in range(frames):
         integ.advance(SUBSTEPS, fr * SUBSTEPS, h)
-    return float(sim.fields.node_x.to_numpy()[integ.src][:, 1].mean())
+    return float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
 
 
 def _reference_kind(variant: str) -> str:

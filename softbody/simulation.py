@@ -451,7 +451,7 @@ class Simulation:
 
     def _guard(self) -> "Watchdog":
         if self._watchdog is None:
-            self._watchdog = Watchdog(self.model, self.stability, self.timing, self.fields.node_pen_max.to_numpy)
+            self._watchdog = Watchdog(self.model, self.stability, self.timing, self.fields.pen_max)
         return self._watchdog
 
     def _check_rigid(self, t: float) -> None:
@@ -554,7 +554,7 @@ class Simulation:
                 progress(t, self.settings.duration, self.steps_done * model.n_nodes)
             if checkpoint is not None:
                 checkpoint()
-        pen = fields.node_pen_max.to_numpy()
+        pen = fields.pen_max()
         summary.update(self.integrator.stats())
         if model.surface_loads is not None:  # air or pressure: the loaded faces and each gas
             summary.update(self.integrator.forces.faces.stats())

@@ -122,28 +122,35 @@ class Solver:
         fields (``carried/<name>``), the springs' damage state when they tear or yield
         (``damage/<name>``: k, c, rest, broken, lost) and the rigid world's (``rigid/<name>``).
         """
-        arrays = {name: fld.to_numpy() for name, fld in self._carried_fields().items()}
+        arrays = {name: fld.to_numpy()[(slice(None),) * axis + (slice(0, rows),)]
+                  for name, (fld, axis, rows) in self._carried_fields().items()}
         if self.rigid is not None:
             arrays.update(self.rigid.carried_arrays())
         return arrays
 
     def load_carried(self, arrays: Dict[str, np.ndarray]) -> None:
         """Restore :meth:`carried_arrays`."""
-        from .kernels.upload import fill
+        from .kernels.upload import fill, pad
 
-        fill((fld, arrays[name]) for name, fld in self._carried_fields().items())
+        fill((fld, pad(arrays[name], fld.shape[axis], axis)) for name, (fld, axis, _) in self._carried_fields().items())
         if self.rigid is not None:
             self.rigid.load_carried(arrays)
 
     def _carried_fields(self) -> dict:
+        """Name -> (field, axis, true rows): the fields hold a bucket's rows along ``axis`` (kernels/fields.py,
+        "Bucketed fields"), and the arrays saved hold the true rows only, so a checkpoint is the same whatever
+        the bucket.  An integrator's carried field with the node fields' rows holds one a node; others are whole."""
         if not self.model.n_nodes:
             return {}
         f = self.fields
-        fields = {"node_x": f.node_x, "node_v": f.node_v, "node_pen_max": f.node_pen_max,
-                  "node_dissipated": f.node_dissipated}
-        fields.update({f"carried/{name}": fld for name, fld in self.integrator.carried_fields().items()})
+        n, s = f.n_nodes, f.n_csr
+        fields = {"node_x": (f.node_x, 1, n), "node_v": (f.node_v, 1, n), "node_pen_max": (f.node_pen_max, 0, n),
+                  "node_dissipated": (f.node_dissipated, 0, n)}
+        for name, fld in self.integrator.carried_fields().items():
+            rows = n if fld.shape[:1] == (f.rows,) else fld.shape[0]
+            fields[f"carried/{name}"] = (fld, 0, rows)
         if f.damage is not None:
-            fields.update({f"damage/{name}": fld for name, fld in f.damage.carried_fields().items()})
+            fields.update({f"damage/{name}": (fld, 0, s) for name, fld in f.damage.carried_fields().items()})
         return fields
 
 
@@ -167,6 +174,9 @@ class _NoNodes:
 
     def state(self, buf: int):
         return np.zeros((0, 3)), np.zeros((0, 3))
+
+    def pen_max(self) -> np.ndarray:
+        return np.zeros(0)
 
     def set_state(self, x, v, buf: int) -> None:
         pass

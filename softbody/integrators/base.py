@@ -23,9 +23,12 @@ stability limit of a method comes from its step on the linear test oscillator
 """
 import time
 
+import numpy as np
 import taichi as ti
 
 from .. import methods
+from ..kernels.fields import COUNT
+from ..kernels.upload import fill
 from ..runtime import real
 
 
@@ -64,9 +67,11 @@ class Integrator(methods.Method):
         size = forces.sizes
         steps = forces.before_step + self.make_passes(fields, model, forces) + forces.after_step
         passes = [p for p in steps if size[p[1]] > 0]
-        funcs, counts = [p[0] for p in passes], [size[p[1]] for p in passes]
+        # each pass runs to its kind's true count, read at run time (kernels/fields.py, "Bucketed fields")
+        cnt, kinds = fields.counts, [COUNT[p[1]] for p in passes]
+        funcs = [p[0] for p in passes]
         prime = [p for p in self.make_prime(fields, model, forces) if size[p[1]] > 0]
-        prime_funcs, prime_counts = [p[0] for p in prime], [size[p[1]] for p in prime]
+        prime_funcs, prime_kinds = [p[0] for p in prime], [COUNT[p[1]] for p in prime]
         last = len(passes) - 1  # a node pass: probes are recorded there
         record = make_recorder(fields)
         #: the step's and the prime's (pass, kind) lists and the probe recorder, for batched kernels (softbody.batch)
@@ -80,7 +85,7 @@ class Integrator(methods.Method):
                 src = (src0 + s) % 2
                 t = t0 + (lo + s) * h
                 for p in ti.static(range(len(funcs))):
-                    for i in range(counts[p]):
+                    for i in range(cnt[kinds[p]]):
                         funcs[p](i, src, 1 - src, t, h)
                         if ti.static(p == last):
                             record(i, 1 - src, s)
@@ -90,12 +95,13 @@ class Integrator(methods.Method):
         if self.team == 1:  # a one-thread CPU runtime: a team of one is the serial kernel with barriers
             self.serial, self.team = True, 0
         if self.team:
-            run_parallel, self.team_leaves = team_kernel(self.team, funcs, counts, record, last, f)
+            run_parallel, self.team_leaves = team_kernel(self.team, funcs, [size[p[1]] for p in passes], cnt, kinds,
+                                                         record, last, f)
         else:
             @ti.kernel
             def run_parallel(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
                 for p in ti.static(range(len(funcs))):  # one step (steps: 0 or 1), each pass a parallel loop
-                    for i in range(steps * counts[p]):
+                    for i in range(steps * cnt[kinds[p]]):
                         src = (src0 + s0) % 2
                         t = t0 + (lo + s0) * h  # the serial kernel's expression, for identical bits
                         funcs[p](i, src, 1 - src, t, h)
@@ -105,7 +111,7 @@ class Integrator(methods.Method):
         @ti.kernel
         def run_prime(src: ti.i32, t: f, h: f):
             for p in ti.static(range(len(prime_funcs))):
-                for i in range(prime_counts[p]):
+                for i in range(cnt[prime_kinds[p]]):
                     prime_funcs[p](i, src, src, t, h)
 
         self._run_serial, self._run_parallel, self._run_prime = run_serial, run_parallel, run_prime
@@ -195,7 +201,7 @@ def team_size() -> int:
 # VM an idle core can take ~3.5 ms to wake; here the threads wake once per launch and then
 # spin (benchmark cloth, ms/frame, against serial: dim 32 0.85 vs 0.99, dim 64 2.25 vs 3.95,
 # dim 128 8.6 vs 16.0; one parallel loop a pass, 16 steps unrolled a launch: 1.06, 3.5, 9.0).
-def team_kernel(team, funcs, counts, record, last, f):
+def team_kernel(team, funcs, counts, cnt, kinds, record, last, f):
     """One launch for many steps on a CPU: a parallel loop of ``team`` tasks, one a thread, that
     run every pass of every step themselves and wait for each other between passes.
 
@@ -207,9 +213,12 @@ def team_kernel(team, funcs, counts, record, last, f):
     Which thread computes a node changes nothing: forces are gathered, so the bits are the serial
     kernel's.  Taichi's integer atomics are sequentially consistent, so a thread past a barrier
     sees everything written before it.  Waiting threads leave: see the note above.
+
+    ``counts``: the passes' true item counts; the chunk layout (:func:`_team_lay`) and pass p's count
+    (``cnt[kinds[p]]``) are read at run time, so no size is baked in (kernels/fields.py, "Bucketed fields").
     """
     n_pass = len(funcs)
-    chunk, n_chunks, bounds = _team_layout(team, counts)
+    lay = _team_lay(team, counts)
     done, arrive, gate = team * LINE, (team + 1) * LINE, (team + 1) * LINE + 1  # done; a guarded pass's arrivals, verdict
     guards = [getattr(fn, "guard", None) for fn in funcs]  # a field: the pass runs while it is not 0
     guarded = [g is not None for g in guards]
@@ -253,28 +262,35 @@ def team_kernel(team, funcs, counts, record, last, f):
                         go = 1 if verdict == 2 else 0
                     for o_ in range(team * go):
                         o = (w + o_) % team
-                        first, n_own = bounds[p][0], 0
-                        for b in ti.static(range(team)):  # block o's first chunk and count
-                            if o == b:
-                                first, n_own = bounds[p][b], bounds[p][b + 1] - bounds[p][b]
+                        first, n_own, z = lay[p, 2 + o], lay[p, 3 + o] - lay[p, 2 + o], lay[p, 0]  # block o's chunks
                         while True:
                             c = ti.atomic_add(ctr[r, o * LINE], 1)
                             if c >= n_own:
                                 break
-                            lo = (first + c) * chunk[p]
-                            for i in range(lo, ti.min(lo + chunk[p], counts[p])):
+                            lo = (first + c) * z
+                            for i in range(lo, ti.min(lo + z, cnt[kinds[p]])):
                                 funcs[p](i, src, 1 - src, t, h)
                                 if ti.static(p == last):
                                     record(i, 1 - src, s)
                             ti.atomic_add(ctr[r, done], 1)
                     polls = 0
-                    while go and ti.atomic_add(ctr[r, done], 0) < n_chunks[p]:
+                    while go and ti.atomic_add(ctr[r, done], 0) < lay[p, 1]:
                         polls += 1
                         if polls > SPIN_LIMIT:
                             stay, go = 0, 0
                             ti.atomic_add(leaves[None], 1)
 
     return run, leaves
+
+
+def _team_lay(team, counts):
+    """The i32 field (passes, team + 3) of :func:`_team_layout`, a row a pass: items a chunk, chunks, then the
+    team + 1 bounds (read at run time: the layout of another size is data, not code)."""
+    chunk, n_chunks, bounds = _team_layout(team, counts)
+    lay = ti.field(ti.i32, shape=(max(len(counts), 1), team + 3))
+    rows = [[z, n] + b for z, n, b in zip(chunk, n_chunks, bounds)] or [[0] * (team + 3)]
+    fill([(lay, np.array(rows, np.int32))])
+    return lay
 
 
 def _team_layout(team, counts):

@@ -22,6 +22,7 @@ import taichi as ti
 
 from .. import methods
 from ..kernels.contact import make_contact
+from ..kernels.fields import COUNT
 from ..kernels.forces import Forces
 from ..runtime import real
 from . import register
@@ -39,7 +40,7 @@ class ImplicitEuler(methods.ImplicitEuler, Integrator):
 
     def _build(self, fields, model):
         f = real()
-        n = model.n_nodes
+        n = fields.rows  # the node fields' bucket (kernels/fields.py, "Bucketed fields")
         vec = lambda: ti.Vector.field(3, dtype=f, shape=n)  # noqa: E731
         b, r, p, Ap, dv, pv = (vec() for _ in range(6))
         Jc = ti.Matrix.field(3, 3, dtype=f, shape=n)
@@ -138,12 +139,12 @@ def make_matvec(fields, Jc, spring_product):
 
 def make_step_kernel(fields, model, forces, work, spring_product, matvec, contact_jacobian, record):
     """Kernel ``run(steps, src0, lo, t0, h, tol, max_it)``: ``steps`` implicit steps, serialized (module docstring)."""
-    f, n = real(), model.n_nodes
+    f, cnt, NODES = real(), fields.counts, COUNT["nodes"]  # the true counts, read at run time
     X, V, inv_m, dissipated = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_dissipated
     b, r, p, Ap, dv, pv, Jc, iterations = work
     node_force, has_contact = forces.node_force, contact_jacobian is not None
     pre = [q for q in forces.before_step + forces.passes() if forces.sizes[q[1]] > 0]  # damage, springs, grid
-    pre_funcs, pre_counts = [q[0] for q in pre], [forces.sizes[q[1]] for q in pre]
+    pre_funcs, pre_kinds = [q[0] for q in pre], [COUNT[q[1]] for q in pre]
     # the impulse and projection colliders act on each node after its update, as in every integrator
     after = [q[0] for q in forces.after_step]
 
@@ -151,11 +152,11 @@ def make_step_kernel(fields, model, forces, work, spring_product, matvec, contac
     def run(steps: ti.i32, src0: ti.i32, lo: ti.i32, t0: f, h: f, tol: f, max_it: ti.i32):
         ti.loop_config(serialize=True)
         for s in range(steps):
-            src = (src0 + s) % 2
+            n, src = cnt[NODES], (src0 + s) % 2
             dst = 1 - src
             t = t0 + (lo + s) * h
             for k in ti.static(range(len(pre_funcs))):  # not "p": that is the CG direction field
-                for e in range(pre_counts[k]):
+                for e in range(cnt[pre_kinds[k]]):
                     pre_funcs[k](e, src, dst, t, h)
             for i in range(n):  # explicit forces, contact Jacobians, rhs without the spring S v0
                 x, v = X[src, i], V[src, i]

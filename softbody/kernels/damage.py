@@ -29,7 +29,7 @@ import numpy as np
 import taichi as ti
 
 from ..runtime import np_real, real
-from .upload import Filler
+from .upload import Filler, pad
 
 
 class Damage:
@@ -48,18 +48,18 @@ class Damage:
 
     def __init__(self, fields, model):
         f = real()
-        csr, s = fields.csr, max(fields.n_csr, 1)
+        csr, s = fields.csr, fields.spring_k.shape[0]  # the spring fields' rows (bucketed, kernels/fields.py)
         self.fields, self.csr = fields, csr
         self.tears, self.yields = model.tears, model.yields
         self.spring_par = ti.Vector.field(3, dtype=f, shape=s)
         self.spring_broken = ti.field(ti.i32, shape=s)
         self.spring_lost = ti.field(f, shape=s)
         par = np.minimum(csr.damage, self.NEVER) if fields.n_csr else np.zeros((1, 3))
-        Filler([self.spring_par])([par.astype(np_real())])
+        Filler([self.spring_par])([pad(par.astype(np_real()), s)])
         state = [self.spring_broken, self.spring_lost, fields.spring_k, fields.spring_c, fields.spring_rest]
         self._reset = Filler(state)
-        pad = lambda a: np.resize(a, s) if fields.n_csr else np.zeros(1)  # noqa: E731  (fields of one when empty)
-        self._initial = [np.zeros(s, np.int32), np.zeros(s)] + [pad(a).astype(np_real()) for a in (csr.k, csr.c, csr.rest)]
+        initial = [pad(a.astype(np_real()), s) for a in (csr.k, csr.c, csr.rest)]  # padded to the fields' rows
+        self._initial = [np.zeros(s, np.int32), np.zeros(s)] + initial
         self._model_rest = model.spring_rest.astype(np.float64)
         self.spring_pass = self._make_pass()
 

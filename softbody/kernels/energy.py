@@ -3,6 +3,7 @@ import taichi as ti
 
 from ..runtime import real
 from .contact import make_contact
+from .fields import COUNT
 from .stencil import make_stencil
 
 
@@ -20,7 +21,7 @@ def make_energy_kernel(fields, model, forces=None):
     out = ti.field(ti.f64, shape=5)
     X, V, inv_m, r = fields.node_x, fields.node_v, fields.node_inv_m, fields.node_radius
     ij, k, rest, diss = fields.spring_ij, fields.spring_k, fields.spring_rest, fields.node_dissipated
-    n, s = model.n_nodes, fields.n_csr
+    cnt, NODES, SPRINGS = fields.counts, COUNT["nodes"], COUNT["springs"]  # the true counts, read at run time
     _, stencil_energy, _ = make_stencil(fields, model.spring_damped)
     has_stencil = bool(fields.stencil_groups)
     g = ti.Vector(list(model.gravity), dt=ti.f64)
@@ -30,7 +31,7 @@ def make_energy_kernel(fields, model, forces=None):
     nodes = forces.nodes if node_contact else None
     tri_energy = ti.field(ti.f64, shape=())
     grid = nodes.passes() + forces.tris.passes(energy=tri_energy) if node_contact else []
-    grid_funcs, grid_counts = [p[0] for p in grid], [forces.sizes[p[1]] for p in grid]
+    grid_funcs, grid_kinds = [p[0] for p in grid], [COUNT[p[1]] for p in grid]
     damage = fields.damage  # springs that tear or yield: the elastic energy they gave up is dissipated
     lost = damage.spring_lost if damage is not None else None
     has_damage = damage is not None
@@ -42,10 +43,10 @@ def make_energy_kernel(fields, model, forces=None):
         tri_energy[None] = 0.0
         for p in ti.static(range(len(grid_funcs))):  # the contact grid (and triangle pairs) of buf
             ti.loop_config(serialize=True)
-            for i in range(grid_counts[p]):
+            for i in range(cnt[grid_kinds[p]]):
                 grid_funcs[p](i, buf, buf, t, 0.0)
         ti.loop_config(serialize=True)
-        for i in range(n):
+        for i in range(cnt[NODES]):
             out[4] += ti.cast(diss[i], ti.f64)
             if inv_m[i] > 0:
                 m = 1.0 / ti.cast(inv_m[i], ti.f64)
@@ -59,7 +60,7 @@ def make_energy_kernel(fields, model, forces=None):
             if ti.static(has_stencil):  # the springs each node starts on a stencil
                 out[2] += stencil_energy(i, buf)
         ti.loop_config(serialize=True)
-        for e in range(s):
+        for e in range(cnt[SPRINGS]):
             a, b = ij[e][0], ij[e][1]
             stretch = ti.cast((X[buf, a] - X[buf, b]).norm() - rest[e], ti.f64)
             out[2] += 0.5 * ti.cast(k[e], ti.f64) * stretch * stretch

@@ -10,11 +10,11 @@ of this (``enabled`` False, no passes, nothing added to the node force).
 import numpy as np
 import taichi as ti
 
-from ..runtime import np_real, real
+from ..runtime import bucket, np_real, real
 from .air import make_aero, make_wind
 from .pressure import Gas
 from .springs import slot
-from .upload import fill
+from .upload import fill_padded
 
 
 class FaceLoads:
@@ -32,7 +32,8 @@ class FaceLoads:
         self.n_faces = len(loads.tri) if self.enabled else 0
         if not self.enabled:
             return
-        f, t, n = real(), len(loads.tri), model.n_nodes
+        # rows: the buckets of the faces and of the node-face entries, the node fields' (kernels/fields.py)
+        f, t, n = real(), bucket(len(loads.tri)), fields.rows
         self.has_air, self.has_gas = loads.has_air, bool(loads.gases)
         self.tri = ti.Vector.field(3, ti.i32, shape=t)
         self.coef = ti.Vector.field(3, f, shape=t)
@@ -42,10 +43,10 @@ class FaceLoads:
         self.split = self.has_air and self.has_gas
         self.face_air = ti.Vector.field(3, f, shape=t if self.split else 1)
         self.offset = ti.field(ti.i32, shape=n + 1)
-        self.face = ti.field(ti.i32, shape=max(len(loads.node_face), 1))
-        fill([(self.tri, loads.tri.astype(np.int32)), (self.coef, loads.coef.astype(np_real())),
-              (self.gas_of, loads.gas), (self.offset, loads.node_offset.astype(np.int32)),
-              (self.face, loads.node_face.astype(np.int32))])
+        self.face = ti.field(ti.i32, shape=bucket(len(loads.node_face)))
+        fill_padded([(self.tri, loads.tri.astype(np.int32)), (self.coef, loads.coef.astype(np_real())),
+                     (self.gas_of, loads.gas), (self.offset, loads.node_offset.astype(np.int32)),
+                     (self.face, loads.node_face.astype(np.int32))])
         self.X, self.V = fields.node_x, fields.node_v
         self.gas = Gas(loads, self.X, self.tri) if self.has_gas else None
         self.node_force = self._make_gather()

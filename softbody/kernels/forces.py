@@ -48,6 +48,7 @@ class Forces:
         self.sizes = {"nodes": model.n_nodes, "springs": fields.n_csr, "cells": nodes.table,
                       "scan": nodes.n_blocks, "checks": nodes.n_checks, "triangles": tris.n_groups, "once": 1,
                       "faces": faces.n_faces}
+        fields.set_counts(self.sizes)  # the kernels read them at run time (kernels/fields.py, "Bucketed fields")
 
         def passes(xs="src", vs="src"):
             """What to run before ``node_force``: the spring pass, the face loads and, if needed, the

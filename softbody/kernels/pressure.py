@@ -11,10 +11,12 @@ face's first corner, so the terms stay small), summed in face order on one threa
 and face (a, b, c) is pushed outward by p/2 (b - a) x (c - a) (the sign of the winding found at
 rest), a third to each corner (:mod:`.faces`).
 """
+import numpy as np
 import taichi as ti
 
 from ..runtime import real
 from .springs import slot
+from .upload import fill
 
 
 class Gas:
@@ -24,11 +26,13 @@ class Gas:
     def __init__(self, loads, X, tri):
         self.gases = loads.gases
         self.state = ti.Vector.field(2, ti.f64, shape=max(len(self.gases), 1))
+        #: each gas's faces, first and end (read at run time: a mesh of another size compiles nothing new)
+        self.span = ti.field(ti.i32, shape=(max(len(self.gases), 1), 2))
+        fill([(self.span, np.array([[g.first, g.first + g.count] for g in self.gases] or [[0, 0]], np.int32))])
         self.X, self.tri = X, tri
 
     def volume_pass(self, xs="src"):
-        X, tri, state, gases = self.X, self.tri, self.state, self.gases
-        first, count = [g.first for g in gases], [g.first + g.count for g in gases]
+        X, tri, state, gases, span = self.X, self.tri, self.state, self.gases, self.span
         ideal, value, ambient = [g.ideal for g in gases], [g.value for g in gases], [g.ambient for g in gases]
         scale = [g.sign / 6.0 for g in gases]
         pv, floor = [g.value * g.rest_volume for g in gases], [1e-6 * g.rest_volume for g in gases]
@@ -37,9 +41,9 @@ class Gas:
         def pass_(e, src, dst, t, h):
             sx = slot(xs, src, dst)
             for g in ti.static(range(len(gases))):
-                r = X[sx, tri[first[g]][0]]
+                r = X[sx, tri[span[g, 0]][0]]
                 vol = ti.cast(0.0, ti.f64)
-                for q in range(first[g], count[g]):
+                for q in range(span[g, 0], span[g, 1]):
                     abc = tri[q]
                     a, b, c = X[sx, abc[0]] - r, X[sx, abc[1]] - r, X[sx, abc[2]] - r
                     vol += ti.cast(a.dot(b.cross(c)), ti.f64)

@@ -35,13 +35,21 @@ The grid is built in Taichi, in passes that run in parallel:
 The force on i is computed by i itself and the force on j by j, with exactly negated inputs, so
 pair forces cancel to round-off and momentum is conserved; the bits are the same serial or
 parallel.  Cost grows linearly with the node count.
+
+The table's size, its blocks, the node count and the check's fixed node are read at run time
+(``fields.counts``, slots "cells", "scan", "nodes", "checks", and ``ref_node``), and the fields hold
+the node fields' bucket of rows N (the table 2 N, which holds any table of N nodes): so scenes in
+one bucket share the compiled passes (kernels/fields.py, "Bucketed fields").
 """
 import numpy as np
 import taichi as ti
 
 from ..runtime import real
+from .fields import COUNT
 from .stencil import make_stencil
 from .upload import fill as fill_fields
+
+CELLS, SCAN, CHECKS, NODES = COUNT["cells"], COUNT["scan"], COUNT["checks"], COUNT["nodes"]
 
 PRIMES = (73856093, 19349663, 83492791)
 #: buckets per block of the parallel prefix sum
@@ -82,7 +90,8 @@ class SelfContact:
         self.k_c, self.c_c, self.body_contact = model.node_contact_k, model.node_contact_c, model.body_contact
         self.damped = self.c_c > 0
         self.X, self.V, self.radius_of = fields.node_x, fields.node_v, fields.node_radius
-        self._allocate(model.n_nodes, group, self_flags)
+        self.rows, self.counts = fields.rows, fields.counts  # N, and the true sizes (module docstring)
+        self._allocate(fields.rows, group, self_flags)
         self.bucket = self._make_bucket()
         self.joined = make_joined(fields)
         gather_force = self._make_gather(self._make_force_term())
@@ -90,20 +99,24 @@ class SelfContact:
         self.contact_force, self.contact_energy = self._make_contact_funcs(gather_force, gather_energy)
 
     def _allocate(self, n, group, self_flags):
-        """The grid's fields.  The grid, for node-triangle contact (:mod:`.tricontact`) too: a node in
+        """The grid's fields, ``n`` rows a node (the node fields' bucket, kernels/fields.py).  The grid, for
+        node-triangle contact (:mod:`.tricontact`) too: a node in
         cell c is listed at start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)."""
         f = real()
         self.node_group = ti.field(ti.i32, shape=n)
         self.body_self = ti.field(ti.i32, shape=max(len(self_flags), 1))
-        fill_fields([(self.node_group, group),
-                     (self.body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32))])
+        self.ref_node = ti.field(ti.i32, shape=())  # the displacement check's fixed node
+        fill_fields([(self.node_group, np.concatenate([group, np.full(n - len(group), -1)]).astype(np.int32)),
+                     (self.body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32)),
+                     (self.ref_node, np.array(self.ref, np.int32))])
         self.node_bucket = ti.field(ti.i32, shape=n)
         self.node_place = ti.field(ti.i32, shape=n)  # the node's place in its bucket
         self.node_cell = ti.Vector.field(3, ti.i32, shape=n)
         self.node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1
-        self.count = ti.field(ti.i32, shape=self.table)
-        self.start = ti.field(ti.i32, shape=self.table + 1)
-        self.block_start = ti.field(ti.i32, shape=self.n_blocks)
+        cap = 2 * n  # holds any table of these nodes (a power of two >= 16 and >= 2 active nodes)
+        self.count = ti.field(ti.i32, shape=cap)
+        self.start = ti.field(ti.i32, shape=cap + 1)
+        self.block_start = ti.field(ti.i32, shape=max(1, cap // SCAN_BLOCK))
         self.sorted_nodes = ti.field(ti.i32, shape=n)
         self.sorted_x, self.sorted_v = (ti.Vector.field(3, f, shape=n) for _ in range(2))  # bucket order: compact reads
         self.sorted_cell = ti.Vector.field(3, ti.i32, shape=n)
@@ -112,21 +125,21 @@ class SelfContact:
         self.cand = ti.field(ti.i32, shape=(n, LIST_LEN))
         self.n_cand = ti.field(ti.i32, shape=n)
         self.x_ref = ti.Vector.field(3, f, shape=n)  # positions at the last build
-        self.moved = ti.field(f, shape=self.n_checks)  # per block of nodes, the largest squared displacement
+        self.moved = ti.field(f, shape=max(1, -(-n // CHECK_BLOCK)))  # per block of nodes, the largest squared move
         self.rebuild = ti.field(ti.i32, shape=())  # 1: this evaluation rebuilds the grid and the lists
         self.valid = ti.field(ti.i32, shape=())  # 0 until the lists are first built
         self.builds = ti.field(ti.i32, shape=2)  # evaluations that rebuilt, and all evaluations (stats)
 
     def _make_bucket(self):
         """ti.func ``bucket(c)``: the hash table bucket of grid cell c."""
-        table = self.table
+        cnt = self.counts
 
         @ti.func
         def bucket(c):
             # x enters linearly: cells next to each other along x have consecutive buckets, so their
             # nodes lie next to each other in the sorted arrays and one loop visits both
             h = ((c[1] * PRIMES[1]) ^ (c[2] * PRIMES[2])) + c[0]
-            return h & (table - 1)
+            return h & (cnt[CELLS] - 1)
 
         return bucket
 
@@ -162,15 +175,16 @@ class SelfContact:
 
         f = real()
         X, x_ref, moved, node_group = self.X, self.x_ref, self.moved, self.node_group
-        rebuild, valid, ref, n, n_checks, builds = self.rebuild, self.valid, self.ref, self.n, self.n_checks, self.builds
+        rebuild, valid, ref_node, cnt, builds = self.rebuild, self.valid, self.ref_node, self.counts, self.builds
         limit = 0.25 * self.skin * self.skin  # rebuild when (2 e)^2 >= s^2
 
         @ti.func
         def check(k, src, dst, t, h):
             r = slot(xs, src, dst)
+            ref = ref_node[None]
             d_ref = X[r, ref] - x_ref[ref]
             worst = ti.cast(0.0, f)
-            for i in range(k * CHECK_BLOCK, ti.min((k + 1) * CHECK_BLOCK, n)):
+            for i in range(k * CHECK_BLOCK, ti.min((k + 1) * CHECK_BLOCK, cnt[NODES])):
                 if node_group[i] >= 0:
                     worst = ti.max(worst, (X[r, i] - x_ref[i] - d_ref).norm_sqr())
             moved[k] = worst
@@ -178,7 +192,7 @@ class SelfContact:
         @ti.func
         def decide(q, src, dst, t, h):
             worst = ti.cast(0.0, f)
-            for k in range(n_checks):
+            for k in range(cnt[CHECKS]):
                 worst = ti.max(worst, moved[k])
             rebuild[None] = 1 if valid[None] == 0 or worst >= limit else 0
             valid[None] = 1
@@ -217,12 +231,12 @@ class SelfContact:
 
     def _scan_passes(self):
         """``block_sum``, ``block_scan`` and ``bucket_start``: the prefix sum of the bucket counts."""
-        count, start, block_start = self.count, self.start, self.block_start
-        table, n_blocks, block_len = self.table, self.n_blocks, self.block_len
+        count, start, block_start, cnt = self.count, self.start, self.block_start, self.counts
 
         @ti.func
         def block_sum(k, src, dst, t, h):
             acc = 0
+            block_len = cnt[CELLS] // cnt[SCAN]
             for b in range(k * block_len, (k + 1) * block_len):
                 acc += count[b]
             block_start[k] = acc
@@ -230,15 +244,16 @@ class SelfContact:
         @ti.func
         def block_scan(q, src, dst, t, h):
             acc = 0
-            for k in range(n_blocks):
+            for k in range(cnt[SCAN]):
                 here = block_start[k]
                 block_start[k] = acc
                 acc += here
-            start[table] = acc
+            start[cnt[CELLS]] = acc
 
         @ti.func
         def bucket_start(k, src, dst, t, h):
             acc = block_start[k]
+            block_len = cnt[CELLS] // cnt[SCAN]
             for b in range(k * block_len, (k + 1) * block_len):
                 start[b] = acc
                 acc += count[b]
@@ -294,7 +309,7 @@ class SelfContact:
     def _make_block_loop(self, visit):
         """ti.func ``loop(i, x, state) -> state``: ``state = visit(i, j, q, x, state)`` for every node j at
         grid entry q, in the 2 x 2 x 2 cells nearest node i's cell at the last build, that i may touch."""
-        table, body_contact, bucket = self.table, self.body_contact, self.bucket
+        cnt, body_contact, bucket = self.counts, self.body_contact, self.bucket
         node_group, node_cell, node_side, body_self = self.node_group, self.node_cell, self.node_side, self.body_self
         start, sorted_nodes, sorted_group, sorted_cell = self.start, self.sorted_nodes, self.sorted_group, self.sorted_cell
 
@@ -305,6 +320,7 @@ class SelfContact:
             # visited as 4 pairs of cells side by side along x (buckets b and b + 1: sorted entries
             # start[b] to start[b + 2], wrapping round from the last bucket to the first)
             ci, side = node_cell[i], node_side[i]
+            table = cnt[CELLS]
             total = start[table]
             for dz, dy in ti.static(ti.ndrange(2, 2)):
                 c = ci + ti.Vector([ti.min(0, side[0]), dy * side[1], dz * side[2]])  # the pair's lower x
@@ -363,7 +379,7 @@ class SelfContact:
         velocity from slots sx and sv), in index order, the sums of ``term(d, dist, pen, v, v_j) -> Vector(4)``
         (d = x - x_j) and the deepest pen."""
         f = real()
-        X, V, radius_of, joined, n = self.X, self.V, self.radius_of, self.joined, self.n
+        X, V, radius_of, joined, n = self.X, self.V, self.radius_of, self.joined, self.rows  # n: no node
         node_group, cand, n_cand = self.node_group, self.cand, self.n_cand
 
         @ti.func

@@ -33,8 +33,8 @@ like the benchmark cloth's, needs none).
 import numpy as np
 import taichi as ti
 
-from ..runtime import real
-from .upload import fill
+from ..runtime import bucket, real
+from .upload import fill_padded
 
 #: the fixed-point quantum is 2^-QUANTUM_BITS of the penalty force at full depth (k 2 r_max)
 QUANTUM_BITS = 40
@@ -99,11 +99,12 @@ class TriangleContact:
         self.quantum = 2.0 ** (np.floor(np.log2(self.k_c * 2 * self.r_max)) - QUANTUM_BITS)  # N (and W for the power)
         self.pen_quantum = 2.0 ** (np.floor(np.log2(2 * self.r_max)) - QUANTUM_BITS)  # m
         self.inv_q, self.inv_pen_q = 1.0 / self.quantum, 1.0 / self.pen_quantum
-        self.tri = ti.Vector.field(3, ti.i32, shape=len(tris))
-        self.group_tris = ti.Vector.field(2, ti.i32, shape=len(groups))  # triangle indices; -1: no second
-        fill([(self.tri, tris.astype(np.int32)), (self.group_tris, groups.astype(np.int32))])
-        self.acc = ti.Vector.field(4, ti.i64, shape=model.n_nodes)  # force (xyz) and damper power (w), in quanta
-        self.pen_acc = ti.field(ti.i64, shape=model.n_nodes)  # deepest penetration into a triangle, in pen quanta
+        # a bucket's rows (kernels/fields.py, "Bucketed fields"): the pair pass runs to the true group count
+        self.tri = ti.Vector.field(3, ti.i32, shape=bucket(len(tris)))
+        self.group_tris = ti.Vector.field(2, ti.i32, shape=bucket(len(groups)))  # triangle indices; -1: no second
+        fill_padded([(self.tri, tris.astype(np.int32)), (self.group_tris, groups.astype(np.int32))])
+        self.acc = ti.Vector.field(4, ti.i64, shape=fields.rows)  # force (xyz) and damper power (w), in quanta
+        self.pen_acc = ti.field(ti.i64, shape=fields.rows)  # deepest penetration into a triangle, in pen quanta
         self.X, self.V, self.radius_of = fields.node_x, fields.node_v, fields.node_radius
         self.node_force = self._make_node_force()
 

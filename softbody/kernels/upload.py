@@ -78,6 +78,24 @@ def fill(pairs) -> None:
         Filler([f for f, _ in pairs])([a for _, a in pairs])
 
 
+def pad(a, rows: int, axis: int = 0) -> np.ndarray:
+    """Array ``a`` with zero rows appended along ``axis`` up to ``rows`` (a bucketed field's shape,
+    :func:`softbody.runtime.bucket`)."""
+    a = np.asarray(a)
+    short = rows - a.shape[axis]
+    if short <= 0:
+        return a
+    shape = list(a.shape)
+    shape[axis] = short
+    return np.concatenate([a, np.zeros(shape, dtype=a.dtype)], axis=axis)
+
+
+def fill_padded(pairs) -> None:
+    """:func:`fill` of (field, array) pairs, each array padded with zero rows to its field's rows (a bucketed
+    field; exact fields and 0-D ones take theirs as they are)."""
+    fill([(fld, pad(a, fld.shape[0]) if fld.shape else a) for fld, a in pairs])
+
+
 def _element_shape(fld) -> tuple:
     if isinstance(fld, ti.MatrixField):
         return (fld.n,) if fld.ndim == 1 else (fld.n, fld.m)

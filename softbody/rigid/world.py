@@ -36,7 +36,7 @@ bit for bit.
 every field's shape, so the fields that grow with the scene have shapes rounded up to a bucket and the
 kernels read the true sizes at run time: then scenes of rigid bodies that differ only in how many bodies,
 candidate pairs and contacts they have share every compiled kernel.  The body fields hold B =
-:func:`body_bucket` (nb) rows (the least power of two, at least MIN_BUCKET, that holds 3 nb / 2: 55 and 78
+:func:`~softbody.runtime.bucket` (nb) rows (the least power of two, at least 16, that holds 3 nb / 2: 55 and 78
 bodies, a 10- and a 12-row pyramid, both take 128); the collider-body pair fields n_col B; the contact fields
 the capacity's bound at B, CONTACTS_BASE + (CONTACTS_PER_BODY + 4 n_col) B; the broad phase's hash table 2 B,
 at least its true size T (the power of two >= 2 nb, which the hash uses: a cell's bucket is as before).  The
@@ -56,8 +56,8 @@ import numpy as np
 import taichi as ti
 
 from ..colliders import BOX, CAPSULE, MESH, PLANE, SPHERE
-from ..kernels.upload import Filler, fill
-from ..runtime import np_real, real
+from ..kernels.upload import Filler, fill, fill_padded, pad
+from ..runtime import bucket, np_real, real
 from .begin import make_begin
 from .bodies import NODE_END, RIGID_END
 from .broad import make_generate
@@ -75,27 +75,6 @@ CONTACTS_BASE, CONTACTS_PER_BODY = 64, 16
 #: columns of the state snapshot the step kernel writes: x (3), q (4), v (3), w (3), R (9, row major)
 S_X, S_Q, S_V, S_W, S_R = 0, 3, 7, 10, 13
 STATE_COLUMNS = 22
-#: the least body bucket (module docstring, "Bucketed fields")
-MIN_BUCKET = 16
-
-
-def body_bucket(nb: int) -> int:
-    """The rows of the body fields of a world of ``nb`` bodies: the least power of two, at least MIN_BUCKET, that
-    holds 3 nb / 2 (module docstring, "Bucketed fields")."""
-    need = max(MIN_BUCKET, (3 * nb + 1) // 2)
-    return 1 << (need - 1).bit_length()
-
-
-def _pad(a, rows: int) -> np.ndarray:
-    """Array ``a`` with zero rows appended up to ``rows`` (a bucketed field's shape)."""
-    a = np.asarray(a)
-    return np.concatenate([a, np.zeros((rows - len(a),) + a.shape[1:], dtype=a.dtype)]) if len(a) < rows else a
-
-
-def _fill_padded(pairs) -> None:
-    """:func:`~softbody.kernels.upload.fill` of (field, array) pairs, each array padded with zero rows to its
-    field's rows (a bucketed field; exact fields and 0-D ones take theirs as they are)."""
-    fill([(fld, _pad(a, fld.shape[0]) if fld.shape else a) for fld, a in pairs])
 
 
 class RigidWorld:
@@ -163,7 +142,7 @@ class RigidWorld:
         #: bucketed rows (module docstring, "Bucketed fields") of the body, collider-body pair and contact fields;
         #: the hash table's true size T, the least power of two >= 2 nb (so at most 2 self.rows)
         n_col = len(self.model.colliders)
-        self.rows = body_bucket(self.nb)
+        self.rows = bucket(self.nb)  # module docstring, "Bucketed fields"
         self.pair_rows = max(n_col * self.rows, 1)
         self.contact_rows = max(CONTACTS_BASE + (CONTACTS_PER_BODY + 4 * n_col) * self.rows, self.capacity)
         self.table = 1 << max(int(2 * max(self.nb, 1) - 1).bit_length(), 1)
@@ -242,7 +221,7 @@ class RigidWorld:
         self.s_still, self.s_least = ti.field(f, shape=nb), ti.field(f, shape=nb)
         up += self._solver_fields()
         up += list(zip(self._state_fields(), self._initial_state()))
-        _fill_padded(up)
+        fill_padded(up)
         self._fill_state = None  # a Filler of the state, made when reset or a checkpoint restore needs it
         self._fill_warm = None  # and one of last step's contacts (o_key, o_lam, n_old)
         self._contact_fields()
@@ -317,7 +296,7 @@ class RigidWorld:
                    (self.b_radius, self.body_radius.astype(fr)), (self.b_p, np.array([b.p for b in B], dtype=fr))]
         up += [(g, cols[k].sdf.values.astype(fr)) for g, k in zip(self.col_sdf, self.mesh_ids)]
         if up:
-            _fill_padded(up)
+            fill_padded(up)
         self._colliders_seen = None
         self._upload_colliders()
 
@@ -351,7 +330,7 @@ class RigidWorld:
         """Write x, q, v, w (true rows; one kernel, compiled on first use) and what follows from them."""
         if self._fill_state is None:
             self._fill_state = Filler(self._state_fields())
-        self._fill_state([_pad(a, self.rows) for a in arrays])
+        self._fill_state([pad(a, self.rows) for a in arrays])
         self.n_old[None] = 0  # a new state: no contact carries its impulses over
         self.s_state.fill(0)  # and every body is awake
         self.s_still.fill(0)
@@ -414,13 +393,13 @@ class RigidWorld:
         if "rigid/warm_count" in arrays:
             if self._fill_warm is None:
                 self._fill_warm = Filler([self.o_key, self.o_lam, self.o_geo, self.n_old, self.o_man])
-            old = [_pad(arrays[f"rigid/warm_{k}"], self.contact_rows) for k in ("key", "lam", "geo")]
+            old = [pad(arrays[f"rigid/warm_{k}"], self.contact_rows) for k in ("key", "lam", "geo")]
             # written before manifolds were kept: no recorded pose (inf) is near, so the narrow phase runs
             man = np.full((self.capacity, MANIFOLD_COLUMNS), np.inf, dtype=np_real())
-            man = _pad(arrays.get("rigid/warm_man", man), self.contact_rows)
+            man = pad(arrays.get("rigid/warm_man", man), self.contact_rows)
             self._fill_warm(old + [arrays["rigid/warm_count"], man])
         if self.sleep and "rigid/sleep_state" in arrays:
-            _fill_padded((getattr(self, f"s_{k}"), arrays[f"rigid/sleep_{k}"]) for k in ("state", "still", "island"))
+            fill_padded((getattr(self, f"s_{k}"), arrays[f"rigid/sleep_{k}"]) for k in ("state", "still", "island"))
 
     def asleep(self) -> np.ndarray:
         """(b,) bool: which bodies sleep now (all False without ``impulse.sleep``)."""
