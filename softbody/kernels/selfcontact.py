@@ -44,10 +44,10 @@ one bucket share the compiled passes (kernels/fields.py, "Bucketed fields").
 import numpy as np
 import taichi as ti
 
-from ..runtime import real
+from ..runtime import bucket as rows_of, real
 from .fields import COUNT
 from .stencil import make_stencil
-from .upload import fill as fill_fields
+from .upload import fill_padded
 
 CELLS, SCAN, CHECKS, NODES = COUNT["cells"], COUNT["scan"], COUNT["checks"], COUNT["nodes"]
 
@@ -104,11 +104,10 @@ class SelfContact:
         cell c is listed at start[bucket(c)]:start[bucket(c) + 1] (with other cells' nodes: compare sorted_cell)."""
         f = real()
         self.node_group = ti.field(ti.i32, shape=n)
-        self.body_self = ti.field(ti.i32, shape=max(len(self_flags), 1))
+        self.body_self = ti.field(ti.i32, shape=rows_of(len(self_flags)))  # a row a body (a batch's copies: many)
         self.ref_node = ti.field(ti.i32, shape=())  # the displacement check's fixed node
-        fill_fields([(self.node_group, np.concatenate([group, np.full(n - len(group), -1)]).astype(np.int32)),
-                     (self.body_self, self_flags.astype(np.int32) if len(self_flags) else np.zeros(1, np.int32)),
-                     (self.ref_node, np.array(self.ref, np.int32))])
+        fill_padded([(self.node_group, np.concatenate([group, np.full(n - len(group), -1)]).astype(np.int32)),
+                     (self.body_self, self_flags.astype(np.int32)), (self.ref_node, np.array(self.ref, np.int32))])
         self.node_bucket = ti.field(ti.i32, shape=n)
         self.node_place = ti.field(ti.i32, shape=n)  # the node's place in its bucket
         self.node_cell = ti.Vector.field(3, ti.i32, shape=n)
