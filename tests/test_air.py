@@ -61,7 +61,7 @@ def plate_scene(file, gust=None):
 def face_forces(sim):
     """Total air force on each body (the negative of its pins' reaction), from the latest face pass."""
     faces = sim.integrator.forces.faces
-    f = faces.face_f.to_numpy()
+    f = faces.face_f.to_numpy()[:faces.n_faces]  # the field holds a bucket's rows (kernels/fields.py)
     body = np.searchsorted(sim.model.body_offset, faces.loads.tri[:, 0], side="right") - 1
     return np.array([f[body == b].sum(axis=0) for b in range(len(sim.model.bodies))])
 
@@ -99,7 +99,7 @@ def test_gusts_follow_their_formula_and_repeat_bit_for_bit(tmp_path):
         t = (sim.steps_done - 1) * sim.timing.dt  # the last face pass ran at the last step's start
         wind = loads.wind_at(centres, t)
         assert np.abs(wind - loads.wind).max() > 0.1  # the gust blows
-        f = sim.integrator.forces.faces.face_f.to_numpy()
+        f = sim.integrator.forces.faces.face_f.to_numpy()[:len(loads.tri)]
         x = sim.model.node_x[loads.tri]
         nrm = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
         drag = -(loads.coef[:, :1] * 0.5 * np.linalg.norm(nrm, axis=1)[:, None])  # faces of the normal model

@@ -128,7 +128,7 @@ def test_contact_grid_finds_every_pair_once(execution):
     sim = Simulation(parse_scene(data))
     sim.integrator.advance(1, 0, h)
     x0 = sim.model.node_x
-    v1 = sim.fields.node_v.to_numpy()[sim.integrator.src]
+    v1 = sim.fields.state(sim.integrator.src)[1]
     d = x0[:, None, :] - x0[None, :, :]
     dist = np.linalg.norm(d, axis=2) + np.eye(len(x0))
     pen = np.where(dist < 2 * r, 2 * r - dist, 0.0)

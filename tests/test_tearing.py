@@ -49,7 +49,7 @@ def test_rope_holds_below_and_breaks_above_the_tear_load():
     broken = torn.solver.damage.broken()
     assert result.summary["broken_springs"] == 1 and broken.tolist() == [True] + [False] * (N - 1)
     assert result.probes["tip"][-1, 2] < -1.0  # the rest of the rope falls away
-    k = torn.fields.spring_k.to_numpy()
+    k = torn.fields.spring_k.to_numpy()[:torn.fields.n_csr]  # the field holds a bucket's rows (kernels/fields.py)
     assert k[0] == 0.0 and torn.fields.spring_c.to_numpy()[0] == 0.0 and np.all(k[1:] == K)
 
 
