@@ -131,7 +131,7 @@ class Model:
         faces of bodies with ``air`` or ``pressure``, None without any
     rigid_contact_k, rigid_contact_c : stiffest and most damped ``[[rigid]]`` penalty contact with
         soft nodes (N/m, N s/m; 0 without rigid bodies)
-    per_copy : :class:`softbody.batch.PerCopy`, set only on a batch's joined model whose copies differ
+    per_copy : :class:`softbody.copies.PerCopy`, set only on a batch's joined model whose copies differ
         in gravity or collider parameters (the kernels then read them per copy); None otherwise
     """
 

@@ -63,6 +63,8 @@ def _open_writer(sim, out_dir: Path, meta):
 
 def _simulate(sim, writer, saver, room, progress, meta):
     """Run to the end (or a stop) writing every frame; the frame a full disk stopped comes first on resume."""
+    from .io.writer import picture_keys
+
     if meta is not None and meta.get("pending"):
         writer.pending(meta["pending"])
         sim.write_frame(writer, meta["pending"]["frame"])
@@ -78,17 +80,11 @@ def _simulate(sim, writer, saver, room, progress, meta):
         progress.close()
     result.summary.update(out_dir=str(writer.out), pvd=str(writer.pvd.path), checkpoints=saver.written,
                           checkpoint_bytes=saver.bytes, resumed_from_step=meta["step"] if meta else 0,
-                          **_for_pictures(sim))
+                          **picture_keys(sim.scene, sim.model))
     # the frames, tables and checkpoints: the run's time outside its steps
     result.summary["write_s"] = max(time.perf_counter() - start - result.summary["sim_wall_s"], 0.0)
     writer.close(result.summary)
     return result
-
-
-def _for_pictures(sim) -> dict:
-    """What ``softbody render`` reads from summary.json: the gravity (the picture's up is against it) and the
-    colours the scene gives its bodies, colliders and rigid bodies."""
-    return {"gravity": [float(g) for g in sim.model.gravity], "colors": sim.scene.colors()}
 
 
 def _check_output(sim, out_dir: Path, meta, checkpoint_every, max_output) -> None:
@@ -107,6 +103,7 @@ def _check_output(sim, out_dir: Path, meta, checkpoint_every, max_output) -> Non
 def _disk_full(sim, writer, saver, error: OSError, meta, wall: float):
     """The result of a run whose disk, quota or file-size limit ran out: the folder taken back to its last
     complete frame, and a checkpoint (with the frame that failed, written first on resume) where it fits."""
+    from .io.writer import picture_keys
     from .simulation import RunResult
 
     failed = writer.abort()
@@ -135,7 +132,7 @@ def _disk_full(sim, writer, saver, error: OSError, meta, wall: float):
     summary.update(sim_wall_s=wall, node_steps_per_s=steps * sim.model.n_nodes / wall if wall > 0 else 0.0)
     summary.update(steps=sim.steps_done, frames=frames, status="disk_full", message=message, out_dir=str(writer.out),
                    pvd=str(writer.pvd.path), checkpoints=saver.written, checkpoint_bytes=saver.bytes,
-                   resumed_from_step=meta["step"] if meta else 0, **_for_pictures(sim))
+                   resumed_from_step=meta["step"] if meta else 0, **picture_keys(sim.scene, sim.model))
     return RunResult(status="disk_full", message=message, summary=summary, probes=sim.probes, rigids=sim.rigids)
 
 

@@ -162,7 +162,7 @@ class Simulation:
     scene : SceneSpec or list of SceneSpec
         A validated scene (:func:`softbody.load_scene`).  A list of scenes of one topology
         (the same nodes, springs, pins, probes, collider shapes and responses, integrator and
-        precision; :func:`softbody.batch.batch_key`)
+        precision; :func:`softbody.copies.batch_key`)
         makes a :class:`softbody.batch.BatchSimulation` instead: copies side by side in one
         simulation whose ``run()`` returns one RunResult per scene, bit for bit those of the scenes alone.
     arch : str

@@ -32,6 +32,12 @@ ENERGY_COLUMNS = ("kinetic", "gravity", "elastic", "contact", "dissipated")
 RIGID_COLUMNS = ("t", "name", "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz")
 
 
+def picture_keys(scene, model) -> dict:
+    """What ``softbody render`` reads from a run's summary.json: the gravity (the picture's up is against it)
+    and the colours the scene gives its bodies, colliders and rigid bodies."""
+    return {"gravity": [float(g) for g in model.gravity], "colors": scene.colors()}
+
+
 class RunWriter:
     """The output folder of one run; ``resume`` (a :meth:`state`) continues a stopped run's folder."""
 

@@ -14,7 +14,7 @@ tangential velocity by Coulomb friction, mu times that normal velocity change; p
 node back to the surface (d = 0) and leaves its velocity alone.
 
 In a batch whose copies differ in collider pose, motion, stiffness, damping, friction or restitution
-(:class:`softbody.batch.PerCopy`), each copy has its own row of every ``col_*`` field, row
+(:class:`softbody.copies.PerCopy`), each copy has its own row of every ``col_*`` field, row
 ``ci + colliders * copy``, found from the node's copy (``fields.node_copy``), and the impulse
 constants are read from ``fields.col_ebs`` instead of being compiled in; elsewhere the row is ``ci``.
 

@@ -60,7 +60,7 @@ class Fields:
     node_stencil : (n,) i32 each node's stencil directions and group (``Stencils.node_mask``);
         stencil_groups : the groups' directions (empty without stencils)
     col_* : (c,) collider centre, rotation, parameters, velocities, k, c, mu; in a batch whose copies
-        have colliders of their own (``model.per_copy``, :class:`softbody.batch.PerCopy`), (c * copies,) bucketed
+        have colliders of their own (``model.per_copy``, :class:`softbody.copies.PerCopy`), (c * copies,) bucketed
         with copy j's collider ci in row ci + c j, and col_ebs Vector(3) its restitution, Baumgarte
         rate and slop
     node_copy : (n,) i32 each node's copy, and copy_g Vector(3) (copies,) each copy's gravity (m/s^2): only

@@ -152,13 +152,13 @@ def make_spring_total(fields, damped: bool):
 
 
 def per_copy_colliders(model) -> bool:
-    """True on a batch's joined model whose copies have colliders of their own (:class:`softbody.batch.PerCopy`)."""
+    """True on a batch's joined model whose copies have colliders of their own (:class:`softbody.copies.PerCopy`)."""
     return model.per_copy is not None and model.per_copy.colliders is not None
 
 
 def make_weight(fields, model):
     """ti.func ``weight(i)``: gravity times node i's mass, the scene's gravity compiled in, or in a batch whose
-    copies differ in gravity (:class:`softbody.batch.PerCopy`) that of node i's copy (``fields.copy_g``)."""
+    copies differ in gravity (:class:`softbody.copies.PerCopy`) that of node i's copy (``fields.copy_g``)."""
     mass = fields.node_m
     if model.per_copy is not None and model.per_copy.gravity is not None:
         G, node_copy = fields.copy_g, fields.node_copy

@@ -200,7 +200,7 @@ def run_dask(units: List[List[dict]], address: str) -> Iterator[dict]:
 
 def plan_units(tasks: List[dict], parts: int, batch: bool = True) -> List[List[dict]]:
     """The tasks cut into units of one process each: with ``batch``, the tasks of one topology
-    (:func:`softbody.batch.batch_key`) in at least ``parts`` groups of about equal work (so every
+    (:func:`softbody.copies.batch_key`) in at least ``parts`` groups of about equal work (so every
     worker has some) and at most MAX_COPIES copies; each other task is a unit of its own."""
     if not batch:
         return [[t] for t in tasks]
@@ -214,7 +214,7 @@ def plan_units(tasks: List[dict], parts: int, batch: bool = True) -> List[List[d
             units.append([t])
         else:
             keyed.setdefault(key, []).append((t, cost))
-    from ..batch import split_evenly
+    from ..copies import split_evenly
 
     for key, members in keyed.items():
         most = MAX_RIGID_COPIES if key.startswith("rigid:") else MAX_COPIES
@@ -239,7 +239,7 @@ BATCH_MEMORY_MAX = 1e9
 def _batch_key(task: dict):
     """(batch key or None, node steps) of the task's scene, in this process (no Taichi); None where it does not
     load or is too big to batch (BATCH_MEMORY_MAX)."""
-    from ..batch import batch_key, step_cost
+    from ..copies import batch_key, step_cost
     from ..model import Model
     from .memory import task_memory, task_spec
 
