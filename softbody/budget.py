@@ -28,6 +28,7 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 
 from .errors import SceneError
+from .rows import bucket
 
 MB = 1e6
 
@@ -69,6 +70,10 @@ SDF_POINT_BYTES, SDF_GROWTH = 362.0, 0.12
 #: springs can tear or yield (the damage table; measured: a 50^3 box with yield_strain, 1.56 M springs,
 #: 150 MB above it without; a 424^2 sheet that tears, 1.07 M springs, 113 MB)
 FACE_BYTES, DAMAGE_SPRING_BYTES = 165.0, 100.0
+#: bytes of the Taichi fields a padding row of the node and of the spring fields holds (kernels/fields.py, "Bucketed
+#: fields"): Fields.nbytes of the benchmark cloth, 376 B a node at its 1024 nodes and 5826 springs and 1004 at
+#: 2048 and 16384 rows, gives 66 B a node row and 55 a spring row; the contact grid adds 176 B a node row
+PAD_NODE_BYTES, PAD_SPRING_BYTES = 242.0, 55.0
 #: bytes per rigid body and per candidate pair of the rigid broad phase
 RIGID_BODY_BYTES, RIGID_PAIR_BYTES = 4000.0, 200.0
 
@@ -134,12 +139,23 @@ def memory_estimate(spec) -> MemoryEstimate:
                              + SPRING_BYTES * it.springs + CELL_VERTEX_BYTES * it.cell_vertices
                              + FACE_BYTES * it.faces)
                      + SDF_POINT_BYTES * it.grid_points * (it.grid_points / 1e6) ** SDF_GROWTH + it.extra)
+    _add_padding(items, sizes, wide)
     parts = {"process": PROCESS_BYTES, "compile": _compile_bytes(spec)}
     for it, size in zip(items, sizes):
         parts[it.key] = parts.get(it.key, 0.0) + size
     big = max(range(len(items)), key=sizes.__getitem__) if items else None
     key, value = (items[big].key, items[big].value) if big is not None else ("scene", "")
     return MemoryEstimate(parts=parts, key=key, value=value)
+
+
+def _add_padding(items, sizes: list, wide: float) -> None:
+    """Add to ``sizes`` the Taichi fields' rows beyond the scene's nodes and springs (a bucket's,
+    :func:`softbody.rows.bucket`), shared out among the items by their nodes and springs."""
+    n, s = sum(it.nodes for it in items), sum(it.springs for it in items)
+    more_n = (bucket(n) - n) / n if n else 0.0
+    more_s = (bucket(s) - s) / s if s else 0.0
+    for k, it in enumerate(items):
+        sizes[k] += wide * (PAD_NODE_BYTES * it.nodes * more_n + PAD_SPRING_BYTES * it.springs * more_s)
 
 
 def _damaged(b) -> bool:

@@ -67,22 +67,7 @@ KERNEL_CACHE_BYTES = 1024 ** 3  # Taichi keeps it in a 32-bit int
 #: at run time (docs/benchmark.md, Start-up)
 COMPILE_OPTIONS = {"cfg_optimization": False}
 
-#: the least bucket (:func:`bucket`)
-MIN_BUCKET = 16
-
-
-def bucket(n: int) -> int:
-    """The rows of a field that grows with the scene and holds ``n`` items: the least power of two, at least
-    MIN_BUCKET, that holds 3 n / 2.
-
-    Taichi's offline cache keys a kernel on the shapes of the fields it reads and on every Python int baked
-    into it, so fields that grow with a scene take a bucket's rows and the kernels read the true counts from
-    an i32 field at run time: scenes that differ only in size within a bucket share every compiled kernel
-    (``softbody/rigid/world.py`` and ``softbody/kernels/fields.py``, "Bucketed fields").  The padding rows are
-    never read or written by a step; what reads fields back returns the true rows.
-    """
-    need = max(MIN_BUCKET, (3 * n + 1) // 2)
-    return 1 << (need - 1).bit_length()
+from .rows import BUCKET_MAX, MIN_BUCKET, bucket  # noqa: E402, F401  (Taichi-free: the memory estimate uses it)
 
 
 #: environment variable: threads of the CPU runtime (unset: one a core)

@@ -112,7 +112,7 @@ class SelfContact:
         self.node_place = ti.field(ti.i32, shape=n)  # the node's place in its bucket
         self.node_cell = ti.Vector.field(3, ti.i32, shape=n)
         self.node_side = ti.Vector.field(3, ti.i32, shape=n)  # per axis, the nearer neighbouring cell: -1 or +1
-        cap = 2 * n  # holds any table of these nodes (a power of two >= 16 and >= 2 active nodes)
+        cap = max(2 * n, self.table)  # 2 N holds any table of N nodes when N is a bucket (runtime.bucket)
         self.count = ti.field(ti.i32, shape=cap)
         self.start = ti.field(ti.i32, shape=cap + 1)
         self.block_start = ti.field(ti.i32, shape=max(1, cap // SCAN_BLOCK))
