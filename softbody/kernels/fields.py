@@ -7,7 +7,7 @@ keep their stage states in slots 2 and up.
 **Bucketed fields.**  Taichi's offline cache keys a kernel on its code, every Python int baked into it
 and the shape of every field it reads, so, as in the rigid world (``softbody/rigid/world.py``), the fields
 that grow with the scene hold a bucket's rows (:func:`softbody.runtime.bucket`: the least power of two, at
-least 16, that holds 1.5 times the count): N = bucket(n) node rows, bucket(s) CSR spring rows, bucket(e)
+least 16, that holds 1.5 times the count; above 65536 rows the exact count): N = bucket(n) node rows, bucket(s) CSR spring rows, bucket(e)
 adjacency entries, bucket(steps a launch) and bucket(probed nodes) probe rows and columns, and in a batch
 the copies' collider and gravity rows (softbody.batch); the contact grid, the triangles of node-triangle
 contact and the loaded faces theirs (:mod:`.selfcontact`, :mod:`.tricontact`, :mod:`.faces`).  Every
