@@ -56,6 +56,8 @@ class Solver:
             self.rigid = RigidWorld(model, self.fields if n else None, timing.dt)
             if self.rigid.substeps:  # the two hand over after every step
                 self.launch_steps = 1
+                if n:
+                    self.fields.make_probe_buf(1)
         if n:
             self.fields.rigid = self.rigid  # read by the node force pass (kernels/rigid_contact.py)
             self.integrator = integrator_cls(self.fields, model, serial, settings)

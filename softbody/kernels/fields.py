@@ -114,7 +114,8 @@ class Fields:
         probed, self.probe_slot_of = np.unique(model.probe_node, return_inverse=True)
         self.n_probes = len(model.probe_node)
         self.probe_slot = ti.field(ti.i32, shape=N)
-        self.probe_buf = ti.Vector.field(6, dtype=f, shape=(bucket(probe_steps), bucket(len(probed))))
+        self._probe_columns = bucket(len(probed))
+        self.make_probe_buf(probe_steps)
 
         # one kernel fills them all (kernels/upload.py); from_numpy would compile one per field
         up = []
@@ -152,6 +153,12 @@ class Fields:
         fill_padded(up)
         #: tearing and plasticity of the CSR springs (:mod:`.damage`), None when no spring tears or yields
         self.damage = Damage(self, model) if s and (model.tears or model.yields) else None
+
+    def make_probe_buf(self, steps: int) -> None:
+        """A new ``probe_buf`` for launches of up to ``steps`` steps (before the kernels that record into it are
+        made).  The solver makes one for a step a launch when soft and rigid bodies hand over every step: it is
+        downloaded after every launch, and a frame's bucket of rows made tear_sheet's run 1.6 times as slow."""
+        self.probe_buf = ti.Vector.field(6, dtype=real(), shape=(bucket(steps), self._probe_columns))
 
     def _per_copy(self, per_copy, put) -> None:
         """The node -> copy map, and each copy's gravity and impulse constants where they differ (``model.per_copy``)."""
