@@ -40,15 +40,21 @@ class OverlapWarning(UserWarning):
     """A body starts inside a collider (:func:`warn_initial_overlap`)."""
 
 
+#: how deep (m) a node's centre may start inside a collider before :func:`warn_initial_overlap` says so (a node
+#: set down at its resting depth, m g / k, is meant)
+OVERLAP_TOLERANCE = 1e-3
+
+
 def warn_initial_overlap(model: Model) -> None:
-    """Warn when a soft node starts inside a collider (its centre below the surface): the penalty force pushes
-    it out in the first steps, and ``max_penetration`` counts that start (examples/cloth_on_mesh.toml once
-    began 3 cm inside its mesh's top, and reported 0.0396 m where the drape itself reached 5 mm)."""
+    """Warn when a soft node starts inside a collider (its centre more than OVERLAP_TOLERANCE below the
+    surface): the penalty force pushes it out in the first steps, and ``max_penetration`` counts that start
+    (examples/cloth_on_mesh.toml once began 3 cm inside its mesh's top, and reported 0.0396 m where the drape
+    itself reached 5 mm)."""
     if not model.n_nodes:
         return
     for c in model.colliders:
         phi = c.signed_distance(model.node_x, 0.0)
-        inside = np.flatnonzero(phi < 0)
+        inside = np.flatnonzero(phi < -OVERLAP_TOLERANCE)
         if inside.size:
             node = int(inside[np.argmin(phi[inside])])
             body, local = model.locate(node)

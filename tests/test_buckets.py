@@ -51,12 +51,18 @@ def jelly(stiffness: float):
 
 
 def test_a_batch_of_another_size_compiles_no_kernel_and_each_copy_is_its_run_alone():
-    """Batches of 2 and then 3 copies (54 and 81 nodes, 128 rows; 2 and 3 copies, 16 rows), the stiffest the same:
-    the probe buffer holds a bucket of the largest steps a frame (kernels/fields.py), so a batch whose stiffest copy
-    takes steps of another bucket compiles its step kernel anew."""
-    two = softbody.Simulation([jelly(300.0), jelly(1200.0)], fresh_runtime=True).run()
-    three = softbody.Simulation([jelly(k) for k in (300.0, 600.0, 1200.0)], fresh_runtime=True).run()
+    """Batches of 5 and then 6 copies, the stiffest the same: 135 and 162 nodes take 256 rows, 790 and 948
+    springs 2048, the copies 16 rows, and the probe buffer a bucket of the largest steps a frame
+    (kernels/fields.py), so the second batch loads every kernel.  (2 and 3 copies would not do: 316 and 474
+    springs take 512 and 1024 rows.)"""
+    two = softbody.Simulation([jelly(k) for k in (300.0, 450.0, 600.0, 900.0, 1200.0)], fresh_runtime=True).run()
+    from softbody.taichi_front import LEDGER
+
+    before = LEDGER.counts()
+    three = softbody.Simulation([jelly(k) for k in (300.0, 450.0, 600.0, 750.0, 900.0, 1200.0)],
+                                fresh_runtime=True).run()
     assert all(r.status == "ok" for r in two + three)
     assert three[0].summary["kernels_compiled"] == 0 and three[0].summary["kernels_loaded"] > 0
-    for name, rows in two[0].probes.items():  # the same scene, in a batch of 2 and of 3
+    assert LEDGER.since(before)["kernels_compiled"] == 0  # nor while it ran (the energy and step kernels)
+    for name, rows in two[0].probes.items():  # the same scene, in a batch of 5 and of 6
         assert np.array_equal(rows, three[0].probes[name])
