@@ -26,6 +26,7 @@ import os
 import weakref
 
 from . import taichi_front
+from .rows import BUCKET_MAX, MIN_BUCKET, bucket  # noqa: F401  (Taichi-free: the memory estimate uses it)
 
 
 def _import_taichi():
@@ -65,12 +66,9 @@ KERNEL_CACHE_BYTES = 1024 ** 3  # Taichi keeps it in a 32-bit int
 #: and removes dead stores over the control-flow graph of a whole kernel; on the fused step kernels it took
 #: most of a first run (a rigid scene: minutes of CPU and over 1 GB of memory) and bought nothing measurable
 #: at run time.  ``opt_level`` 0 (Taichi's default is 1) leaves out the one more pass it gates in 1.7.4, the
-#: common-subexpression elimination over a whole kernel: it halved a rigid scene's first compile again and
-#: changed neither the outputs nor the step time (docs/benchmark.md, Start-up)
+#: common-subexpression elimination over a whole kernel: it halved a rigid scene's first compile again, left
+#: every output the same and cost the pyramids' steps 1.5 to 4 % (docs/benchmark.md, Start-up)
 COMPILE_OPTIONS = {"cfg_optimization": False, "opt_level": 0}
-
-from .rows import BUCKET_MAX, MIN_BUCKET, bucket  # noqa: E402, F401  (Taichi-free: the memory estimate uses it)
-
 
 #: environment variable: threads of the CPU runtime (unset: one a core)
 THREADS_ENV = "SOFTBODY_THREADS"
