@@ -62,6 +62,7 @@ class Copy:
     status: str = "ok"
     message: str = ""
     watchdog: Optional[Watchdog] = None
+    pen: Optional[np.ndarray] = None  # the deepest penetration of each node so far, as of the latest frame
 
     @property
     def running(self) -> bool:
@@ -84,7 +85,7 @@ class BatchSimulation:
     ['ok', 'ok']
     """
 
-    def __init__(self, scenes: Sequence, arch: str = "cpu", fresh_runtime: bool = False):
+    def __init__(self, scenes: Sequence, arch: str = "cpu", fresh_runtime: bool = False, lanes: bool = True):
         t0, kernels0 = time.perf_counter(), LEDGER.counts()
         self.scenes = list(scenes)
         if not self.scenes:
@@ -103,7 +104,7 @@ class BatchSimulation:
         self.cls = integrators.get(models[0].settings.integrator)
         self.copies = self._copies(models)
         self.model = concat_models(models)
-        self._build(arch, fresh_runtime)
+        self._build(arch, fresh_runtime, lanes)
         self.setup_s = time.perf_counter() - t0
         #: a copy's share of the set-up's split (simulation.setup_split)
         self.setup = setup_split(self.setup_s, kernels0, 1.0 / len(self.copies))
@@ -117,12 +118,23 @@ class BatchSimulation:
             n, s, p = n + m.n_nodes, s + m.n_springs, p + len(m.probe_node)
         return copies
 
-    def _build(self, arch: str, fresh: bool) -> None:
+    def _build(self, arch: str, fresh: bool, lanes: bool) -> None:
         from . import runtime
         from .kernels.fields import Fields
+        from .kernels.lanes import LaneKernels, lane_reason
 
-        runtime.RUNTIME.acquire(self, self.model.settings.precision, arch, fresh=fresh)
+        precision = self.model.settings.precision
+        runtime.RUNTIME.acquire(self, precision, arch, fresh=fresh)
         cls = self.cls
+        m0 = self.copies[0].model
+        #: why the copies do not run as lanes ("" when they do; "--no-lanes" when lanes were turned off)
+        self.not_lanes = (lane_reason(m0, self.model.colliders, m0.settings.integrator) or "") if lanes else "lanes off"
+        #: the layout that runs ("lanes": L copies a vector element, kernels/lanes.py; "copies": side by side)
+        self.layout = "copies" if self.not_lanes else "lanes"
+        if not self.not_lanes:
+            self.fields, self.worlds = None, []
+            self.kernels = LaneKernels(self.copies, precision)
+            return
         spf = max(c.timing.steps_per_frame for c in self.copies)
         self.fields = Fields(self.model, spf, cls.slots, cls.scratch, cls.stencils)
         self.worlds = self._rigid_worlds()
@@ -157,8 +169,8 @@ class BatchSimulation:
                         c.message = f"interrupted at t = {c.steps_done * c.timing.dt:.6g} s (step {c.steps_done})"
                 break
             wall += self._frame(observers, watchdog)
-        pen = self.fields.node_pen_max.to_numpy()
-        return [self._result(k, wall, pen) for k in range(len(self.copies))]
+        pen = self.kernels.pen()
+        return [self._result(k, wall, pen[k]) for k in range(len(self.copies))]
 
     def _start(self, observers) -> None:
         """The probes at t = 0 and frame 0 of every copy."""
@@ -166,19 +178,13 @@ class BatchSimulation:
         k.set_times([0.0] * len(self.copies))
         k.prime()
         energies = k.energies()
-        x, v = self._download()
-        for j, (c, obs) in enumerate(zip(self.copies, observers)):
+        for j, (c, obs, (xc, vc)) in enumerate(zip(self.copies, observers, k.states())):
             if self.worlds:
                 self._emit_rigid(j, [(0.0, self.worlds[j].state())], obs)
-            xc, vc = x[c.src, c.nodes], v[c.src, c.nodes]
             self._emit_probes(j, [(0.0, n, np.concatenate([xc[c.model.probe_node[p]], vc[c.model.probe_node[p]]]))
                                   for p, n in enumerate(c.model.probe_names)], obs)
             if obs is not None:
                 obs.frame(0, 0.0, xc, vc, energies[j])
-
-    def _download(self):
-        f = self.fields
-        return f.node_x.to_numpy().astype(np.float64), f.node_v.to_numpy().astype(np.float64)
 
     def _frame(self, observers, watchdog: bool) -> float:
         """One frame of every running copy: one launch, then each copy's probes, watchdog and frame; the wall time."""
@@ -189,19 +195,19 @@ class BatchSimulation:
             self._steps_coupled(counts, observers)
         else:
             self._steps(counts, observers)
-        x, v = self._download()
+        states = self.kernels.states()
         wall = time.perf_counter() - start
         energies = self.kernels.energies()
-        pen = self.fields.node_pen_max.to_numpy()
-        for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
+        pen = self.kernels.pen()
+        for j, (obs, n, (x, v)) in enumerate(zip(observers, counts, states)):
             if n:
-                self._check_and_write(j, obs, x[c.src, c.nodes], v[c.src, c.nodes], energies[j], pen, watchdog)
+                self._check_and_write(j, obs, x, v, energies[j], pen[j], watchdog)
         return wall
 
     def _steps(self, counts, observers) -> None:
         """``counts[j]`` steps of every copy j in one launch, and their probe samples."""
         self.kernels.launch(counts)
-        buf = self.fields.probe_buf.to_numpy() if self.model.probe_names else None
+        buf = self.kernels.probe_samples() if self.model.probe_names else None
         for j, (c, obs, n) in enumerate(zip(self.copies, observers, counts)):
             if n:
                 self._stepped(j, c, n, buf, obs)
@@ -223,15 +229,15 @@ class BatchSimulation:
                     left[j] -= 1
 
     def _stepped(self, j: int, c: Copy, n: int, buf, obs) -> None:
-        """Copy j has made ``n`` steps in the launch: its probe samples of them (from ``buf``), its step count and parity."""
+        """Copy j has made ``n`` steps in the launch: its probe samples of them (from ``buf``) and its step count."""
         step, dt, every = c.steps_done, c.timing.dt, c.timing.probe_every
         if buf is not None:
-            names, slot_of = c.model.probe_names, self.fields.probe_slot_of
+            names = c.model.probe_names
             kept = [s for s in range(n) if (step + s + 1) % every == 0]
-            samples = buf[kept][:, slot_of[c.probes]].tolist()  # (kept, probes, 6) as Python floats
+            samples = buf[kept][:, c.probes].tolist()  # (kept, probes, 6) as Python floats
             self._emit_probes(j, [((step + s + 1) * dt, name, row[p]) for s, row in zip(kept, samples)
                                   for p, name in enumerate(names)], obs)
-        c.steps_done, c.src = step + n, (c.src + n) % 2
+        c.steps_done = step + n
 
     def _emit_rigid(self, j: int, samples, obs) -> None:
         """Copy j's rigid ``samples`` ((t, state) of its world), kept and handed to ``obs``; samples emptied."""
@@ -243,9 +249,10 @@ class BatchSimulation:
 
         c = self.copies[j]
         t = c.steps_done * c.timing.dt
+        c.pen = pen
         if watchdog:
             if c.watchdog is None:
-                c.watchdog = Watchdog(c.model, c.stability, c.timing, lambda c=c: pen[c.nodes])
+                c.watchdog = Watchdog(c.model, c.stability, c.timing, lambda c=c: c.pen)
             try:
                 c.watchdog.check(x, v, t, c.steps_done)
                 if self.worlds:
@@ -264,14 +271,13 @@ class BatchSimulation:
         if getattr(obs, "probe_rows", None) is not None and rows:
             obs.probe_rows(rows)
 
-    def _result(self, j: int, wall: float, pen_all: np.ndarray) -> RunResult:
+    def _result(self, j: int, wall: float, pen: np.ndarray) -> RunResult:
         """Copy ``j``'s RunResult, its summary that of its run alone (the group's wall time shared by node steps)."""
         from .solver import SERIAL_MAX_NODES
 
         c, m = self.copies[j], self.copies[j].model
         work = [cc.steps_done * cc.model.n_nodes for cc in self.copies]
         share = wall * work[j] / max(sum(work), 1)
-        pen = pen_all[c.nodes]
         mode = m.settings.execution
         serial = mode == "serial" or (mode == "auto" and m.n_nodes <= SERIAL_MAX_NODES) or _threads() <= 1
         tm, sim = c.timing, m.settings
@@ -281,7 +287,12 @@ class BatchSimulation:
                    "execution": "serial" if serial else "parallel", "setup_s": self.setup_s / len(self.copies),
                    **self.setup, "sim_wall_s": share, "node_steps_per_s": work[j] / share if share > 0 else 0.0,
                    "max_penetration": float(np.nanmax(pen, initial=0.0)), "stability": c.stability.as_dict(),
-                   "status": c.status, "message": c.message}
+                   "status": c.status, "message": c.message, "batch_layout": self.layout,
+                   "batch_copies": len(self.copies)}
+        if self.layout == "lanes":
+            summary["batch_lanes"] = self.kernels.lanes
+        elif self.not_lanes:
+            summary["batch_not_lanes"] = self.not_lanes
         rigids = {}
         if self.worlds:
             summary.update(self.worlds[j].stats())
@@ -291,9 +302,8 @@ class BatchSimulation:
 
     def state(self, j: int):
         """Node positions and velocities ((n, 3) float64, the user's numbering) of copy ``j`` now."""
-        c = self.copies[j]
-        x, v = self._download()
-        return c.model.to_user(x[c.src, c.nodes]), c.model.to_user(v[c.src, c.nodes])
+        x, v = self.kernels.states()[j]
+        return self.copies[j].model.to_user(x), self.copies[j].model.to_user(v)
 
 
 simulation.BATCH[:] = [BatchSimulation]
@@ -332,6 +342,7 @@ class BatchKernels:
     def __init__(self, fields, model: Model, integrator, copies: Sequence[Copy]):
         import taichi as ti
 
+        self.fields = fields
         from .kernels.upload import fill
         from .runtime import bucket, np_real, real
 
@@ -369,9 +380,27 @@ class BatchKernels:
         self._prime()
 
     def launch(self, counts) -> None:
-        """``counts[j]`` steps of copy j from its current step (times set by :meth:`set_times`)."""
+        """``counts[j]`` steps of copy j from its current step (times set by :meth:`set_times`); each copy's
+        buffer parity follows."""
         self.steps.from_numpy(self.padded(np.array(counts, np.int32)))
         self._step()
+        for c, n in zip(self.copies, counts):
+            c.src = (c.src + n) % 2
+
+    def states(self):
+        """Per copy (x, v) now, (n, 3) float64 each, in simulation order."""
+        f = self.fields
+        x, v = f.node_x.to_numpy().astype(np.float64), f.node_v.to_numpy().astype(np.float64)
+        return [(x[c.src, c.nodes], v[c.src, c.nodes]) for c in self.copies]
+
+    def pen(self):
+        """Per copy: the deepest penetration each node has seen (n,)."""
+        pen = self.fields.node_pen_max.to_numpy()
+        return [pen[c.nodes] for c in self.copies]
+
+    def probe_samples(self) -> np.ndarray:
+        """(steps, probes, 6) the last launch's probe samples, probes in the batch's order (copy by copy)."""
+        return self.fields.probe_buf.to_numpy()[:, self.fields.probe_slot_of]
 
     def energies(self) -> np.ndarray:
         """(copies, 5) kinetic, gravity, elastic, contact, dissipated of every copy at its time and slot (J)."""
@@ -467,13 +496,14 @@ def _energy_kernel(fields, model: Model, forces, b: BatchKernels, f):
     return energy
 
 
-def run_batch(scenes: Sequence, outs: Sequence, arch: str = "cpu", should_stop=None) -> List[RunResult]:
-    """Run ``scenes`` as one batch, writing each scene's output folder ``outs[j]`` as :func:`softbody.run` would."""
+def run_batch(scenes: Sequence, outs: Sequence, arch: str = "cpu", should_stop=None, lanes: bool = True) -> List[RunResult]:
+    """Run ``scenes`` as one batch, writing each scene's output folder ``outs[j]`` as :func:`softbody.run` would
+    (``lanes``: as :class:`BatchSimulation`)."""
     from pathlib import Path
 
     from .io.writer import RunWriter, picture_keys
 
-    sim = BatchSimulation(scenes, arch=arch, fresh_runtime=True)
+    sim = BatchSimulation(scenes, arch=arch, fresh_runtime=True, lanes=lanes)
     writers = []
     for c, out in zip(sim.copies, outs):
         Path(out).mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
 """Command line: ``softbody run SCENE [--out DIR] [--set key.path=value ...] [--quiet] [--render]``,
 ``softbody render OUT/scene.pvd [--png DIR] [--movie FILE] ...``, ``softbody info MESH|SCENE``,
 ``softbody validate [--out DIR] [--quick]`` and ``softbody sweep SWEEP [--out DIR] [--workers N]
-[--scheduler ADDRESS] [--resume] [--no-batch] [--plot x=...,y=...,hue=...]``.
+[--scheduler ADDRESS] [--resume] [--no-batch] [--no-lanes] [--plot x=...,y=...,hue=...]``.
 
 Exit codes: 0 ok, 2 bad input (one line naming file, key path and what is allowed; also a scene
 the memory or the disk cannot hold, refused before it starts), 3 diverged (names time, body, node
@@ -104,6 +104,8 @@ def _sweep_parser(sub) -> None:
     sw.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://host:8786")
     sw.add_argument("--resume", action="store_true", help="keep the runs already complete in --out")
     sw.add_argument("--no-batch", dest="batch", action="store_false", help="one process a run (no batching)")
+    sw.add_argument("--no-lanes", dest="lanes", action="store_false",
+                    help="batches with their copies side by side, not as vector lanes (to compare the two)")
     sw.add_argument("--plot", action="append", default=[], metavar="x=COL,y=COL[,hue=COL]",
                     help="draw a chart afterwards (repeatable; also log=auto|x|y|xy|none, file=PNG, title=TEXT)")
 
@@ -160,7 +162,8 @@ def _sweep(args) -> int:
 
     try:
         df = sweep(args.sweep, out=args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                   plots=args.plot, progress=True, batch=args.batch)
+                   plots=args.plot, progress=True, batch=args.batch,
+                   lanes=args.lanes)
     except SweepError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -25,7 +25,7 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
           workers: Optional[int] = None, scheduler: Optional[str] = None, resume: bool = False,
           plots: Iterable[str] = (), progress: bool = False, *, grid: Optional[dict] = None,
           zip: Optional[dict] = None, metrics: Optional[dict] = None, repeat: int = 1, name: Optional[str] = None,
-          batch: bool = True):
+          batch: bool = True, lanes: bool = True):
     """Run every run of a sweep file, or of a Python scene function over a grid, and return the results table.
 
     Parameters
@@ -56,6 +56,10 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
         responses, integrator, precision) as copies side by side in one simulation, one process a group
         (:mod:`softbody.batch`): the same results bit for bit, far less start-up.  False runs
         every run in its own process (``--no-batch``).
+    lanes : bool
+        Run a batch's copies as the lanes of vectors, L copies a vector (:mod:`softbody.kernels.lanes`), where
+        the batch allows it; each run's ``summary.json`` says which layout ran (``batch_layout``).  False runs
+        every batch with its copies side by side (``--no-lanes``), to compare the two.
 
     Returns
     -------
@@ -85,7 +89,7 @@ def sweep(path: Union[str, Path, Callable[..., Any]], out: Optional[Union[str, P
     """
     spec = _resolve_spec(path, grid, zip, metrics, repeat, name)
     out, charts, workers = _prepare_output(spec, out, plots, workers)
-    return _run_sweep(spec, out, charts, workers, scheduler, resume, progress, batch)
+    return _run_sweep(spec, out, charts, workers, scheduler, resume, progress, batch, lanes)
 
 
 def _resolve_spec(path, grid, zip, metrics, repeat, name) -> SweepSpec:
@@ -117,12 +121,14 @@ def _prepare_output(spec: SweepSpec, out, plots, workers):
     return out, charts, workers
 
 
-def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, progress, batch=True):
+def _run_sweep(spec: SweepSpec, out: Path, charts, workers, scheduler, resume, progress, batch=True, lanes=True):
     """Run the runs not already complete (with ``resume``), then write the table and draw the charts."""
     from .execute import completed_row, task_for
 
     start = time.perf_counter()
     tasks = {run.id: task_for(spec, run, out) for run in spec.runs}
+    for t in tasks.values() if not lanes else ():
+        t["lanes"] = False  # read by the batch's process (child.run_group)
     rows = {}
     if resume:
         rows = {k: row for k, t in tasks.items() if (row := completed_row(t)) is not None}

@@ -51,7 +51,8 @@ def run_group(tasks) -> list:
     if ready:
         try:
             with _StopFlag() as stop:
-                runs = run_batch([specs[k] for k in ready], [tasks[k]["out"] for k in ready], should_stop=stop)
+                runs = run_batch([specs[k] for k in ready], [tasks[k]["out"] for k in ready], should_stop=stop,
+                                 lanes=tasks[0].get("lanes", True))
         except Exception as e:  # noqa: BLE001  the batch could not run: each task alone gives its own row
             print(f"batch of {len(ready)} not run ({_one_line(e)}); running them one by one", file=sys.stderr)
             return [results[k] if k not in specs else run_task(tasks[k]) for k in range(len(tasks))]
