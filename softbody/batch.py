@@ -46,6 +46,11 @@ from .stability import estimate_many
 from .taichi_front import LEDGER
 
 
+#: summary.json keys only a batched run has: the layout that ran ("lanes" or "copies"), the copies of the batch,
+#: and the lanes of a vector or why the batch did not run on lanes
+BATCH_KEYS = ("batch_layout", "batch_copies", "batch_lanes", "batch_not_lanes")
+
+
 @dataclasses.dataclass
 class Copy:
     """One copy of a batch: its own model, stability estimate, timing and place in the batch's arrays."""

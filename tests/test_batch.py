@@ -13,7 +13,7 @@ import pytest
 
 import softbody
 from conftest import oscillator_toml
-from softbody.batch import BatchSimulation, batch_key, split_evenly
+from softbody.batch import BATCH_KEYS, BatchSimulation, batch_key, split_evenly
 from softbody.cli import main
 from softbody.model import Model
 from softbody.scene import scene_data
@@ -294,7 +294,7 @@ def test_sweep_over_gravity_friction_restitution_and_collider_pose_batches_bit_f
     assert (ta["x_max"] > np.array([0.13, 0.12, 0.14]) - 0.0055).all()  # every copy reaches its wall (radius 0.005)
     group = json.loads((a / "runs/0000/group.json").read_text())
     assert [Path(p).parent.name for p in group["tasks"]] == ["0000", "0001", "0002"]  # one group of three
-    timing = SETUP_KEYS + ("sim_wall_s", "write_s", "node_steps_per_s", "out_dir", "pvd")
+    timing = SETUP_KEYS + BATCH_KEYS + ("sim_wall_s", "write_s", "node_steps_per_s", "out_dir", "pvd")
     for run in ("0000", "0001", "0002"):
         files = sorted(p.relative_to(b / "runs" / run) for p in (b / "runs" / run).rglob("*")
                        if p.is_file() and p.name not in ("summary.json", "row.json", "result.json", "task.json", "log.txt"))
@@ -409,3 +409,59 @@ def test_scene_files_read_once_give_fresh_copies(tmp_path):
     assert read_toml(path)["body"][0]["stiffness"] == 100.0
     path.write_text(SCENE.replace("stiffness = 100.0", "stiffness = 250.0"))  # same size, maybe the same mtime
     assert read_toml(path)["body"][0]["stiffness"] == 250.0
+
+
+def rope(stiffness=2000.0, damping=0.05, mass=0.3, ball=None, **sim):
+    """A rope pinned at one end swinging down onto a still ball with friction (``ball``: its keys changed)."""
+    return softbody.make_scene(
+        "rope", simulation={"duration": 0.2, "frame_rate": 20, "probe_rate": "step", **sim},
+        body=[{"type": "rope", "name": "rope", "start": [0.0, 0.5, 0.0], "end": [0.6, 0.5, 0.0], "nodes": 13,
+               "stiffness": stiffness, "damping": damping, "mass": mass, "radius": 0.01, "pin": ["start"]}],
+        collider=[{"shape": "sphere", "name": "ball", "center": [0.45, 0.25, 0.0], "radius": 0.15, "stiffness": 5000.0,
+                   "damping": 2.0, "friction": 0.4, **(ball or {})}],
+        probe=[{"name": "tip", "body": "rope", "node": 12}])
+
+
+@pytest.mark.parametrize("make, variants", [
+    # 10 copies in f32: a group of 8 lanes and one of 2 (its other lanes masked), each copy its own dt
+    (jelly, [dict(stiffness=200.0 * (1 + j), damping=0.1 + 0.3 * j, mass=1.0 + 0.2 * j, velocity=(0.1 * j, -0.5, 0.0),
+                  precision="f32", floor=dict(friction=0.1 + 0.1 * j, point=[0.0, 0.002 * j, 0.0])) for j in range(10)]),
+    (rope, [dict(stiffness=1000.0), dict(stiffness=3000.0, damping=0.2, mass=0.6, ball=dict(radius=0.12, friction=0.9))]),
+    (rope, [dict(integrator="explicit_euler", dt=1e-4, damping=0.3),
+            dict(integrator="explicit_euler", dt=5e-5, stiffness=3000.0, damping=0.5, gravity=[0.0, -5.0, 1.0])]),
+], ids=["jelly_f32_two_groups", "pinned_rope_on_ball", "explicit_euler"])
+def test_lanes_equal_runs_alone_bit_for_bit(make, variants):
+    """Copies as vector lanes (kernels/lanes.py): every frame, energy and probe sample of every lane is its run
+    alone's, bit for bit, and so is the copies layout's."""
+    scenes = [make(**v) for v in variants]
+    sim = softbody.Simulation(scenes, fresh_runtime=True)
+    assert sim.layout == "lanes" and sim.not_lanes == ""
+    recs = [Record() for _ in scenes]
+    results = sim.run(recs)
+    assert {r.summary["batch_layout"] for r in results} == {"lanes"}
+    assert results[0].summary["batch_lanes"] == (8 if scenes[0].simulation.precision == "f32" else 4)
+    del sim
+    for j, scene in enumerate(scenes):
+        res, rec = alone(scene)
+        assert results[j].status == res.status == "ok"
+        assert_same(rec, recs[j], f"lane copy {j}")
+        for k in ("steps", "frames", "dt", "max_penetration"):
+            assert results[j].summary[k] == res.summary[k], k
+    copies = softbody.Simulation(scenes, fresh_runtime=True, lanes=False)
+    assert copies.layout == "copies" and copies.not_lanes == "lanes off"
+    crecs = [Record() for _ in scenes]
+    copies.run(crecs)
+    for j in range(len(scenes)):
+        assert_same(crecs[j], recs[j], f"copies layout, copy {j}")
+
+
+def test_batches_lanes_cannot_take_run_side_by_side_and_say_why():
+    cases = [([jelly(integrator="verlet"), jelly(integrator="verlet", stiffness=900.0)], "verlet method"),
+             ([rope(ball=dict(velocity=[0.0, 0.1, 0.0])), rope(stiffness=900.0, ball=dict(velocity=[0.0, 0.2, 0.0]))],
+              "collider 'ball'"),
+             ([jelly(floor=dict(response="impulse")), jelly(stiffness=900.0, floor=dict(response="impulse"))],
+              "collider 'floor'")]
+    for scenes, why in cases:
+        sim = softbody.Simulation(scenes, fresh_runtime=True)
+        assert sim.layout == "copies" and why in sim.not_lanes, sim.not_lanes
+        del sim
