@@ -60,7 +60,9 @@ class Solver:
                     self.fields.make_probe_buf(1)
         if n:
             self.fields.rigid = self.rigid  # read by the node force pass (kernels/rigid_contact.py)
-            self.integrator = integrator_cls(self.fields, model, serial, settings)
+            from .integrators.gridlanes import make_integrator
+
+            self.integrator = make_integrator(integrator_cls, self.fields, model, serial, settings)
             self.energy = make_energy_kernel(self.fields, model, self.integrator.forces)
         self.serial = self.integrator.serial
         #: tearing and plasticity of the springs (kernels.damage.Damage), None when no spring tears or yields

@@ -1,0 +1,372 @@
+"""A cloth as vector lanes: its rows cut into L bands, band l in lane l, so eight nodes advance in one AVX2 operation.
+
+A cloth body is a lattice of H rows of W nodes whose springs are families along fixed lattice offsets (structural,
+shear, bend), each with one k, c and rest length (:mod:`softbody.builders.stencil` finds them).  Here its rows are
+cut into L bands of Hb = ceil(H / L) rows; row l Hb + r is row r of band l, and lane l of a
+``ti.Vector.field(L)`` element holds band l: element (r, c) holds node (l Hb + r, c) of every band side by side.
+A node's neighbour (dr, dc) in the same band is lane l of element (r + dr, c + dc), a whole element read as it is;
+across a band's edge (the first and last two rows of a band) it is lane l -+ 1 of element (r + dr -+ Hb, c + dc),
+the element's lanes shifted by one.  The elements away from every edge (rows 2 .. Hb - 3, columns 2 .. W - 3)
+run a loop with no branch and no shift, which LLVM packs into 8-wide square roots, divisions and
+multiply-adds; the others run the same expressions with their shifts and bounds checks.
+
+Each node gathers its stencil springs as kernels/stencil.py's ``stencil_sum`` does (each spring evaluated at both
+ends with the CSR path's expression, the directions in increasing index offset, an absent spring skipped, the
+branches as selects), and the step is symplectic Euler's: so the lanes give kernels/stencil.py's path bit for bit
+(stencil.ENABLED), and the CSR path to rounding (the stencil families take their median rest length, within
+REST_TOL of every spring's).  The team of threads (:func:`~softbody.integrators.base.team_kernel`) and
+:class:`~softbody.integrators.base.Pace` run the lane pass as they run any pass, so serial and parallel agree bit
+for bit.  The state lives in the lanes between the calls of :meth:`GridLanes.advance`, which copies it in when the
+state was replaced from outside (``primed`` False) and out into the node fields after its steps, so everything
+else (frames, energies, checkpoints, the watchdog) reads the node fields as for any integrator.
+
+Taken where it applies (:func:`grid_lanes_plan`): symplectic Euler on a CPU, one cloth body whose every spring is
+on a full family (no holes, no border springs of their own k), no colliders, rigid bodies, node contact, air,
+pressure, tearing or plasticity.  :data:`ENABLED` False turns it off (the benchmark's ``softbody csr`` row).
+"""
+
+from typing import NamedTuple, Optional
+
+import numpy as np
+import taichi as ti
+
+from ..runtime import bucket, np_real, real
+from .base import Pace, TEAM_STEPS, team_kernel, team_size
+from .symplectic_euler import SymplecticEuler
+
+#: True runs a cloth that qualifies (:func:`grid_lanes_plan`) on lanes; False keeps it on the CSR path
+ENABLED = True
+#: lanes of a vector (AVX2: 8 f32, 4 f64)
+LANES = {"f32": 8, "f64": 4}
+#: rows and columns of a band's edge whose neighbours may lie outside the element grid (bend springs reach 2)
+REACH = 2
+
+
+class Plan(NamedTuple):
+    """A cloth on lanes: H rows of W nodes, Hb rows a band, and its directions (dr, dc, k, c, rest) in increasing
+    index offset dr W + dc."""
+
+    H: int
+    W: int
+    Hb: int
+    dirs: tuple
+
+
+def grid_lanes_plan(model, integrator_cls, serial: bool) -> Optional[Plan]:
+    """The :class:`Plan` of ``model`` on lanes, or None where it does not qualify (module docstring)."""
+    from ..builders.stencil import _families
+
+    s = model.settings
+    if (not ENABLED or integrator_cls is not SymplecticEuler or len(model.bodies) != 1 or model.colliders
+            or model.rigid_bodies or model.joints or model.surface_loads is not None or model.tears or model.yields
+            or (model.contact_group >= 0).any() or model.body_contact or s.precision not in LANES):
+        return None
+    from .. import runtime
+
+    body = model.bodies[0]
+    grid = getattr(body, "grid", None)
+    if grid is None or grid[2] != 1 or runtime.RUNTIME.config[1] != "cpu" or model.per_copy is not None:
+        return None
+    W, H = int(grid[0]), int(grid[1])
+    L = LANES[s.precision]
+    if H < 2 * L or W < 2 * REACH + 1 or not model.n_springs:
+        return None
+    families = _families(grid, model.spring_ij, model.spring_k, model.spring_c, model.spring_rest)
+    dirs, covered = [], 0
+    for o, k, c, rest, members in families:
+        dr = int(round(o / W))
+        dc = o - dr * W
+        if abs(dc) > REACH or abs(dr) > REACH or len(members) != (W - abs(dc)) * (H - abs(dr)):
+            return None  # a family with holes, or reaching further than a band's edge rows
+        covered += len(members)
+        dirs += [(dr, dc, k, c, rest), (-dr, -dc, k, c, rest)]
+    if covered != model.n_springs:
+        return None  # springs of their own k, c or rest stay on the CSR path: the whole body does
+    dirs.sort(key=lambda d: d[0] * W + d[1])
+    return Plan(H, W, -(-H // L), tuple(dirs))
+
+
+class GridLanes(SymplecticEuler):
+    """Symplectic Euler on a cloth's lanes (module docstring); made by :func:`make_integrator` with its plan."""
+
+    plan: Plan = None
+
+    def _build(self, fields, model):
+        from ..kernels.forces import Forces
+        from ..kernels.upload import fill
+
+        f, fr, p = real(), np_real(), self.plan
+        L = self.lanes = LANES[model.settings.precision]
+        self.forces = Forces(fields, model)  # the energy kernel's (solver.py); its passes are not run here
+        self.pass_list, self.prime_list = [], []
+        H, W, Hb = p.H, p.W, p.Hb
+        rows = bucket(Hb * W)  # elements: a cloth of another size in the same bucket compiles nothing
+        lane = lambda shape: ti.Vector.field(L, dtype=f, shape=shape)  # noqa: E731
+        self.X, self.V = lane((2, 3, rows)), lane((2, 3, rows))
+        self.inv_m, self.mass, self.diss = lane(rows), lane(rows), lane(rows)
+        self.par = ti.Vector.field(3, dtype=f, shape=len(p.dirs))  # each direction's k, c, rest
+        edge = _edge_elements(Hb, W)
+        self.edge = ti.field(ti.i32, shape=bucket(len(edge)))
+        self.sizes = ti.field(ti.i32, shape=6)  # H, W, Hb, interior elements, edge elements, all of them
+        interior = max(Hb - 2 * REACH, 0) * max(W - 2 * REACH, 0)
+        n_items = interior + len(edge)
+        probed = np.unique(model.probe_node)
+        self.probe_at = ti.Vector.field(2, ti.i32, shape=max(len(probed), 1))  # element, lane of each recording slot
+        elements = np.stack([(probed // W) % Hb * W + probed % W, (probed // W) // Hb], axis=1) if len(probed) else \
+            np.zeros((1, 2), np.int64)
+        par = np.array([d[2:] for d in p.dirs])
+        fill([(self.par, par.astype(fr)), (self.edge, np.pad(edge, (0, self.edge.shape[0] - len(edge)))),
+              (self.sizes, np.array([H, W, Hb, interior, len(edge), n_items], np.int32)),
+              (self.probe_at, elements.astype(np.int32))])
+        fill([(fields.spring_rest, _family_rest(fields.csr.ij, p, fields.spring_rest.shape[0]).astype(fr))])
+        passes = _Passes(self, fields, model, f)
+        step, record = passes.step(), passes.record(len(probed))
+        cnt = ti.field(ti.i32, shape=1)
+        fill([(cnt, np.array([n_items], np.int32))])
+
+        @ti.kernel
+        def run_serial(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
+            ti.loop_config(serialize=True)
+            for s_ in range(steps):
+                s = s0 + s_
+                src = (src0 + s) % 2
+                for i in range(cnt[0]):
+                    step(i, src, 1 - src, t0, h)
+                    record(i, 1 - src, s)
+
+        self.team = 0 if self.serial else team_size()
+        if self.team == 1:
+            self.serial, self.team = True, 0
+        self._run_serial = run_serial
+        if self.team:
+            run_team, self.team_leaves = team_kernel(self.team, [step], [n_items], cnt, [0], record, 0, f)
+            self.pace = Pace(run_team, run_serial)
+        self._pack, self._unpack = passes.pack(), passes.unpack()
+
+    def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
+        """As :meth:`Integrator.advance`; the state is copied into the lanes first when it was replaced from
+        outside, and out into the node fields after the steps."""
+        if not self.primed:
+            self._pack(self.src)
+            self.primed = True
+        t0 = (step0 - lo) * h
+        if self.serial:
+            self._run_serial(steps, self.src, 0, lo, t0, h)
+        else:
+            for s0 in range(0, steps, TEAM_STEPS):
+                self.pace.launch(min(TEAM_STEPS, steps - s0), self.src, s0, lo, t0, h)
+        self.src = (self.src + steps) % 2
+        self._unpack(self.src)
+
+    def warmup(self) -> None:
+        self._pack(self.src)
+        self._run_serial(0, self.src, 0, 0, 0.0, 1.0)
+        if self.team:
+            self.pace.kernels["team"](0, self.src, 0, 0, 0.0, 1.0)
+        self._unpack(self.src)
+        ti.sync()
+
+
+def make_integrator(cls, fields, model, serial: bool, settings):
+    """The integrator of ``cls`` for ``model``: :class:`GridLanes` where the model qualifies (:func:`grid_lanes_plan`)."""
+    plan = grid_lanes_plan(model, cls, serial)
+    if plan is None:
+        return cls(fields, model, serial, settings)
+    lanes = type("GridLanes", (GridLanes,), {"plan": plan})
+    return lanes(fields, model, serial, settings)
+
+
+def _edge_elements(Hb: int, W: int) -> np.ndarray:
+    """Element indices r W + c of a band's edge rows and columns (within REACH of it), in order."""
+    r, c = np.divmod(np.arange(Hb * W), W)
+    edge = (r < REACH) | (r >= Hb - REACH) | (c < REACH) | (c >= W - REACH)
+    return np.flatnonzero(edge).astype(np.int32)
+
+
+def _family_rest(ij: np.ndarray, plan: Plan, rows: int) -> np.ndarray:
+    """The CSR springs' rest lengths (springs ``ij``) as the lanes see them, each its family's (the energy kernel
+    reads them)."""
+    W = plan.W
+    d = ij[:, 1] - ij[:, 0]
+    by_offset = {dr * W + dc: rest for dr, dc, _, _, rest in plan.dirs}
+    out = np.zeros(rows)
+    out[:len(d)] = [by_offset[int(o)] for o in d]
+    return out
+
+
+class _Passes:
+    """The lane pass (``step``), the probe recorder and the copies between the node fields and the lanes."""
+
+    def __init__(self, lk: GridLanes, fields, model, f):
+        self.lk, self.fields, self.f = lk, fields, f
+        self.damped = bool(model.spring_damped)
+        self.g = list(model.gravity)
+
+    def step(self):
+        """ti.func ``(i, src, dst, t, h)``: element i of the interior (the first ``sizes[3]``) or of the edges."""
+        lk, f, L, damped, dirs = self.lk, self.f, self.lk.lanes, self.damped, self.lk.plan.dirs
+        X, V, inv_m, mass, diss, par, edge, sizes = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.par, lk.edge, lk.sizes
+        g = ti.Vector(self.g, dt=f)
+        band = ti.Vector(list(range(L)))
+
+        @ti.func
+        def neighbour(F: ti.template(), src, a, rr, c2, W, Hb):
+            """Lane l's node of band row rr (rows -REACH .. Hb + REACH - 1: those off the band are the next or
+            the previous band's, one lane over) and column c2."""
+            res = ti.Vector.zero(f, L)
+            if rr < 0:
+                e2 = F[src, a, (rr + Hb) * W + c2]
+                for q in ti.static(range(1, L)):
+                    res[q] = e2[q - 1]
+            elif rr >= Hb:
+                e2 = F[src, a, (rr - Hb) * W + c2]
+                for q in ti.static(range(L - 1)):
+                    res[q] = e2[q + 1]
+            else:
+                res = F[src, a, rr * W + c2]
+            return res
+
+        @ti.func
+        def node(r, c, src, dst, h, at_edge: ti.template()):
+            H, W, Hb = sizes[0], sizes[1], sizes[2]
+            e = r * W + c
+            x0, x1, x2 = X[src, 0, e], X[src, 1, e], X[src, 2, e]
+            v0, v1, v2 = V[src, 0, e], V[src, 1, e], V[src, 2, e]
+            zero = ti.Vector.zero(f, L)
+            fx, fy, fz, pw = zero, zero, zero, zero
+            for q in ti.static(range(len(dirs))):
+                dr, dc = ti.static(dirs[q][0], dirs[q][1])
+                rr, c2 = r + dr, c + dc
+                inside = True
+                if ti.static(at_edge):
+                    inside = 0 <= c2 and c2 < W
+                if inside:
+                    grow = band * Hb + rr
+                    valid = (grow >= 0) & (grow < H)
+                    y0, y1, y2 = zero, zero, zero
+                    w0, w1, w2 = zero, zero, zero
+                    if ti.static(at_edge):
+                        y0, y1, y2 = neighbour(X, src, 0, rr, c2, W, Hb), neighbour(X, src, 1, rr, c2, W, Hb), \
+                            neighbour(X, src, 2, rr, c2, W, Hb)
+                        w0, w1, w2 = neighbour(V, src, 0, rr, c2, W, Hb), neighbour(V, src, 1, rr, c2, W, Hb), \
+                            neighbour(V, src, 2, rr, c2, W, Hb)
+                    else:
+                        ej = e + dr * W + dc
+                        y0, y1, y2 = X[src, 0, ej], X[src, 1, ej], X[src, 2, ej]
+                        w0, w1, w2 = V[src, 0, ej], V[src, 1, ej], V[src, 2, ej]
+                    p = par[q]
+                    d0, d1, d2 = x0 - y0, x1 - y1, x2 - y2
+                    length = ti.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                    long = length > 1e-12
+                    u0, u1, u2 = d0 / length, d1 / length, d2 / length
+                    s = p[0] * (length - p[2])
+                    power = zero
+                    if ti.static(damped):
+                        rate = u0 * (v0 - w0) + u1 * (v1 - w1) + u2 * (v2 - w2)
+                        s += p[1] * rate
+                        power = p[1] * rate * rate
+                    # kernels/stencil.py's spring(): zero when the ends coincide, added all the same
+                    fx = ti.select(valid, fx + ti.select(long, -s * u0, zero), fx)
+                    fy = ti.select(valid, fy + ti.select(long, -s * u1, zero), fy)
+                    fz = ti.select(valid, fz + ti.select(long, -s * u2, zero), fz)
+                    pw = ti.select(valid, pw + ti.select(long, 0.5 * power, zero), pw)
+            m, im = mass[e], inv_m[e]
+            fx, fy, fz = fx + g[0] * m, fy + g[1] * m, fz + g[2] * m
+            free = im > 0
+            hm = h * im
+            n0, n1, n2 = v0 + hm * fx, v1 + hm * fy, v2 + hm * fz
+            X[dst, 0, e] = ti.select(free, x0 + h * n0, x0)
+            X[dst, 1, e] = ti.select(free, x1 + h * n1, x1)
+            X[dst, 2, e] = ti.select(free, x2 + h * n2, x2)
+            V[dst, 0, e] = ti.select(free, n0, v0)
+            V[dst, 1, e] = ti.select(free, n1, v1)
+            V[dst, 2, e] = ti.select(free, n2, v2)
+            diss[e] = ti.select(free, diss[e] + h * pw, diss[e])
+
+        @ti.func
+        def step(i, src, dst, t, h):
+            W, n_int = sizes[1], sizes[3]
+            if i < n_int:
+                wide = W - 2 * REACH
+                node(REACH + i // wide, REACH + i % wide, src, dst, h, False)
+            else:
+                e = edge[i - n_int]
+                node(e // W, e % W, src, dst, h, True)
+
+        return step
+
+    def element_of(self):
+        """ti.func ``(i) -> e``: the element of item i of the lane pass."""
+        sizes, edge = self.lk.sizes, self.lk.edge
+
+        @ti.func
+        def element_of(i):
+            W, n_int = sizes[1], sizes[3]
+            wide = W - 2 * REACH
+            e = 0
+            if i < n_int:
+                e = (REACH + i // wide) * W + REACH + i % wide
+            else:
+                e = edge[i - n_int]
+            return e
+
+        return element_of
+
+    def record(self, slots: int):
+        """ti.func ``(i, slot, s)``: the probed nodes of item i's element into ``probe_buf[s]`` (their recording slots)."""
+        lk, L, X, V, at, buf = self.lk, self.lk.lanes, self.lk.X, self.lk.V, self.lk.probe_at, self.fields.probe_buf
+        element_of = self.element_of()
+
+        @ti.func
+        def record(i, slot, s):
+            if ti.static(slots > 0):
+                e = element_of(i)
+                for p in range(slots):
+                    if at[p][0] == e:
+                        out = ti.Vector.zero(lk.X.dtype, 6)
+                        for q in ti.static(range(L)):
+                            if at[p][1] == q:
+                                out = ti.Vector([X[slot, 0, e][q], X[slot, 1, e][q], X[slot, 2, e][q],
+                                                 V[slot, 0, e][q], V[slot, 1, e][q], V[slot, 2, e][q]])
+                        buf[s, p] = out
+
+        return record
+
+    def pack(self):
+        """Kernel ``(src)``: the node fields' state slot ``src``, masses and dissipated energies into the lanes."""
+        lk, fd, L = self.lk, self.fields, self.lk.lanes
+        X, V, inv_m, mass, diss, sizes = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.sizes
+
+        @ti.kernel
+        def pack(src: ti.i32):
+            H, W, Hb = sizes[0], sizes[1], sizes[2]
+            for e in range(Hb * W):
+                r, c = e // W, e % W
+                for q in ti.static(range(L)):
+                    if q * Hb + r < H:
+                        n = (q * Hb + r) * W + c
+                        for a in ti.static(range(3)):
+                            X[src, a, e][q] = fd.node_x[src, n][a]
+                            V[src, a, e][q] = fd.node_v[src, n][a]
+                        inv_m[e][q], mass[e][q], diss[e][q] = fd.node_inv_m[n], fd.node_m[n], fd.node_dissipated[n]
+
+        return pack
+
+    def unpack(self):
+        """Kernel ``(src)``: the lanes' state slot ``src`` and dissipated energies into the node fields."""
+        lk, fd, L = self.lk, self.fields, self.lk.lanes
+        X, V, diss, sizes = lk.X, lk.V, lk.diss, lk.sizes
+
+        @ti.kernel
+        def unpack(src: ti.i32):
+            H, W, Hb = sizes[0], sizes[1], sizes[2]
+            for e in range(Hb * W):
+                r, c = e // W, e % W
+                for q in ti.static(range(L)):
+                    if q * Hb + r < H:
+                        n = (q * Hb + r) * W + c
+                        fd.node_x[src, n] = ti.Vector([X[src, 0, e][q], X[src, 1, e][q], X[src, 2, e][q]])
+                        fd.node_v[src, n] = ti.Vector([V[src, 0, e][q], V[src, 1, e][q], V[src, 2, e][q]])
+                        fd.node_dissipated[n] = diss[e][q]
+
+        return unpack
