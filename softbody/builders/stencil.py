@@ -75,7 +75,7 @@ def find_stencils(bodies, offsets, ij: np.ndarray, k: np.ndarray, c: np.ndarray,
             # a body that tears or yields changes its springs one by one: they stay on the CSR path
             continue
         local = ij[sl] - o
-        families = _families(body.grid, local, k[sl], c[sl], out.rest[sl])
+        families = families_of(body.grid, local, k[sl], c[sl], out.rest[sl])
         dirs = sorted([((fo, fk, fc, fr), local[m, 0]) for fo, fk, fc, fr, m in families] +
                       [((-fo, fk, fc, fr), local[m, 1]) for fo, fk, fc, fr, m in families], key=lambda e: e[0][0])
         key = tuple(dr for dr, _ in dirs)
@@ -93,7 +93,7 @@ def find_stencils(bodies, offsets, ij: np.ndarray, k: np.ndarray, c: np.ndarray,
     return out
 
 
-def _families(grid, ij: np.ndarray, k, c, rest):
+def families_of(grid, ij: np.ndarray, k, c, rest):
     """Stencil families of one grid body's springs: [(index offset, k, c, rest, spring indices)].
 
     A family is the springs along one lattice offset with its most common (k, c), rest lengths

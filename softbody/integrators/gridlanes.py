@@ -22,7 +22,8 @@ else (frames, energies, checkpoints, the watchdog) reads the node fields as for 
 
 Taken where it applies (:func:`grid_lanes_plan`): symplectic Euler on a CPU, one cloth body whose every spring is
 on a full family (no holes, no border springs of their own k), no colliders, rigid bodies, node contact, air,
-pressure, tearing or plasticity.  :data:`ENABLED` False turns it off (the benchmark's ``softbody csr`` row).
+pressure, tearing or plasticity; and not while the scalar stencil path is asked for (``stencil.ENABLED``, which
+the tests compare with the CSR path).  :data:`ENABLED` False turns it off (the benchmark's ``softbody csr`` row).
 """
 
 from typing import NamedTuple, Optional
@@ -31,7 +32,8 @@ import numpy as np
 import taichi as ti
 
 from ..runtime import bucket, np_real, real
-from .base import Pace, TEAM_STEPS, team_kernel, team_size
+from . import base
+from .base import Pace, TEAM_STEPS, team_kernel
 from .symplectic_euler import SymplecticEuler
 
 #: True runs a cloth that qualifies (:func:`grid_lanes_plan`) on lanes; False keeps it on the CSR path
@@ -54,10 +56,10 @@ class Plan(NamedTuple):
 
 def grid_lanes_plan(model, integrator_cls, serial: bool) -> Optional[Plan]:
     """The :class:`Plan` of ``model`` on lanes, or None where it does not qualify (module docstring)."""
-    from ..builders.stencil import _families
+    from ..builders import stencil
 
     s = model.settings
-    if (not ENABLED or integrator_cls is not SymplecticEuler or len(model.bodies) != 1 or model.colliders
+    if (not ENABLED or stencil.ENABLED or integrator_cls is not SymplecticEuler or len(model.bodies) != 1 or model.colliders
             or model.rigid_bodies or model.joints or model.surface_loads is not None or model.tears or model.yields
             or (model.contact_group >= 0).any() or model.body_contact or s.precision not in LANES):
         return None
@@ -71,7 +73,7 @@ def grid_lanes_plan(model, integrator_cls, serial: bool) -> Optional[Plan]:
     L = LANES[s.precision]
     if H < 2 * L or W < 2 * REACH + 1 or not model.n_springs:
         return None
-    families = _families(grid, model.spring_ij, model.spring_k, model.spring_c, model.spring_rest)
+    families = stencil.families_of(grid, model.spring_ij, model.spring_k, model.spring_c, model.spring_rest)
     dirs, covered = [], 0
     for o, k, c, rest, members in families:
         dr = int(round(o / W))
@@ -134,7 +136,7 @@ class GridLanes(SymplecticEuler):
                     step(i, src, 1 - src, t0, h)
                     record(i, 1 - src, s)
 
-        self.team = 0 if self.serial else team_size()
+        self.team = 0 if self.serial else base.team_size()
         if self.team == 1:
             self.serial, self.team = True, 0
         self._run_serial = run_serial
@@ -143,12 +145,22 @@ class GridLanes(SymplecticEuler):
             self.pace = Pace(run_team, run_serial)
         self._pack, self._unpack = passes.pack(), passes.unpack()
 
+    @property
+    def primed(self) -> bool:
+        return self._primed
+
+    @primed.setter
+    def primed(self, value: bool) -> None:
+        """Set from outside whenever the node fields were replaced (set_state, a reset, a checkpoint loaded): the
+        lanes take the state from the node fields again before the next step."""
+        self._primed, self._packed = value, False
+
     def advance(self, steps: int, step0: int, h: float, lo: int = 0) -> None:
         """As :meth:`Integrator.advance`; the state is copied into the lanes first when it was replaced from
-        outside, and out into the node fields after the steps."""
-        if not self.primed:
+        outside (``primed`` set), and out into the node fields after the steps."""
+        if not self._packed:
             self._pack(self.src)
-            self.primed = True
+            self._primed = self._packed = True
         t0 = (step0 - lo) * h
         if self.serial:
             self._run_serial(steps, self.src, 0, lo, t0, h)
