@@ -53,6 +53,26 @@ def test_bench_runs_from_another_folder(tmp_path):
     assert 400 < plain["bytes_per_node_step"] < 700 and plain["gb_per_s"] > 0 and plain["stream_gb_per_s"] > 0
 
 
+def test_bench_rows_carry_the_roofline(tmp_path):
+    """``softbody bench --sizes 8 --json``: every counted row has ns per node-step, the GB/s and GFLOP/s it
+    achieves, the machine's stream copy and f32 vector peak measured in the run, and its share of each
+    (finite and positive; no speed is asserted); the table prints them."""
+    import math
+
+    r = subprocess.run(softbody_command() + ["bench", "--sizes", "8", "--json", "b.json"], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    rows = {row["variant"]: row for row in json.loads((tmp_path / "b.json").read_text())}
+    keys = ("ns_per_node_step", "gb_per_s", "gflop_per_s", "stream_gb_per_s", "vector_peak_gflop_per_s",
+            "pct_stream", "pct_vector_peak")
+    for name in ("softbody", "softbody stencil", "softbody + sphere/floor", "taichi scatter"):
+        assert all(math.isfinite(rows[name][k]) and rows[name][k] > 0 for k in keys), (name, rows[name])
+        assert rows[name]["pct_stream"] == pytest.approx(100 * rows[name]["gb_per_s"] / rows[name]["stream_gb_per_s"])
+    assert rows["numpy"]["ns_per_node_step"] > 0 and math.isnan(rows["numpy"]["pct_vector_peak"])  # not counted
+    assert len({row["vector_peak_gflop_per_s"] for row in rows.values()}) == 1  # measured once, in this run
+    assert "ns/n-step" in r.stdout and "%vpeak" in r.stdout and "vector peak" in r.stdout
+
+
 def test_bench_mismatch_is_one_line_naming_the_variant():
     """A row whose mean y leaves its reference's by more than 1e-3 is one line naming it (exit 1 in main)."""
     from softbody.bench import BenchRow, check_physics

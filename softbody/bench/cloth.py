@@ -22,8 +22,9 @@ line naming the variant and exit code 1.
 Reported: ms per frame (16 substeps) after compilation and WARMUP_S seconds of warm-up frames,
 the fastest of REPEATS runs from the initial state (the last one's state is checked), node-steps
 per second, set-up seconds (model, fields, compilation), and bytes and flops per node-step counted
-from the kernels (:func:`traffic`) with the GB/s and GFLOP/s they make, beside this machine's stream
-copy bandwidth and matrix-product rate measured in the same run (:func:`machine_limits`).
+from the kernels (:func:`traffic`) with the GB/s and GFLOP/s they make and ns per node-step, beside this
+machine's stream copy bandwidth and f32 vector peak measured in the same run (bench/limits.py), and
+the percentage of each that the row reaches.
 
 The benchmark fixes dt at 1/960 s (16 substeps of a 1/60 s frame).  That is above softbody's own
 stability estimate for this cloth (about 0.8 ms: the Gershgorin bound puts omega_max at 490 rad/s,
@@ -46,6 +47,7 @@ import numpy as np
 
 from .core import (FRAME_DT, FRAMES, SUBSTEPS, BenchRow, cloth_arrays, load_bench_scene, scene_overrides,
                    timed)
+from .limits import machine_limits, roofline
 from .peers import PEERS, bench_newton, bench_warp, have_peer, peer_version
 
 
@@ -291,47 +293,6 @@ def traffic(variant: str, nodes: int, springs: int):
     return float("nan"), float("nan")
 
 
-def machine_limits(arch: str = "cpu", elements: int = 1 << 24, log=print):
-    """(stream GB/s, matmul GFLOP/s) of this machine now: the best of 5 copies of an ``elements``-long
-    f32 Taichi field into another (64 MiB each, far above any cache; 8 bytes an element, read and
-    written) on the runtime's threads (SOFTBODY_THREADS), and the best of 3 NumPy f32 1024 x 1024 matrix products."""
-    import taichi as ti
-
-    a, b = ti.field(ti.f32, shape=elements), ti.field(ti.f32, shape=elements)
-
-    @ti.kernel
-    def fill():
-        for q in a:
-            a[q] = q * 1e-7
-
-    @ti.kernel
-    def copy():
-        for q in a:
-            b[q] = a[q]
-
-    fill()
-    copy()
-    ti.sync()
-    best = float("inf")
-    for _ in range(5):
-        t = time.perf_counter()
-        copy()
-        ti.sync()
-        best = min(best, time.perf_counter() - t)
-    stream = 8 * elements / best / 1e9
-    m = np.random.default_rng(0).random((1024, 1024), dtype=np.float32)
-    m @ m
-    best = float("inf")
-    for _ in range(3):
-        t = time.perf_counter()
-        m @ m
-        best = min(best, time.perf_counter() - t)
-    matmul = 2 * 1024 ** 3 / best / 1e9
-    log(f"machine limits measured in this run: stream copy {stream:.1f} GB/s (Taichi, the runtime's threads, 2 x 64 MiB), "
-        f"matrix product {matmul:.1f} GFLOP/s (NumPy f32, 1024 x 1024)")
-    return stream, matmul
-
-
 def softbody_reference(dim: int, frames: int, arch: str = "cpu") -> float:
     """Mean y of the plain cloth through softbody after ``frames`` frames (untimed): the reference above REF_MAX."""
     from ..simulation import Simulation, StabilityWarning
@@ -397,10 +358,11 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
                 log(f"peer {name} {peer_version(name)}: the same cloth on its CPU device, timed in this run")
             else:
                 log(f"peer {name} is not installed (pip install '.[peers]'): its rows are skipped")
-    stream, matmul = machine_limits(arch, log=log)
+    lim = machine_limits(arch, log=log)
     rows: List[BenchRow] = []
-    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'frames':>7}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}"
-        f"{'mean y':>10}{'ref y':>10}{'check':>10}{'B/node':>8}{'B/n-step':>9}{'GB/s':>7}{'GFLOP/s':>8}")
+    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'frames':>7}{'ms/frame':>10}{'Mnode-steps/s':>15}{'ns/n-step':>10}"
+        f"{'setup s':>9}{'mean y':>10}{'ref y':>10}{'check':>10}{'B/node':>8}{'B/n-step':>9}{'GB/s':>7}"
+        f"{'%stream':>8}{'GFLOP/s':>8}{'%vpeak':>7}")
     for dim in sizes:
         short = FRAMES if dim <= 64 else 20  # the slow variants get fewer timed frames at large sizes
         here = [bench_softbody(dim, arch=arch), bench_softbody(dim, arch=arch, stencils=True),
@@ -415,14 +377,11 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
         attach_references(here, dim, arch, log)
         springs = len(cloth_arrays(dim)[1])
         for r in here:
-            r.bytes_per_node_step, r.flops_per_node_step = traffic(r.variant, r.nodes, springs)
-            r.gb_per_s = r.bytes_per_node_step * r.node_steps_per_s / 1e9
-            r.gflop_per_s = r.flops_per_node_step * r.node_steps_per_s / 1e9
-            r.stream_gb_per_s, r.matmul_gflop_per_s = stream, matmul
+            roofline(r, *traffic(r.variant, r.nodes, springs), lim)
             log(f"{r.variant:<26}{r.dim:>5}{r.nodes:>9}{r.frames:>7}{r.ms_per_frame:>10.2f}"
-                f"{r.node_steps_per_s / 1e6:>15.2f}{r.setup_s:>9.2f}{r.mean_y:>10.4f}{r.ref_mean_y:>10.4f}"
-                f"{r.check:>10}{r.bytes_per_node:>8.0f}{r.bytes_per_node_step:>9.0f}{r.gb_per_s:>7.2f}"
-                f"{r.gflop_per_s:>8.2f}")
+                f"{r.node_steps_per_s / 1e6:>15.2f}{r.ns_per_node_step:>10.1f}{r.setup_s:>9.2f}{r.mean_y:>10.4f}"
+                f"{r.ref_mean_y:>10.4f}{r.check:>10}{r.bytes_per_node:>8.0f}{r.bytes_per_node_step:>9.0f}"
+                f"{r.gb_per_s:>7.2f}{r.pct_stream:>8.1f}{r.gflop_per_s:>8.2f}{r.pct_vector_peak:>7.1f}")
         base = here[0]
         for r in here[1:]:
             log(f"{'':<5}{r.variant} / softbody: {r.ms_per_frame / base.ms_per_frame:.2f}x time")
@@ -432,7 +391,8 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
                     f"({base.ms_per_frame:.3g} vs {r.ms_per_frame:.3g} ms/frame)")
         rows += here
     log(f"GB/s and GFLOP/s: the bytes and flops counted per node-step (docs/benchmark.md) times node-steps/s; "
-        f"this machine's stream copy {stream:.1f} GB/s, matrix product {matmul:.1f} GFLOP/s")
+        f"%stream and %vpeak: their share of this machine's stream copy ({lim.stream_gb_per_s:.1f} GB/s) and "
+        f"f32 vector peak ({lim.vector_peak_gflop_per_s:.1f} GFLOP/s), measured in this run")
     limits = [r.dt_limit for r in rows if np.isfinite(r.dt_limit)]
     if limits:
         log(f"dt = 1/{round(SUBSTEPS / FRAME_DT)} s ({SUBSTEPS} substeps a frame), fixed by the benchmark: above softbody's "

@@ -39,11 +39,22 @@ class BenchRow:
     #: achieved: bytes_per_node_step x node_steps_per_s (GB/s), flops likewise (GFLOP/s)
     gb_per_s: float = float("nan")
     gflop_per_s: float = float("nan")
-    #: this machine's limits, measured once in the same run (:func:`machine_limits`): a stream copy of
-    #: large arrays with a Taichi kernel on every thread (GB/s, bytes read + written) and NumPy's f32
-    #: matrix product (GFLOP/s)
+    #: this machine's limits, measured once in the same run (bench/limits.py): a stream copy of large
+    #: arrays with a Taichi kernel on every thread (GB/s, bytes read + written), the f32 vector peak of a
+    #: Taichi kernel of multiply-add chains on 8-lane vectors on every thread, and NumPy's f32 matrix
+    #: product (GFLOP/s)
     stream_gb_per_s: float = float("nan")
+    vector_peak_gflop_per_s: float = float("nan")
     matmul_gflop_per_s: float = float("nan")
+    #: % of the stream copy's GB/s (gb_per_s) and of the vector peak (gflop_per_s) this row reaches
+    pct_stream: float = float("nan")
+    pct_vector_peak: float = float("nan")
+    #: ns of wall time per node-step: 1e9 / node_steps_per_s (set from it)
+    ns_per_node_step: float = float("nan")
+
+    def __post_init__(self):
+        if self.node_steps_per_s > 0:
+            self.ns_per_node_step = 1e9 / self.node_steps_per_s
 
 
 def load_bench_scene(overrides=()):
