@@ -68,8 +68,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--spheres", type=int, default=500, metavar="N",
                    help="with --rigid: a box of N tumbling spheres as well (default 500; 0 leaves it out)")
     b.add_argument("--contended", action="store_true",
-                   help="cloth: time the team kernel against the serial kernel while another process keeps a core "
-                        "busy, at each of --sizes (docs/benchmark.md, Threads)")
+                   help="cloth: time the default execution against serial and parallel (and warp's CPU cloth where "
+                        "installed) while other processes keep every core busy, at each of --sizes "
+                        "(docs/benchmark.md, Threads)")
+    b.add_argument("--busy", type=int, metavar="N",
+                   help="with --contended: competing busy processes (default: one a core)")
     b.add_argument("--peers", action="store_true",
                    help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
                         "installed (pip install 'softbody[peers]'), and print the ratios")
@@ -187,7 +190,10 @@ def _bench(args) -> int:
     if args.contended:
         from .bench import main_contended
 
-        return main_contended(sizes, args.json, arch=args.arch)
+        if args.busy is not None and args.busy < 0:
+            print(f"error: --busy: give a number of processes, 0 or more; got {args.busy}", file=sys.stderr)
+            return 2
+        return main_contended(sizes, args.json, arch=args.arch, busy=args.busy)
     return bench_main(sizes, args.json, args.plot, arch=args.arch, peers=args.peers)
 
 

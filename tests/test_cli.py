@@ -107,15 +107,26 @@ def test_divergence_exits_3_and_keeps_frames(tmp_path):
     assert len(reader.time_values) == summary["frames"] >= 1
 
 
-def test_bench_contended_gives_team_and_serial_the_same_bits(tmp_path):
-    """`softbody bench --contended` at dim 24: the team and the serial kernel, timed beside a busy
-    process, end with the same mean y bit for bit (exit 0)."""
-    r = softbody("bench", "--contended", "--sizes", "24", "--json", tmp_path / "c.json")
+def test_bench_contended_gives_auto_serial_and_parallel_the_same_bits(tmp_path):
+    """`softbody bench --contended --busy 1` at dim 24: the default execution, serial and parallel (and warp
+    where installed), timed beside a busy process, end with the same mean y, softbody's bit for bit (exit 0)."""
+    from softbody.bench import have_peer
+
+    r = softbody("bench", "--contended", "--busy", "1", "--sizes", "24", "--json", tmp_path / "c.json")
     assert r.returncode == 0, r.stdout + r.stderr
     rows = json.loads((tmp_path / "c.json").read_text())
-    assert [row["variant"] for row in rows] == ["softbody parallel", "softbody serial"]
-    assert rows[0]["mean_y"] == rows[1]["mean_y"] < -0.5 and {row["check"] for row in rows} == {"ok"}
-    assert "parallel / serial:" in r.stdout and "busy process" in r.stdout
+    peers = ["warp"] if have_peer("warp") else []
+    assert [row["variant"] for row in rows] == ["softbody auto", "softbody serial", "softbody parallel"] + peers
+    assert rows[0]["mean_y"] == rows[1]["mean_y"] == rows[2]["mean_y"] < -0.5
+    assert {row["check"] for row in rows} == {"ok"} and all(row["ns_per_node_step"] > 0 for row in rows)
+    assert "softbody auto / softbody serial:" in r.stdout and "1 busy process(es)" in r.stdout
+    if not peers:
+        assert "peer warp is not installed" in r.stdout
+
+
+def test_bench_contended_busy_must_not_be_negative():
+    r = softbody("bench", "--contended", "--busy", "-1", "--sizes", "8")
+    assert r.returncode == 2 and r.stderr.strip() == "error: --busy: give a number of processes, 0 or more; got -1"
 
 
 def test_render_and_runner_import_without_a_circle():

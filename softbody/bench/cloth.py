@@ -456,41 +456,64 @@ def main(sizes, json_path: Optional[str], plot_path: Optional[str], arch: str = 
 
 
 # ---------------------------------------------------------------------------------------------
-# softbody bench --contended: the plain cloth, team kernel against serial kernel, while another
-# process keeps one core busy
+# softbody bench --contended: the plain cloth, the default execution against serial and parallel (and
+# warp's CPU cloth, where installed), while other processes keep the cores busy
 # ---------------------------------------------------------------------------------------------
 
 #: the competing process: a Python loop that never waits
 BUSY = "while True: pass"
+#: the executions timed at each size, in order: the default (paced team kernel above 500 nodes), then the others
+EXECUTIONS = ("auto", "serial", "parallel")
 
 
-def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: int = 1, log=print) -> List[BenchRow]:
-    """Time the plain cloth with ``execution = "parallel"`` (team kernel, paced) and ``"serial"`` at
-    each size while ``busy`` other processes each keep a core busy; both rows of a size must end with
-    the same mean y, bit for bit (``check`` "ok", else "failed")."""
+def _contended_size(dim: int, arch: str, warp: bool, log) -> List[BenchRow]:
+    """One size of :func:`run_contended`: every execution (and warp), checked against the serial row."""
+    rows = [bench_softbody(dim, arch=arch, execution=e) for e in EXECUTIONS]
+    rows[0].variant = "softbody auto"  # the default execution, named so beside the others
+    if warp:
+        rows.append(bench_warp(dim))
+    serial = rows[1]
+    for r in rows:
+        r.ref, r.ref_mean_y = "softbody serial", serial.mean_y
+        if r.variant == "warp":  # another implementation: the bench's tolerance, not the bits
+            r.check = "ok" if abs(r.mean_y - serial.mean_y) <= REL_TOL * abs(serial.mean_y) else "failed"
+        else:
+            r.check = "ok" if r.mean_y == serial.mean_y else "failed"
+        log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
+            f"{r.ns_per_node_step:>10.1f}{r.mean_y:>10.4f}{r.check:>8}")
+    for r in rows:
+        if r is not serial:
+            log(f"{'':<5}{r.variant} / softbody serial: {r.ms_per_frame / serial.ms_per_frame:.2f}x time")
+    return rows
+
+
+def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: Optional[int] = None, log=print) -> List[BenchRow]:
+    """Time the plain cloth with the default ``execution`` ("auto": the paced team kernel above 500
+    nodes), ``"serial"`` and ``"parallel"`` at each size, and warp's CPU cloth where installed, all in
+    this run while ``busy`` other processes (default: one a core, os.cpu_count()) each keep a core
+    busy.  softbody's rows of a size must end with the same mean y, bit for bit, warp's within REL_TOL
+    (``check`` "ok", else "failed")."""
     import os
     import subprocess
 
     from .. import runtime
 
+    busy = (os.cpu_count() or 1) if busy is None else busy
     runtime.ensure("f32", arch)
+    warp = have_peer("warp")
+    log(f"peer warp {peer_version('warp')}: the same cloth on its CPU device, timed in this run" if warp else
+        "peer warp is not installed (pip install '.[peers]'): its rows are skipped")
     load0 = os.getloadavg()[0]
     procs = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(busy)]
     rows: List[BenchRow] = []
     try:
         time.sleep(1.0)  # let the competitors take their cores
-        log(f"{busy} busy process(es) beside this one; load average before they started {load0:.2f}")
-        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'Mnode-steps/s':>15}{'mean y':>10}{'check':>8}")
+        log(f"{busy} busy process(es) beside this one on {os.cpu_count()} cores; load average before they "
+            f"started {load0:.2f}")
+        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'Mnode-steps/s':>15}{'ns/n-step':>10}{'mean y':>10}"
+            f"{'check':>8}")
         for dim in sizes:
-            team = bench_softbody(dim, arch=arch, execution="parallel")
-            serial = bench_softbody(dim, arch=arch, execution="serial")
-            for r in (team, serial):
-                r.ref, r.ref_mean_y = "softbody serial", serial.mean_y
-                r.check = "ok" if r.mean_y == serial.mean_y else "failed"
-                log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
-                    f"{r.mean_y:>10.4f}{r.check:>8}")
-            log(f"{'':<5}parallel / serial: {team.ms_per_frame / serial.ms_per_frame:.2f}x time")
-            rows += [team, serial]
+            rows += _contended_size(dim, arch, warp, log)
     finally:
         for p in procs:
             p.kill()
@@ -499,9 +522,10 @@ def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: int = 1, log=pr
     return rows
 
 
-def main_contended(sizes, json_path: Optional[str], arch: str = "cpu") -> int:
-    """Exit code 0 when team and serial end with the same bits at every size, 1 when they do not."""
-    rows = run_contended(sizes, arch=arch)
+def main_contended(sizes, json_path: Optional[str], arch: str = "cpu", busy: Optional[int] = None) -> int:
+    """Exit code 0 when every softbody row ends with the serial row's bits (and warp within REL_TOL) at
+    every size, 1 when one does not."""
+    rows = run_contended(sizes, arch=arch, busy=busy)
     bad = [r for r in rows if r.check == "failed"]
     for r in bad:
         print(f"check failed: {r.variant} at dim {r.dim}: mean y {r.mean_y!r}, serial {r.ref_mean_y!r}")
