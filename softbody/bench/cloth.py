@@ -45,16 +45,23 @@ from typing import List, Optional
 
 import numpy as np
 
-from .core import (FRAME_DT, FRAMES, SUBSTEPS, BenchRow, cloth_arrays, load_bench_scene, scene_overrides,
-                   timed)
+from .core import (FRAME_DT, FRAMES, SUBSTEPS, BenchRow, Case, cloth_arrays, load_bench_scene, scene_overrides,
+                   timed, timed_together)
 from .limits import machine_limits, roofline
-from .peers import PEERS, bench_newton, bench_warp, have_peer, peer_version
+from .peers import PEERS, bench_newton, bench_warp, have_peer, peer_version, warp_case
 
 
 def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
                    self_collision: bool = False, stencils: bool = False, execution: str = "auto"):
     """One softbody row; ``stencils`` runs the cloth's springs as stencils (build/stencil.py, off by default);
     ``execution`` is the scene's ``simulation.execution`` ("auto": serial up to 500 nodes, else the team)."""
+    case = softbody_case(dim, colliders, arch, self_collision, stencils, execution)
+    return case.row(timed(case.step, frames, case.sync, case.reset), frames)
+
+
+def softbody_case(dim: int, colliders: bool = False, arch: str = "cpu", self_collision: bool = False,
+                  stencils: bool = False, execution: str = "auto") -> Case:
+    """The :class:`Case` of :func:`bench_softbody`: the simulation built and compiled, not yet run."""
     import taichi as ti
 
     from ..builders import stencil
@@ -83,14 +90,22 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
         sim.restart()
         state["step"] = 0
 
-    spf = timed(step, frames, ti.sync, reset)
-    y = float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody stencil" if stencils else "softbody")
     if execution != "auto":
         name += f" {execution}"
-    return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
-                    sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
+
+    def row(spf: float, frames: int) -> BenchRow:
+        y = float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
+        return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
+                        sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
+
+    def note() -> str:
+        pace = getattr(integ, "pace", None)
+        return (f"launches: team {pace.used['team']}, serial {pace.used['serial']}" if pace
+                else "serial kernel" if integ.serial else "")
+
+    return Case(step, ti.sync, reset, row, note)
 
 
 def collider_arrays(dim: int):
@@ -466,24 +481,41 @@ BUSY = "while True: pass"
 EXECUTIONS = ("auto", "serial", "parallel")
 
 
+#: timed rounds of every variant at each size (``--contended``), and frames a round (:func:`contended_frames`):
+#: many short rounds, so that every variant meets the load as it comes and goes
+CONTENDED_ROUNDS = 12
+
+
+def contended_frames(dim: int) -> int:
+    """Frames a round of ``--contended``: 20 up to dim 64, 8 up to 128, else 4 (about 0.1 to 0.5 s a run)."""
+    return 20 if dim <= 64 else 8 if dim <= 128 else 4
+
+
 def _contended_size(dim: int, arch: str, warp: bool, log) -> List[BenchRow]:
-    """One size of :func:`run_contended`: every execution (and warp), checked against the serial row."""
-    rows = [bench_softbody(dim, arch=arch, execution=e) for e in EXECUTIONS]
+    """One size of :func:`run_contended`: every execution (and warp) timed in interleaved rounds
+    (:func:`timed_together`), its fastest round counted, checked against the serial row."""
+    cases = [softbody_case(dim, arch=arch, execution=e) for e in EXECUTIONS] + ([warp_case(dim)] if warp else [])
+    frames = contended_frames(dim)
+    runs = timed_together(cases, frames, CONTENDED_ROUNDS)
+    rows = []
+    for case, spf in zip(cases, runs):
+        r = case.row(min(spf), frames)
+        r.runs_ms = [1e3 * t for t in spf]
+        rows.append(r)
     rows[0].variant = "softbody auto"  # the default execution, named so beside the others
-    if warp:
-        rows.append(bench_warp(dim))
     serial = rows[1]
-    for r in rows:
+    for r, case in zip(rows, cases):
         r.ref, r.ref_mean_y = "softbody serial", serial.mean_y
         if r.variant == "warp":  # another implementation: the bench's tolerance, not the bits
             r.check = "ok" if abs(r.mean_y - serial.mean_y) <= REL_TOL * abs(serial.mean_y) else "failed"
         else:
             r.check = "ok" if r.mean_y == serial.mean_y else "failed"
-        log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
-            f"{r.ns_per_node_step:>10.1f}{r.mean_y:>10.4f}{r.check:>8}")
+        log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{float(np.median(r.runs_ms)):>10.2f}"
+            f"{r.node_steps_per_s / 1e6:>15.2f}{r.ns_per_node_step:>10.1f}{r.mean_y:>10.4f}{r.check:>8}  {case.note()}")
     for r in rows:
         if r is not serial:
-            log(f"{'':<5}{r.variant} / softbody serial: {r.ms_per_frame / serial.ms_per_frame:.2f}x time")
+            log(f"{'':<5}{r.variant} / softbody serial: {r.ms_per_frame / serial.ms_per_frame:.2f}x time "
+                f"(medians {np.median(r.runs_ms) / np.median(serial.runs_ms):.2f}x)")
     return rows
 
 
@@ -510,8 +542,10 @@ def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: Optional[int] =
         time.sleep(1.0)  # let the competitors take their cores
         log(f"{busy} busy process(es) beside this one on {os.cpu_count()} cores; load average before they "
             f"started {load0:.2f}")
-        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'Mnode-steps/s':>15}{'ns/n-step':>10}{'mean y':>10}"
-            f"{'check':>8}")
+        log(f"{CONTENDED_ROUNDS} interleaved rounds of every variant a size; ms/frame: the fastest round, median: "
+            f"the median round")
+        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'median':>10}{'Mnode-steps/s':>15}{'ns/n-step':>10}"
+            f"{'mean y':>10}{'check':>8}")
         for dim in sizes:
             rows += _contended_size(dim, arch, warp, log)
     finally:

@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
-from typing import List
+from typing import Callable, List
 
 import numpy as np
 
@@ -51,6 +51,8 @@ class BenchRow:
     pct_vector_peak: float = float("nan")
     #: ns of wall time per node-step: 1e9 / node_steps_per_s (set from it)
     ns_per_node_step: float = float("nan")
+    #: ms per frame of every timed run, in the order run (``--contended``: the rounds; else empty)
+    runs_ms: List[float] = field(default_factory=list)
 
     def __post_init__(self):
         if self.node_steps_per_s > 0:
@@ -118,6 +120,48 @@ def timed(step, frames: int, sync, reset):
         sync()
         best = min(best, (time.perf_counter() - start) / frames)
     return best
+
+
+@dataclass
+class Case:
+    """A variant ready to time: ``step()`` one frame, ``sync()`` wait for it, ``reset()`` to the initial
+    state, ``row(seconds_per_frame, frames)`` its BenchRow after the runs."""
+    step: Callable[[], None]
+    sync: Callable[[], None]
+    reset: Callable[[], None]
+    row: Callable[[float, int], "BenchRow"]
+    #: a few words on how it ran (softbody: the launches the team and the serial kernel took)
+    note: Callable[[], str] = lambda: ""
+
+
+def warm_up(case: Case) -> None:
+    """Frames of ``case`` for WARMUP_S seconds, at least one."""
+    start = time.perf_counter()
+    while True:
+        case.step()
+        case.sync()
+        if time.perf_counter() - start >= WARMUP_S:
+            return
+
+
+def timed_together(cases: List[Case], frames: int, rounds: int) -> List[List[float]]:
+    """Warm up every case, then ``rounds`` rounds, each timing ``frames`` frames of every case in turn
+    from its initial state, round k starting at case k (mod the count): the cases meet the same load,
+    side by side, none always after the same neighbour.  Seconds per frame of each run, a list per case."""
+    for c in cases:
+        warm_up(c)
+    out: List[List[float]] = [[] for _ in cases]
+    for k in range(rounds):
+        for q in range(len(cases)):
+            c, runs = cases[(k + q) % len(cases)], out[(k + q) % len(cases)]
+            c.reset()
+            c.sync()
+            start = time.perf_counter()
+            for _ in range(frames):
+                c.step()
+            c.sync()
+            runs.append((time.perf_counter() - start) / frames)
+    return out
 
 
 def parse_sizes(text: str) -> List[int]:

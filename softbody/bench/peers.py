@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from .core import FRAME_DT, FRAMES, SUBSTEPS, BenchRow, cloth_arrays, timed
+from .core import FRAME_DT, FRAMES, SUBSTEPS, BenchRow, Case, cloth_arrays, timed
 
 
 # ---------------------------------------------------------------------------------------------
@@ -93,6 +93,12 @@ def bench_warp(dim: int, frames: int = FRAMES) -> BenchRow:
     """The cloth in NVIDIA warp on its CPU device: one kernel over springs that adds each spring's
     force to its two nodes with atomics, one that integrates (symplectic Euler, f32), two launches a
     substep, as warp's own cloth example is written.  Pinned nodes get no velocity change."""
+    case = warp_case(dim)
+    return case.row(timed(case.step, frames, case.sync, case.reset), frames)
+
+
+def warp_case(dim: int) -> Case:
+    """The :class:`Case` of :func:`bench_warp`: arrays made, kernels compiled, at the initial state."""
     t0 = time.perf_counter()
     wp = _warp()
     kern = _warp_kernels(wp)
@@ -121,8 +127,11 @@ def bench_warp(dim: int, frames: int = FRAMES) -> BenchRow:
     wp.synchronize()
     reset()
     setup = time.perf_counter() - t0
-    spf = timed(step, frames, wp.synchronize, reset)
-    return BenchRow("warp", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, float(x.numpy()[:, 1].mean()), frames)
+
+    def row(spf: float, frames: int) -> BenchRow:
+        return BenchRow("warp", dim, n, 1e3 * spf, n * SUBSTEPS / spf, setup, float(x.numpy()[:, 1].mean()), frames)
+
+    return Case(step, wp.synchronize, reset, row)
 
 
 def bench_newton(dim: int, frames: int = FRAMES) -> BenchRow:
