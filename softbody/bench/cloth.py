@@ -102,7 +102,7 @@ def softbody_case(dim: int, colliders: bool = False, arch: str = "cpu", self_col
 
     def note() -> str:
         pace = getattr(integ, "pace", None)
-        return (f"launches: team {pace.used['team']}, serial {pace.used['serial']}" if pace
+        return ("launches: " + ", ".join(f"{k} {n}" for k, n in pace.used.items()) if pace
                 else "serial kernel" if integ.serial else "")
 
     return Case(step, ti.sync, reset, row, note)
