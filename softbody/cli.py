@@ -67,12 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--no-peers", action="store_true", help="with --rigid: leave out pybullet even when installed")
     b.add_argument("--spheres", type=int, default=500, metavar="N",
                    help="with --rigid: a box of N tumbling spheres as well (default 500; 0 leaves it out)")
-    b.add_argument("--contended", action="store_true",
-                   help="cloth: time the default execution against serial and parallel (and warp's CPU cloth where "
-                        "installed) while other processes keep every core busy, at each of --sizes "
-                        "(docs/benchmark.md, Threads)")
-    b.add_argument("--busy", type=int, metavar="N",
-                   help="with --contended: competing busy processes (default: one a core)")
+    b.add_argument("--contended", action="store_true", help="cloth: time the default execution against serial and "
+                   "parallel (and warp where installed) beside busy processes, at each of --sizes (docs/benchmark.md, Threads)")
+    b.add_argument("--busy", type=int, metavar="N", help="with --contended: competing busy processes (default: one a core)")
     b.add_argument("--peers", action="store_true",
                    help="cloth: also time warp's CPU cloth and Newton's SolverSemiImplicit in this run, where "
                         "installed (pip install 'softbody[peers]'), and print the ratios")
