@@ -22,8 +22,9 @@ line naming the variant and exit code 1.
 Reported: ms per frame (16 substeps) after compilation and WARMUP_S seconds of warm-up frames,
 the fastest of REPEATS runs from the initial state (the last one's state is checked), node-steps
 per second, set-up seconds (model, fields, compilation), and bytes and flops per node-step counted
-from the kernels (:func:`traffic`) with the GB/s and GFLOP/s they make, beside this machine's stream
-copy bandwidth and matrix-product rate measured in the same run (:func:`machine_limits`).
+from the kernels (:func:`traffic`) with the GB/s and GFLOP/s they make and ns per node-step, beside this
+machine's stream copy bandwidth and f32 vector peak measured in the same run (bench/limits.py), and
+the percentage of each that the row reaches.
 
 The benchmark fixes dt at 1/960 s (16 substeps of a 1/60 s frame).  That is above softbody's own
 stability estimate for this cloth (about 0.8 ms: the Gershgorin bound puts omega_max at 490 rad/s,
@@ -44,15 +45,23 @@ from typing import List, Optional
 
 import numpy as np
 
-from .core import (FRAME_DT, FRAMES, SUBSTEPS, BenchRow, cloth_arrays, load_bench_scene, scene_overrides,
-                   timed)
-from .peers import PEERS, bench_newton, bench_warp, have_peer, peer_version
+from .core import (FRAME_DT, FRAMES, SUBSTEPS, BenchRow, Case, cloth_arrays, load_bench_scene, scene_overrides,
+                   timed, timed_together)
+from .limits import machine_limits, roofline
+from .peers import PEERS, bench_newton, bench_warp, have_peer, peer_version, warp_case
 
 
 def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
                    self_collision: bool = False, stencils: bool = False, execution: str = "auto"):
     """One softbody row; ``stencils`` runs the cloth's springs as stencils (build/stencil.py, off by default);
     ``execution`` is the scene's ``simulation.execution`` ("auto": serial up to 500 nodes, else the team)."""
+    case = softbody_case(dim, colliders, arch, self_collision, stencils, execution)
+    return case.row(timed(case.step, frames, case.sync, case.reset), frames)
+
+
+def softbody_case(dim: int, colliders: bool = False, arch: str = "cpu", self_collision: bool = False,
+                  stencils: bool = False, execution: str = "auto") -> Case:
+    """The :class:`Case` of :func:`bench_softbody`: the simulation built and compiled, not yet run."""
     import taichi as ti
 
     from ..builders import stencil
@@ -81,14 +90,22 @@ def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames:
         sim.restart()
         state["step"] = 0
 
-    spf = timed(step, frames, ti.sync, reset)
-    y = float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
             else "softbody stencil" if stencils else "softbody")
     if execution != "auto":
         name += f" {execution}"
-    return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
-                    sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
+
+    def row(spf: float, frames: int) -> BenchRow:
+        y = float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
+        return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
+                        sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
+
+    def note() -> str:
+        pace = getattr(integ, "pace", None)
+        return ("launches: " + ", ".join(f"{k} {n}" for k, n in pace.used.items()) if pace
+                else "serial kernel" if integ.serial else "")
+
+    return Case(step, ti.sync, reset, row, note)
 
 
 def collider_arrays(dim: int):
@@ -291,47 +308,6 @@ def traffic(variant: str, nodes: int, springs: int):
     return float("nan"), float("nan")
 
 
-def machine_limits(arch: str = "cpu", elements: int = 1 << 24, log=print):
-    """(stream GB/s, matmul GFLOP/s) of this machine now: the best of 5 copies of an ``elements``-long
-    f32 Taichi field into another (64 MiB each, far above any cache; 8 bytes an element, read and
-    written) on the runtime's threads (SOFTBODY_THREADS), and the best of 3 NumPy f32 1024 x 1024 matrix products."""
-    import taichi as ti
-
-    a, b = ti.field(ti.f32, shape=elements), ti.field(ti.f32, shape=elements)
-
-    @ti.kernel
-    def fill():
-        for q in a:
-            a[q] = q * 1e-7
-
-    @ti.kernel
-    def copy():
-        for q in a:
-            b[q] = a[q]
-
-    fill()
-    copy()
-    ti.sync()
-    best = float("inf")
-    for _ in range(5):
-        t = time.perf_counter()
-        copy()
-        ti.sync()
-        best = min(best, time.perf_counter() - t)
-    stream = 8 * elements / best / 1e9
-    m = np.random.default_rng(0).random((1024, 1024), dtype=np.float32)
-    m @ m
-    best = float("inf")
-    for _ in range(3):
-        t = time.perf_counter()
-        m @ m
-        best = min(best, time.perf_counter() - t)
-    matmul = 2 * 1024 ** 3 / best / 1e9
-    log(f"machine limits measured in this run: stream copy {stream:.1f} GB/s (Taichi, the runtime's threads, 2 x 64 MiB), "
-        f"matrix product {matmul:.1f} GFLOP/s (NumPy f32, 1024 x 1024)")
-    return stream, matmul
-
-
 def softbody_reference(dim: int, frames: int, arch: str = "cpu") -> float:
     """Mean y of the plain cloth through softbody after ``frames`` frames (untimed): the reference above REF_MAX."""
     from ..simulation import Simulation, StabilityWarning
@@ -397,10 +373,11 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
                 log(f"peer {name} {peer_version(name)}: the same cloth on its CPU device, timed in this run")
             else:
                 log(f"peer {name} is not installed (pip install '.[peers]'): its rows are skipped")
-    stream, matmul = machine_limits(arch, log=log)
+    lim = machine_limits(arch, log=log)
     rows: List[BenchRow] = []
-    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'frames':>7}{'ms/frame':>10}{'Mnode-steps/s':>15}{'setup s':>9}"
-        f"{'mean y':>10}{'ref y':>10}{'check':>10}{'B/node':>8}{'B/n-step':>9}{'GB/s':>7}{'GFLOP/s':>8}")
+    log(f"{'variant':<26}{'dim':>5}{'nodes':>9}{'frames':>7}{'ms/frame':>10}{'Mnode-steps/s':>15}{'ns/n-step':>10}"
+        f"{'setup s':>9}{'mean y':>10}{'ref y':>10}{'check':>10}{'B/node':>8}{'B/n-step':>9}{'GB/s':>7}"
+        f"{'%stream':>8}{'GFLOP/s':>8}{'%vpeak':>7}")
     for dim in sizes:
         short = FRAMES if dim <= 64 else 20  # the slow variants get fewer timed frames at large sizes
         here = [bench_softbody(dim, arch=arch), bench_softbody(dim, arch=arch, stencils=True),
@@ -415,14 +392,11 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
         attach_references(here, dim, arch, log)
         springs = len(cloth_arrays(dim)[1])
         for r in here:
-            r.bytes_per_node_step, r.flops_per_node_step = traffic(r.variant, r.nodes, springs)
-            r.gb_per_s = r.bytes_per_node_step * r.node_steps_per_s / 1e9
-            r.gflop_per_s = r.flops_per_node_step * r.node_steps_per_s / 1e9
-            r.stream_gb_per_s, r.matmul_gflop_per_s = stream, matmul
+            roofline(r, *traffic(r.variant, r.nodes, springs), lim)
             log(f"{r.variant:<26}{r.dim:>5}{r.nodes:>9}{r.frames:>7}{r.ms_per_frame:>10.2f}"
-                f"{r.node_steps_per_s / 1e6:>15.2f}{r.setup_s:>9.2f}{r.mean_y:>10.4f}{r.ref_mean_y:>10.4f}"
-                f"{r.check:>10}{r.bytes_per_node:>8.0f}{r.bytes_per_node_step:>9.0f}{r.gb_per_s:>7.2f}"
-                f"{r.gflop_per_s:>8.2f}")
+                f"{r.node_steps_per_s / 1e6:>15.2f}{r.ns_per_node_step:>10.1f}{r.setup_s:>9.2f}{r.mean_y:>10.4f}"
+                f"{r.ref_mean_y:>10.4f}{r.check:>10}{r.bytes_per_node:>8.0f}{r.bytes_per_node_step:>9.0f}"
+                f"{r.gb_per_s:>7.2f}{r.pct_stream:>8.1f}{r.gflop_per_s:>8.2f}{r.pct_vector_peak:>7.1f}")
         base = here[0]
         for r in here[1:]:
             log(f"{'':<5}{r.variant} / softbody: {r.ms_per_frame / base.ms_per_frame:.2f}x time")
@@ -432,7 +406,8 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
                     f"({base.ms_per_frame:.3g} vs {r.ms_per_frame:.3g} ms/frame)")
         rows += here
     log(f"GB/s and GFLOP/s: the bytes and flops counted per node-step (docs/benchmark.md) times node-steps/s; "
-        f"this machine's stream copy {stream:.1f} GB/s, matrix product {matmul:.1f} GFLOP/s")
+        f"%stream and %vpeak: their share of this machine's stream copy ({lim.stream_gb_per_s:.1f} GB/s) and "
+        f"f32 vector peak ({lim.vector_peak_gflop_per_s:.1f} GFLOP/s), measured in this run")
     limits = [r.dt_limit for r in rows if np.isfinite(r.dt_limit)]
     if limits:
         log(f"dt = 1/{round(SUBSTEPS / FRAME_DT)} s ({SUBSTEPS} substeps a frame), fixed by the benchmark: above softbody's "
@@ -496,41 +471,83 @@ def main(sizes, json_path: Optional[str], plot_path: Optional[str], arch: str = 
 
 
 # ---------------------------------------------------------------------------------------------
-# softbody bench --contended: the plain cloth, team kernel against serial kernel, while another
-# process keeps one core busy
+# softbody bench --contended: the plain cloth, the default execution against serial and parallel (and
+# warp's CPU cloth, where installed), while other processes keep the cores busy
 # ---------------------------------------------------------------------------------------------
 
 #: the competing process: a Python loop that never waits
 BUSY = "while True: pass"
+#: the executions timed at each size, in order: the default (paced team kernel above 500 nodes), then the others
+EXECUTIONS = ("auto", "serial", "parallel")
 
 
-def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: int = 1, log=print) -> List[BenchRow]:
-    """Time the plain cloth with ``execution = "parallel"`` (team kernel, paced) and ``"serial"`` at
-    each size while ``busy`` other processes each keep a core busy; both rows of a size must end with
-    the same mean y, bit for bit (``check`` "ok", else "failed")."""
+#: timed rounds of every variant at each size (``--contended``), and frames a round (:func:`contended_frames`):
+#: many short rounds, so that every variant meets the load as it comes and goes
+CONTENDED_ROUNDS = 12
+
+
+def contended_frames(dim: int) -> int:
+    """Frames a round of ``--contended``: 20 up to dim 64, 8 up to 128, else 4 (about 0.1 to 0.5 s a run)."""
+    return 20 if dim <= 64 else 8 if dim <= 128 else 4
+
+
+def _contended_size(dim: int, arch: str, warp: bool, log) -> List[BenchRow]:
+    """One size of :func:`run_contended`: every execution (and warp) timed in interleaved rounds
+    (:func:`timed_together`), its fastest round counted, checked against the serial row."""
+    cases = [softbody_case(dim, arch=arch, execution=e) for e in EXECUTIONS] + ([warp_case(dim)] if warp else [])
+    frames = contended_frames(dim)
+    runs = timed_together(cases, frames, CONTENDED_ROUNDS)
+    rows = []
+    for case, spf in zip(cases, runs):
+        r = case.row(min(spf), frames)
+        r.runs_ms = [1e3 * t for t in spf]
+        rows.append(r)
+    rows[0].variant = "softbody auto"  # the default execution, named so beside the others
+    serial = rows[1]
+    for r, case in zip(rows, cases):
+        r.ref, r.ref_mean_y = "softbody serial", serial.mean_y
+        if r.variant == "warp":  # another implementation: the bench's tolerance, not the bits
+            r.check = "ok" if abs(r.mean_y - serial.mean_y) <= REL_TOL * abs(serial.mean_y) else "failed"
+        else:
+            r.check = "ok" if r.mean_y == serial.mean_y else "failed"
+        log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{float(np.median(r.runs_ms)):>10.2f}"
+            f"{r.node_steps_per_s / 1e6:>15.2f}{r.ns_per_node_step:>10.1f}{r.mean_y:>10.4f}{r.check:>8}  {case.note()}")
+    for r in rows:
+        if r is not serial:
+            log(f"{'':<5}{r.variant} / softbody serial: {r.ms_per_frame / serial.ms_per_frame:.2f}x time "
+                f"(medians {np.median(r.runs_ms) / np.median(serial.runs_ms):.2f}x)")
+    return rows
+
+
+def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: Optional[int] = None, log=print) -> List[BenchRow]:
+    """Time the plain cloth with the default ``execution`` ("auto": the paced team kernel above 500
+    nodes), ``"serial"`` and ``"parallel"`` at each size, and warp's CPU cloth where installed, all in
+    this run while ``busy`` other processes (default: one a core, os.cpu_count()) each keep a core
+    busy.  softbody's rows of a size must end with the same mean y, bit for bit, warp's within REL_TOL
+    (``check`` "ok", else "failed")."""
     import os
     import subprocess
 
     from .. import runtime
 
+    busy = (os.cpu_count() or 1) if busy is None else busy
     runtime.ensure("f32", arch)
+    warp = have_peer("warp")
+    log(f"peer warp {peer_version('warp')}: the same cloth on its CPU device, timed in this run" if warp else
+        "peer warp is not installed (pip install '.[peers]'): its rows are skipped")
     load0 = os.getloadavg()[0]
     procs = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(busy)]
     rows: List[BenchRow] = []
     try:
         time.sleep(1.0)  # let the competitors take their cores
-        log(f"{busy} busy process(es) beside this one; load average before they started {load0:.2f}")
-        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'Mnode-steps/s':>15}{'mean y':>10}{'check':>8}")
+        log(f"{busy} busy process(es) beside this one on {os.cpu_count()} cores; load average before they "
+            f"started {load0:.2f}")
+        log(f"{CONTENDED_ROUNDS} interleaved rounds of every variant a size; ms/frame: the fastest round, median: "
+            f"the median round")
+        log(f"{'variant':<26}{'dim':>5}{'ms/frame':>10}{'median':>10}{'Mnode-steps/s':>15}{'ns/n-step':>10}"
+            f"{'mean y':>10}{'check':>8}")
         for dim in sizes:
-            team = bench_softbody(dim, arch=arch, execution="parallel")
-            serial = bench_softbody(dim, arch=arch, execution="serial")
-            for r in (team, serial):
-                r.ref, r.ref_mean_y = "softbody serial", serial.mean_y
-                r.check = "ok" if r.mean_y == serial.mean_y else "failed"
-                log(f"{r.variant:<26}{r.dim:>5}{r.ms_per_frame:>10.2f}{r.node_steps_per_s / 1e6:>15.2f}"
-                    f"{r.mean_y:>10.4f}{r.check:>8}")
-            log(f"{'':<5}parallel / serial: {team.ms_per_frame / serial.ms_per_frame:.2f}x time")
-            rows += [team, serial]
+            rows += _contended_size(dim, arch, warp, log)
     finally:
         for p in procs:
             p.kill()
@@ -539,9 +556,10 @@ def run_contended(sizes=(64, 128, 256), arch: str = "cpu", busy: int = 1, log=pr
     return rows
 
 
-def main_contended(sizes, json_path: Optional[str], arch: str = "cpu") -> int:
-    """Exit code 0 when team and serial end with the same bits at every size, 1 when they do not."""
-    rows = run_contended(sizes, arch=arch)
+def main_contended(sizes, json_path: Optional[str], arch: str = "cpu", busy: Optional[int] = None) -> int:
+    """Exit code 0 when every softbody row ends with the serial row's bits (and warp within REL_TOL) at
+    every size, 1 when one does not."""
+    rows = run_contended(sizes, arch=arch, busy=busy)
     bad = [r for r in rows if r.check == "failed"]
     for r in bad:
         print(f"check failed: {r.variant} at dim {r.dim}: mean y {r.mean_y!r}, serial {r.ref_mean_y!r}")
