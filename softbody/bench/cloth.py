@@ -52,23 +52,26 @@ from .peers import PEERS, bench_newton, bench_warp, have_peer, peer_version, war
 
 
 def bench_softbody(dim: int, colliders: bool = False, arch: str = "cpu", frames: int = FRAMES,
-                   self_collision: bool = False, stencils: bool = False, execution: str = "auto"):
+                   self_collision: bool = False, stencils: bool = False, execution: str = "auto", lanes: bool = True):
     """One softbody row; ``stencils`` runs the cloth's springs as stencils (build/stencil.py, off by default);
-    ``execution`` is the scene's ``simulation.execution`` ("auto": serial up to 500 nodes, else the team)."""
-    case = softbody_case(dim, colliders, arch, self_collision, stencils, execution)
+    ``execution`` is the scene's ``simulation.execution`` ("auto": serial up to 500 nodes, else the team);
+    ``lanes`` False keeps the plain cloth off the vector lanes (integrators/gridlanes.py): the CSR path."""
+    case = softbody_case(dim, colliders, arch, self_collision, stencils, execution, lanes)
     return case.row(timed(case.step, frames, case.sync, case.reset), frames)
 
 
 def softbody_case(dim: int, colliders: bool = False, arch: str = "cpu", self_collision: bool = False,
-                  stencils: bool = False, execution: str = "auto") -> Case:
+                  stencils: bool = False, execution: str = "auto", lanes: bool = True) -> Case:
     """The :class:`Case` of :func:`bench_softbody`: the simulation built and compiled, not yet run."""
     import taichi as ti
 
     from ..builders import stencil
+    from ..integrators import gridlanes
     from ..simulation import Simulation, StabilityWarning
 
     t0 = time.perf_counter()
     old, stencil.ENABLED = stencil.ENABLED, stencils or stencil.ENABLED
+    old_lanes, gridlanes.ENABLED = gridlanes.ENABLED, lanes and gridlanes.ENABLED
     try:
         with warnings.catch_warnings():
             # dt = 1/960 s is the benchmark's, above the (conservative) estimate: stated in the output instead
@@ -76,7 +79,7 @@ def softbody_case(dim: int, colliders: bool = False, arch: str = "cpu", self_col
             over = scene_overrides(dim, colliders, self_collision) + [f'simulation.execution="{execution}"']
             sim = Simulation(load_bench_scene(over), arch=arch)
     finally:
-        stencil.ENABLED = old
+        stencil.ENABLED, gridlanes.ENABLED = old, old_lanes
     setup = time.perf_counter() - t0
     integ, h = sim.integrator, sim.timing.dt
     assert sim.timing.steps_per_frame == SUBSTEPS
@@ -91,14 +94,17 @@ def softbody_case(dim: int, colliders: bool = False, arch: str = "cpu", self_col
         state["step"] = 0
 
     name = ("softbody + sphere/floor" if colliders else "softbody + self-collision" if self_collision
-            else "softbody stencil" if stencils else "softbody")
+            else "softbody stencil" if stencils else "softbody" if lanes else "softbody csr")
+    layout = "lanes" if isinstance(integ, gridlanes.GridLanes) else "stencil" if stencils else "csr"
     if execution != "auto":
         name += f" {execution}"
 
     def row(spf: float, frames: int) -> BenchRow:
         y = float(sim.fields.node_x.to_numpy()[integ.src, :sim.model.n_nodes, 1].mean())
+        # x and v (2 slots of 3 coordinates), inv_m, m and the dissipated energy: an L-lane element each
+        lane_bytes = integ.X.shape[-1] * (2 * 2 * 3 + 3) * integ.lanes * 4 if layout == "lanes" else 0
         return BenchRow(name, dim, dim * dim, 1e3 * spf, dim * dim * SUBSTEPS / spf, setup, y, frames,
-                        sim.fields.nbytes() / (dim * dim), sim.stability.dt_limit)
+                        (sim.fields.nbytes() + lane_bytes) / (dim * dim), sim.stability.dt_limit, layout=layout)
 
     def note() -> str:
         pace = getattr(integ, "pace", None)
@@ -274,20 +280,24 @@ REL_TOL = 1e-3
 F4 = I4 = 4  # bytes of an f32 and of an i32
 
 
-def traffic(variant: str, nodes: int, springs: int):
-    """(bytes, flops) per node-step of ``variant``'s kernels on a cloth of ``nodes`` nodes and ``springs``
-    springs, counted from the code (docs/benchmark.md, "Bytes and flops"): every array element a pass
-    reads or writes counted once per pass (a read-modify-write twice), f32 and i32 4 bytes; sqrt and
-    division one flop each.  (NaN, NaN) where not counted."""
+def traffic(variant: str, nodes: int, springs: int, layout: str = ""):
+    """(bytes, flops) per node-step of ``variant``'s kernels (a softbody row's springs on ``layout``) on a cloth
+    of ``nodes`` nodes and ``springs`` springs, counted from the code (docs/benchmark.md, "Bytes and flops"):
+    every array element a pass reads or writes counted once per pass (a read-modify-write twice), f32 and
+    i32 4 bytes; sqrt and division one flop each.  (NaN, NaN) where not counted."""
     n, s = nodes, springs
-    if variant in ("softbody", "softbody + sphere/floor"):
+    if layout == "lanes":
+        # one pass over the lane elements: x, v read, inv_m, m, the dissipated energy (r + w), x', v' per node
+        # (the neighbours' x and v come from the caches); each spring evaluated at both ends, as the stencil's
+        return (6 * F4 + 2 * F4 + 2 * F4 + 6 * F4), (2 * s * 34 + 21 * n) / n
+    if variant in ("softbody", "softbody csr", "softbody + sphere/floor"):
         # spring pass: spring_ij (2 i32), k, c, rest, spring_f written (4 f32) per spring; x, v per node
         # node pass: adj_offset, adj_split, x, v, inv_m, m, node_dissipated (r + w), x', v' per node;
         #            adj_spring and spring_f (4 f32) per CSR entry, two entries per spring
         b = s * (2 * I4 + 3 * F4 + 4 * F4) + n * 6 * F4 + n * (2 * I4 + 6 * F4 + 2 * F4 + 2 * F4 + 6 * F4) \
             + 2 * s * (I4 + 4 * F4)
         fl = 29 * s + 2 * s * 5 + 21 * n
-        if variant != "softbody":  # node_pen_max read and written; the two distance tests
+        if variant == "softbody + sphere/floor":  # node_pen_max read and written; the two distance tests
             b += n * 2 * F4
             fl += 20 * n
         return b / n, fl / n
@@ -380,7 +390,8 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
         f"{'%stream':>8}{'GFLOP/s':>8}{'%vpeak':>7}")
     for dim in sizes:
         short = FRAMES if dim <= 64 else 20  # the slow variants get fewer timed frames at large sizes
-        here = [bench_softbody(dim, arch=arch), bench_softbody(dim, arch=arch, stencils=True),
+        here = [bench_softbody(dim, arch=arch), bench_softbody(dim, arch=arch, lanes=False),
+                bench_softbody(dim, arch=arch, stencils=True),
                 bench_softbody(dim, colliders=True, arch=arch),
                 bench_softbody(dim, self_collision=True, arch=arch, frames=short), bench_scatter(dim, frames=short)]
         if dim <= numpy_max:
@@ -392,7 +403,7 @@ def run_bench(sizes=(32, 64, 128, 256), arch: str = "cpu", numpy_max: int = 128,
         attach_references(here, dim, arch, log)
         springs = len(cloth_arrays(dim)[1])
         for r in here:
-            roofline(r, *traffic(r.variant, r.nodes, springs), lim)
+            roofline(r, *traffic(r.variant, r.nodes, springs, r.layout), lim)
             log(f"{r.variant:<26}{r.dim:>5}{r.nodes:>9}{r.frames:>7}{r.ms_per_frame:>10.2f}"
                 f"{r.node_steps_per_s / 1e6:>15.2f}{r.ns_per_node_step:>10.1f}{r.setup_s:>9.2f}{r.mean_y:>10.4f}"
                 f"{r.ref_mean_y:>10.4f}{r.check:>10}{r.bytes_per_node:>8.0f}{r.bytes_per_node_step:>9.0f}"

@@ -53,6 +53,9 @@ class BenchRow:
     ns_per_node_step: float = float("nan")
     #: ms per frame of every timed run, in the order run (``--contended``: the rounds; else empty)
     runs_ms: List[float] = field(default_factory=list)
+    #: how a softbody row's springs ran: "lanes" (the cloth as vector lanes, integrators/gridlanes.py), "csr"
+    #: or "stencil"; "" for the other programs
+    layout: str = ""
 
     def __post_init__(self):
         if self.node_steps_per_s > 0:

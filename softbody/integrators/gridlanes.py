@@ -5,10 +5,12 @@ shear, bend), each with one k, c and rest length (:mod:`softbody.builders.stenci
 cut into L bands of Hb = ceil(H / L) rows; row l Hb + r is row r of band l, and lane l of a
 ``ti.Vector.field(L)`` element holds band l: element (r, c) holds node (l Hb + r, c) of every band side by side.
 A node's neighbour (dr, dc) in the same band is lane l of element (r + dr, c + dc), a whole element read as it is;
-across a band's edge (the first and last two rows of a band) it is lane l -+ 1 of element (r + dr -+ Hb, c + dc),
-the element's lanes shifted by one.  The elements away from every edge (rows 2 .. Hb - 3, columns 2 .. W - 3)
-run a loop with no branch and no shift, which LLVM packs into 8-wide square roots, divisions and
-multiply-adds; the others run the same expressions with their shifts and bounds checks.
+across a band's edge it is lane l -+ 1 of a row of the band before or after.  So the element grid has REACH halo
+rows above and below (and REACH ghost columns each side): a halo pass at the start of each step copies the
+previous band's last rows into the rows above, one lane over, and the next band's first rows into those below,
+and the node pass reads every neighbour as a whole element with no branch and no shift (an absent one, beyond
+the cloth's rows or columns, is masked), which LLVM packs into 8-wide square roots, divisions and
+multiply-adds.
 
 Each node gathers its stencil springs as kernels/stencil.py's ``stencil_sum`` does (each spring evaluated at both
 ends with the CSR path's expression, the directions in increasing index offset, an absent spring skipped, the
@@ -42,6 +44,9 @@ ENABLED = True
 LANES = {"f32": 8, "f64": 4}
 #: rows and columns of a band's edge whose neighbours may lie outside the element grid (bend springs reach 2)
 REACH = 2
+#: elements the lane fields hold at least (480 B each in f32): every cloth up to about 256 x 256 shares one
+#: compiled set of kernels
+MIN_ROWS = 1 << 14
 
 
 class Plan(NamedTuple):
@@ -102,29 +107,27 @@ class GridLanes(SymplecticEuler):
         self.forces = Forces(fields, model)  # the energy kernel's (solver.py); its passes are not run here
         self.pass_list, self.prime_list = [], []
         H, W, Hb = p.H, p.W, p.Hb
-        rows = bucket(Hb * W)  # elements: a cloth of another size in the same bucket compiles nothing
+        # elements with REACH halo rows and ghost columns each side; a cloth of another size within the bucket
+        # compiles nothing
+        rows = max(bucket((Hb + 2 * REACH) * (W + 2 * REACH)), MIN_ROWS)
         lane = lambda shape: ti.Vector.field(L, dtype=f, shape=shape)  # noqa: E731
         self.X, self.V = lane((2, 3, rows)), lane((2, 3, rows))
         self.inv_m, self.mass, self.diss = lane(rows), lane(rows), lane(rows)
         self.par = ti.Vector.field(3, dtype=f, shape=len(p.dirs))  # each direction's k, c, rest
-        edge = _edge_elements(Hb, W)
-        self.edge = ti.field(ti.i32, shape=bucket(len(edge)))
-        self.sizes = ti.field(ti.i32, shape=6)  # H, W, Hb, interior elements, edge elements, all of them
-        interior = max(Hb - 2 * REACH, 0) * max(W - 2 * REACH, 0)
-        n_items = interior + len(edge)
+        self.sizes = ti.field(ti.i32, shape=4)  # H, W, Hb, W + 2 REACH
         probed = np.unique(model.probe_node)
         self.probe_at = ti.Vector.field(2, ti.i32, shape=max(len(probed), 1))  # element, lane of each recording slot
-        elements = np.stack([(probed // W) % Hb * W + probed % W, (probed // W) // Hb], axis=1) if len(probed) else \
-            np.zeros((1, 2), np.int64)
-        par = np.array([d[2:] for d in p.dirs])
-        fill([(self.par, par.astype(fr)), (self.edge, np.pad(edge, (0, self.edge.shape[0] - len(edge)))),
-              (self.sizes, np.array([H, W, Hb, interior, len(edge), n_items], np.int32)),
-              (self.probe_at, elements.astype(np.int32))])
-        fill([(fields.spring_rest, _family_rest(fields.csr.ij, p, fields.spring_rest.shape[0]).astype(fr))])
+        row, col = probed // W, probed % W
+        at = np.stack([(row % Hb + REACH) * (W + 2 * REACH) + col + REACH, row // Hb], axis=1) if len(probed) \
+            else np.zeros((1, 2), np.int64)
+        self.counts = ti.field(ti.i32, shape=2)  # the halo pass's items, the node pass's
+        counts = [2 * REACH * W, Hb * W]
+        fill([(self.par, np.array([d[2:] for d in p.dirs]).astype(fr)), (self.probe_at, at.astype(np.int32)),
+              (self.sizes, np.array([H, W, Hb, W + 2 * REACH], np.int32)), (self.counts, np.array(counts, np.int32)),
+              (fields.spring_rest, _family_rest(fields.csr.ij, p, fields.spring_rest.shape[0]).astype(fr))])
         passes = _Passes(self, fields, model, f)
-        step, record = passes.step(), passes.record(len(probed))
-        cnt = ti.field(ti.i32, shape=1)
-        fill([(cnt, np.array([n_items], np.int32))])
+        halo, step, record = passes.halo(), passes.step(), passes.record(len(probed))
+        cnt = self.counts
 
         @ti.kernel
         def run_serial(steps: ti.i32, src0: ti.i32, s0: ti.i32, lo: ti.i32, t0: f, h: f):
@@ -133,6 +136,8 @@ class GridLanes(SymplecticEuler):
                 s = s0 + s_
                 src = (src0 + s) % 2
                 for i in range(cnt[0]):
+                    halo(i, src, 1 - src, t0, h)
+                for i in range(cnt[1]):
                     step(i, src, 1 - src, t0, h)
                     record(i, 1 - src, s)
 
@@ -141,7 +146,7 @@ class GridLanes(SymplecticEuler):
             self.serial, self.team = True, 0
         self._run_serial = run_serial
         if self.team:
-            run_team, self.team_leaves = team_kernel(self.team, [step], [n_items], cnt, [0], record, 0, f)
+            run_team, self.team_leaves = team_kernel(self.team, [halo, step], counts, cnt, [0, 1], record, 1, f)
             self.pace = Pace(run_team, run_serial)
         self._pack, self._unpack = passes.pack(), passes.unpack()
 
@@ -188,13 +193,6 @@ def make_integrator(cls, fields, model, serial: bool, settings):
     return lanes(fields, model, serial, settings)
 
 
-def _edge_elements(Hb: int, W: int) -> np.ndarray:
-    """Element indices r W + c of a band's edge rows and columns (within REACH of it), in order."""
-    r, c = np.divmod(np.arange(Hb * W), W)
-    edge = (r < REACH) | (r >= Hb - REACH) | (c < REACH) | (c >= W - REACH)
-    return np.flatnonzero(edge).astype(np.int32)
-
-
 def _family_rest(ij: np.ndarray, plan: Plan, rows: int) -> np.ndarray:
     """The CSR springs' rest lengths (springs ``ij``) as the lanes see them, each its family's (the energy kernel
     reads them)."""
@@ -214,74 +212,73 @@ class _Passes:
         self.damped = bool(model.spring_damped)
         self.g = list(model.gravity)
 
+    def halo(self):
+        """ti.func ``(i, src, dst, t, h)``: halo element i of slot ``src``: the REACH rows above each band are the
+        previous band's last rows one lane over, the REACH rows below the next band's first rows."""
+        lk, L = self.lk, self.lk.lanes
+        X, V, sizes = lk.X, lk.V, lk.sizes
+
+        @ti.func
+        def halo(i, src, dst, t, h):
+            W, Hb, Wg = sizes[1], sizes[2], sizes[3]
+            k, c = i // W, i % W
+            up = k < REACH  # rows -REACH .. -1 (else Hb .. Hb + REACH - 1)
+            r = k - REACH if up else Hb + k - REACH
+            e, from_e = (r + REACH) * Wg + c + REACH, (r + REACH + (Hb if up else -Hb)) * Wg + c + REACH
+            for a in ti.static(range(3)):
+                for F in ti.static((X, V)):
+                    v = F[src, a, from_e]
+                    out = v
+                    if up:  # lane q holds band q - 1's row
+                        for q in ti.static(range(1, L)):
+                            out[q] = v[q - 1]
+                    else:  # lane q holds band q + 1's row
+                        for q in ti.static(range(L - 1)):
+                            out[q] = v[q + 1]
+                    F[src, a, e] = out
+
+        return halo
+
     def step(self):
-        """ti.func ``(i, src, dst, t, h)``: element i of the interior (the first ``sizes[3]``) or of the edges."""
+        """ti.func ``(i, src, dst, t, h)``: the node pass of element i (band row i // W, column i % W), each
+        neighbour a whole element (the halos and ghost columns hold what lies beyond a band's rows and the grid)."""
         lk, f, L, damped, dirs = self.lk, self.f, self.lk.lanes, self.damped, self.lk.plan.dirs
-        X, V, inv_m, mass, diss, par, edge, sizes = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.par, lk.edge, lk.sizes
+        X, V, inv_m, mass, diss, par, sizes = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.par, lk.sizes
         g = ti.Vector(self.g, dt=f)
         band = ti.Vector(list(range(L)))
 
         @ti.func
-        def neighbour(F: ti.template(), src, a, rr, c2, W, Hb):
-            """Lane l's node of band row rr (rows -REACH .. Hb + REACH - 1: those off the band are the next or
-            the previous band's, one lane over) and column c2."""
-            res = ti.Vector.zero(f, L)
-            if rr < 0:
-                e2 = F[src, a, (rr + Hb) * W + c2]
-                for q in ti.static(range(1, L)):
-                    res[q] = e2[q - 1]
-            elif rr >= Hb:
-                e2 = F[src, a, (rr - Hb) * W + c2]
-                for q in ti.static(range(L - 1)):
-                    res[q] = e2[q + 1]
-            else:
-                res = F[src, a, rr * W + c2]
-            return res
-
-        @ti.func
-        def node(r, c, src, dst, h, at_edge: ti.template()):
-            H, W, Hb = sizes[0], sizes[1], sizes[2]
-            e = r * W + c
+        def step(i, src, dst, t, h):
+            H, W, Hb, Wg = sizes[0], sizes[1], sizes[2], sizes[3]
+            r, c = i // W, i % W
+            e = (r + REACH) * Wg + c + REACH
             x0, x1, x2 = X[src, 0, e], X[src, 1, e], X[src, 2, e]
             v0, v1, v2 = V[src, 0, e], V[src, 1, e], V[src, 2, e]
             zero = ti.Vector.zero(f, L)
             fx, fy, fz, pw = zero, zero, zero, zero
             for q in ti.static(range(len(dirs))):
                 dr, dc = ti.static(dirs[q][0], dirs[q][1])
-                rr, c2 = r + dr, c + dc
-                inside = True
-                if ti.static(at_edge):
-                    inside = 0 <= c2 and c2 < W
-                if inside:
-                    grow = band * Hb + rr
-                    valid = (grow >= 0) & (grow < H)
-                    y0, y1, y2 = zero, zero, zero
-                    w0, w1, w2 = zero, zero, zero
-                    if ti.static(at_edge):
-                        y0, y1, y2 = neighbour(X, src, 0, rr, c2, W, Hb), neighbour(X, src, 1, rr, c2, W, Hb), \
-                            neighbour(X, src, 2, rr, c2, W, Hb)
-                        w0, w1, w2 = neighbour(V, src, 0, rr, c2, W, Hb), neighbour(V, src, 1, rr, c2, W, Hb), \
-                            neighbour(V, src, 2, rr, c2, W, Hb)
-                    else:
-                        ej = e + dr * W + dc
-                        y0, y1, y2 = X[src, 0, ej], X[src, 1, ej], X[src, 2, ej]
-                        w0, w1, w2 = V[src, 0, ej], V[src, 1, ej], V[src, 2, ej]
-                    p = par[q]
-                    d0, d1, d2 = x0 - y0, x1 - y1, x2 - y2
-                    length = ti.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                    long = length > 1e-12
-                    u0, u1, u2 = d0 / length, d1 / length, d2 / length
-                    s = p[0] * (length - p[2])
-                    power = zero
-                    if ti.static(damped):
-                        rate = u0 * (v0 - w0) + u1 * (v1 - w1) + u2 * (v2 - w2)
-                        s += p[1] * rate
-                        power = p[1] * rate * rate
-                    # kernels/stencil.py's spring(): zero when the ends coincide, added all the same
-                    fx = ti.select(valid, fx + ti.select(long, -s * u0, zero), fx)
-                    fy = ti.select(valid, fy + ti.select(long, -s * u1, zero), fy)
-                    fz = ti.select(valid, fz + ti.select(long, -s * u2, zero), fz)
-                    pw = ti.select(valid, pw + ti.select(long, 0.5 * power, zero), pw)
+                grow = band * Hb + r + dr
+                valid = (grow >= 0) & (grow < H) & (c + dc >= 0) & (c + dc < W)
+                ej = e + dr * Wg + dc
+                y0, y1, y2 = X[src, 0, ej], X[src, 1, ej], X[src, 2, ej]
+                p = par[q]
+                d0, d1, d2 = x0 - y0, x1 - y1, x2 - y2
+                length = ti.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                long = length > 1e-12
+                u0, u1, u2 = d0 / length, d1 / length, d2 / length
+                s = p[0] * (length - p[2])
+                power = zero
+                if ti.static(damped):
+                    w0, w1, w2 = V[src, 0, ej], V[src, 1, ej], V[src, 2, ej]
+                    rate = u0 * (v0 - w0) + u1 * (v1 - w1) + u2 * (v2 - w2)
+                    s += p[1] * rate
+                    power = p[1] * rate * rate
+                # kernels/stencil.py's spring(): zero when the ends coincide, added all the same
+                fx = ti.select(valid, fx + ti.select(long, -s * u0, zero), fx)
+                fy = ti.select(valid, fy + ti.select(long, -s * u1, zero), fy)
+                fz = ti.select(valid, fz + ti.select(long, -s * u2, zero), fz)
+                pw = ti.select(valid, pw + ti.select(long, 0.5 * power, zero), pw)
             m, im = mass[e], inv_m[e]
             fx, fy, fz = fx + g[0] * m, fy + g[1] * m, fz + g[2] * m
             free = im > 0
@@ -295,44 +292,18 @@ class _Passes:
             V[dst, 2, e] = ti.select(free, n2, v2)
             diss[e] = ti.select(free, diss[e] + h * pw, diss[e])
 
-        @ti.func
-        def step(i, src, dst, t, h):
-            W, n_int = sizes[1], sizes[3]
-            if i < n_int:
-                wide = W - 2 * REACH
-                node(REACH + i // wide, REACH + i % wide, src, dst, h, False)
-            else:
-                e = edge[i - n_int]
-                node(e // W, e % W, src, dst, h, True)
-
         return step
 
-    def element_of(self):
-        """ti.func ``(i) -> e``: the element of item i of the lane pass."""
-        sizes, edge = self.lk.sizes, self.lk.edge
-
-        @ti.func
-        def element_of(i):
-            W, n_int = sizes[1], sizes[3]
-            wide = W - 2 * REACH
-            e = 0
-            if i < n_int:
-                e = (REACH + i // wide) * W + REACH + i % wide
-            else:
-                e = edge[i - n_int]
-            return e
-
-        return element_of
-
     def record(self, slots: int):
-        """ti.func ``(i, slot, s)``: the probed nodes of item i's element into ``probe_buf[s]`` (their recording slots)."""
-        lk, L, X, V, at, buf = self.lk, self.lk.lanes, self.lk.X, self.lk.V, self.lk.probe_at, self.fields.probe_buf
-        element_of = self.element_of()
+        """ti.func ``(i, slot, s)``: the probed nodes of element i into ``probe_buf[s]`` (their recording slots)."""
+        lk, L, X, V, at, buf, sizes = self.lk, self.lk.lanes, self.lk.X, self.lk.V, self.lk.probe_at, \
+            self.fields.probe_buf, self.lk.sizes
 
         @ti.func
         def record(i, slot, s):
             if ti.static(slots > 0):
-                e = element_of(i)
+                W, Wg = sizes[1], sizes[3]
+                e = (i // W + REACH) * Wg + i % W + REACH
                 for p in range(slots):
                     if at[p][0] == e:
                         out = ti.Vector.zero(lk.X.dtype, 6)
@@ -351,9 +322,10 @@ class _Passes:
 
         @ti.kernel
         def pack(src: ti.i32):
-            H, W, Hb = sizes[0], sizes[1], sizes[2]
-            for e in range(Hb * W):
-                r, c = e // W, e % W
+            H, W, Hb, Wg = sizes[0], sizes[1], sizes[2], sizes[3]
+            for i in range(Hb * W):
+                r, c = i // W, i % W
+                e = (r + REACH) * Wg + c + REACH
                 for q in ti.static(range(L)):
                     if q * Hb + r < H:
                         n = (q * Hb + r) * W + c
@@ -371,9 +343,10 @@ class _Passes:
 
         @ti.kernel
         def unpack(src: ti.i32):
-            H, W, Hb = sizes[0], sizes[1], sizes[2]
-            for e in range(Hb * W):
-                r, c = e // W, e % W
+            H, W, Hb, Wg = sizes[0], sizes[1], sizes[2], sizes[3]
+            for i in range(Hb * W):
+                r, c = i // W, i % W
+                e = (r + REACH) * Wg + c + REACH
                 for q in ti.static(range(L)):
                     if q * Hb + r < H:
                         n = (q * Hb + r) * W + c
