@@ -282,17 +282,10 @@ class _Make:
 
         return contact
 
-    def step(self):
-        """The kernel advancing every group by its launch's steps: the spring pass (kernels/springs.py's
-        ``spring_pass``), then the node pass (``spring_sum``, the weight, the contact, the Euler update)."""
-        lk, f, L, damped, velocity_first = self.lk, self.f, self.lk.lanes, self.damped, self.velocity_first
+    def spring(self):
+        """ti.func ``(g, e, src)``: kernels/springs.py's ``spring_pass`` of spring e on group g's lanes."""
+        lk, f, L, damped = self.lk, self.f, self.lk.lanes, self.damped
         X, V, F, ij, k, c, rest = lk.X, lk.V, lk.spring_f, lk.ij, lk.k, lk.c, lk.rest
-        off, split, spring_of, free, probe_of, buf = lk.adj_offset, lk.adj_split, lk.spring_of, lk.free, lk.probe_of, lk.probe_buf
-        n_probed = lk.n_probed
-        inv_m, mass, grav, pen_max, diss = lk.inv_m, lk.mass, lk.gravity, lk.pen_max, lk.dissipated
-        cnt, h, steps, group_steps, slot = lk.counts, lk.h, lk.steps, lk.group_steps, lk.slot
-        has_contact, probes = bool(self.kinds), self.probes
-        contact = self.contact() if has_contact else None
 
         @ti.func
         def spring(g, e, src):
@@ -313,6 +306,19 @@ class _Make:
             F[g, e, 1] = ti.select(ok, -s * uy, zero)
             F[g, e, 2] = ti.select(ok, -s * uz, zero)
             F[g, e, 3] = ti.select(ok, power, zero)
+
+        return spring
+
+    def node(self):
+        """ti.func ``(g, i, src, s, act, h)``: the node pass of node i on group g's lanes (``spring_sum``, the
+        weight, the contact, the Euler update; lanes not in ``act`` keep their state), and its probe sample."""
+        lk, f, L, velocity_first = self.lk, self.f, self.lk.lanes, self.velocity_first
+        X, V, F = lk.X, lk.V, lk.spring_f
+        off, split, spring_of, free, probe_of, buf = lk.adj_offset, lk.adj_split, lk.spring_of, lk.free, lk.probe_of, lk.probe_buf
+        n_probed = lk.n_probed
+        inv_m, mass, grav, pen_max, diss = lk.inv_m, lk.mass, lk.gravity, lk.pen_max, lk.dissipated
+        has_contact, probes = bool(self.kinds), self.probes
+        contact = self.contact() if has_contact else None
 
         @ti.func
         def node(g, i, src, s, act, hh):
@@ -354,6 +360,15 @@ class _Make:
                     for a in ti.static(range(3)):
                         buf[g * n_probed + p, s, a] = X[g, dst, i, a]
                         buf[g * n_probed + p, s, 3 + a] = V[g, dst, i, a]
+
+        return node
+
+    def step(self):
+        """The kernel advancing every group by its launch's steps: the spring pass (kernels/springs.py's
+        ``spring_pass``), then the node pass (``spring_sum``, the weight, the contact, the Euler update)."""
+        lk = self.lk
+        cnt, h, steps, group_steps, slot = lk.counts, lk.h, lk.steps, lk.group_steps, lk.slot
+        spring, node = self.spring(), self.node()
 
         @ti.kernel
         def step():
