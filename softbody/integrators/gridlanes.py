@@ -23,7 +23,8 @@ state was replaced from outside (``primed`` False) and out into the node fields 
 else (frames, energies, checkpoints, the watchdog) reads the node fields as for any integrator.
 
 Taken where it applies (:func:`grid_lanes_plan`): symplectic Euler on a CPU, one cloth body whose every spring is
-on a full family (no holes, no border springs of their own k), no colliders, rigid bodies, node contact, air,
+on a full family (no holes, no border springs of their own k), still penalty planes and spheres as its only
+colliders (kernels/lanes.py's contact, the last force as in kernels/forces.py), no rigid bodies, node contact, air,
 pressure, tearing or plasticity; and not while the scalar stencil path is asked for (``stencil.ENABLED``, which
 the tests compare with the CSR path).  :data:`ENABLED` False turns it off (the benchmark's ``softbody csr`` row).
 """
@@ -33,6 +34,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 import taichi as ti
 
+from ..kernels.lanes import COLUMNS, collider_rows, lane_contact
 from ..runtime import bucket, np_real, real
 from . import base
 from .base import Pace, TEAM_STEPS, team_kernel
@@ -63,9 +65,11 @@ def grid_lanes_plan(model, integrator_cls, serial: bool) -> Optional[Plan]:
     """The :class:`Plan` of ``model`` on lanes, or None where it does not qualify (module docstring)."""
     from ..builders import stencil
 
+    from ..kernels.lanes import lane_colliders_reason
+
     s = model.settings
-    if (not ENABLED or stencil.ENABLED or integrator_cls is not SymplecticEuler or len(model.bodies) != 1 or model.colliders
-            or model.rigid_bodies or model.joints or model.surface_loads is not None or model.tears or model.yields
+    if (not ENABLED or stencil.ENABLED or integrator_cls is not SymplecticEuler or len(model.bodies) != 1
+            or lane_colliders_reason(model.colliders) is not None or model.rigid_bodies or model.joints or model.surface_loads is not None or model.tears or model.yields
             or (model.contact_group >= 0).any() or model.body_contact or s.precision not in LANES):
         return None
     from .. import runtime
@@ -113,6 +117,8 @@ class GridLanes(SymplecticEuler):
         lane = lambda shape: ti.Vector.field(L, dtype=f, shape=shape)  # noqa: E731
         self.X, self.V = lane((2, 3, rows)), lane((2, 3, rows))
         self.inv_m, self.mass, self.diss = lane(rows), lane(rows), lane(rows)
+        self.radius, self.pen = lane((1, rows)), lane(rows)  # the contact's (a group of one: kernels/lanes.py)
+        self.col = lane((1, max(len(model.colliders), 1), COLUMNS))
         self.par = ti.Vector.field(3, dtype=f, shape=len(p.dirs))  # each direction's k, c, rest
         self.sizes = ti.field(ti.i32, shape=4)  # H, W, Hb, W + 2 REACH
         probed = np.unique(model.probe_node)
@@ -122,7 +128,9 @@ class GridLanes(SymplecticEuler):
             else np.zeros((1, 2), np.int64)
         self.counts = ti.field(ti.i32, shape=2)  # the halo pass's items, the node pass's
         counts = [2 * REACH * W, Hb * W]
+        cols = np.repeat(collider_rows(model.colliders)[None, :, :, None], L, axis=3)
         fill([(self.par, np.array([d[2:] for d in p.dirs]).astype(fr)), (self.probe_at, at.astype(np.int32)),
+              (self.col, cols.astype(fr)),
               (self.sizes, np.array([H, W, Hb, W + 2 * REACH], np.int32)), (self.counts, np.array(counts, np.int32)),
               (fields.spring_rest, _family_rest(fields.csr.ij, p, fields.spring_rest.shape[0]).astype(fr))])
         passes = _Passes(self, fields, model, f)
@@ -211,6 +219,7 @@ class _Passes:
         self.lk, self.fields, self.f = lk, fields, f
         self.damped = bool(model.spring_damped)
         self.g = list(model.gravity)
+        self.contact = lane_contact(lk, model, f) if model.colliders else None
 
     def halo(self):
         """ti.func ``(i, src, dst, t, h)``: halo element i of slot ``src``: the REACH rows above each band are the
@@ -243,9 +252,10 @@ class _Passes:
         """ti.func ``(i, src, dst, t, h)``: the node pass of element i (band row i // W, column i % W), each
         neighbour a whole element (the halos and ghost columns hold what lies beyond a band's rows and the grid)."""
         lk, f, L, damped, dirs = self.lk, self.f, self.lk.lanes, self.damped, self.lk.plan.dirs
-        X, V, inv_m, mass, diss, par, sizes = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.par, lk.sizes
+        X, V, inv_m, mass, diss, par, sizes, pen_max = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.par, lk.sizes, lk.pen
         g = ti.Vector(self.g, dt=f)
         band = ti.Vector(list(range(L)))
+        contact, has_contact = self.contact, self.contact is not None
 
         @ti.func
         def step(i, src, dst, t, h):
@@ -282,6 +292,10 @@ class _Passes:
             m, im = mass[e], inv_m[e]
             fx, fy, fz = fx + g[0] * m, fy + g[1] * m, fz + g[2] * m
             free = im > 0
+            if ti.static(has_contact):  # last, as in forces.py's node_force: friction is capped using every other force
+                fx, fy, fz, p_c, pen = contact(0, e, x0, x1, x2, v0, v1, v2, fx, fy, fz, im, h)
+                pw += p_c
+                pen_max[e] = ti.select(free, ti.max(pen_max[e], ti.max(zero, pen)), pen_max[e])
             hm = h * im
             n0, n1, n2 = v0 + hm * fx, v1 + hm * fy, v2 + hm * fz
             X[dst, 0, e] = ti.select(free, x0 + h * n0, x0)
@@ -318,7 +332,7 @@ class _Passes:
     def pack(self):
         """Kernel ``(src)``: the node fields' state slot ``src``, masses and dissipated energies into the lanes."""
         lk, fd, L = self.lk, self.fields, self.lk.lanes
-        X, V, inv_m, mass, diss, sizes = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.sizes
+        X, V, inv_m, mass, diss, sizes, radius, pen = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.sizes, lk.radius, lk.pen
 
         @ti.kernel
         def pack(src: ti.i32):
@@ -333,13 +347,14 @@ class _Passes:
                             X[src, a, e][q] = fd.node_x[src, n][a]
                             V[src, a, e][q] = fd.node_v[src, n][a]
                         inv_m[e][q], mass[e][q], diss[e][q] = fd.node_inv_m[n], fd.node_m[n], fd.node_dissipated[n]
+                        radius[0, e][q], pen[e][q] = fd.node_radius[n], fd.node_pen_max[n]
 
         return pack
 
     def unpack(self):
         """Kernel ``(src)``: the lanes' state slot ``src`` and dissipated energies into the node fields."""
         lk, fd, L = self.lk, self.fields, self.lk.lanes
-        X, V, diss, sizes = lk.X, lk.V, lk.diss, lk.sizes
+        X, V, diss, sizes, pen = lk.X, lk.V, lk.diss, lk.sizes, lk.pen
 
         @ti.kernel
         def unpack(src: ti.i32):
@@ -353,5 +368,6 @@ class _Passes:
                         fd.node_x[src, n] = ti.Vector([X[src, 0, e][q], X[src, 1, e][q], X[src, 2, e][q]])
                         fd.node_v[src, n] = ti.Vector([V[src, 0, e][q], V[src, 1, e][q], V[src, 2, e][q]])
                         fd.node_dissipated[n] = diss[e][q]
+                        fd.node_pen_max[n] = pen[e][q]
 
         return unpack

@@ -34,16 +34,27 @@ COLUMNS = 10
 METHODS = {"symplectic_euler": True, "explicit_euler": False}
 
 
+def lane_colliders_reason(colliders):
+    """Why the lanes cannot take ``colliders``, or None when they can (still penalty planes and spheres)."""
+    for c in colliders:
+        if c.kind not in (PLANE, SPHERE) or c.moving or c.response != "penalty":
+            return f"collider {c.name!r} (lanes take still penalty planes and spheres)"
+    return None
+
+
+def lane_contact(holder, model, f):
+    """The lanes' contact ti.func (:meth:`_Make.contact`) over ``model``'s colliders, their data in ``holder.col``
+    ((groups, colliders, COLUMNS) lanes, :func:`collider_rows`) and the nodes' radii in ``holder.radius``."""
+    return _Make(holder, model, True, f).contact()
+
+
 def lane_reason(model, colliders, integrator: str):
     """Why a batch of copies of ``model`` (one copy's model) cannot run on lanes, or None when it can."""
     if integrator not in METHODS:
         return f"the {integrator} method (lanes run symplectic_euler and explicit_euler)"
     if model.rigid_bodies:
         return "rigid bodies"
-    for c in colliders:
-        if c.kind not in (PLANE, SPHERE) or c.moving or c.response != "penalty":
-            return f"collider {c.name!r} (lanes take still penalty planes and spheres)"
-    return None
+    return lane_colliders_reason(colliders)
 
 
 class LaneKernels:
@@ -110,7 +121,7 @@ class LaneKernels:
         v = self._lanes(lambda j: models[j].node_v, N, fr)
         both = lambda a: np.stack([a, np.zeros_like(a)], axis=1)  # noqa: E731  slot 0 the state, slot 1 zeros
         inv_m = self._lanes(lambda j: np.where(models[j].node_pinned, 0.0, 1.0 / models[j].node_m), N, fr)
-        col = self._lanes(lambda j: _collider_rows(models[j].colliders), self.col.shape[1], fr)
+        col = self._lanes(lambda j: collider_rows(models[j].colliders), self.col.shape[1], fr)
         m0 = models[0]
         probed = np.full(N, -1, np.int32)
         slots, self.probe_slot_of = np.unique(m0.probe_node, return_inverse=True)
@@ -182,7 +193,7 @@ class LaneKernels:
         return out
 
 
-def _collider_rows(colliders) -> np.ndarray:
+def collider_rows(colliders) -> np.ndarray:
     """(colliders, COLUMNS) a copy's colliders' lane columns (kernels/contact.py's geometry: a plane's normal
     is the second column of its rotation)."""
     rows = np.zeros((max(len(colliders), 1), COLUMNS))
