@@ -93,30 +93,68 @@ def _table(cls):
 def _limits(cls, zetas) -> list:
     """Largest a with spectral radius <= 1 for each zeta: scan up, then bisect the first crossing.
 
-    Every zeta not seen before is done at once: one eigenvalue call for all their grid points, then
-    the bisections side by side (elementwise NumPy arithmetic and one LAPACK call a matrix, so the
-    numbers are those of one zeta and one point at a time; a batch of runs gets the dt each gets alone).
+    Every zeta not seen before is done at once (:func:`_scan`): elementwise NumPy arithmetic and one
+    LAPACK call a matrix, so the numbers are those of one zeta and one point at a time; a batch of runs
+    gets the dt each gets alone.
     """
     todo = [z for z in dict.fromkeys(zetas) if (cls.name, z) not in _LIMITS]
-    for start in range(0, len(todo), 64):  # 64 x 1200 matrices a call
-        part = np.array(todo[start:start + 64])
-        for z, limit in zip(part, _scan(cls, part)):
+    if todo:
+        for z, limit in zip(todo, _scan(cls, np.array(todo))):
             _LIMITS[(cls.name, float(z))] = limit
     return [_LIMITS[(cls.name, z)] for z in zetas]
 
 
+#: the omega h of the scan, and the pieces it is looked at in (most limits are below 3: the first pieces)
+SCAN_GRID = np.linspace(1e-4, 12.0, 1200)
+SCAN_PIECES = (0, 150, 300, 600, 1200)
+#: matrices one eigenvalue call of the scan takes at most
+SCAN_CALL = 80_000
+SCAN_TOL = 1e-9
+
+
 def _scan(cls, zetas: np.ndarray) -> list:
-    tol = 1e-9
-    grid = np.linspace(1e-4, 12.0, 1200)
-    a, z = np.broadcast_to(grid, (len(zetas), len(grid))), np.broadcast_to(zetas[:, None], (len(zetas), len(grid)))
-    stable = (cls.spectral_radii(a.ravel(), z.ravel()) <= 1 + tol).reshape(a.shape)
-    k = np.argmin(stable, axis=1)  # the first unstable point
-    lo, hi = grid[np.maximum(k - 1, 0)], grid[k]
+    """The limit of each zeta: 0.0 when the first grid point is unstable, inf when every one is stable, else
+    the bisection of the first unstable grid point and the one before it."""
+    k = _first_unstable(cls, zetas)
+    none = k < 0
+    k = np.where(none, 0, k)
+    lo = _bisect(cls, SCAN_GRID[np.maximum(k - 1, 0)], SCAN_GRID[k], zetas)
+    return [math.inf if n else 0.0 if i == 0 else float(x) for n, i, x in zip(none, k, lo)]
+
+
+def _first_unstable(cls, zetas: np.ndarray) -> np.ndarray:
+    """Index of each zeta's first unstable point of SCAN_GRID (-1: none).  The grid is looked at piece by
+    piece, each piece only for the zetas with no unstable point yet: the same matrices as the whole grid at
+    once, so the same first point."""
+    first = np.full(len(zetas), -1)
+    for start, stop in zip(SCAN_PIECES[:-1], SCAN_PIECES[1:]):
+        todo = np.flatnonzero(first < 0)
+        rows = max(1, SCAN_CALL // (stop - start))
+        for r in range(0, len(todo), rows):
+            idx = todo[r:r + rows]
+            a = np.broadcast_to(SCAN_GRID[start:stop], (len(idx), stop - start))
+            z = np.broadcast_to(zetas[idx, None], a.shape)
+            stable = (cls.spectral_radii(a.ravel(), z.ravel()) <= 1 + SCAN_TOL).reshape(a.shape)
+            found = ~stable.all(axis=1)
+            first[idx[found]] = start + np.argmin(stable[found], axis=1)
+    return first
+
+
+def _bisect(cls, lo: np.ndarray, hi: np.ndarray, zetas: np.ndarray) -> np.ndarray:
+    """60 halvings of [lo, hi] (lo stable, hi not) for each zeta.  A zeta whose midpoint is lo or hi (the
+    two are neighbouring floats) stops: every further halving would leave lo and hi as they are."""
+    lo, hi = lo.copy(), hi.copy()
+    active = np.arange(len(zetas))
     for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        ok = cls.spectral_radii(mid, zetas) <= 1 + tol
-        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    return [0.0 if not row[0] else math.inf if row.all() else float(x) for row, x in zip(stable, lo)]
+        mid = 0.5 * (lo[active] + hi[active])
+        moving = (mid != lo[active]) & (mid != hi[active])
+        active, mid = active[moving], mid[moving]
+        if not len(active):
+            break
+        ok = cls.spectral_radii(mid, zetas[active]) <= 1 + SCAN_TOL
+        lo[active] = np.where(ok, mid, lo[active])
+        hi[active] = np.where(ok, hi[active], mid)
+    return lo
 
 
 class SymplecticEuler(Method):

@@ -339,10 +339,19 @@ def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
             lo, hi = (mid, hi) if cls.spectral_radius(mid, zeta) <= 1 + 1e-9 else (lo, mid)
         return lo
 
-    for name, zetas in (("explicit_euler", [0.0, 0.37]), ("rk4", [0.05, 1.7])):
-        cls = integrators.get(name)
+    class Island(methods.Method):  # unstable only past omega h = 7: the scan's last piece finds it
+        name = "island"
+
+        @staticmethod
+        def oscillator_step(state, a, zeta):
+            return np.array([(0.99 + 0.5 * np.exp(-10 * (a - 7 - zeta) ** 2)) * state[0], 0.5 * state[1]])
+
+    cases = (("explicit_euler", [0.0, 0.37]), ("rk4", [0.05, 1.7]), ("symplectic_euler", [0.02, 0.9, 2.4]),
+             ("verlet", [0.1, 1.0]), (Island, [0.0, 3.0, 6.0]))  # 6.0: stable up to 12, inf
+    for cls, zetas in cases:
+        cls = integrators.get(cls) if isinstance(cls, str) else cls
         methods._LIMITS.clear()
-        assert methods._limits(cls, zetas) == [scalar(cls, z) for z in zetas]
+        assert methods._limits(cls, zetas) == [scalar(cls, z) for z in zetas], cls.name
 
 
 def ball_on_cloth(stiffness=800.0, duration=0.05, ball=None, **sim):
