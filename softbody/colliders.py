@@ -145,10 +145,18 @@ def frame_from_y(axis) -> np.ndarray:
     y = np.asarray(axis, dtype=np.float64)
     y = y / np.linalg.norm(y)
     helper = np.array([1.0, 0, 0]) if abs(y[0]) < 0.9 else np.array([0, 0, 1.0])
-    x = np.cross(y, helper)
+    x = cross3(y, helper)
     x /= np.linalg.norm(x)
-    z = np.cross(x, y)
+    z = cross3(x, y)
     return np.stack([x, y, z], axis=1)
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of two 3-vectors, the same products and differences in the same order (so the same bits),
+    without its general machinery (a tenth of the time: a sweep builds thousands of colliders)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 @functools.lru_cache(maxsize=64)

@@ -115,8 +115,6 @@ _TOML: dict = {}
 
 def read_toml(path: Union[str, Path]) -> dict:
     """Parse a TOML file into a dict (a fresh copy each call); a missing or malformed file is a :class:`SceneError`."""
-    import copy
-
     path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
@@ -134,7 +132,16 @@ def read_toml(path: Union[str, Path]) -> dict:
         if len(_TOML) > 64:
             _TOML.clear()
         _TOML[text] = data
-    return copy.deepcopy(_TOML[text])
+    return _copy_toml(_TOML[text])
+
+
+def _copy_toml(value):
+    """A fresh copy of parsed TOML (tables and arrays copied, the rest immutable: text, numbers, dates)."""
+    if isinstance(value, dict):
+        return {k: _copy_toml(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy_toml(v) for v in value]
+    return value
 
 
 def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "--set") -> dict:
@@ -171,9 +178,7 @@ def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "
 
 def _override_value(raw: str):
     """An override's value: ``raw`` read as a TOML value, or the plain string (a fresh copy each call)."""
-    import copy
-
-    return copy.deepcopy(_override_value_cached(raw))
+    return _copy_toml(_override_value_cached(raw))
 
 
 @functools.lru_cache(maxsize=4096)
