@@ -282,3 +282,33 @@ def test_the_sweep_eta_is_the_pace_after_the_first_runs_not_their_start_up():
     assert bar.eta() is None  # too soon after the first to tell a pace
     now[0], bar.done = 23.0, 4  # 3 more runs in 3 s: 1 s a run, 12 left
     assert bar.eta() == pytest.approx(12.0)
+
+
+def test_an_earlier_runs_folder_is_set_aside_and_removed_while_the_child_runs(tmp_path, monkeypatch):
+    """execute_group renames an earlier run's folder away (at once) and deletes it beside the child: the run's
+    folder holds only what this run wrote, and nothing hidden is left once the rows are back."""
+    from softbody.sweeps import execute
+
+    runs = tmp_path / "runs"
+    tasks = [{"run": r, "params": {}, "out": str(runs / r), "metrics": {}} for r in ("0000", "0001")]
+    for t in tasks:
+        (Path(t["out"]) / "frames").mkdir(parents=True)
+        (Path(t["out"]) / "frames" / "stale.vtu").write_text("old")
+    (runs / ".0001.old").mkdir()  # left by a sweep that was killed
+    seen = {}
+
+    def child(arg, log_path, threads):  # stands in for the run process
+        seen["old"] = sorted(p.name for p in runs.iterdir())
+        for t in tasks:
+            (Path(t["out"]) / "result.json").write_text(json.dumps({"status": "ok", "message": "", "metrics": {}}))
+        log_path.write_text("")
+        return 0, 0.5
+
+    monkeypatch.setattr(execute, "_child", child)
+    rows = execute.execute_group(tasks)
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert {".0000.old", ".0001.old"} <= set(seen["old"])
+    assert sorted(p.name for p in runs.iterdir()) == ["0000", "0001"]
+    for t, extra in zip(tasks, (["group.json"], [])):
+        files = sorted(p.name for p in Path(t["out"]).iterdir())
+        assert files == extra + ["log.txt", "result.json", "row.json", "task.json"]

@@ -78,10 +78,11 @@ def execute_group(tasks: List[dict], threads=None) -> List[dict]:
 
 
 def _execute_group(tasks: List[dict], threads) -> List[dict]:
+    old = []
     for task in tasks:
         out = Path(task["out"])
         if out.exists():
-            shutil.rmtree(out)
+            old.append(_set_aside(out))
         out.mkdir(parents=True)
         write_json(out / "task.json", task)
     first = Path(tasks[0]["out"])
@@ -89,7 +90,10 @@ def _execute_group(tasks: List[dict], threads) -> List[dict]:
     if len(tasks) > 1:
         arg = first / "group.json"
         write_json(arg, {"tasks": [str(Path(t["out"]) / "task.json") for t in tasks]})
+    remover = threading.Thread(target=_remove, args=(old,), name="softbody-sweep-rm", daemon=True)
+    remover.start()  # an earlier sweep's folders go while the child runs (deleting 500 took 3.4 s here, waiting on the disk)
     code, wall = _child(arg, first / "log.txt", threads)
+    remover.join()  # interrupted, it is left: a later sweep removes what is left of a ".<run>.old"
     log = (first / "log.txt").read_text(errors="replace")
     rows = []
     for task in tasks:
@@ -100,6 +104,21 @@ def _execute_group(tasks: List[dict], threads) -> List[dict]:
         write_json(out / "row.json", row)
         rows.append(row)
     return rows
+
+
+def _set_aside(out: Path) -> Path:
+    """Rename an earlier run's folder to a hidden name beside it (at once), for :func:`_remove`; an older
+    such folder of the same run (a sweep that was killed) goes first."""
+    aside = out.with_name(f".{out.name}.old")
+    if aside.exists():
+        shutil.rmtree(aside)
+    out.rename(aside)
+    return aside
+
+
+def _remove(folders: List[Path]) -> None:
+    for folder in folders:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _child(arg: Path, log_path: Path, threads):
