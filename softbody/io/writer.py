@@ -206,15 +206,20 @@ class RunWriter:
 
     def probe_rows(self, rows) -> None:
         """Rows (t, probe name, state[6])."""
-        names = self._probe_names
-        for _, name, _ in rows:
+        names, flat = self._probe_names, []
+        for t, name, s in rows:
             if name not in names:  # the name as the csv module writes the field (quoted where it must be)
                 buf = io.StringIO(newline="")
                 csv.writer(buf).writerow([name, ""])
                 names[name] = buf.getvalue()[:-3]
-        # one %-format a row: the text csv.writer makes of [f"{t:.17g}", name, f"{q:.17g}", ...], twice as fast
-        self.probes.text("".join([_PROBE_ROW % (t, names[name], *(s.tolist() if isinstance(s, np.ndarray) else s))
-                                  for t, name, s in rows]))
+            if len(s) != 6:
+                raise ValueError(f"probe {name!r}: a sample is x, y, z, vx, vy, vz, got {len(s)} numbers")
+            flat.append(t)
+            flat.append(names[name])
+            flat.extend(s.tolist() if isinstance(s, np.ndarray) else s)
+        # one %-format of all the rows: the text csv.writer makes of [f"{t:.17g}", name, f"{q:.17g}", ...] a row,
+        # twice as fast as csv.writer with one format a row, and a quarter faster again in one
+        self.probes.text((_PROBE_ROW * len(rows)) % tuple(flat))
 
     def rigid_rows(self, rows) -> None:
         """Rows (t, rigid body name, state[13]: x, q, v, w)."""
