@@ -69,10 +69,14 @@ class Method:
     @classmethod
     def spectral_radii(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         """:meth:`spectral_radius` of each pair (a[i], zeta[i]), the same numbers, in one eigenvalue call."""
+        return np.max(np.abs(np.linalg.eigvals(cls.amplifications(a, zeta))), axis=-1)
+
+    @classmethod
+    def amplifications(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """(n, state, state): :meth:`amplification` of each pair (a[i], zeta[i]), column k the step of unit state k."""
         n, eye = len(a), np.eye(cls.state_size)
         cols = [cls.oscillator_step(np.repeat(eye[:, k:k + 1], n, axis=1), a, zeta) for k in range(cls.state_size)]
-        mats = np.stack(cols, axis=1).transpose(2, 0, 1)  # (n, state, state), column k the step of unit state k
-        return np.max(np.abs(np.linalg.eigvals(mats)), axis=-1)
+        return np.stack(cols, axis=1).transpose(2, 0, 1)
 
 
 #: (method name, zeta) -> its largest stable omega h, computed once a process
@@ -134,10 +138,38 @@ def _first_unstable(cls, zetas: np.ndarray) -> np.ndarray:
             idx = todo[r:r + rows]
             a = np.broadcast_to(SCAN_GRID[start:stop], (len(idx), stop - start))
             z = np.broadcast_to(zetas[idx, None], a.shape)
-            stable = (cls.spectral_radii(a.ravel(), z.ravel()) <= 1 + SCAN_TOL).reshape(a.shape)
+            stable = _stable(cls, a.ravel(), z.ravel()).reshape(a.shape)
             found = ~stable.all(axis=1)
             first[idx[found]] = start + np.argmin(stable[found], axis=1)
     return first
+
+
+#: a closed-form spectral radius this far from 1 + SCAN_TOL (times the matrix's size, sum |m_ij|, at least 1)
+#: decides alone: LAPACK's eigenvalues and the formula's differ by some sqrt(eps) * size at most (a double
+#: root), 1.5e-8 * size; nearer points are LAPACK's
+CLOSED_FORM_MARGIN = 1e-5
+
+
+def _stable(cls, a: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+    """spectral_radii(a, zeta) <= 1 + SCAN_TOL, the same booleans: for 2 x 2 amplification matrices the
+    eigenvalues' closed form decides every point not within CLOSED_FORM_MARGIN of the bound, LAPACK the
+    rest (one call a matrix, so its answer there is the one spectral_radii gives)."""
+    mats = cls.amplifications(a, zeta)
+    if cls.state_size != 2:
+        return np.max(np.abs(np.linalg.eigvals(mats)), axis=-1) <= 1 + SCAN_TOL
+    m00, m01, m10, m11 = mats[:, 0, 0], mats[:, 0, 1], mats[:, 1, 0], mats[:, 1, 1]
+    half, det = 0.5 * (m00 + m11), m00 * m11 - m01 * m10
+    disc = half * half - det
+    with np.errstate(invalid="ignore", over="ignore"):
+        root = np.sqrt(np.abs(disc))
+        radius = np.where(disc >= 0, np.maximum(np.abs(half + root), np.abs(half - root)), np.sqrt(np.abs(det)))
+        size = np.maximum(np.abs(m00) + np.abs(m01) + np.abs(m10) + np.abs(m11), 1.0)
+        sure = np.abs(radius - (1 + SCAN_TOL)) > CLOSED_FORM_MARGIN * size  # False where anything is NaN
+    stable = radius <= 1 + SCAN_TOL
+    if not sure.all():
+        near = ~sure
+        stable[near] = np.max(np.abs(np.linalg.eigvals(mats[near])), axis=-1) <= 1 + SCAN_TOL
+    return stable
 
 
 def _bisect(cls, lo: np.ndarray, hi: np.ndarray, zetas: np.ndarray) -> np.ndarray:
@@ -151,7 +183,7 @@ def _bisect(cls, lo: np.ndarray, hi: np.ndarray, zetas: np.ndarray) -> np.ndarra
         active, mid = active[moving], mid[moving]
         if not len(active):
             break
-        ok = cls.spectral_radii(mid, zetas[active]) <= 1 + SCAN_TOL
+        ok = _stable(cls, mid, zetas[active])
         lo[active] = np.where(ok, mid, lo[active])
         hi[active] = np.where(ok, hi[active], mid)
     return lo

@@ -354,6 +354,22 @@ def test_stable_limits_of_many_zetas_at_once_are_those_of_one_at_a_time():
         assert methods._limits(cls, zetas) == [scalar(cls, z) for z in zetas], cls.name
 
 
+def test_closed_form_stability_test_is_lapacks_bit_for_bit():
+    """methods._stable (the 2 x 2 eigenvalues' closed form away from the bound, LAPACK near it) gives the
+    booleans of spectral_radii <= 1 + tol, also at points a hair from each zeta's limit."""
+    from softbody import integrators, methods
+
+    rng = np.random.default_rng(5)
+    for name in ("symplectic_euler", "explicit_euler", "rk4", "verlet"):
+        cls = integrators.get(name)
+        z = np.concatenate([np.exp(rng.uniform(np.log(1e-6), np.log(50), 200)), [0.0, 0.5, 1.0, 2.0]])
+        limit = np.array(methods._limits(cls, [float(v) for v in z]))
+        near = limit[:, None] * (1 + np.array([-1e-6, -1e-9, -1e-12, 0.0, 1e-12, 1e-9, 1e-6]))
+        a = np.concatenate([rng.uniform(0, 12, 20000), near[np.isfinite(near)]])
+        zz = np.concatenate([rng.choice(z, 20000), np.broadcast_to(z[:, None], near.shape)[np.isfinite(near)]])
+        assert np.array_equal(methods._stable(cls, a, zz), cls.spectral_radii(a, zz) <= 1 + methods.SCAN_TOL), name
+
+
 def ball_on_cloth(stiffness=800.0, duration=0.05, ball=None, **sim):
     """A rigid ball dropped onto a small pinned cloth (two-way soft-rigid coupling; ``ball``: its keys changed)."""
     return softbody.make_scene(
