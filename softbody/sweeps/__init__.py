@@ -146,8 +146,6 @@ def _run_tasks(todo, tasks, rows, workers, scheduler, bar, batch=True) -> bool:
     with _TermAsInterrupt():
         try:
             for row in executor(workers, scheduler, batch)(todo):
-                if len(rows) == len(tasks) - len(todo):  # the first row: a worker is free, the table's library loads
-                    _prefetch_table()
                 rows[row["run"]] = row
                 if bar is not None:
                     bar.update(row)
@@ -157,22 +155,6 @@ def _run_tasks(todo, tasks, rows, workers, scheduler, bar, batch=True) -> bool:
                     rows[k] = json.loads((Path(t["out"]) / "row.json").read_text())
             return True
     return False
-
-
-def _prefetch_table() -> None:
-    """Import pandas (and pyarrow, for the parquet file) in a thread of its own, while the last runs finish:
-    the table is made as soon as they have (the import alone is most of a second).  The main thread's own
-    import waits for this one."""
-    import threading
-
-    def load():
-        try:
-            import pandas  # noqa: F401
-            import pyarrow  # noqa: F401
-        except ImportError:  # table.write says what is missing
-            pass
-
-    threading.Thread(target=load, name="softbody-sweep-import", daemon=True).start()
 
 
 def _write_results(spec: SweepSpec, rows, out: Path, charts, skipped, start, interrupted):
