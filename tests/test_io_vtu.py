@@ -61,3 +61,13 @@ def test_write_vtu_leaves_the_file_and_no_temporary(tmp_path):
     write_vtu(tmp_path / "b.vtu", mesh.points, {"line": np.array([[0, 1]])}, {"dehnung\u00e9": np.ones(64)})
     assert (tmp_path / "b.vtu").read_bytes() == meshio_bytes(tmp_path, meshio.Mesh(
         mesh.points, [("line", np.array([[0, 1]]))], point_data={"dehnung\u00e9": np.ones(64)}))
+
+
+def test_another_meshio_writes_its_own_files(tmp_path, monkeypatch):
+    from softbody.io import vtu
+
+    cells, data = CASES["hexahedra with point data"]
+    mesh = meshio.Mesh(points(64), cells, point_data=data)
+    assert vtu.ENABLED and vtu_bytes(mesh) is not None
+    monkeypatch.setattr(vtu, "ENABLED", False)
+    assert vtu_bytes(mesh) is None

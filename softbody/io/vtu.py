@@ -5,8 +5,8 @@ time; a batch of sweep runs writes thousands of small frames, where that costs m
 :func:`vtu_bytes` makes the same text (meshio's own type tables and its data preparation, step for
 step: cell node order, connectivity, offsets, types, the UInt32 header before each array's base64) for
 the meshes this package writes, and None for anything else (compression, polyhedra, cell data, field
-data, point or cell sets, 2-D points, a non-ASCII name, a big-endian machine), which then goes to
-meshio itself.  tests/test_io_vtu.py holds the two to the same bytes.
+data, point or cell sets, 2-D points, a non-ASCII name, a big-endian machine, a meshio other than
+KNOWN_MESHIO), which then goes to meshio itself.  tests/test_io_vtu.py holds the two to the same bytes.
 """
 from __future__ import annotations
 
@@ -16,9 +16,17 @@ from typing import Optional
 
 import numpy as np
 from meshio import __version__ as MESHIO_VERSION
-from meshio._common import num_nodes_per_cell
-from meshio._vtk_common import meshio_to_vtk_order, meshio_to_vtk_type
-from meshio.vtu._vtu import numpy_to_vtu_type
+
+try:  # meshio's own tables (private modules: another meshio may move them; then meshio writes every file)
+    from meshio._common import num_nodes_per_cell
+    from meshio._vtk_common import meshio_to_vtk_order, meshio_to_vtk_type
+    from meshio.vtu._vtu import numpy_to_vtu_type
+except ImportError:  # pragma: no cover
+    num_nodes_per_cell = meshio_to_vtk_order = meshio_to_vtk_type = numpy_to_vtu_type = None
+
+#: the meshio versions whose VTU writer this copies (checked byte for byte by tests/test_io_vtu.py)
+KNOWN_MESHIO = ("5.3.",)
+ENABLED = numpy_to_vtu_type is not None and MESHIO_VERSION.startswith(KNOWN_MESHIO)
 
 _HEAD = ('<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">\n'
          f"<!--This file was created by meshio v{MESHIO_VERSION}-->\n<UnstructuredGrid>\n")
@@ -27,7 +35,7 @@ _TAIL = "</Piece>\n</UnstructuredGrid>\n</VTKFile>\n"
 
 def _plain(mesh) -> bool:
     """True for the meshes :func:`vtu_bytes` writes as meshio would."""
-    if sys.byteorder != "little" or mesh.point_sets or mesh.cell_sets or mesh.cell_data or mesh.field_data:
+    if not ENABLED or sys.byteorder != "little" or mesh.point_sets or mesh.cell_sets or mesh.cell_data or mesh.field_data:
         return False
     if mesh.points.ndim != 2 or mesh.points.shape[1] != 3:
         return False
