@@ -162,7 +162,8 @@ class BatchSimulation:
         """Run every copy to its end; ``observers`` (a :class:`~softbody.simulation.Recorder` per scene, or
         None) get each copy's frames, probe rows and energies; ``should_stop()`` is polled between frames."""
         observers = list(observers) if observers is not None else [None] * len(self.copies)
-        self._probe_rows = [{n: [] for n in c.model.probe_names} for c in self.copies]
+        #: per copy, blocks of probe samples: (t (k,), samples (k, probes, 6)), joined into RunResult.probes at the end
+        self._probe_blocks = [[] for _ in self.copies]
         self._rigid_samples = [[] for _ in self.worlds]  # per copy: (t, (bodies, 13)) pairs (simulation.emit_rigid)
         self._start(observers)
         wall = 0.0
@@ -175,7 +176,8 @@ class BatchSimulation:
                 break
             wall += self._frame(observers, watchdog)
         pen = self.kernels.pen()
-        return [self._result(k, wall, pen[k]) for k in range(len(self.copies))]
+        work = [c.steps_done * c.model.n_nodes for c in self.copies]
+        return [self._result(k, wall, pen[k], work) for k in range(len(self.copies))]
 
     def _start(self, observers) -> None:
         """The probes at t = 0 and frame 0 of every copy."""
@@ -186,8 +188,7 @@ class BatchSimulation:
         for j, (c, obs, (xc, vc)) in enumerate(zip(self.copies, observers, k.states())):
             if self.worlds:
                 self._emit_rigid(j, [(0.0, self.worlds[j].state())], obs)
-            self._emit_probes(j, [(0.0, n, np.concatenate([xc[c.model.probe_node[p]], vc[c.model.probe_node[p]]]))
-                                  for p, n in enumerate(c.model.probe_names)], obs)
+            self._start_probes(j, xc, vc, obs)
             if obs is not None:
                 obs.frame(0, 0.0, xc, vc, energies[j])
 
@@ -238,10 +239,14 @@ class BatchSimulation:
         step, dt, every = c.steps_done, c.timing.dt, c.timing.probe_every
         if buf is not None:
             names = c.model.probe_names
-            kept = [s for s in range(n) if (step + s + 1) % every == 0]
-            samples = buf[kept][:, c.probes].tolist()  # (kept, probes, 6) as Python floats
-            self._emit_probes(j, [((step + s + 1) * dt, name, row[p]) for s, row in zip(kept, samples)
-                                  for p, name in enumerate(names)], obs)
+            kept = np.arange(n)
+            kept = kept[(step + kept + 1) % every == 0]
+            block = buf[kept, c.probes].astype(np.float64)  # (kept, probes, 6): this copy's only
+            times = (step + kept + 1) * dt  # int times float, as Python's (step + s + 1) * dt
+            self._probe_blocks[j].append((times, block))
+            if getattr(obs, "probe_rows", None) is not None and len(kept):
+                samples, ts = block.tolist(), times.tolist()
+                obs.probe_rows([(t, name, row[p]) for t, row in zip(ts, samples) for p, name in enumerate(names)])
         c.steps_done = step + n
 
     def _emit_rigid(self, j: int, samples, obs) -> None:
@@ -270,18 +275,19 @@ class BatchSimulation:
         if obs is not None:
             obs.frame(c.frame, t, x, v, energy)
 
-    def _emit_probes(self, j: int, rows, obs) -> None:
-        for t, name, s in rows:
-            self._probe_rows[j][name].append((t, *s))
-        if getattr(obs, "probe_rows", None) is not None and rows:
-            obs.probe_rows(rows)
+    def _start_probes(self, j: int, xc: np.ndarray, vc: np.ndarray, obs) -> None:
+        """Copy j's probe samples at t = 0 (its state ``xc``, ``vc``), kept and handed to ``obs``."""
+        m = self.copies[j].model
+        block = np.array([np.concatenate([xc[n], vc[n]]) for n in m.probe_node]).reshape(1, -1, 6)
+        self._probe_blocks[j].append((np.zeros(1), block))
+        if getattr(obs, "probe_rows", None) is not None and m.probe_names:
+            obs.probe_rows([(0.0, name, block[0, p]) for p, name in enumerate(m.probe_names)])
 
-    def _result(self, j: int, wall: float, pen: np.ndarray) -> RunResult:
+    def _result(self, j: int, wall: float, pen: np.ndarray, work: List[int]) -> RunResult:
         """Copy ``j``'s RunResult, its summary that of its run alone (the group's wall time shared by node steps)."""
         from .solver import SERIAL_MAX_NODES
 
         c, m = self.copies[j], self.copies[j].model
-        work = [cc.steps_done * cc.model.n_nodes for cc in self.copies]
         share = wall * work[j] / max(sum(work), 1)
         mode = m.settings.execution
         serial = mode == "serial" or (mode == "auto" and m.n_nodes <= SERIAL_MAX_NODES) or _threads() <= 1
@@ -302,7 +308,10 @@ class BatchSimulation:
         if self.worlds:
             summary.update(self.worlds[j].stats())
             rigids = rigid_arrays(self.worlds[j].bodies, self._rigid_samples[j])
-        probes = {n: np.array(r, dtype=np.float64).reshape(-1, 7) for n, r in self._probe_rows[j].items()}
+        blocks = self._probe_blocks[j]
+        t = np.concatenate([b[0] for b in blocks]) if blocks else np.zeros(0)
+        samples = np.concatenate([b[1] for b in blocks]) if blocks else np.zeros((0, len(m.probe_names), 6))
+        probes = {n: np.column_stack([t, samples[:, p]]) for p, n in enumerate(m.probe_names)}
         return RunResult(status=c.status, message=c.message, summary=summary, probes=probes, rigids=rigids)
 
     def state(self, j: int):

@@ -388,7 +388,7 @@ def test_coupled_soft_rigid_copies_have_worlds_of_their_own_bit_for_bit():
                             ball={"mass": 0.6, "position": [0.05, 0.16, 0.0], "velocity": [0.0, -2.0, 0.0], "friction": 0.4})]
     timings, results, recs = run_batch(scenes)
     assert timings[0].dt != timings[1].dt
-    timing = SETUP_KEYS + ("sim_wall_s", "node_steps_per_s", "rigid_step_s")
+    timing = SETUP_KEYS + BATCH_KEYS + ("sim_wall_s", "node_steps_per_s", "rigid_step_s")
     for j, scene in enumerate(scenes):
         res, rec = alone(scene)
         assert results[j].status == res.status == "ok" and res.summary["max_penetration"] > 0.0
