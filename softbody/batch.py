@@ -80,6 +80,8 @@ class BatchSimulation:
     ``softbody.Simulation([scene, scene2, ...])`` makes one.  :meth:`run` runs every copy to its
     end and returns a :class:`~softbody.simulation.RunResult` per scene, each bit for bit what
     ``Simulation(scene).run()`` gives (frames, probes, energies, status), apart from wall times.
+    With ``lanes`` (the default) the copies run as the lanes of vectors where the batch allows it
+    (:mod:`softbody.kernels.lanes`); ``layout`` says which ran ("lanes" or "copies") and ``not_lanes`` why not.
 
     Examples
     --------
