@@ -46,6 +46,10 @@ PROCESS_BYTES = 148 * MB
 #: newtons_cradle at 529 MB.)
 COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 10 * MB, 43 * MB, 20 * MB, 12 * MB
 COMPILE_RIGID, COMPILE_RIGID_BOXES = 50 * MB, 27 * MB
+#: a cloth on vector lanes (integrators/gridlanes.py): compiling its kernels, and its fields (at least 16,384
+#: elements of 480 B; gridlanes.MIN_ROWS).  Measured: cloth_on_sphere at 40^2 peaked 228 MB compiling and 172 MB
+#: cached (162 MB estimated without them), at 300^2 507 and 436 MB (353 MB)
+COMPILE_LANES, LANE_ELEMENT_BYTES, LANE_MIN_ELEMENTS = 40 * MB, 480.0, 1 << 14
 #: bytes per node with the two state slots of the double buffer (build, model, fields, frame writer)
 NODE_BYTES = 443.0
 #: bytes per further state slot or scratch vector a node (RK4's stages, Verlet's acceleration)
@@ -141,6 +145,10 @@ def memory_estimate(spec) -> MemoryEstimate:
                      + SDF_POINT_BYTES * it.grid_points * (it.grid_points / 1e6) ** SDF_GROWTH + it.extra)
     _add_padding(items, sizes, wide)
     parts = {"process": PROCESS_BYTES, "compile": _compile_bytes(spec)}
+    lanes = _lane_elements(spec)
+    if lanes:
+        parts["compile"] += COMPILE_LANES
+        parts["lanes"] = wide * LANE_ELEMENT_BYTES * max(lanes, LANE_MIN_ELEMENTS)
     for it, size in zip(items, sizes):
         parts[it.key] = parts.get(it.key, 0.0) + size
     big = max(range(len(items)), key=sizes.__getitem__) if items else None
@@ -166,6 +174,23 @@ def _damaged(b) -> bool:
 
 def _loaded(b) -> bool:
     return getattr(b, "air", None) is not None or getattr(b, "pressure", None) is not None
+
+
+def _lane_elements(spec) -> int:
+    """The lane elements of a scene whose cloth runs on vector lanes (integrators/gridlanes.py decides from the
+    model; this is its test as far as the scene tells: one cloth, symplectic Euler, at least 16 rows, no material,
+    only still penalty planes and spheres, nothing else that takes the CSR path), else 0."""
+    sim = spec.simulation
+    if (len(spec.body) != 1 or spec.body[0].type != "cloth" or sim.integrator != "symplectic_euler" or spec.rigid
+            or spec.joint or sim.body_contact):
+        return 0
+    b = spec.body[0]
+    still = all(c.shape in ("plane", "sphere") and c.response == "penalty" and not c.moving for c in spec.collider)
+    nx, ny = (int(r) for r in b.resolution)
+    if not still or b.material is not None or b.self_collision or _damaged(b) or _loaded(b) or ny < 16:
+        return 0
+    hb = -(-ny // (8 if sim.precision == "f32" else 4))
+    return (hb + 4) * (nx + 4)
 
 
 def _compile_bytes(spec) -> float:

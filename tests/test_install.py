@@ -40,7 +40,7 @@ def test_bench_runs_from_another_folder(tmp_path):
     assert "Warning" not in r.stderr, r.stderr  # the benchmark's fixed dt is stated, not warned about
     assert "dt = 1/960 s (16 substeps a frame), fixed by the benchmark" in r.stdout
     rows = json.loads((tmp_path / "b.json").read_text())
-    assert {row["variant"] for row in rows} == {"softbody", "softbody stencil", "softbody + sphere/floor",
+    assert {row["variant"] for row in rows} == {"softbody", "softbody csr", "softbody stencil", "softbody + sphere/floor",
                                                 "softbody + self-collision", "taichi scatter", "numpy"}
     assert all(row["dim"] == 32 and row["frames"] == 60 for row in rows)
     y = {row["variant"]: row["mean_y"] for row in rows}
@@ -49,8 +49,11 @@ def test_bench_runs_from_another_folder(tmp_path):
     assert {row["variant"]: row["check"] for row in rows} == {row["variant"]: "ok" for row in rows}
     assert next(r for r in rows if r["variant"] == "softbody + sphere/floor")["ref"] == "numpy + colliders"
     # bytes and flops counted per node-step, beside the machine's limits measured in the same run (item 3)
-    plain = next(r for r in rows if r["variant"] == "softbody")
-    assert 400 < plain["bytes_per_node_step"] < 700 and plain["gb_per_s"] > 0 and plain["stream_gb_per_s"] > 0
+    layout = {row["variant"]: row["layout"] for row in rows}
+    assert layout["softbody"] == "lanes" and layout["softbody csr"] == "csr" and layout["softbody stencil"] == "stencil"
+    lanes, csr = (next(r for r in rows if r["variant"] == v) for v in ("softbody", "softbody csr"))
+    assert lanes["bytes_per_node_step"] == 64 and lanes["gb_per_s"] > 0 and lanes["stream_gb_per_s"] > 0
+    assert 400 < csr["bytes_per_node_step"] < 700 and csr["mean_y"] == pytest.approx(lanes["mean_y"], rel=1e-6)
 
 
 def test_bench_rows_carry_the_roofline(tmp_path):
