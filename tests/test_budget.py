@@ -278,7 +278,7 @@ def test_memory_gate_never_runs_tasks_that_together_exceed_it(monkeypatch):
 def test_info_prints_the_estimates(capsys):
     rc = main(["info", str(EXAMPLES / "cloth_on_sphere.toml")])
     out = capsys.readouterr().out.splitlines()
-    assert rc == 0 and "needs about 16" in out[0] and "available" in out[0], out
+    assert rc == 0 and "needs about 210 MB" in out[0] and "available" in out[0], out  # the cloth on lanes
     assert any(line.split() == ["body.sheet.resolution:", "4.4", "MB"] for line in out), out
     assert any(line.startswith("output: about 18 MB (61 frames of") for line in out), out
     rc = main(["info", str(EXAMPLES / "cloth_on_sphere.toml"), "--set", "body.sheet.resolution=[20000,20000]"])
