@@ -13,6 +13,11 @@ the arithmetic of every node is the one its run alone does, bit for bit, and no 
 copies with different dt cost what their steps cost.  Each copy then has its own watchdog, frames,
 probes and energies; a copy that diverges stops (its step count goes to 0) and the others go on.
 
+That is the copies layout.  Where the batch allows it (:func:`softbody.kernels.lanes.lane_reason`), the copies
+run as the lanes of vectors instead (:class:`~softbody.kernels.lanes.LaneKernels`: eight f32 copies a vector
+element, the same bits), where a group of lanes runs as many steps as its busiest lane and the others are
+masked; ``lanes=False`` keeps the copies layout.
+
 Soft bodies coupled to rigid bodies: each copy has a rigid world of its own (:class:`CopyWorlds`,
 built on the copy's own model and stepped with the copy's own dt), and a node meets only the
 bodies of its copy; such a batch hands over between the soft and the rigid step after every step,
