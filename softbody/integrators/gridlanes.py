@@ -308,16 +308,36 @@ class _Passes:
 
         return step
 
+    def places(self):
+        """ti.funcs ``element(i) -> e``, the element of node-pass item i (band row i // W, column i % W, inside the
+        halo and ghost columns), and ``node(i, q) -> n``, the cloth node in lane q of item i (-1 past the last row)."""
+        sizes = self.lk.sizes
+
+        @ti.func
+        def element(i):
+            W, Wg = sizes[1], sizes[3]
+            return (i // W + REACH) * Wg + i % W + REACH
+
+        @ti.func
+        def node(i, q: ti.template()):
+            H, W, Hb = sizes[0], sizes[1], sizes[2]
+            row = q * Hb + i // W
+            n = -1
+            if row < H:
+                n = row * W + i % W
+            return n
+
+        return element, node
+
     def record(self, slots: int):
         """ti.func ``(i, slot, s)``: the probed nodes of element i into ``probe_buf[s]`` (their recording slots)."""
-        lk, L, X, V, at, buf, sizes = self.lk, self.lk.lanes, self.lk.X, self.lk.V, self.lk.probe_at, \
-            self.fields.probe_buf, self.lk.sizes
+        lk, L, X, V, at, buf = self.lk, self.lk.lanes, self.lk.X, self.lk.V, self.lk.probe_at, self.fields.probe_buf
+        element, _ = self.places()
 
         @ti.func
         def record(i, slot, s):
             if ti.static(slots > 0):
-                W, Wg = sizes[1], sizes[3]
-                e = (i // W + REACH) * Wg + i % W + REACH
+                e = element(i)
                 for p in range(slots):
                     if at[p][0] == e:
                         out = ti.Vector.zero(lk.X.dtype, 6)
@@ -333,16 +353,15 @@ class _Passes:
         """Kernel ``(src)``: the node fields' state slot ``src``, masses and dissipated energies into the lanes."""
         lk, fd, L = self.lk, self.fields, self.lk.lanes
         X, V, inv_m, mass, diss, sizes, radius, pen = lk.X, lk.V, lk.inv_m, lk.mass, lk.diss, lk.sizes, lk.radius, lk.pen
+        element, node = self.places()
 
         @ti.kernel
         def pack(src: ti.i32):
-            H, W, Hb, Wg = sizes[0], sizes[1], sizes[2], sizes[3]
-            for i in range(Hb * W):
-                r, c = i // W, i % W
-                e = (r + REACH) * Wg + c + REACH
+            for i in range(sizes[2] * sizes[1]):
+                e = element(i)
                 for q in ti.static(range(L)):
-                    if q * Hb + r < H:
-                        n = (q * Hb + r) * W + c
+                    n = node(i, q)
+                    if n >= 0:
                         for a in ti.static(range(3)):
                             X[src, a, e][q] = fd.node_x[src, n][a]
                             V[src, a, e][q] = fd.node_v[src, n][a]
@@ -355,16 +374,15 @@ class _Passes:
         """Kernel ``(src)``: the lanes' state slot ``src`` and dissipated energies into the node fields."""
         lk, fd, L = self.lk, self.fields, self.lk.lanes
         X, V, diss, sizes, pen = lk.X, lk.V, lk.diss, lk.sizes, lk.pen
+        element, node = self.places()
 
         @ti.kernel
         def unpack(src: ti.i32):
-            H, W, Hb, Wg = sizes[0], sizes[1], sizes[2], sizes[3]
-            for i in range(Hb * W):
-                r, c = i // W, i % W
-                e = (r + REACH) * Wg + c + REACH
+            for i in range(sizes[2] * sizes[1]):
+                e = element(i)
                 for q in ti.static(range(L)):
-                    if q * Hb + r < H:
-                        n = (q * Hb + r) * W + c
+                    n = node(i, q)
+                    if n >= 0:
                         fd.node_x[src, n] = ti.Vector([X[src, 0, e][q], X[src, 1, e][q], X[src, 2, e][q]])
                         fd.node_v[src, n] = ti.Vector([V[src, 0, e][q], V[src, 1, e][q], V[src, 2, e][q]])
                         fd.node_dissipated[n] = diss[e][q]

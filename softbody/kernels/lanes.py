@@ -150,8 +150,7 @@ class LaneKernels:
 
     def launch(self, counts) -> None:
         """``counts[j]`` steps of copy j, each group as many as its busiest lane."""
-        steps = self._lanes(lambda j: [counts[j]], 1, np.int32)[:, 0]
-        steps[:, :] = 0
+        steps = np.zeros(self.steps.shape + (self.lanes,), np.int32)  # empty lanes never step
         for g, members in enumerate(self.groups):
             steps[g, :len(members)] = [counts[j] for j in members]
         busiest = np.zeros(self.group_steps.shape[0], np.int32)
