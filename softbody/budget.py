@@ -48,7 +48,8 @@ COMPILE_SOFT, COMPILE_NODE_CONTACT, COMPILE_RK4, COMPILE_IMPLICIT = 10 * MB, 43 
 COMPILE_RIGID, COMPILE_RIGID_BOXES = 50 * MB, 27 * MB
 #: a cloth on vector lanes (integrators/gridlanes.py): compiling its kernels, and its fields (at least 16,384
 #: elements of 480 B; gridlanes.MIN_ROWS).  Measured: cloth_on_sphere at 40^2 peaked 228 MB compiling and 172 MB
-#: cached (162 MB estimated without them), at 300^2 507 and 436 MB (353 MB)
+#: cached (162 MB estimated without them), at 300^2 463 and 407 MB (353 MB; 507 and 436 while the frame writer
+#: held three copies of a frame: io/vtu.py)
 COMPILE_LANES, LANE_ELEMENT_BYTES, LANE_MIN_ELEMENTS = 40 * MB, 480.0, 1 << 14
 #: bytes per node with the two state slots of the double buffer (build, model, fields, frame writer)
 NODE_BYTES = 443.0
@@ -58,7 +59,8 @@ SLOT_BYTES = 28.0
 CG_BYTES = 108.0
 #: bytes per spring (pairs, stiffness, damping, rest length, CSR adjacency, the sort behind it, fields); 212 in
 #: the fit of 28 runs, raised when the compile share fell and a 300^2 cloth (538 000 springs) then peaked 423 MB
-#: compiling and 401 MB cached against 327 MB estimated (a 300^2 tearing sheet: 474 and 420 against 375)
+#: compiling and 401 MB cached against 327 MB estimated (a 300^2 tearing sheet: 474 and 420 against 375;
+#: 462 and 411 against 392 since)
 SPRING_BYTES = 260.0
 #: bytes per output cell vertex (connectivity as int64 in the model and the writer)
 CELL_VERTEX_BYTES = 29.0

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from softbody.io.pvd import write_vtu
-from softbody.io.vtu import vtu_bytes
+from softbody.io.vtu import vtu_pieces
 
 RNG = np.random.default_rng(7)
 
@@ -38,7 +38,7 @@ CASES = {
 def test_the_bytes_of_meshio(tmp_path, case):
     cells, data = CASES[case]
     mesh = meshio.Mesh(points(64), cells, point_data=data)
-    assert vtu_bytes(mesh) == meshio_bytes(tmp_path, mesh)
+    assert b"".join(vtu_pieces(mesh)) == meshio_bytes(tmp_path, mesh)
 
 
 def test_what_it_does_not_know_goes_to_meshio(tmp_path):
@@ -48,8 +48,8 @@ def test_what_it_does_not_know_goes_to_meshio(tmp_path):
     polygons = meshio.Mesh(points(4), [("polygon", [[0, 1, 2, 3]])])
     wrong_width = meshio.Mesh(points(4), [("triangle", [[0, 1]])])
     for mesh in (flat, with_cell_data, odd_name, wrong_width):
-        assert vtu_bytes(mesh) is None
-    assert vtu_bytes(polygons) == meshio_bytes(tmp_path, polygons)  # a custom width meshio does not check
+        assert vtu_pieces(mesh) is None
+    assert b"".join(vtu_pieces(polygons)) == meshio_bytes(tmp_path, polygons)  # a custom width meshio does not check
 
 
 def test_write_vtu_leaves_the_file_and_no_temporary(tmp_path):
@@ -68,6 +68,6 @@ def test_another_meshio_writes_its_own_files(tmp_path, monkeypatch):
 
     cells, data = CASES["hexahedra with point data"]
     mesh = meshio.Mesh(points(64), cells, point_data=data)
-    assert vtu.ENABLED and vtu_bytes(mesh) is not None
+    assert vtu.ENABLED and vtu_pieces(mesh) is not None
     monkeypatch.setattr(vtu, "ENABLED", False)
-    assert vtu_bytes(mesh) is None
+    assert vtu_pieces(mesh) is None

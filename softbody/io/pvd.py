@@ -22,7 +22,7 @@ import meshio
 import numpy as np
 
 from .atomic import write_atomic
-from .vtu import vtu_bytes
+from .vtu import vtu_pieces
 
 #: unit of each point array the body frames carry (the renderer titles its scalar bar with it)
 POINT_DATA_UNITS = {"velocity": "m/s", "stretch": "l/l0 - 1", "penetration": "m", "plastic_set": "L/L0 - 1"}
@@ -31,11 +31,16 @@ POINT_DATA_UNITS = {"velocity": "m/s", "stretch": "l/l0 - 1", "penetration": "m"
 def write_vtu(path: Path, points: np.ndarray, cells: Dict[str, np.ndarray], point_data=None) -> None:
     mesh = meshio.Mesh(np.asarray(points, dtype=np.float64), [(t, c) for t, c in cells.items()],
                        point_data=point_data or {})
-    data = vtu_bytes(mesh)  # meshio's bytes in one write, or None: then meshio writes it
-    if data is None:
+    pieces = vtu_pieces(mesh)  # meshio's bytes in a few writes, or None: then meshio writes it
+    if pieces is None:
         write_atomic(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=None))
     else:
-        write_atomic(path, lambda tmp: tmp.write_bytes(data))  # a function, like meshio's: no fsync of its own
+        write_atomic(path, lambda tmp: _write_pieces(tmp, pieces))  # a function, like meshio's: no fsync of its own
+
+
+def _write_pieces(path: Path, pieces) -> None:
+    with open(path, "wb") as f:
+        f.writelines(pieces)
 
 
 class PvdSeries:

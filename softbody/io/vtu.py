@@ -1,8 +1,8 @@
-"""The bytes meshio's VTU writer makes (binary, uncompressed) of a :class:`meshio.Mesh`, in one string.
+"""The bytes meshio's VTU writer makes (binary, uncompressed) of a :class:`meshio.Mesh`, as a list of pieces.
 
 meshio (``meshio.vtu._vtu.write``) builds an element tree and writes it to the file a few bytes at a
 time; a batch of sweep runs writes thousands of small frames, where that costs more than the numbers.
-:func:`vtu_bytes` makes the same text (meshio's own type tables and its data preparation, step for
+:func:`vtu_pieces` makes the same bytes (meshio's own type tables and its data preparation, step for
 step: cell node order, connectivity, offsets, types, the UInt32 header before each array's base64) for
 the meshes this package writes, and None for anything else (compression, polyhedra, cell data, field
 data, point or cell sets, 2-D points, a non-ASCII name, a big-endian machine, a meshio other than
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import base64
 import sys
-from typing import Optional
+from typing import List, Optional
 
 import numpy as np
 from meshio import __version__ as MESHIO_VERSION
@@ -34,7 +34,7 @@ _TAIL = "</Piece>\n</UnstructuredGrid>\n</VTKFile>\n"
 
 
 def _plain(mesh) -> bool:
-    """True for the meshes :func:`vtu_bytes` writes as meshio would."""
+    """True for the meshes :func:`vtu_pieces` writes as meshio would."""
     if not ENABLED or sys.byteorder != "little" or mesh.point_sets or mesh.cell_sets or mesh.cell_data or mesh.field_data:
         return False
     if mesh.points.ndim != 2 or mesh.points.shape[1] != 3:
@@ -48,16 +48,16 @@ def _plain(mesh) -> bool:
     return True
 
 
-def _array(name: str, data: np.ndarray) -> Optional[str]:
-    """meshio's numpy_to_xml_array with its uncompressed text writer."""
+def _array(name: str, data: np.ndarray) -> Optional[List[bytes]]:
+    """meshio's numpy_to_xml_array with its uncompressed text writer, as ASCII bytes."""
     data = data.astype(data.dtype.newbyteorder("="), copy=False)
     vtu_type = numpy_to_vtu_type.get(data.dtype)
     raw = data.tobytes()
-    if vtu_type is None or len(raw) >= 2 ** 32:
+    if vtu_type is None or len(raw) >= 2 ** 32 or not name.isascii():
         return None
     comps = f' NumberOfComponents="{data.shape[1]}"' if len(data.shape) == 2 else ""
-    text = base64.b64encode(np.array(len(raw), dtype=np.uint32).tobytes() + raw).decode()
-    return f'<DataArray type="{vtu_type}" Name="{name}"{comps} format="binary">\n{text}\n</DataArray>\n'
+    head = f'<DataArray type="{vtu_type}" Name="{name}"{comps} format="binary">\n'.encode("ascii")
+    return [head, base64.b64encode(np.array(len(raw), dtype=np.uint32).tobytes() + raw), b"\n</DataArray>\n"]
 
 
 def _cells(mesh) -> list:
@@ -77,26 +77,26 @@ def _cells(mesh) -> list:
     return [("connectivity", connectivity), ("offsets", np.concatenate(offsets)), ("types", types)]
 
 
-def vtu_bytes(mesh) -> Optional[bytes]:
-    """The file meshio.write(path, mesh, file_format="vtu", binary=True, compression=None) writes, or None
-    where this does not know it to be the same (then write with meshio)."""
+def vtu_pieces(mesh) -> Optional[List[bytes]]:
+    """The file meshio.write(path, mesh, file_format="vtu", binary=True, compression=None) writes, as pieces
+    to write one after another (never joined: a 300^2 cloth's frame held three copies of itself at once,
+    36 MB), or None where this does not know it to be the same (then write with meshio)."""
     if not _plain(mesh):
         return None
-    parts = [_HEAD, f'<Piece NumberOfPoints="{len(mesh.points)}" '
-                    f'NumberOfCells="{sum(len(c.data) for c in mesh.cells)}">\n']
+    parts = [(_HEAD + f'<Piece NumberOfPoints="{len(mesh.points)}" '
+                      f'NumberOfCells="{sum(len(c.data) for c in mesh.cells)}">\n').encode("ascii")]
     sections = [("Points", [("Points", mesh.points)])]
     if len(mesh.cells):
         sections.append(("Cells", _cells(mesh)))
     if mesh.point_data:
         sections.append(("PointData", list(mesh.point_data.items())))
     for section, arrays in sections:
-        parts.append(f"<{section}>\n")
+        parts.append(f"<{section}>\n".encode("ascii"))
         for name, data in arrays:
-            text = _array(name, np.asarray(data))
-            if text is None:
+            array = _array(name, np.asarray(data))
+            if array is None:
                 return None
-            parts.append(text)
-        parts.append(f"</{section}>\n")
-    parts.append(_TAIL)
-    text = "".join(parts)
-    return text.encode("ascii") if text.isascii() else None
+            parts += array
+        parts.append(f"</{section}>\n".encode("ascii"))
+    parts.append(_TAIL.encode("ascii"))
+    return parts
