@@ -67,6 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--no-peers", action="store_true", help="with --rigid: leave out pybullet even when installed")
     b.add_argument("--spheres", type=int, default=500, metavar="N",
                    help="with --rigid: a box of N tumbling spheres as well (default 500; 0 leaves it out)")
+    b.add_argument("--tower", type=float, default=30.0, metavar="SECONDS",
+                   help="with --rigid: a tower of 10 boxes for SECONDS of simulated time, its sideways drift at 20 "
+                        "and 30 s beside pybullet's (default 30; 0 leaves it out)")
     b.add_argument("--contended", action="store_true", help="cloth: time the default execution against serial and "
                    "parallel (and warp where installed) beside busy processes, at each of --sizes (docs/benchmark.md, Threads)")
     b.add_argument("--busy", type=int, metavar="N", help="with --contended: competing busy processes (default: one a core)")
@@ -207,11 +210,13 @@ def _bench_rigid(args) -> int:
             raise ValueError(f"--duration: give a simulated time in seconds above 0; got {args.duration:g}")
         if args.spheres < 0:
             raise ValueError(f"--spheres: give a number of spheres, 0 or more; got {args.spheres}")
+        if not args.tower >= 0:
+            raise ValueError(f"--tower: give a simulated time in seconds, 0 or more; got {args.tower:g}")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return main_rigid(rows, args.duration, args.json, args.plot, arch=args.arch, peers=not args.no_peers,
-                      spheres=args.spheres)
+                      spheres=args.spheres, tower=args.tower)
 
 
 def _validate(args) -> int:

@@ -72,11 +72,16 @@ class Impulse:
     collision_iterations: int
     warm_start: float
     warm_friction: float
-    sleep: bool
+    sleep: Optional[bool]  # None: wherever bodies may sleep (rigid/world.py)
     sleep_time: float
     sleep_speed: float
     tolerance: float
     reuse_distance: float
+    schedule: str
+    substeps: int
+    contact_hertz: float
+    damping_ratio: float
+    push_speed: float
 
 
 def settings_of(scene: "SceneSpec") -> Settings:

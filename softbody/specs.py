@@ -499,6 +499,14 @@ class JointSpec(_Strict):
 
 
 class ImpulseSpec(_Strict):
+    #: "pgs": ``iterations`` warm-started sweeps of sequential impulses a step and a split position correction;
+    #: "soft_step": ``substeps`` substeps of soft contact, each a biased sweep and a relax sweep (rigid/soft.py)
+    schedule: Literal["pgs", "soft_step"] = "pgs"
+    substeps: int = Field(default=4, ge=1, le=64)
+    contact_hertz: float = _unit("Hz (the soft step's contact stiffness, at most a quarter of the substep rate)",
+                                 default=30.0, gt=0)
+    damping_ratio: float = _unit("(the soft step's contact damping, as a ratio of critical)", default=10.0, ge=0)
+    push_speed: float = _unit("m/s (the fastest the soft step pushes a penetration out)", default=3.0, gt=0)
     iterations: int = Field(default=20, ge=1, le=10000)
     tolerance: float = _unit("m/s² (the sweeps stop once none changes a contact's relative velocity by more "
                              "than this times dt)", default=0.05, ge=0)
@@ -512,8 +520,9 @@ class ImpulseSpec(_Strict):
     collision_iterations: int = Field(default=20, ge=0, le=10000)
     warm_start: float = _unit("factor on last step's impulses (0: every step starts cold)", default=1.0, ge=0, le=1)
     warm_friction: float = _unit("further factor on the carried friction impulses", default=0.9, ge=0, le=1)
-    #: islands of still bodies sleep (rigid/sleep.py)
-    sleep: bool = False
+    #: islands of still bodies sleep (rigid/sleep.py); None (the default): wherever they may, in a scene of rigid
+    #: bodies without joints or soft bodies
+    sleep: Optional[bool] = None
     sleep_time: float = _unit("s (an island sleeps once every body in it has been still this long)", default=0.5, gt=0)
     sleep_speed: float = _unit("m/s (still: |v| + |w| r below this, r the bounding radius)", default=0.05, ge=0)
 

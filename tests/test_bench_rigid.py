@@ -16,7 +16,8 @@ from softbody.scene import load_scene
 def test_bench_rigid_small_pyramid(tmp_path):
     out = tmp_path / "rigid.json"
     r = subprocess.run([sys.executable, "-m", "softbody", "bench", "--rigid", "--rows", "3", "--duration", "0.2",
-                        "--spheres", "30", "--json", out], capture_output=True, text=True, cwd=ROOT, timeout=600)
+                        "--spheres", "30", "--tower", "1", "--json", out], capture_output=True, text=True, cwd=ROOT,
+                       timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     line = next(s for s in r.stdout.splitlines() if s.startswith("softbody") and "pyramid 3" in s)
     assert all(math.isfinite(float(f)) for f in line.split()[3:9])  # bodies, steps, contacts, ms, us, drift
@@ -31,11 +32,18 @@ def test_bench_rigid_small_pyramid(tmp_path):
     if (ROOT / "examples" / "snooker_break.toml").is_file():
         snooker = next(x for x in rows if x["scene"] == "snooker break")
         assert snooker["bodies"] == 16 and snooker["ms_per_step"] > 0 and snooker["drift_max"] is None
+    towers = {x["scene"]: x for x in rows if x["engine"] == "softbody" and x["scene"].startswith("tower")}
+    assert set(towers) == {"tower sleep", "tower awake"}
+    for t in towers.values():  # 1 s of a tower of 10 boxes that stands: it may settle, it does not slide
+        assert t["bodies"] == 10 and list(t["sideways"]) == ["1"] and 0 <= t["sideways"]["1"] < 2e-3, t
+    assert "tower of 10 boxes, sideways drift (mm) at 1 s: softbody awake " in r.stdout
     peer = [x for x in rows if x["engine"] == "pybullet"]
     if not have_pybullet():
         assert not peer and "pybullet is not installed" in r.stdout
         pytest.skip("pybullet is not installed (pip install '.[peers]'): its side of the bench was not checked")
-    (pb,) = peer
+    pb, *towers = peer
+    assert [t["scene"] for t in towers] == ["tower awake", "tower sleep"]
+    assert all(t["bodies"] == 10 and 0 <= t["sideways"]["1"] < 0.05 for t in towers), towers
     assert pb["scene"] == "pyramid 3" and pb["bodies"] == 6 and pb["steps"] == pyr["steps"]
     assert pb["contacts_mean"] > 0 and pb["ms_per_step"] > 0 and 0 <= pb["drift_max"] < 0.05
     ratio = next(s for s in r.stdout.splitlines() if "pybullet / softbody at 3 rows" in s)

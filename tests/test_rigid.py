@@ -325,12 +325,12 @@ def test_contact_overflow_stops_with_a_clear_error(monkeypatch):
 
 def test_resting_box_warm_start_converges_to_its_weight():
     """A box on the floor: its four corner contacts persist and start each step from the last step's impulses,
-    so their sum settles at m g dt (to round-off) and the box stays put."""
+    so their sum settles at m g dt (to round-off) and the box stays put (awake: asleep it has no contacts)."""
     from softbody.simulation import Simulation
 
     m, dt = 2.0, 1 / 240
     sim = Simulation(parse_scene(scene([box("box", [0, 0.25, 0], [0.4, 0.25, 0.3], m=m, mu=0.6)], 4.0, dt,
-                                       gravity=(0, -G, 0), collider=[{"shape": "plane"}])))
+                                       gravity=(0, -G, 0), collider=[{"shape": "plane"}], impulse={"sleep": False})))
     rigid = sim.rigid
     x0 = rigid.state()[0][0].copy()
     sums = []
@@ -389,7 +389,8 @@ def test_sweeps_end_at_the_tolerance_and_the_pile_still_rests():
 
     out = {}
     for tol in (0.05, 0.0):
-        sim = Simulation(pyramid_scene(4, 2.0, frame_rate=2.0, impulse={"tolerance": tol}), fresh_runtime=True)
+        sim = Simulation(pyramid_scene(4, 2.0, frame_rate=2.0, impulse={"tolerance": tol, "sleep": False}),
+                         fresh_runtime=True)
         res = sim.run()
         names = list(res.rigids)
         drift = max(float(np.linalg.norm(res.rigids[n][-1, 1:4] - res.rigids[n][0, 1:4])) for n in names)

@@ -4,9 +4,9 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -52,6 +52,8 @@ class RigidBenchRow:
     #: velocity sweeps per step, mean over the run (softbody only: summary.json's rigid_sweeps_mean; at most
     #: impulse.iterations, fewer where impulse.tolerance ended them)
     sweeps: float = float("nan")
+    #: the tower's rows: m, the largest sideways (horizontal) distance a box moved by each time (s, as text)
+    sideways: Dict[str, float] = field(default_factory=dict)
 
 
 def pyramid_positions(rows: int) -> np.ndarray:
@@ -111,15 +113,102 @@ def spheres_scene(n: int, duration: float, seed: int = 0):
                       collider=[{"name": "floor", "shape": "plane"}] + walls, rigid=balls)
 
 
+#: the tower of boxes stacked one on another: boxes, edge (m), mass (kg), friction (box on box and on the floor)
+#: and the times (s) at which its sideways drift is read
+TOWER_BOXES, TOWER_EDGE, TOWER_MASS, TOWER_FRICTION = 10, 0.2, 1.0, 0.5
+TOWER_TIMES = (20.0, 30.0)
+
+
+def tower_scene(duration: float, impulse=None):
+    """TOWER_BOXES cubes of TOWER_EDGE stacked on the floor, each resting on the one below (dt PYRAMID_DT):
+    nothing pushes them sideways, so any sideways motion is the solver's drift."""
+    from ..scene import make_scene
+
+    h = TOWER_EDGE / 2
+    boxes = [{"name": f"box{k:02d}", "shape": "box", "half_extents": [h, h, h], "mass": TOWER_MASS,
+              "position": [0.0, h + k * TOWER_EDGE, 0.0], "friction": TOWER_FRICTION, "restitution": 0.0}
+             for k in range(TOWER_BOXES)]
+    return make_scene("tower", simulation={"duration": duration, "dt": PYRAMID_DT, "frame_rate": 10.0,
+                                           "gravity": [0, -9.81, 0]},
+                      collider=[{"name": "floor", "shape": "plane", "friction": TOWER_FRICTION}], rigid=boxes,
+                      **({"impulse": impulse} if impulse else {}))
+
+
+def _tower_times(duration: float) -> List[float]:
+    return [t for t in TOWER_TIMES if t <= duration + 1e-9] or [duration]
+
+
+def _sideways(rigids, names, times) -> Dict[str, float]:
+    """{time: the largest horizontal |x(t) - x(0)| over ``names``} from RunResult.rigids (t, x, y, z, ...)."""
+    out = {}
+    for t in times:
+        moved = []
+        for n in names:
+            a = rigids[n]
+            k = int(np.argmin(np.abs(a[:, 0] - t)))
+            moved.append(float(np.hypot(a[k, 1] - a[0, 1], a[k, 3] - a[0, 3])))
+        out[f"{t:g}"] = max(moved)
+    return out
+
+
+def bench_tower_pybullet(duration: float, sleep: bool = False) -> RigidBenchRow:
+    """The tower of :func:`tower_scene` in pybullet (DIRECT, default solver settings; friction as in
+    :func:`bench_rigid_pybullet`: sqrt(mu) on each body and on the plane); its sideways drift at TOWER_TIMES.
+    ``sleep``: each box with Bullet's sleeping (ACTIVATION_STATE_ENABLE_SLEEPING; pybullet's default is awake)."""
+    import pybullet as pb
+
+    cid = pb.connect(pb.DIRECT)
+    try:
+        t0 = time.perf_counter()
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        pb.setTimeStep(PYRAMID_DT, physicsClientId=cid)
+        mu = float(np.sqrt(TOWER_FRICTION))
+        plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
+        pb.changeDynamics(plane, -1, lateralFriction=mu, physicsClientId=cid)
+        h = TOWER_EDGE / 2
+        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[h, h, h], physicsClientId=cid)
+        ids = []
+        for k in range(TOWER_BOXES):
+            b = pb.createMultiBody(TOWER_MASS, shape, basePosition=[0.0, 0.0, h + k * TOWER_EDGE], physicsClientId=cid)
+            pb.changeDynamics(b, -1, lateralFriction=mu, physicsClientId=cid)
+            if sleep:
+                pb.changeDynamics(b, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=cid)
+            ids.append(b)
+        setup = time.perf_counter() - t0
+
+        def where():
+            return np.array([pb.getBasePositionAndOrientation(b, physicsClientId=cid)[0] for b in ids])
+
+        x0, steps, wall, counted = where(), int(round(duration / PYRAMID_DT)), 0.0, 0
+        reads = {int(round(t / PYRAMID_DT)): t for t in _tower_times(duration)}
+        sideways = {}
+        for s in range(1, steps + 1):
+            t = time.perf_counter()
+            pb.stepSimulation(physicsClientId=cid)
+            wall += time.perf_counter() - t
+            counted += len(pb.getContactPoints(physicsClientId=cid))
+            if s in reads:
+                d = where() - x0
+                sideways[f"{reads[s]:g}"] = float(np.hypot(d[:, 0], d[:, 1]).max())  # z up: x and y are sideways
+        end = where()
+    finally:
+        pb.disconnect(cid)
+    nc, ms = counted / max(steps, 1), 1e3 * wall / max(steps, 1)
+    return RigidBenchRow("pybullet", "tower sleep" if sleep else "tower awake", len(ids), steps, PYRAMID_DT, nc, ms,
+                         1e3 * ms / nc if nc > 0 else math.nan,
+                         float(np.linalg.norm(end - x0, axis=1).max()), setup, sideways=sideways)
+
+
 def _drift(rigids, names) -> float:
     """max over ``names`` of |x(last sample) - x(first sample)| from RunResult.rigids (t, x, y, z, ...)."""
     out = [float(np.linalg.norm(rigids[n][-1, 1:4] - rigids[n][0, 1:4])) for n in names if len(rigids[n]) >= 2]
     return max(out) if out else float("nan")
 
 
-def bench_rigid_softbody(scene, label: str, resting: bool, arch: str = "cpu") -> RigidBenchRow:
+def bench_rigid_softbody(scene, label: str, resting: bool, arch: str = "cpu", times=()) -> RigidBenchRow:
     """Run ``scene`` through softbody once (after one warm-up step that compiles, then a restart)
-    and read its figures from the run's summary; ``resting``: every body should stay put."""
+    and read its figures from the run's summary; ``resting``: every body should stay put; ``times``: when to
+    read the sideways drift (RigidBenchRow.sideways)."""
     from ..simulation import Simulation
 
     t0 = time.perf_counter()
@@ -137,7 +226,8 @@ def bench_rigid_softbody(scene, label: str, resting: bool, arch: str = "cpu") ->
     return RigidBenchRow("softbody", label, s["rigid_bodies"], steps, s["dt"], nc, ms,
                          1e3 * ms / nc if nc > 0 else float("nan"),
                          _drift(result.rigids, names) if resting else float("nan"), setup,
-                         1e3 * s.get("rigid_step_s", math.nan) / steps, s.get("rigid_sweeps_mean", math.nan))
+                         1e3 * s.get("rigid_step_s", math.nan) / steps, s.get("rigid_sweeps_mean", math.nan),
+                         sideways=_sideways(result.rigids, names, times) if times else {})
 
 
 def have_pybullet() -> bool:
@@ -203,17 +293,20 @@ def _rigid_line(r: RigidBenchRow) -> str:
 #: pyramids of more rows than this run at most LARGE_DURATION s of simulated time (pybullet takes about 20 s
 #: a step on a 100-row pyramid here)
 LARGE_ROWS, LARGE_DURATION = 40, 0.25
-#: the pyramids of at most LARGE_ROWS rows run a second time in softbody with ``[impulse] sleep = true`` when
-#: the run is longer than the default sleep_time (SLEEP_AFTER, s)
-SLEEP = {"sleep": True}
+#: the pyramids run awake (``[impulse] sleep = false``); those of at most LARGE_ROWS rows a second time as a scene
+#: has it by default, islands of still bodies asleep, when the run is longer than the default sleep_time
+#: (SLEEP_AFTER, s)
+AWAKE, SLEEP = {"sleep": False}, {"sleep": True}
 SLEEP_AFTER = 0.5
 
 
 def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", peers: bool = True,
-                    snooker: Optional[Path] = SNOOKER_SCENE, log=print, spheres: int = 0) -> List[RigidBenchRow]:
+                    snooker: Optional[Path] = SNOOKER_SCENE, log=print, spheres: int = 0,
+                    tower: float = 0.0) -> List[RigidBenchRow]:
     """softbody on pyramids of each of ``rows`` rows, a box of ``spheres`` tumbling spheres (0: none) and
     the snooker break (``duration`` s of simulated time each; LARGE_DURATION at most for pyramids of
-    more than LARGE_ROWS rows), pybullet on the same pyramids when installed and ``peers``."""
+    more than LARGE_ROWS rows), and the tower of boxes for ``tower`` s (0: none); pybullet on the same
+    pyramids and tower when installed and ``peers``."""
     from ..scene import load_scene
 
     out: List[RigidBenchRow] = []
@@ -228,7 +321,7 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         d = min(duration, LARGE_DURATION) if n > LARGE_ROWS else duration
         if d != duration:
             log(f"{'':<10}pyramid {n}: {d:g} s of simulated time (more than {LARGE_ROWS} rows)")
-        here = [bench_rigid_softbody(pyramid_scene(n, d), f"pyramid {n}", resting=True, arch=arch)]
+        here = [bench_rigid_softbody(pyramid_scene(n, d, impulse=AWAKE), f"pyramid {n}", resting=True, arch=arch)]
         if n <= LARGE_ROWS and d > SLEEP_AFTER:  # a shorter run ends before the pyramid could sleep
             here.append(bench_rigid_softbody(pyramid_scene(n, d, impulse=SLEEP), f"pyramid {n} sleep", resting=True,
                                              arch=arch))
@@ -244,6 +337,8 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         r = bench_rigid_softbody(spheres_scene(spheres, duration), f"{spheres} spheres", resting=False, arch=arch)
         log(_rigid_line(r))
         out.append(r)
+    if tower > 0:
+        out += _tower_rows(tower, arch, pybullet, log)
     if snooker is not None and Path(snooker).is_file():
         scene = load_scene(snooker, [f"simulation.duration={duration}"])
         r = bench_rigid_softbody(scene, "snooker break", resting=False, arch=arch)
@@ -254,6 +349,25 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
     log("drift: max over the boxes of |x(end) - x(0)| (every box of a pyramid should rest); contacts: contact "
         "points per step (softbody's include speculative ones within impulse.margin)")
     return out
+
+
+def _tower_rows(duration: float, arch: str, pybullet: bool, log) -> List[RigidBenchRow]:
+    """The tower awake and as a scene has it by default (islands of still bodies asleep), and in pybullet awake
+    (its default) and with Bullet's sleeping; a line of their sideways drift at TOWER_TIMES."""
+    times = _tower_times(duration)
+    rows = [bench_rigid_softbody(tower_scene(duration, impulse=AWAKE), "tower awake", resting=True, arch=arch,
+                                 times=times),
+            bench_rigid_softbody(tower_scene(duration), "tower sleep", resting=True, arch=arch, times=times)]
+    if pybullet:
+        rows[1:1] = [bench_tower_pybullet(duration)]
+        rows.append(bench_tower_pybullet(duration, sleep=True))
+    for r in rows:
+        log(_rigid_line(r))
+    at = " / ".join(f"{t:g}" for t in times)
+    parts = [f"{r.engine} {r.scene.split()[-1]} " + " / ".join(f"{1e3 * r.sideways[f'{t:g}']:.1f}" for t in times)
+             for r in rows]
+    log(f"{'':<10}tower of {TOWER_BOXES} boxes, sideways drift (mm) at {at} s: " + ", ".join(parts))
+    return rows
 
 
 def _series(r: RigidBenchRow) -> str:
@@ -294,9 +408,9 @@ def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
 
 
 def main_rigid(rows, duration: float, json_path: Optional[str], plot_path: Optional[str], arch: str = "cpu",
-               peers: bool = True, spheres: int = 0) -> int:
+               peers: bool = True, spheres: int = 0, tower: float = 0.0) -> int:
     try:
-        found = run_rigid_bench(rows, duration, arch=arch, peers=peers, spheres=spheres)
+        found = run_rigid_bench(rows, duration, arch=arch, peers=peers, spheres=spheres, tower=tower)
     except RuntimeError as e:
         print(f"error: {e}")
         return 1

@@ -31,7 +31,8 @@ def make_begin(kit):
     setup, targets = _setup_funcs(kit)
     restitution = kit.restitution
     collisions = _collision_func(kit) if restitution else None
-    forces = _force_func(kit)
+    forces = kit.forces = _force_func(kit)
+    soft = kit.soft  # the soft step (rigid/soft.py) takes gravity in each substep
     warm = _warm_funcs(kit)
 
     group, patch_setup, c_npts = kit.patch.group, kit.patch.setup, wd.c_npts
@@ -46,7 +47,8 @@ def make_begin(kit):
                 patch_setup(c)
         if ti.static(restitution):
             collisions(nc, h)
-        forces(h)
+        if ti.static(not soft):
+            forces(h)
         for c in range(nc):
             targets(c, h)
         if settings[WARM] > 0:

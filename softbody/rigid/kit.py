@@ -31,6 +31,8 @@ class Kit:
         self.counts = world.counts
         self.nj, self.n_nodes = len(world.joints), world.model.n_nodes
         self.split = world.cfg.correction == "split"
+        #: the contact phase as substeps of soft contact (rigid/soft.py) instead of sweeps and a split correction
+        self.soft = world.cfg.schedule == "soft_step"
         #: some pair has restitution above 0: the step compiles the collision phase (rigid/begin.py)
         self.restitution = world.restitution
         self.coupled, self.node_joints = world.coupled, world.node_joints
@@ -39,6 +41,10 @@ class Kit:
         self.V = soft.node_v if soft is not None else None
         self.node_inv_m = soft.node_inv_m if soft is not None else None
         self.body = self.ends = self.patch = self.solvers = None
+        #: the ti.funcs forces(h) (gravity and the soft nodes' reaction: rigid/begin.py) and move(b, h, dv, dw)
+        #: (a body's pose over h at v + dv, w + dw: rigid/step.py)
+        self.forces = self.move = None
+        self.substeps = None  # the soft step's ti.func (rigid/soft.py), with schedule = "soft_step"
         self.sleep = None  # the ti.funcs of rigid/sleep.py when bodies may sleep
 
 

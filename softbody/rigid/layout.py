@@ -3,9 +3,11 @@
 #: slots of the world's ``settings`` field: Baumgarte rate beta, slop, restitution threshold, gravity (3, from
 #: GRAVITY), warm-start factors (all impulses, then friction)
 #: sleeping's time and speed (rigid/sleep.py), the sweeps' tolerance (m/s²; world._solve_func) and the distance
-#: within which a box pair keeps its manifold (m; broad._kept_funcs)
+#: within which a box pair keeps its manifold (m; broad._kept_funcs); the soft step's contact hertz, damping ratio
+#: and push-out speed (rigid/soft.py)
 BETA, SLOP, THRESHOLD, GRAVITY, WARM, WARM_T, SLEEP_TIME, SLEEP_SPEED, TOLERANCE, REUSE = 0, 1, 2, 3, 6, 7, 8, 9, 10, 11
-N_SETTINGS = 12
+SOFT_HERTZ, SOFT_ZETA, PUSH_SPEED = 12, 13, 14
+N_SETTINGS = 15
 #: columns of a kept manifold's contact (c_man, o_man; broad._kept_funcs): its point on a's surface in a's frame
 #: (3), on b's in b's (3), the normal in a's frame (3), and b's centre (3) and rotation (9) in a's frame when made
 MANIFOLD_COLUMNS = 21

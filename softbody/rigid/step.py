@@ -38,7 +38,8 @@ def export_kernels(kit: Kit):
 def finish_func(kit: Kit, export):
     """ti.func ``finish(nc, h, out, last)``: keep the ``nc`` contacts' keys and impulses for the next step's warm
     start, integrate the pose, carry the angular momentum round, export the state (``last``: the launch's
-    last step; R and I_w of a moving body are set here every step)."""
+    last step; R and I_w of a moving body are set here every step); the pose ti.func ``move`` it is made of goes
+    on ``kit`` (the soft step's substeps move the bodies themselves)."""
     f, counts, wd = kit.f, kit.counts, kit.world
     x, v, w, q, vp, wp, R, Iw, inv_m, I = wd.x, wd.v, wd.w, wd.q, wd.vp, wd.wp, wd.R, wd.Iw, wd.inv_m, wd.I
     c_key, c_in, c_lam, c_t1, c_t2, c_npts = wd.c_key, wd.c_in, wd.c_lam, wd.c_t1, wd.c_t2, wd.c_npts
@@ -46,6 +47,29 @@ def finish_func(kit: Kit, export):
     o_key, o_lam, o_geo, n_old, c_man, o_man = wd.o_key, wd.o_lam, wd.o_geo, wd.n_old, wd.c_man, wd.o_man
     orient, sleep, s_state = kit.body.orient, kit.sleep, wd.s_state
     sleeping = sleep is not None
+
+    @ti.func
+    def move(b, h, dv, dw):
+        """Body b's pose over h at velocities v + dv, w + dw; w then keeps b's angular momentum as it turns."""
+        x[b] += h * (v[b] + dv)
+        Rb = R[b]
+        L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
+        rot = h * (w[b] + dw)
+        angle = rot.norm()
+        if angle > 1e-15:
+            s = ti.sin(0.5 * angle) / angle
+            dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
+            qq = q[b]
+            qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
+                            dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
+                            dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
+                            dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
+            q[b] = qn.normalized()
+            orient(b)
+            w[b] = Iw[b] @ L
+
+    kit.move = move
+    soft = kit.soft
 
     @ti.func
     def finish(nc, h, out: ti.types.ndarray(), last):
@@ -64,27 +88,13 @@ def finish_func(kit: Kit, export):
                                   d[C_NORMAL], d[C_NORMAL + 1], d[C_NORMAL + 2]], dt=f)
             o_man[c] = c_man[c]
         n_old[None] = nc
-        for b in range(counts[N_BODIES]):
-            moves = inv_m[b] > 0
-            if ti.static(sleeping):
-                moves = moves and s_state[b] == 0
-            if moves:
-                x[b] += h * (v[b] + vp[b])
-                Rb = R[b]
-                L = Rb @ (I[b] * (Rb.transpose() @ w[b]))
-                rot = h * (w[b] + wp[b])
-                angle = rot.norm()
-                if angle > 1e-15:
-                    s = ti.sin(0.5 * angle) / angle
-                    dq = ti.Vector([ti.cos(0.5 * angle), s * rot[0], s * rot[1], s * rot[2]], dt=f)
-                    qq = q[b]
-                    qn = ti.Vector([dq[0] * qq[0] - dq[1] * qq[1] - dq[2] * qq[2] - dq[3] * qq[3],
-                                    dq[0] * qq[1] + dq[1] * qq[0] + dq[2] * qq[3] - dq[3] * qq[2],
-                                    dq[0] * qq[2] - dq[1] * qq[3] + dq[2] * qq[0] + dq[3] * qq[1],
-                                    dq[0] * qq[3] + dq[1] * qq[2] - dq[2] * qq[1] + dq[3] * qq[0]], dt=f)
-                    q[b] = qn.normalized()
-                    orient(b)
-                    w[b] = Iw[b] @ L
+        if ti.static(not soft):  # the soft step moved the bodies in its substeps
+            for b in range(counts[N_BODIES]):
+                moves = inv_m[b] > 0
+                if ti.static(sleeping):
+                    moves = moves and s_state[b] == 0
+                if moves:
+                    move(b, h, vp[b], wp[b])
         if ti.static(sleeping):
             sleep.settle(nc, h)
         if last:
@@ -102,9 +112,11 @@ def step_kernel(kit: Kit, parts, generate):
     ``tally`` (sum, most; and the first count past the capacity, with its time in ``over_t``).  One launch for
     several steps: a launch costs about as much as a step of a small scene."""
     f, nj, wd = kit.f, kit.nj, kit.world
-    n_contacts, over_t, counts = wd.n_contacts, wd.over_t, wd.counts
+    n_contacts, over_t, counts, n_substeps = wd.n_contacts, wd.over_t, wd.counts, wd.n_substeps
     begin, begin_joints, solve, correct, finish = parts
     has_pairs = generate is not None
+    soft = kit.soft
+    substeps = kit.substeps
 
     @ti.kernel
     def steps(step0: ti.i32, count: ti.i32, h64: ti.f64, slot: ti.i32, margin0: f, out: ti.types.ndarray(),
@@ -125,8 +137,11 @@ def step_kernel(kit: Kit, parts, generate):
             begin(nc, h)
             if ti.static(nj > 0):
                 begin_joints(slot)
-            tally[3] += solve(nc, slot, h)
-            tally[4] += correct(nc, slot, h)
+            if ti.static(soft):
+                tally[3] += substeps(nc, h, n_substeps[None])
+            else:
+                tally[3] += solve(nc, slot, h)
+                tally[4] += correct(nc, slot, h)
             finish(nc, h, out, s == count - 1)
 
     return steps

@@ -62,13 +62,14 @@ from .begin import make_begin
 from .broad import make_generate
 from .contacts import collide
 from .layout import (BETA, C_DEPTH, C_FRICTION, C_NORMAL, C_POINT, C_RESTITUTION, C_SURFACE_V, CAPACITY,
-                     CONTACT_COLUMNS, GRAVITY, MANIFOLD_COLUMNS, N_BODIES, N_COL_PAIRS, N_COUNTS, N_SETTINGS, REUSE,
-                     SLEEP_SPEED, SLEEP_TIME, SLOP, STATE_COLUMNS, S_Q, S_R, S_V, S_W, S_X, TABLE, THRESHOLD,
-                     TOLERANCE, WARM, WARM_T)
+                     CONTACT_COLUMNS, GRAVITY, MANIFOLD_COLUMNS, N_BODIES, N_COL_PAIRS, N_COUNTS, N_SETTINGS,
+                     PUSH_SPEED, REUSE, SLEEP_SPEED, SLEEP_TIME, SLOP, SOFT_HERTZ, SOFT_ZETA, STATE_COLUMNS, S_Q, S_R,
+                     S_V, S_W, S_X, TABLE, THRESHOLD, TOLERANCE, WARM, WARM_T)
 from .kit import Kit, body_funcs, joint_end_funcs
 from .pairs import MAX_BODIES, plan_pairs
 from .patch import make_patch_funcs
 from .sleep import ASLEEP, make_sleep
+from .soft import soft_funcs
 from .solve import begin_joints_func, correct_func, solve_func, solver_funcs
 from .step import export_kernels, finish_func, step_kernel
 
@@ -113,11 +114,15 @@ class RigidWorld:
         self.joints = model.joints
         self.node_joints = any(kind == NODE_END for j in self.joints for kind in j[0])
         self.substeps = self.coupled or self.node_joints
-        #: islands of still bodies sleep (rigid/sleep.py): a pure rigid scene only
-        self.sleep = bool(cfg.sleep) and self.nb > 0
-        if self.sleep and (self.coupled or self.joints):
+        #: islands of still bodies sleep (rigid/sleep.py): a pure rigid scene only (by default wherever they may)
+        may = self.nb > 0 and not (self.coupled or self.joints)
+        if cfg.sleep and not may and self.nb > 0:
             raise error("impulse.sleep", "bodies sleep only in a scene of rigid bodies without joints or soft bodies; "
                         "set sleep = false")
+        self.sleep = may and cfg.sleep is not False
+        if cfg.schedule == "soft_step" and (self.coupled or self.joints):
+            raise error("impulse.schedule", "the soft step takes a scene of rigid bodies without joints or soft bodies; "
+                        'set schedule = "pgs"')
         self.body_radius = np.array([b.bounding_radius for b in self.bodies])
         self.dynamic = np.array([not b.fixed for b in self.bodies], dtype=bool)
         self._pairs()
@@ -161,6 +166,8 @@ class RigidWorld:
         vec = lambda shape, n=3, dt=f: ti.Vector.field(n, dtype=dt, shape=shape)  # noqa: E731
         mat = lambda shape: ti.Matrix.field(3, 3, dtype=f, shape=shape)  # noqa: E731
         self.x, self.v, self.w, self.vp, self.wp = (vec(nb) for _ in range(5))
+        #: the soft step's displacement and rotation vector of each body since its step began (rigid/soft.py)
+        self.soft_dx, self.soft_dth = vec(nb), vec(nb)
         self.q = vec(nb, 4)
         self.R, self.Iw = mat(nb), mat(nb)
         self.inv_m = ti.field(f, shape=nb)
@@ -236,6 +243,7 @@ class RigidWorld:
         self.settings = ti.field(real(), shape=N_SETTINGS)
         self.n_iterations = ti.field(ti.i32, shape=())
         self.n_collision = ti.field(ti.i32, shape=())  # the collision phase's most sweeps (rigid/begin.py)
+        self.n_substeps = ti.field(ti.i32, shape=())  # the soft step's substeps (rigid/soft.py)
         #: the true sizes the kernels loop to (module docstring, "Bucketed fields"; slots of rigid/layout.py)
         self.counts = ti.field(ti.i32, shape=N_COUNTS)
         counts = np.zeros(N_COUNTS, dtype=np.int32)
@@ -248,8 +256,11 @@ class RigidWorld:
         settings[WARM], settings[WARM_T] = self.cfg.warm_start, self.cfg.warm_friction
         settings[SLEEP_TIME], settings[SLEEP_SPEED] = self.cfg.sleep_time, self.cfg.sleep_speed
         settings[TOLERANCE], settings[REUSE] = self.cfg.tolerance, self.cfg.reuse_distance
+        settings[SOFT_HERTZ], settings[SOFT_ZETA] = self.cfg.contact_hertz, self.cfg.damping_ratio
+        settings[PUSH_SPEED] = self.cfg.push_speed
         return [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
-                (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32)), (self.counts, counts)]
+                (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32)),
+                (self.n_substeps, np.array(self.cfg.substeps, dtype=np.int32)), (self.counts, counts)]
 
     def _contact_fields(self):
         """The shapes and candidate pairs that contact generation (broad.make_generate) reads.
@@ -420,6 +431,8 @@ class RigidWorld:
         export, self._export = export_kernels(kit)
         parts = (make_begin(kit), begin_joints_func(kit), solve_func(kit), correct_func(kit),
                  finish_func(kit, export))
+        if kit.soft:
+            kit.substeps = soft_funcs(kit).substeps
         gen = make_generate(self, kit.f, self.kind_pairs, kit.sleep) if self.n_col_pairs + self.n_body_pairs else None
         self._generate = gen.kernel if gen is not None else None
         self._step_all = step_kernel(kit, parts, gen.func if gen is not None else None)

@@ -1,0 +1,183 @@
+"""The soft step (``[impulse] schedule = "soft_step"``): the contact phase of a rigid step as substeps of soft
+contact, after Box2D v3's solver (Catto, "Solver2D", 2024), instead of ``iterations`` sweeps of sequential
+impulses and a split position correction.
+
+The step's contacts are generated and set up once (rigid/begin.py: arms, Jacobians, effective masses, patches,
+the collision phase of restitution, the warm start from last step's impulses). Then each of ``substeps``
+substeps of size hs = h / substeps:
+
+1. gravity: v += hs g (and, after the first, the warm start again: every row's accumulated impulse is
+   applied once more, since an accumulated impulse is a substep's);
+2. one **biased sweep**: a point's separation is its generated one plus what its bodies moved so far this
+   step, s = -depth + n . (dx_b - dx_a) + (r_b x n) . dtheta_b - (r_a x n) . dtheta_a (dx, dtheta: the
+   body's displacement and rotation vector since the step began; a collider moves at its surface
+   velocity); a gap (s > 0) may close and not overshoot (target -s / hs); a penetration (beyond
+   ``slop``) is pushed out at the rate of a spring-damper of ``contact_hertz`` and ``damping_ratio``
+   (twice the stiffness against a collider or a fixed body), at most ``push_speed``, with the soft
+   row's mass and impulse scales (lambda += s_m m (target - v_n) - s_i lambda, clamped to >= 0);
+   friction by patch as in the other schedule, rigid, |lambda_t| <= mu sum lambda_n;
+3. the positions move with the velocities (x += hs v; q by hs w);
+4. one **relax sweep**, unbiased (a penetration's target is 0, rigid rows), so the push-out of step 2
+   leaves no velocity behind.
+
+The soft spring-damper of a row, with omega = 2 pi hertz and zeta its damping ratio over a substep hs:
+a1 = 2 zeta + hs omega, a2 = hs omega a1, a3 = 1 / (1 + a2); bias rate omega / a1, mass scale a2 a3,
+impulse scale a3.  The hertz is at most a quarter of the substep rate.
+
+What it leaves out: joints and soft bodies (a scene error: rigid/world.py), ``iterations``, ``tolerance`` and
+``correction`` (it makes 2 ``substeps`` sweeps a step).  docs/validation.md and the README give its figures
+against the default schedule.
+"""
+import math
+from types import SimpleNamespace
+
+import taichi as ti
+
+from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_SURFACE_V, N_BODIES, PUSH_SPEED, SLOP, SOFT_HERTZ, SOFT_ZETA
+from .patch import row3
+from .solve import row_funcs
+
+
+def soft_funcs(kit) -> SimpleNamespace:
+    """SimpleNamespace(substeps): the ti.func ``substeps(nc, h, n)`` of the soft step (module docstring), for
+    the step kernel (rigid/step.py); it returns the sweeps made."""
+    f, wd, counts = kit.f, kit.world, kit.counts
+    settings, c_ab, c_in, c_mass, c_lam, c_npts = wd.settings, wd.c_ab, wd.c_in, wd.c_mass, wd.c_lam, wd.c_npts
+    c_t1, c_t2, c_vs, c_rho = wd.c_t1, wd.c_t2, wd.c_vs, wd.c_rho
+    c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
+    v, w, inv_m, dx, dth = wd.v, wd.w, wd.inv_m, wd.soft_dx, wd.soft_dth
+    rows = row_funcs(kit)
+    ends, row = rows.ends, rows.row
+    forces, move = kit.forces, kit.move
+    s_state, sleeping = wd.s_state, kit.sleep is not None
+    two_pi = 2.0 * math.pi
+
+    @ti.func
+    def softness(hertz, zeta, h):
+        """(bias rate, mass scale, impulse scale) of a spring-damper row (module docstring)."""
+        omega = two_pi * hertz
+        a1 = 2.0 * zeta + h * omega
+        a2 = h * omega * a1
+        a3 = 1.0 / (1.0 + a2)
+        return omega / a1, a2 * a3, a3
+
+    @ti.func
+    def reapply(nc):
+        """The warm start of a substep after the first: every row's accumulated impulse once more."""
+        c = 0
+        while c < nc:
+            a, b = c_ab[c][0], c_ab[c][1]
+            cnt = c_npts[c]
+            va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
+            for k in range(c, c + cnt):
+                n = row3(c_in[k], C_NORMAL)
+                P = c_lam[k][0]
+                vb += (ib * P) * n
+                wb += P * c_kb[k, 0]
+                va -= (ia * P) * n
+                wa -= P * c_ka[k, 0]
+            lam = c_lam[c]
+            for r in ti.static(range(1, 3)):
+                t = c_t1[c] if r == 1 else c_t2[c]
+                vb += (ib * lam[r]) * t
+                wb += lam[r] * c_kb[c, r]
+                va -= (ia * lam[r]) * t
+                wa -= lam[r] * c_ka[c, r]
+            wb += lam[3] * c_kb[c, 3]
+            wa -= lam[3] * c_ka[c, 3]
+            v[b], w[b] = vb, wb
+            if a >= 0:
+                v[a], w[a] = va, wa
+            c += cnt
+
+    @ti.func
+    def sweep(nc, h, elapsed, biased):
+        """One sweep over the patches: soft normal rows (``biased``) or rigid ones (the relax sweep), then the
+        patches' friction and twist rows; ``elapsed``: the time since the step began (a collider's motion)."""
+        hertz = ti.min(settings[SOFT_HERTZ], 0.25 / h)
+        rate, mscale, iscale = softness(hertz, settings[SOFT_ZETA], h)
+        rate2, mscale2, iscale2 = softness(ti.min(2.0 * settings[SOFT_HERTZ], 0.25 / h), settings[SOFT_ZETA], h)
+        slop, most = settings[SLOP], settings[PUSH_SPEED]
+        c = 0
+        while c < nc:
+            a, b = c_ab[c][0], c_ab[c][1]
+            cnt = c_npts[c]
+            va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
+            dxa, dta = ti.Vector.zero(f, 3), ti.Vector.zero(f, 3)
+            if a >= 0:
+                dxa, dta = dx[a], dth[a]
+            r_, m_, i_ = rate, mscale, iscale
+            if ia == 0 or ib == 0:  # against a collider or a fixed body: twice as stiff (Box2D's static softness)
+                r_, m_, i_ = rate2, mscale2, iscale2
+            load, moment = ti.cast(0.0, f), ti.cast(0.0, f)
+            for k in range(c, c + cnt):
+                d = c_in[k]
+                n = row3(d, C_NORMAL)
+                if a < 0:
+                    va = row3(d, C_SURFACE_V)
+                    dxa = elapsed * va
+                s = -d[C_DEPTH] + n.dot(dx[b] - dxa) + c_jb[k, 0].dot(dth[b]) - c_ja[k, 0].dot(dta)
+                target, ms, isc = ti.cast(0.0, f), ti.cast(1.0, f), ti.cast(0.0, f)
+                if s > 0:
+                    target = -s / h
+                elif biased and s < -slop:
+                    target = ti.min(r_ * (-(s + slop)), most)
+                    ms, isc = m_, i_
+                rel = (n.dot(vb) + c_jb[k, 0].dot(wb)) - (n.dot(va) + c_ja[k, 0].dot(wa))
+                m = c_mass[k][0]
+                old = c_lam[k][0]
+                new = ti.max(old + ms * m * (target - rel) - isc * old, 0.0)
+                P = new - old
+                vb += (ib * P) * n
+                wb += P * c_kb[k, 0]
+                va -= (ia * P) * n
+                wa -= P * c_ka[k, 0]
+                c_lam[k][0] = new
+                load += new
+                moment += new * c_rho[k]
+            if a < 0:
+                va = c_vs[c]
+            mu = c_in[c][C_FRICTION]
+            m = c_mass[c]
+            lam = c_lam[c]
+            for r in ti.static(range(1, 3)):
+                t = c_t1[c] if r == 1 else c_t2[c]
+                va, wa, vb, wb, lam[r] = row(c, r, t, va, wa, ia, vb, wb, ib, 0.0, lam[r], -mu * load, mu * load,
+                                             m[r])
+            if cnt > 1:
+                va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3],
+                                             -mu * moment, mu * moment, m[3])
+            c_lam[c] = lam
+            v[b], w[b] = vb, wb
+            if a >= 0:
+                v[a], w[a] = va, wa
+            c += cnt
+
+    @ti.func
+    def integrate(h):
+        """Move every awake dynamic body by its velocities over h; add the displacement and rotation to dx, dth."""
+        for b in range(counts[N_BODIES]):
+            moves = inv_m[b] > 0
+            if ti.static(sleeping):
+                moves = moves and s_state[b] == 0
+            if moves:
+                dx[b] += h * v[b]
+                dth[b] += h * w[b]
+                move(b, h, ti.Vector.zero(f, 3), ti.Vector.zero(f, 3))
+
+    @ti.func
+    def substeps(nc, h, n):
+        hs = h / n
+        for b in range(counts[N_BODIES]):
+            dx[b] = ti.Vector.zero(f, 3)
+            dth[b] = ti.Vector.zero(f, 3)
+        for i in range(n):
+            if i > 0:
+                reapply(nc)
+            forces(hs)
+            sweep(nc, hs, i * hs, 1)
+            integrate(hs)
+            sweep(nc, hs, (i + 1) * hs, 0)
+        return 2 * n
+
+    return SimpleNamespace(substeps=substeps)
