@@ -79,6 +79,7 @@ class Impulse:
     reuse_distance: float
     schedule: str
     substeps: int
+    substep_iterations: int
     contact_hertz: float
     damping_ratio: float
     push_speed: float

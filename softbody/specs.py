@@ -503,8 +503,10 @@ class ImpulseSpec(_Strict):
     #: "soft_step": ``substeps`` substeps of soft contact, each a biased sweep and a relax sweep (rigid/soft.py)
     schedule: Literal["pgs", "soft_step"] = "pgs"
     substeps: int = Field(default=4, ge=1, le=64)
+    #: the soft step's most biased sweeps a substep (fewer where ``tolerance`` ends them), and one relax sweep
+    substep_iterations: int = Field(default=2, ge=1, le=1000)
     contact_hertz: float = _unit("Hz (the soft step's contact stiffness, at most a quarter of the substep rate)",
-                                 default=30.0, gt=0)
+                                 default=120.0, gt=0)
     damping_ratio: float = _unit("(the soft step's contact damping, as a ratio of critical)", default=10.0, ge=0)
     push_speed: float = _unit("m/s (the fastest the soft step pushes a penetration out)", default=3.0, gt=0)
     iterations: int = Field(default=20, ge=1, le=10000)

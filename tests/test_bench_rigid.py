@@ -23,6 +23,8 @@ def test_bench_rigid_small_pyramid(tmp_path):
     assert all(math.isfinite(float(f)) for f in line.split()[3:9])  # bodies, steps, contacts, ms, us, drift
     rows = json.loads(out.read_text())
     pyr = next(x for x in rows if x["engine"] == "softbody" and x["scene"] == "pyramid 3")
+    soft = next(x for x in rows if x["engine"] == "softbody" and x["scene"] == "pyramid 3 soft")
+    assert soft["steps"] == pyr["steps"] and 0 <= soft["drift_max"] < 0.05 and soft["sweeps"] <= 4 * 3
     assert pyr["bodies"] == 6 and pyr["steps"] == round(0.2 / PYRAMID_DT)
     assert pyr["contacts_mean"] > 0 and 0 < pyr["ms_per_step"] < 1e4 and math.isfinite(pyr["us_per_contact"])
     assert 0 <= pyr["drift_max"] < 0.05  # 0.2 s of a 3-row pyramid at rest
@@ -33,7 +35,7 @@ def test_bench_rigid_small_pyramid(tmp_path):
         snooker = next(x for x in rows if x["scene"] == "snooker break")
         assert snooker["bodies"] == 16 and snooker["ms_per_step"] > 0 and snooker["drift_max"] is None
     towers = {x["scene"]: x for x in rows if x["engine"] == "softbody" and x["scene"].startswith("tower")}
-    assert set(towers) == {"tower sleep", "tower awake"}
+    assert set(towers) == {"tower sleep", "tower awake", "tower soft"}
     for t in towers.values():  # 1 s of a tower of 10 boxes that stands: it may settle, it does not slide
         assert t["bodies"] == 10 and list(t["sideways"]) == ["1"] and 0 <= t["sideways"]["1"] < 2e-3, t
     assert "tower of 10 boxes, sideways drift (mm) at 1 s: softbody awake " in r.stdout

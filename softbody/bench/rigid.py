@@ -297,6 +297,8 @@ LARGE_ROWS, LARGE_DURATION = 40, 0.25
 #: has it by default, islands of still bodies asleep, when the run is longer than the default sleep_time
 #: (SLEEP_AFTER, s)
 AWAKE, SLEEP = {"sleep": False}, {"sleep": True}
+#: the pyramids and the tower run awake once more on the soft step (impulse.schedule = "soft_step", rigid/soft.py)
+SOFT = {"sleep": False, "schedule": "soft_step"}
 SLEEP_AFTER = 0.5
 
 
@@ -321,7 +323,8 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         d = min(duration, LARGE_DURATION) if n > LARGE_ROWS else duration
         if d != duration:
             log(f"{'':<10}pyramid {n}: {d:g} s of simulated time (more than {LARGE_ROWS} rows)")
-        here = [bench_rigid_softbody(pyramid_scene(n, d, impulse=AWAKE), f"pyramid {n}", resting=True, arch=arch)]
+        here = [bench_rigid_softbody(pyramid_scene(n, d, impulse=AWAKE), f"pyramid {n}", resting=True, arch=arch),
+                bench_rigid_softbody(pyramid_scene(n, d, impulse=SOFT), f"pyramid {n} soft", resting=True, arch=arch)]
         if n <= LARGE_ROWS and d > SLEEP_AFTER:  # a shorter run ends before the pyramid could sleep
             here.append(bench_rigid_softbody(pyramid_scene(n, d, impulse=SLEEP), f"pyramid {n} sleep", resting=True,
                                              arch=arch))
@@ -329,7 +332,7 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
         for r in here + ([peer] if peer else []):
             log(_rigid_line(r))
         for a in here if peer else []:
-            log(f"{'':<10}pybullet / softbody{' (sleep)' if 'sleep' in a.scene else ''} at {n} rows: "
+            log(f"{'':<10}pybullet / softbody{_label(a)} at {n} rows: "
                 f"{peer.ms_per_step / a.ms_per_step:.1f}x time per step, "
                 f"{peer.us_per_contact / a.us_per_contact:.1f}x time per contact point")
         out += here + ([peer] if peer else [])
@@ -352,14 +355,15 @@ def run_rigid_bench(rows=(10, 20), duration: float = 1.0, arch: str = "cpu", pee
 
 
 def _tower_rows(duration: float, arch: str, pybullet: bool, log) -> List[RigidBenchRow]:
-    """The tower awake and as a scene has it by default (islands of still bodies asleep), and in pybullet awake
-    (its default) and with Bullet's sleeping; a line of their sideways drift at TOWER_TIMES."""
+    """The tower awake, awake on the soft step, and as a scene has it by default (islands of still bodies asleep),
+    and in pybullet awake (its default) and with Bullet's sleeping; a line of their sideways drift at TOWER_TIMES."""
     times = _tower_times(duration)
     rows = [bench_rigid_softbody(tower_scene(duration, impulse=AWAKE), "tower awake", resting=True, arch=arch,
                                  times=times),
+            bench_rigid_softbody(tower_scene(duration, impulse=SOFT), "tower soft", resting=True, arch=arch, times=times),
             bench_rigid_softbody(tower_scene(duration), "tower sleep", resting=True, arch=arch, times=times)]
     if pybullet:
-        rows[1:1] = [bench_tower_pybullet(duration)]
+        rows[2:2] = [bench_tower_pybullet(duration)]
         rows.append(bench_tower_pybullet(duration, sleep=True))
     for r in rows:
         log(_rigid_line(r))
@@ -370,8 +374,13 @@ def _tower_rows(duration: float, arch: str, pybullet: bool, log) -> List[RigidBe
     return rows
 
 
+def _label(r: RigidBenchRow) -> str:
+    """" (sleep)", " (soft step)" or "" for a row of a pyramid asleep, on the soft step, or awake on the default."""
+    return {"sleep": " (sleep)", "soft": " (soft step)"}.get(r.scene.split()[-1], "")
+
+
 def _series(r: RigidBenchRow) -> str:
-    return r.engine + (" (sleep)" if r.scene.endswith("sleep") else "")
+    return r.engine + _label(r)
 
 
 def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
@@ -391,7 +400,7 @@ def plot_rigid(rows: List[RigidBenchRow], path: Path) -> None:
             if pts:
                 ax.loglog(*zip(*pts), "o-", label=f"{series}, pyramids")
         for r in rows:
-            if not r.scene.startswith("pyramid"):
+            if not r.scene.startswith(("pyramid", "tower")):  # the tower is there for its drift
                 ax.loglog([r.bodies], [getattr(r, key)], "s", label=f"{r.engine}, {r.scene}")
         ax.set_xlabel("rigid bodies")
         ax.set_ylabel(label)

@@ -110,8 +110,9 @@ def _setup_funcs(kit):
 
 def _collision_func(kit):
     """collisions(nc, h): the collision phase (module docstring, phase 2)."""
-    f, wd = kit.f, kit.world
+    f, wd, soft = kit.f, kit.world, kit.soft
     settings, c_ab, c_in, c_ra, c_rb, c_key = wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_key
+    inv_m = wd.inv_m
     c_lam, c_target, n_iterations, n_collision = wd.c_lam, wd.c_target, wd.n_iterations, wd.n_collision
     vel, solve_patch, c_npts = kit.body.vel, kit.solvers.patch, wd.c_npts
 
@@ -130,7 +131,20 @@ def _collision_func(kit):
         d = c_in[c]
         vn, depth = approach(c), d[C_DEPTH]
         hit = ti.cast(-1.0, f)
-        if d[C_RESTITUTION] > 0 and vn < -settings[THRESHOLD] and vn * h < depth:
+        closes = vn * h < depth
+        if ti.static(soft):
+            # the soft step moves the bodies in its substeps, gravity included, and a contact that closes there
+            # would stop inelastically: what gravity can add to the approach within the step counts (rigid/soft.py)
+            a, b = c_ab[c][0], c_ab[c][1]
+            g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
+            gn = ti.cast(0.0, f)
+            if inv_m[b] > 0:
+                gn += g.dot(row3(d, C_NORMAL))
+            if a >= 0:
+                if inv_m[a] > 0:
+                    gn -= g.dot(row3(d, C_NORMAL))
+            closes = (vn + ti.min(gn, 0.0) * h) * h <= depth
+        if d[C_RESTITUTION] > 0 and vn < -settings[THRESHOLD] and closes:
             hit = -d[C_RESTITUTION] * vn
         rest = ti.cast(0.0, f)
         if depth < 0:

@@ -18,7 +18,12 @@ substeps of size hs = h / substeps:
    friction by patch as in the other schedule, rigid, |lambda_t| <= mu sum lambda_n;
 3. the positions move with the velocities (x += hs v; q by hs w);
 4. one **relax sweep**, unbiased (a penetration's target is 0, rigid rows), so the push-out of step 2
-   leaves no velocity behind.
+   leaves no velocity behind; in the last substep a gap no longer limits the approach: the next step's
+   collision phase sees the contact approach (a gap that closed here exactly would otherwise stop a
+   bouncing ball dead).
+
+The collision phase of restitution (rigid/begin.py) runs before the substeps, and counts a contact as
+closing within the step with what gravity can add to its approach in the step.
 
 The soft spring-damper of a row, with omega = 2 pi hertz and zeta its damping ratio over a substep hs:
 a1 = 2 zeta + hs omega, a2 = hs omega a1, a3 = 1 / (1 + a2); bias rate omega / a1, mass scale a2 a3,
@@ -33,7 +38,8 @@ from types import SimpleNamespace
 
 import taichi as ti
 
-from .layout import C_DEPTH, C_FRICTION, C_NORMAL, C_SURFACE_V, N_BODIES, PUSH_SPEED, SLOP, SOFT_HERTZ, SOFT_ZETA
+from .layout import (C_DEPTH, C_FRICTION, C_NORMAL, C_SURFACE_V, N_BODIES, PUSH_SPEED, SLOP, SOFT_HERTZ, SOFT_ZETA,
+                     TOLERANCE)
 from .patch import row3
 from .solve import row_funcs
 
@@ -46,6 +52,7 @@ def soft_funcs(kit) -> SimpleNamespace:
     c_t1, c_t2, c_vs, c_rho = wd.c_t1, wd.c_t2, wd.c_vs, wd.c_rho
     c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
     v, w, inv_m, dx, dth = wd.v, wd.w, wd.inv_m, wd.soft_dx, wd.soft_dth
+    n_sub_iterations = wd.n_sub_iterations
     rows = row_funcs(kit)
     ends, row = rows.ends, rows.row
     forces, move = kit.forces, kit.move
@@ -60,6 +67,18 @@ def soft_funcs(kit) -> SimpleNamespace:
         a2 = h * omega * a1
         a3 = 1.0 / (1.0 + a2)
         return omega / a1, a2 * a3, a3
+
+    @ti.func
+    def separation(k, a, b, elapsed):
+        """Point k's separation now: as generated, plus what its bodies (a collider: its surface) moved since."""
+        d = c_in[k]
+        n = row3(d, C_NORMAL)
+        moved = n.dot(dx[b]) + c_jb[k, 0].dot(dth[b])
+        if a >= 0:
+            moved -= n.dot(dx[a]) + c_ja[k, 0].dot(dth[a])
+        else:
+            moved -= elapsed * n.dot(row3(d, C_SURFACE_V))
+        return moved - d[C_DEPTH]
 
     @ti.func
     def reapply(nc):
@@ -91,21 +110,20 @@ def soft_funcs(kit) -> SimpleNamespace:
             c += cnt
 
     @ti.func
-    def sweep(nc, h, elapsed, biased):
+    def sweep(nc, h, step, elapsed, biased, tol):
         """One sweep over the patches: soft normal rows (``biased``) or rigid ones (the relax sweep), then the
-        patches' friction and twist rows; ``elapsed``: the time since the step began (a collider's motion)."""
+        patches' friction and twist rows; ``elapsed``: the time since the step began (a collider's motion);
+        ``step``: the step's size; returns 1 if a row's impulse changed its relative velocity by more than ``tol``."""
         hertz = ti.min(settings[SOFT_HERTZ], 0.25 / h)
         rate, mscale, iscale = softness(hertz, settings[SOFT_ZETA], h)
         rate2, mscale2, iscale2 = softness(ti.min(2.0 * settings[SOFT_HERTZ], 0.25 / h), settings[SOFT_ZETA], h)
         slop, most = settings[SLOP], settings[PUSH_SPEED]
+        busy = 0
         c = 0
         while c < nc:
             a, b = c_ab[c][0], c_ab[c][1]
             cnt = c_npts[c]
             va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
-            dxa, dta = ti.Vector.zero(f, 3), ti.Vector.zero(f, 3)
-            if a >= 0:
-                dxa, dta = dx[a], dth[a]
             r_, m_, i_ = rate, mscale, iscale
             if ia == 0 or ib == 0:  # against a collider or a fixed body: twice as stiff (Box2D's static softness)
                 r_, m_, i_ = rate2, mscale2, iscale2
@@ -115,10 +133,11 @@ def soft_funcs(kit) -> SimpleNamespace:
                 n = row3(d, C_NORMAL)
                 if a < 0:
                     va = row3(d, C_SURFACE_V)
-                    dxa = elapsed * va
-                s = -d[C_DEPTH] + n.dot(dx[b] - dxa) + c_jb[k, 0].dot(dth[b]) - c_ja[k, 0].dot(dta)
+                s = separation(k, a, b, elapsed)
                 target, ms, isc = ti.cast(0.0, f), ti.cast(1.0, f), ti.cast(0.0, f)
-                if s > 0:
+                if d[C_DEPTH] < 0:  # apart when generated: it may close its gap within the step, as in the other schedule
+                    target = d[C_DEPTH] / step
+                elif s > 0:
                     target = -s / h
                 elif biased and s < -slop:
                     target = ti.min(r_ * (-(s + slop)), most)
@@ -133,6 +152,8 @@ def soft_funcs(kit) -> SimpleNamespace:
                 va -= (ia * P) * n
                 wa -= P * c_ka[k, 0]
                 c_lam[k][0] = new
+                if ti.abs(P) > tol * m:
+                    busy = 1
                 load += new
                 moment += new * c_rho[k]
             if a < 0:
@@ -147,11 +168,15 @@ def soft_funcs(kit) -> SimpleNamespace:
             if cnt > 1:
                 va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3],
                                              -mu * moment, mu * moment, m[3])
+            dl = ti.abs(lam - c_lam[c])
+            if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
+                busy = 1
             c_lam[c] = lam
             v[b], w[b] = vb, wb
             if a >= 0:
                 v[a], w[a] = va, wa
             c += cnt
+        return busy
 
     @ti.func
     def integrate(h):
@@ -168,16 +193,22 @@ def soft_funcs(kit) -> SimpleNamespace:
     @ti.func
     def substeps(nc, h, n):
         hs = h / n
+        tol = settings[TOLERANCE] * hs
         for b in range(counts[N_BODIES]):
             dx[b] = ti.Vector.zero(f, 3)
             dth[b] = ti.Vector.zero(f, 3)
+        done = 0
         for i in range(n):
             if i > 0:
                 reapply(nc)
             forces(hs)
-            sweep(nc, hs, i * hs, 1)
+            busy, sweeps = 1, 0
+            while busy > 0 and sweeps < n_sub_iterations[None]:
+                busy = sweep(nc, hs, h, i * hs, 1, tol)
+                sweeps += 1
             integrate(hs)
-            sweep(nc, hs, (i + 1) * hs, 0)
-        return 2 * n
+            sweep(nc, hs, h, (i + 1) * hs, 0, tol)
+            done += sweeps + 1
+        return done
 
     return SimpleNamespace(substeps=substeps)

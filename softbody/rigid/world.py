@@ -243,7 +243,8 @@ class RigidWorld:
         self.settings = ti.field(real(), shape=N_SETTINGS)
         self.n_iterations = ti.field(ti.i32, shape=())
         self.n_collision = ti.field(ti.i32, shape=())  # the collision phase's most sweeps (rigid/begin.py)
-        self.n_substeps = ti.field(ti.i32, shape=())  # the soft step's substeps (rigid/soft.py)
+        #: the soft step's substeps and most biased sweeps a substep (rigid/soft.py)
+        self.n_substeps, self.n_sub_iterations = ti.field(ti.i32, shape=()), ti.field(ti.i32, shape=())
         #: the true sizes the kernels loop to (module docstring, "Bucketed fields"; slots of rigid/layout.py)
         self.counts = ti.field(ti.i32, shape=N_COUNTS)
         counts = np.zeros(N_COUNTS, dtype=np.int32)
@@ -260,7 +261,8 @@ class RigidWorld:
         settings[PUSH_SPEED] = self.cfg.push_speed
         return [(self.settings, settings), (self.n_iterations, np.array(self.cfg.iterations, dtype=np.int32)),
                 (self.n_collision, np.array(self.cfg.collision_iterations, dtype=np.int32)),
-                (self.n_substeps, np.array(self.cfg.substeps, dtype=np.int32)), (self.counts, counts)]
+                (self.n_substeps, np.array(self.cfg.substeps, dtype=np.int32)),
+                (self.n_sub_iterations, np.array(self.cfg.substep_iterations, dtype=np.int32)), (self.counts, counts)]
 
     def _contact_fields(self):
         """The shapes and candidate pairs that contact generation (broad.make_generate) reads.
@@ -574,6 +576,7 @@ class RigidWorld:
         generation and solve: one launch runs them both, and several steps)."""
         per_step = (lambda n: n / self.steps if self.steps else 0.0)  # noqa: E731
         return {"rigid_bodies": self.nb, "rigid_joints": len(self.joints), "rigid_iterations": self.cfg.iterations,
+                "rigid_schedule": self.cfg.schedule, "rigid_sleep": self.sleep,
                 "rigid_sweeps_mean": per_step(self.sweeps_total),
                 "rigid_position_sweeps_mean": per_step(self.psweeps_total),
                 "rigid_contacts_mean": per_step(self.contacts_total),
