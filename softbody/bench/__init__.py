@@ -15,5 +15,5 @@ from .core import (BENCH_SCENE, FRAMES, SUBSTEPS, BenchRow, cloth_arrays, load_b
                    parse_sizes, scene_overrides)
 from .limits import Limits, machine_limits, roofline, vector_peak  # noqa: F401
 from .peers import have_peer  # noqa: F401
-from .rigid import (PYRAMID_DT, RigidBenchRow, bench_rigid_softbody, have_pybullet, main_rigid,  # noqa: F401
+from .rigid import (PYRAMID_DT, RigidBenchRow, bench_rigid_softbody, have_pybullet, main_rigid, tower_scene,  # noqa: F401
                     parse_rows, pyramid_positions, pyramid_scene, run_rigid_bench, spheres_scene)
