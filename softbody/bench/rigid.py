@@ -360,7 +360,8 @@ def _tower_rows(duration: float, arch: str, pybullet: bool, log) -> List[RigidBe
     times = _tower_times(duration)
     rows = [bench_rigid_softbody(tower_scene(duration, impulse=AWAKE), "tower awake", resting=True, arch=arch,
                                  times=times),
-            bench_rigid_softbody(tower_scene(duration, impulse=SOFT), "tower soft", resting=True, arch=arch, times=times),
+            bench_rigid_softbody(tower_scene(duration, impulse=SOFT), "tower soft", resting=True, arch=arch,
+                                 times=times),
             bench_rigid_softbody(tower_scene(duration), "tower sleep", resting=True, arch=arch, times=times)]
     if pybullet:
         rows[2:2] = [bench_tower_pybullet(duration)]

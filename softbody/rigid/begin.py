@@ -112,7 +112,7 @@ def _collision_func(kit):
     """collisions(nc, h): the collision phase (module docstring, phase 2)."""
     f, wd, soft = kit.f, kit.world, kit.soft
     settings, c_ab, c_in, c_ra, c_rb, c_key = wd.settings, wd.c_ab, wd.c_in, wd.c_ra, wd.c_rb, wd.c_key
-    inv_m = wd.inv_m
+    gravity_approach = _gravity_approach_func(kit) if soft else None
     c_lam, c_target, n_iterations, n_collision = wd.c_lam, wd.c_target, wd.n_iterations, wd.n_collision
     vel, solve_patch, c_npts = kit.body.vel, kit.solvers.patch, wd.c_npts
 
@@ -133,17 +133,7 @@ def _collision_func(kit):
         hit = ti.cast(-1.0, f)
         closes = vn * h < depth
         if ti.static(soft):
-            # the soft step moves the bodies in its substeps, gravity included, and a contact that closes there
-            # would stop inelastically: what gravity can add to the approach within the step counts (rigid/soft.py)
-            a, b = c_ab[c][0], c_ab[c][1]
-            g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
-            gn = ti.cast(0.0, f)
-            if inv_m[b] > 0:
-                gn += g.dot(row3(d, C_NORMAL))
-            if a >= 0:
-                if inv_m[a] > 0:
-                    gn -= g.dot(row3(d, C_NORMAL))
-            closes = (vn + ti.min(gn, 0.0) * h) * h <= depth
+            closes = (vn + ti.min(gravity_approach(c), 0.0) * h) * h <= depth
         if d[C_RESTITUTION] > 0 and vn < -settings[THRESHOLD] and closes:
             hit = -d[C_RESTITUTION] * vn
         rest = ti.cast(0.0, f)
@@ -192,6 +182,30 @@ def _collision_func(kit):
                 c = end
 
     return collisions
+
+
+def _gravity_approach_func(kit):
+    """ti.func ``gravity_approach(c)``, for the collision phase of the soft step (:func:`_collision_func`)."""
+    f, wd = kit.f, kit.world
+    settings, c_ab, c_in, inv_m = wd.settings, wd.c_ab, wd.c_in, wd.inv_m
+
+    @ti.func
+    def gravity_approach(c):
+        """The relative acceleration gravity gives contact c's bodies along its normal: the soft step moves the
+        bodies in its substeps, gravity included, and a contact that closes there would stop inelastically, so
+        what gravity can add to the approach within the step counts (rigid/soft.py)."""
+        a, b = c_ab[c][0], c_ab[c][1]
+        d = c_in[c]
+        g = ti.Vector([settings[GRAVITY], settings[GRAVITY + 1], settings[GRAVITY + 2]], dt=f)
+        gn = ti.cast(0.0, f)
+        if inv_m[b] > 0:
+            gn += g.dot(row3(d, C_NORMAL))
+        if a >= 0:
+            if inv_m[a] > 0:
+                gn -= g.dot(row3(d, C_NORMAL))
+        return gn
+
+    return gravity_approach
 
 
 def _force_func(kit):

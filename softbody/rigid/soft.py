@@ -47,136 +47,12 @@ from .solve import row_funcs
 def soft_funcs(kit) -> SimpleNamespace:
     """SimpleNamespace(substeps): the ti.func ``substeps(nc, h, n)`` of the soft step (module docstring), for
     the step kernel (rigid/step.py); it returns the sweeps made."""
-    f, wd, counts = kit.f, kit.world, kit.counts
-    settings, c_ab, c_in, c_mass, c_lam, c_npts = wd.settings, wd.c_ab, wd.c_in, wd.c_mass, wd.c_lam, wd.c_npts
-    c_t1, c_t2, c_vs, c_rho = wd.c_t1, wd.c_t2, wd.c_vs, wd.c_rho
-    c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
-    v, w, inv_m, dx, dth = wd.v, wd.w, wd.inv_m, wd.soft_dx, wd.soft_dth
-    n_sub_iterations = wd.n_sub_iterations
-    rows = row_funcs(kit)
-    ends, row = rows.ends, rows.row
+    f, wd, counts, settings = kit.f, kit.world, kit.counts, kit.world.settings
+    v, w, inv_m, dx, dth, n_sub_iterations = wd.v, wd.w, wd.inv_m, wd.soft_dx, wd.soft_dth, wd.n_sub_iterations
     forces, move = kit.forces, kit.move
     s_state, sleeping = wd.s_state, kit.sleep is not None
-    two_pi = 2.0 * math.pi
-
-    @ti.func
-    def softness(hertz, zeta, h):
-        """(bias rate, mass scale, impulse scale) of a spring-damper row (module docstring)."""
-        omega = two_pi * hertz
-        a1 = 2.0 * zeta + h * omega
-        a2 = h * omega * a1
-        a3 = 1.0 / (1.0 + a2)
-        return omega / a1, a2 * a3, a3
-
-    @ti.func
-    def separation(k, a, b, elapsed):
-        """Point k's separation now: as generated, plus what its bodies (a collider: its surface) moved since."""
-        d = c_in[k]
-        n = row3(d, C_NORMAL)
-        moved = n.dot(dx[b]) + c_jb[k, 0].dot(dth[b])
-        if a >= 0:
-            moved -= n.dot(dx[a]) + c_ja[k, 0].dot(dth[a])
-        else:
-            moved -= elapsed * n.dot(row3(d, C_SURFACE_V))
-        return moved - d[C_DEPTH]
-
-    @ti.func
-    def reapply(nc):
-        """The warm start of a substep after the first: every row's accumulated impulse once more."""
-        c = 0
-        while c < nc:
-            a, b = c_ab[c][0], c_ab[c][1]
-            cnt = c_npts[c]
-            va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
-            for k in range(c, c + cnt):
-                n = row3(c_in[k], C_NORMAL)
-                P = c_lam[k][0]
-                vb += (ib * P) * n
-                wb += P * c_kb[k, 0]
-                va -= (ia * P) * n
-                wa -= P * c_ka[k, 0]
-            lam = c_lam[c]
-            for r in ti.static(range(1, 3)):
-                t = c_t1[c] if r == 1 else c_t2[c]
-                vb += (ib * lam[r]) * t
-                wb += lam[r] * c_kb[c, r]
-                va -= (ia * lam[r]) * t
-                wa -= lam[r] * c_ka[c, r]
-            wb += lam[3] * c_kb[c, 3]
-            wa -= lam[3] * c_ka[c, 3]
-            v[b], w[b] = vb, wb
-            if a >= 0:
-                v[a], w[a] = va, wa
-            c += cnt
-
-    @ti.func
-    def sweep(nc, h, step, elapsed, biased, tol):
-        """One sweep over the patches: soft normal rows (``biased``) or rigid ones (the relax sweep), then the
-        patches' friction and twist rows; ``elapsed``: the time since the step began (a collider's motion);
-        ``step``: the step's size; returns 1 if a row's impulse changed its relative velocity by more than ``tol``."""
-        hertz = ti.min(settings[SOFT_HERTZ], 0.25 / h)
-        rate, mscale, iscale = softness(hertz, settings[SOFT_ZETA], h)
-        rate2, mscale2, iscale2 = softness(ti.min(2.0 * settings[SOFT_HERTZ], 0.25 / h), settings[SOFT_ZETA], h)
-        slop, most = settings[SLOP], settings[PUSH_SPEED]
-        busy = 0
-        c = 0
-        while c < nc:
-            a, b = c_ab[c][0], c_ab[c][1]
-            cnt = c_npts[c]
-            va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
-            r_, m_, i_ = rate, mscale, iscale
-            if ia == 0 or ib == 0:  # against a collider or a fixed body: twice as stiff (Box2D's static softness)
-                r_, m_, i_ = rate2, mscale2, iscale2
-            load, moment = ti.cast(0.0, f), ti.cast(0.0, f)
-            for k in range(c, c + cnt):
-                d = c_in[k]
-                n = row3(d, C_NORMAL)
-                if a < 0:
-                    va = row3(d, C_SURFACE_V)
-                s = separation(k, a, b, elapsed)
-                target, ms, isc = ti.cast(0.0, f), ti.cast(1.0, f), ti.cast(0.0, f)
-                if d[C_DEPTH] < 0:  # apart when generated: it may close its gap within the step, as in the other schedule
-                    target = d[C_DEPTH] / step
-                elif s > 0:
-                    target = -s / h
-                elif biased and s < -slop:
-                    target = ti.min(r_ * (-(s + slop)), most)
-                    ms, isc = m_, i_
-                rel = (n.dot(vb) + c_jb[k, 0].dot(wb)) - (n.dot(va) + c_ja[k, 0].dot(wa))
-                m = c_mass[k][0]
-                old = c_lam[k][0]
-                new = ti.max(old + ms * m * (target - rel) - isc * old, 0.0)
-                P = new - old
-                vb += (ib * P) * n
-                wb += P * c_kb[k, 0]
-                va -= (ia * P) * n
-                wa -= P * c_ka[k, 0]
-                c_lam[k][0] = new
-                if ti.abs(P) > tol * m:
-                    busy = 1
-                load += new
-                moment += new * c_rho[k]
-            if a < 0:
-                va = c_vs[c]
-            mu = c_in[c][C_FRICTION]
-            m = c_mass[c]
-            lam = c_lam[c]
-            for r in ti.static(range(1, 3)):
-                t = c_t1[c] if r == 1 else c_t2[c]
-                va, wa, vb, wb, lam[r] = row(c, r, t, va, wa, ia, vb, wb, ib, 0.0, lam[r], -mu * load, mu * load,
-                                             m[r])
-            if cnt > 1:
-                va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3],
-                                             -mu * moment, mu * moment, m[3])
-            dl = ti.abs(lam - c_lam[c])
-            if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
-                busy = 1
-            c_lam[c] = lam
-            v[b], w[b] = vb, wb
-            if a >= 0:
-                v[a], w[a] = va, wa
-            c += cnt
-        return busy
+    rows = row_funcs(kit)
+    reapply, sweep = _reapply_func(kit, rows), _sweep_func(kit, rows)
 
     @ti.func
     def integrate(h):
@@ -212,3 +88,154 @@ def soft_funcs(kit) -> SimpleNamespace:
         return done
 
     return SimpleNamespace(substeps=substeps)
+
+
+def _reapply_func(kit, rows):
+    """ti.func ``reapply(nc)``: the warm start of a substep after the first, every row's accumulated impulse once
+    more (``rows``: solve.row_funcs)."""
+    wd, ends = kit.world, rows.ends
+    c_ab, c_in, c_lam, c_npts, c_t1, c_t2 = wd.c_ab, wd.c_in, wd.c_lam, wd.c_npts, wd.c_t1, wd.c_t2
+    c_ka, c_kb, v, w = wd.c_ka, wd.c_kb, wd.v, wd.w
+
+    @ti.func
+    def reapply(nc):
+        c = 0
+        while c < nc:
+            a, b = c_ab[c][0], c_ab[c][1]
+            cnt = c_npts[c]
+            va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
+            for k in range(c, c + cnt):
+                n = row3(c_in[k], C_NORMAL)
+                P = c_lam[k][0]
+                vb += (ib * P) * n
+                wb += P * c_kb[k, 0]
+                va -= (ia * P) * n
+                wa -= P * c_ka[k, 0]
+            lam = c_lam[c]
+            for r in ti.static(range(1, 3)):
+                t = c_t1[c] if r == 1 else c_t2[c]
+                vb += (ib * lam[r]) * t
+                wb += lam[r] * c_kb[c, r]
+                va -= (ia * lam[r]) * t
+                wa -= lam[r] * c_ka[c, r]
+            wb += lam[3] * c_kb[c, 3]
+            wa -= lam[3] * c_ka[c, 3]
+            v[b], w[b] = vb, wb
+            if a >= 0:
+                v[a], w[a] = va, wa
+            c += cnt
+
+    return reapply
+
+
+def _normal_func(kit):
+    """ti.func ``normal(k, a, b, va, wa, ia, vb, wb, ib, h, step, elapsed, biased, soft)``: point k's normal row in
+    a sweep (module docstring, step 2), its bodies' velocities as locals; returns them, the new impulse and its
+    change (``soft``: the row's bias rate, mass and impulse scales)."""
+    f, wd = kit.f, kit.world
+    settings, c_in, c_mass, c_lam = wd.settings, wd.c_in, wd.c_mass, wd.c_lam
+    c_ja, c_jb, c_ka, c_kb, dx, dth = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb, wd.soft_dx, wd.soft_dth
+
+    @ti.func
+    def separation(k, a, b, elapsed):
+        """Point k's separation now: as generated, plus what its bodies (a collider: its surface) moved since."""
+        d = c_in[k]
+        n = row3(d, C_NORMAL)
+        moved = n.dot(dx[b]) + c_jb[k, 0].dot(dth[b])
+        if a >= 0:
+            moved -= n.dot(dx[a]) + c_ja[k, 0].dot(dth[a])
+        else:
+            moved -= elapsed * n.dot(row3(d, C_SURFACE_V))
+        return moved - d[C_DEPTH]
+
+    @ti.func
+    def normal(k, a, b, va, wa, ia, vb, wb, ib, h, step, elapsed, biased, soft):
+        d = c_in[k]
+        n = row3(d, C_NORMAL)
+        s = separation(k, a, b, elapsed)
+        target, ms, isc = ti.cast(0.0, f), ti.cast(1.0, f), ti.cast(0.0, f)
+        if d[C_DEPTH] < 0:  # apart when generated: it may close its gap within the step, as in the other schedule
+            target = d[C_DEPTH] / step
+        elif s > 0:
+            target = -s / h
+        elif biased and s < -settings[SLOP]:
+            target = ti.min(soft[0] * (-(s + settings[SLOP])), settings[PUSH_SPEED])
+            ms, isc = soft[1], soft[2]
+        rel = (n.dot(vb) + c_jb[k, 0].dot(wb)) - (n.dot(va) + c_ja[k, 0].dot(wa))
+        old = c_lam[k][0]
+        new = ti.max(old + ms * c_mass[k][0] * (target - rel) - isc * old, 0.0)
+        P = new - old
+        vb += (ib * P) * n
+        wb += P * c_kb[k, 0]
+        va -= (ia * P) * n
+        wa -= P * c_ka[k, 0]
+        return va, wa, vb, wb, new, P
+
+    return normal
+
+
+def _sweep_func(kit, rows):
+    """ti.func ``sweep(nc, h, step, elapsed, biased, tol)``: one sweep over the patches, soft normal rows
+    (``biased``) or rigid ones (the relax sweep), then the patches' friction and twist rows; ``h`` the substep,
+    ``step`` the step, ``elapsed`` the time since the step began (a collider's motion); 1 if a row's impulse
+    changed its relative velocity by more than ``tol``."""
+    f, wd = kit.f, kit.world
+    settings, c_ab, c_in, c_mass, c_lam, c_npts = wd.settings, wd.c_ab, wd.c_in, wd.c_mass, wd.c_lam, wd.c_npts
+    c_t1, c_t2, c_vs, c_rho, v, w = wd.c_t1, wd.c_t2, wd.c_vs, wd.c_rho, wd.v, wd.w
+    ends, row, normal = rows.ends, rows.row, _normal_func(kit)
+    two_pi = 2.0 * math.pi
+
+    @ti.func
+    def softness(hertz, h):
+        """(bias rate, mass scale, impulse scale) of a spring-damper row at most a quarter of the substep rate."""
+        omega = two_pi * ti.min(hertz, 0.25 / h)
+        a1 = 2.0 * settings[SOFT_ZETA] + h * omega
+        a2 = h * omega * a1
+        a3 = 1.0 / (1.0 + a2)
+        return ti.Vector([omega / a1, a2 * a3, a3], dt=f)
+
+    @ti.func
+    def sweep(nc, h, step, elapsed, biased, tol):
+        soft_bodies, soft_fixed = softness(settings[SOFT_HERTZ], h), softness(2.0 * settings[SOFT_HERTZ], h)
+        busy = 0
+        c = 0
+        while c < nc:
+            a, b = c_ab[c][0], c_ab[c][1]
+            cnt = c_npts[c]
+            va, wa, ia, vb, wb, ib = ends(c, a, b, c_in[c])
+            soft = soft_bodies
+            if ia == 0 or ib == 0:  # against a collider or a fixed body: twice as stiff (Box2D's static softness)
+                soft = soft_fixed
+            load, moment = ti.cast(0.0, f), ti.cast(0.0, f)
+            for k in range(c, c + cnt):
+                if a < 0:
+                    va = row3(c_in[k], C_SURFACE_V)
+                va, wa, vb, wb, new, P = normal(k, a, b, va, wa, ia, vb, wb, ib, h, step, elapsed, biased, soft)
+                c_lam[k][0] = new
+                if ti.abs(P) > tol * c_mass[k][0]:
+                    busy = 1
+                load += new
+                moment += new * c_rho[k]
+            if a < 0:
+                va = c_vs[c]
+            mu = c_in[c][C_FRICTION]
+            m = c_mass[c]
+            lam = c_lam[c]
+            for r in ti.static(range(1, 3)):
+                t = c_t1[c] if r == 1 else c_t2[c]
+                va, wa, vb, wb, lam[r] = row(c, r, t, va, wa, ia, vb, wb, ib, 0.0, lam[r], -mu * load, mu * load,
+                                             m[r])
+            if cnt > 1:
+                va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3],
+                                             -mu * moment, mu * moment, m[3])
+            dl = ti.abs(lam - c_lam[c])
+            if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
+                busy = 1
+            c_lam[c] = lam
+            v[b], w[b] = vb, wb
+            if a >= 0:
+                v[a], w[a] = va, wa
+            c += cnt
+        return busy
+
+    return sweep

@@ -121,8 +121,8 @@ class RigidWorld:
                         "set sleep = false")
         self.sleep = may and cfg.sleep is not False
         if cfg.schedule == "soft_step" and (self.coupled or self.joints):
-            raise error("impulse.schedule", "the soft step takes a scene of rigid bodies without joints or soft bodies; "
-                        'set schedule = "pgs"')
+            raise error("impulse.schedule", "the soft step takes a scene of rigid bodies without joints or soft "
+                        'bodies; set schedule = "pgs"')
         self.body_radius = np.array([b.bounding_radius for b in self.bodies])
         self.dynamic = np.array([not b.fixed for b in self.bodies], dtype=bool)
         self._pairs()
