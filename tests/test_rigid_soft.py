@@ -50,6 +50,10 @@ def test_resting_box_below_slop(soft):
     test_rigid.test_resting_box_settles_below_slop()
 
 
+def test_stack_of_five_boxes(soft):
+    test_rigid.test_stack_of_five_boxes_stands_for_ten_seconds()
+
+
 @pytest.mark.parametrize("mu", [0.55, 0.45])
 def test_incline(soft, mu):  # sticks, or slides at g (sin - mu cos) to 2 % (docs/validation.md: 0.5 % at dt = 1 ms)
     test_rigid.test_box_on_incline_sticks_or_slides(mu)
@@ -66,6 +70,14 @@ def test_cradle(soft, reverse):  # only the last ball leaves, at V
 
 def test_cradle_two_in(soft):
     test_impact.test_cradle_two_in_two_out()
+
+
+def test_cradle_at_e_half(soft):
+    test_impact.test_cradle_with_e_half_matches_the_pairwise_sequence()
+
+
+def test_elastic_ball_resting_without_a_bounce(soft):
+    test_impact.test_elastic_ball_resting_on_the_floor_does_not_jitter()
 
 
 @pytest.mark.parametrize("speed", [10.0, 100.0, 1000.0])
