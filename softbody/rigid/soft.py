@@ -8,30 +8,35 @@ substeps of size hs = h / substeps:
 
 1. gravity: v += hs g (and, after the first, the warm start again: every row's accumulated impulse is
    applied once more, since an accumulated impulse is a substep's);
-2. one **biased sweep**: a point's separation is its generated one plus what its bodies moved so far this
-   step, s = -depth + n . (dx_b - dx_a) + (r_b x n) . dtheta_b - (r_a x n) . dtheta_a (dx, dtheta: the
-   body's displacement and rotation vector since the step began; a collider moves at its surface
-   velocity); a gap (s > 0) may close and not overshoot (target -s / hs); a penetration (beyond
-   ``slop``) is pushed out at the rate of a spring-damper of ``contact_hertz`` and ``damping_ratio``
-   (twice the stiffness against a collider or a fixed body), at most ``push_speed``, with the soft
-   row's mass and impulse scales (lambda += s_m m (target - v_n) - s_i lambda, clamped to >= 0);
-   friction by patch as in the other schedule, rigid, |lambda_t| <= mu sum lambda_n;
+2. up to ``substep_iterations`` **biased sweeps** (fewer where ``tolerance`` times hs ends them): a
+   point's separation is its generated one plus what its bodies moved so far this step,
+   s = -depth + n . (dx_b - dx_a) + (r_b x n) . dtheta_b - (r_a x n) . dtheta_a (dx, dtheta: the body's
+   displacement and rotation vector since the step began; a collider moves at its surface velocity);
+   - a point apart when generated (depth < 0) may close its gap within the step and no more: the
+     velocity bound depth / h of the other schedule, in every sweep (bounding it by the substep's s
+     instead stopped a fast body within the substeps against the step's speculative normals, and
+     Gauss-Seidel left it sliding sideways between two near-parallel ones);
+   - one that opened within the step (s > 0) may close again, not overshoot (target -s / hs);
+   - a penetration beyond ``slop`` is pushed out at the rate of a spring-damper of ``contact_hertz``
+     and ``damping_ratio`` (twice the stiffness against a collider or a fixed body), at most
+     ``push_speed``, with the soft row's mass and impulse scales (lambda += s_m m (target - v_n) -
+     s_i lambda, clamped to >= 0); within the slop the row is rigid (target 0: soft rows there let a
+     tower of boxes sink into itself, load by load);
+   then friction by patch as in the other schedule, rigid, |lambda_t| <= mu sum lambda_n;
 3. the positions move with the velocities (x += hs v; q by hs w);
-4. one **relax sweep**, unbiased (a penetration's target is 0, rigid rows), so the push-out of step 2
-   leaves no velocity behind; in the last substep a gap no longer limits the approach: the next step's
-   collision phase sees the contact approach (a gap that closed here exactly would otherwise stop a
-   bouncing ball dead).
+4. one **relax sweep**, unbiased (rigid rows), so the push-out of step 2 leaves no velocity behind.
 
 The collision phase of restitution (rigid/begin.py) runs before the substeps, and counts a contact as
-closing within the step with what gravity can add to its approach in the step.
+closing within the step with what gravity can add to its approach in the step (a contact that closed
+within the substeps would stop inelastically, and a bouncing ball would lose its bounce).
 
 The soft spring-damper of a row, with omega = 2 pi hertz and zeta its damping ratio over a substep hs:
 a1 = 2 zeta + hs omega, a2 = hs omega a1, a3 = 1 / (1 + a2); bias rate omega / a1, mass scale a2 a3,
 impulse scale a3.  The hertz is at most a quarter of the substep rate.
 
-What it leaves out: joints and soft bodies (a scene error: rigid/world.py), ``iterations``, ``tolerance`` and
-``correction`` (it makes 2 ``substeps`` sweeps a step).  docs/validation.md and the README give its figures
-against the default schedule.
+What it leaves out: joints and soft bodies (a scene error: rigid/world.py), ``iterations`` (but the collision
+phase's pairs still sweep up to it) and ``correction``.  The README ("Two schedules") gives its figures
+against the default schedule; tests/test_rigid_soft.py holds it to the default schedule's known answers.
 """
 import math
 from types import SimpleNamespace
