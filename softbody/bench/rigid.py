@@ -152,28 +152,16 @@ def _sideways(rigids, names, times) -> Dict[str, float]:
 
 
 def bench_tower_pybullet(duration: float, sleep: bool = False) -> RigidBenchRow:
-    """The tower of :func:`tower_scene` in pybullet (DIRECT, default solver settings; friction as in
-    :func:`bench_rigid_pybullet`: sqrt(mu) on each body and on the plane); its sideways drift at TOWER_TIMES.
-    ``sleep``: each box with Bullet's sleeping (ACTIVATION_STATE_ENABLE_SLEEPING; pybullet's default is awake)."""
+    """The tower of :func:`tower_scene` in pybullet (DIRECT, default solver settings, :func:`_pybullet_boxes`); its
+    sideways drift at TOWER_TIMES.  ``sleep``: each box with Bullet's sleeping (ACTIVATION_STATE_ENABLE_SLEEPING)."""
     import pybullet as pb
 
     cid = pb.connect(pb.DIRECT)
     try:
         t0 = time.perf_counter()
-        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
-        pb.setTimeStep(PYRAMID_DT, physicsClientId=cid)
-        mu = float(np.sqrt(TOWER_FRICTION))
-        plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
-        pb.changeDynamics(plane, -1, lateralFriction=mu, physicsClientId=cid)
         h = TOWER_EDGE / 2
-        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[h, h, h], physicsClientId=cid)
-        ids = []
-        for k in range(TOWER_BOXES):
-            b = pb.createMultiBody(TOWER_MASS, shape, basePosition=[0.0, 0.0, h + k * TOWER_EDGE], physicsClientId=cid)
-            pb.changeDynamics(b, -1, lateralFriction=mu, physicsClientId=cid)
-            if sleep:
-                pb.changeDynamics(b, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=cid)
-            ids.append(b)
+        centres = [(0.0, 0.0, h + k * TOWER_EDGE) for k in range(TOWER_BOXES)]
+        ids = _pybullet_boxes(pb, cid, centres, h, TOWER_MASS, TOWER_FRICTION, sleep=sleep)
         setup = time.perf_counter() - t0
 
         def where():
@@ -238,30 +226,41 @@ def have_pybullet() -> bool:
     return True
 
 
+def _pybullet_boxes(pb, cid, centres, half: float, mass: float, friction: float, restitution: float = 0.0,
+                    sleep: bool = False) -> list:
+    """Client ``cid`` set up as the bench's scenes are (gravity 9.81 m/s² down z, dt PYRAMID_DT, a static ground
+    plane) with cubes of half edge ``half`` at ``centres`` (z up); the bodies' ids.  Bullet combines friction as
+    the product of the two bodies' (softbody: sqrt of the product between bodies, the body's own against a
+    collider), so every body and the plane get sqrt(friction), which gives ``friction`` between two boxes and
+    between a box and the floor.  ``sleep``: Bullet's sleeping on every box (pybullet's default is awake)."""
+    pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+    pb.setTimeStep(PYRAMID_DT, physicsClientId=cid)
+    mu = float(np.sqrt(friction))
+    plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
+    pb.changeDynamics(plane, -1, lateralFriction=mu, restitution=restitution, physicsClientId=cid)
+    shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=cid)
+    ids = []
+    for p in centres:
+        b = pb.createMultiBody(mass, shape, basePosition=[float(c) for c in p], physicsClientId=cid)
+        pb.changeDynamics(b, -1, lateralFriction=mu, restitution=restitution, physicsClientId=cid)
+        if sleep:
+            pb.changeDynamics(b, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=cid)
+        ids.append(b)
+    return ids
+
+
 def bench_rigid_pybullet(rows: int, duration: float, contact_every: int = 1) -> RigidBenchRow:
     """The pyramid of ``rows`` rows in pybullet: DIRECT mode, a static ground plane, the same boxes,
-    masses and dt, default solver settings.  Bullet combines friction as the product of the two
-    bodies' (softbody: sqrt of the product between bodies, the body's own against a collider), so
-    every body and the plane get sqrt(0.6): 0.6 between boxes and between a box and the floor.
-    Only ``stepSimulation`` is timed; the contact points are counted (``getContactPoints``) every
+    masses and dt, default solver settings, friction as :func:`_pybullet_boxes` combines it.  Only
+    ``stepSimulation`` is timed; the contact points are counted (``getContactPoints``) every
     ``contact_every`` steps, outside the timing.  pybullet is z up: softbody's (x, y, z) is (x, z, y)."""
     import pybullet as pb
 
     cid = pb.connect(pb.DIRECT)
     try:
         t0 = time.perf_counter()
-        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
-        pb.setTimeStep(PYRAMID_DT, physicsClientId=cid)
-        mu = float(np.sqrt(PYRAMID_FRICTION))
-        plane = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
-        pb.changeDynamics(plane, -1, lateralFriction=mu, restitution=PYRAMID_RESTITUTION, physicsClientId=cid)
-        h = PYRAMID_EDGE / 2
-        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[h, h, h], physicsClientId=cid)
-        ids, start = [], pyramid_positions(rows)[:, [0, 2, 1]]
-        for p in start:
-            b = pb.createMultiBody(PYRAMID_MASS, shape, basePosition=[float(c) for c in p], physicsClientId=cid)
-            pb.changeDynamics(b, -1, lateralFriction=mu, restitution=PYRAMID_RESTITUTION, physicsClientId=cid)
-            ids.append(b)
+        start = pyramid_positions(rows)[:, [0, 2, 1]]
+        ids = _pybullet_boxes(pb, cid, start, PYRAMID_EDGE / 2, PYRAMID_MASS, PYRAMID_FRICTION, PYRAMID_RESTITUTION)
         setup = time.perf_counter() - t0
         steps = int(round(duration / PYRAMID_DT))
         wall, counted, samples = 0.0, 0, 0

@@ -43,7 +43,7 @@ from types import SimpleNamespace
 
 import taichi as ti
 
-from .layout import (C_DEPTH, C_FRICTION, C_NORMAL, C_SURFACE_V, N_BODIES, PUSH_SPEED, SLOP, SOFT_HERTZ, SOFT_ZETA,
+from .layout import (C_DEPTH, C_NORMAL, C_SURFACE_V, N_BODIES, PUSH_SPEED, SLOP, SOFT_HERTZ, SOFT_ZETA,
                      TOLERANCE)
 from .patch import row3
 from .solve import row_funcs
@@ -185,9 +185,9 @@ def _sweep_func(kit, rows):
     ``step`` the step, ``elapsed`` the time since the step began (a collider's motion); 1 if a row's impulse
     changed its relative velocity by more than ``tol``."""
     f, wd = kit.f, kit.world
-    settings, c_ab, c_in, c_mass, c_lam, c_npts = wd.settings, wd.c_ab, wd.c_in, wd.c_mass, wd.c_lam, wd.c_npts
-    c_t1, c_t2, c_vs, c_rho, v, w = wd.c_t1, wd.c_t2, wd.c_vs, wd.c_rho, wd.v, wd.w
-    ends, row, normal = rows.ends, rows.row, _normal_func(kit)
+    settings, c_ab, c_in, c_mass, c_lam, c_npts, c_rho = (wd.settings, wd.c_ab, wd.c_in, wd.c_mass, wd.c_lam,
+                                                         wd.c_npts, wd.c_rho)
+    ends, friction, normal = rows.ends, rows.friction, _normal_func(kit)
     two_pi = 2.0 * math.pi
 
     @ti.func
@@ -221,25 +221,8 @@ def _sweep_func(kit, rows):
                     busy = 1
                 load += new
                 moment += new * c_rho[k]
-            if a < 0:
-                va = c_vs[c]
-            mu = c_in[c][C_FRICTION]
-            m = c_mass[c]
-            lam = c_lam[c]
-            for r in ti.static(range(1, 3)):
-                t = c_t1[c] if r == 1 else c_t2[c]
-                va, wa, vb, wb, lam[r] = row(c, r, t, va, wa, ia, vb, wb, ib, 0.0, lam[r], -mu * load, mu * load,
-                                             m[r])
-            if cnt > 1:
-                va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3],
-                                             -mu * moment, mu * moment, m[3])
-            dl = ti.abs(lam - c_lam[c])
-            if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
+            if friction(c, a, b, cnt, va, wa, ia, vb, wb, ib, load, moment, tol) > 0:
                 busy = 1
-            c_lam[c] = lam
-            v[b], w[b] = vb, wb
-            if a >= 0:
-                v[a], w[a] = va, wa
             c += cnt
         return busy
 

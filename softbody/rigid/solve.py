@@ -18,6 +18,7 @@ def row_funcs(kit: Kit) -> SimpleNamespace:
     f, wd = kit.f, kit.world
     c_ja, c_jb, c_ka, c_kb = wd.c_ja, wd.c_jb, wd.c_ka, wd.c_kb
     v, w, inv_m = wd.v, wd.w, wd.inv_m
+    c_in, c_mass, c_lam, c_t1, c_t2, c_vs = wd.c_in, wd.c_mass, wd.c_lam, wd.c_t1, wd.c_t2, wd.c_vs
 
     @ti.func
     def ends(c, a, b, d):
@@ -42,22 +43,48 @@ def row_funcs(kit: Kit) -> SimpleNamespace:
         wa -= P * c_ka[c, k]
         return va, wa, vb, wb, new
 
-    return SimpleNamespace(ends=ends, row=row)
+    @ti.func
+    def friction(c, a, b, cnt, va, wa, ia, vb, wb, ib, load, moment, tol):
+        """The friction rows of the patch at contact c of ``cnt`` points (tangents t1, t2 with |lambda_t| <= mu
+        ``load``, the twist with |lambda_tw| <= mu ``moment``), after its normal rows; the bodies' velocities
+        written back; 1 if a row changed its relative velocity by more than ``tol``."""
+        if a < 0:
+            va = c_vs[c]
+        mu = c_in[c][C_FRICTION]
+        m = c_mass[c]
+        lam = c_lam[c]
+        old = lam
+        for k in ti.static(range(1, 3)):
+            t = c_t1[c] if k == 1 else c_t2[c]
+            va, wa, vb, wb, lam[k] = row(c, k, t, va, wa, ia, vb, wb, ib, 0.0, lam[k], -mu * load, mu * load, m[k])
+        if cnt > 1:
+            va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3], -mu * moment,
+                                         mu * moment, m[3])
+        c_lam[c] = lam
+        v[b], w[b] = vb, wb
+        if a >= 0:
+            v[a], w[a] = va, wa
+        dl = ti.abs(lam - old)  # a row's impulse change / its effective mass: its change of relative velocity
+        busy = 0
+        if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
+            busy = 1
+        return busy
+
+    return SimpleNamespace(ends=ends, row=row, friction=friction)
 
 
 def solver_funcs(kit: Kit) -> SimpleNamespace:
     """ti.funcs of one sequential-impulse sweep over the patch at contact c and joint j, made of the contact
     rows of :func:`row_funcs`."""
     f, wd, split = kit.f, kit.world, kit.split
-    settings, c_ab, c_in, c_t1, c_t2 = wd.settings, wd.c_ab, wd.c_in, wd.c_t1, wd.c_t2
+    settings, c_ab, c_in = wd.settings, wd.c_ab, wd.c_in
     c_mass, c_lam, c_target = wd.c_mass, wd.c_lam, wd.c_target
-    c_npts, c_rho, c_vs = wd.c_npts, wd.c_rho, wd.c_vs
-    v, w = wd.v, wd.w
+    c_npts, c_rho = wd.c_npts, wd.c_rho
     j_kind, j_idx, j_ra, j_rb, j_n, j_c, j_mass, j_lam = (wd.j_kind, wd.j_idx, wd.j_ra, wd.j_rb, wd.j_n, wd.j_c,
                                                           wd.j_mass, wd.j_lam)
     end_vel, end_push = kit.ends.vel, kit.ends.push
     rows = row_funcs(kit)
-    ends, row = rows.ends, rows.row
+    ends, row, friction = rows.ends, rows.row, rows.friction
 
     @ti.func
     def solve_patch(c, tol):
@@ -83,24 +110,7 @@ def solver_funcs(kit: Kit) -> SimpleNamespace:
             moment += lam * c_rho[k]
             if ti.abs(lam - old) > tol * m:
                 busy = 1
-        if a < 0:
-            va = c_vs[c]
-        mu = c_in[c][C_FRICTION]
-        m = c_mass[c]
-        lam = c_lam[c]
-        old = lam
-        for k in ti.static(range(1, 3)):
-            t = c_t1[c] if k == 1 else c_t2[c]
-            va, wa, vb, wb, lam[k] = row(c, k, t, va, wa, ia, vb, wb, ib, 0.0, lam[k], -mu * load, mu * load, m[k])
-        if cnt > 1:
-            va, wa, vb, wb, lam[3] = row(c, 3, ti.Vector.zero(f, 3), va, wa, ia, vb, wb, ib, 0.0, lam[3], -mu * moment,
-                                         mu * moment, m[3])
-        c_lam[c] = lam
-        v[b], w[b] = vb, wb
-        if a >= 0:
-            v[a], w[a] = va, wa
-        dl = ti.abs(lam - old)  # a row's impulse change / its effective mass: its change of relative velocity
-        if dl[1] > tol * m[1] or dl[2] > tol * m[2] or dl[3] > tol * m[3]:
+        if friction(c, a, b, cnt, va, wa, ia, vb, wb, ib, load, moment, tol) > 0:
             busy = 1
         return busy
 
